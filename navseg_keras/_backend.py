@@ -1,0 +1,62 @@
+"""Imports TensorFlow and Keras once, with the TensorFlow backend and without start-up noise.
+
+Every module that needs Keras imports it from here, so the backend check and the quiet import
+happen in one place. Modules that must stay TensorFlow-free (``navseg_keras.runtime``) never
+import this one.
+"""
+
+import os
+import sys
+from contextlib import contextmanager
+
+
+@contextmanager
+def _stderr_silenced():
+    """Send file descriptor 2 to /dev/null for the duration (C++ logs bypass Python's sys.stderr)."""
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):  # no real stderr (some notebook kernels): nothing to silence
+        yield
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+
+
+def _import_quietly():
+    os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
+    backend = os.environ.get("KERAS_BACKEND", "tensorflow")
+    if backend != "tensorflow":
+        raise ImportError(
+            f"navseg_keras needs the TensorFlow backend; KERAS_BACKEND={backend!r}. "
+            "Unset KERAS_BACKEND or set it to 'tensorflow'."
+        )
+    os.environ["KERAS_BACKEND"] = "tensorflow"
+    if "tensorflow" in sys.modules:
+        import tensorflow as tf_module
+    else:
+        # TensorFlow's oneDNN and absl banners are written by C++ at import time.
+        with _stderr_silenced():
+            import tensorflow as tf_module
+    import keras as keras_module
+
+    if keras_module.backend.backend() != "tensorflow":
+        raise ImportError(
+            "Keras was already imported with the "
+            f"{keras_module.backend.backend()!r} backend; import navseg_keras first "
+            "or set KERAS_BACKEND=tensorflow."
+        )
+    tf_module.get_logger().setLevel("ERROR")
+    return tf_module, keras_module
+
+
+tf, keras = _import_quietly()
+silenced_stderr = _stderr_silenced
+
+__all__ = ["tf", "keras", "silenced_stderr"]

@@ -1,0 +1,139 @@
+"""Layer behaviour: exact builtin-op unpooling, shapes, serialization, argument checks."""
+
+import numpy as np
+import pytest
+
+from navseg_keras._backend import keras, tf
+from navseg_keras.layers import (
+    ENetBottleneck,
+    FactorizedBlock,
+    InitialBlock,
+    MaxUnpooling2D,
+    UpsampleBlock,
+    conv_macs,
+)
+
+
+def argmax_unpool_reference(updates, pool_input):
+    """Unpooling with tf.nn.max_pool_with_argmax indices and a scatter: the definition."""
+    _, argmax = tf.nn.max_pool_with_argmax(pool_input, 2, 2, "VALID", include_batch_in_index=True)
+    size = int(np.prod(pool_input.shape))
+    flat = tf.scatter_nd(tf.reshape(argmax, (-1, 1)), tf.reshape(updates, (-1,)), (size,))
+    return tf.reshape(flat, pool_input.shape).numpy()
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_unpooling_equals_argmax_reference_with_ties(seed):
+    rng = np.random.default_rng(seed)
+    # ReLU of a normal sample (half zeros: many tied windows) plus exact duplicated values.
+    x = np.maximum(rng.normal(size=(2, 16, 24, 8)), 0).astype(np.float32)
+    x[:, ::2, ::2, :3] = x[:, 1::2, 1::2, :3]  # ties between top-left and bottom-right
+    x[:, :, :, 5] = 0.0  # all-zero windows: the first position must win
+    updates = rng.normal(size=(2, 8, 12, 8)).astype(np.float32)
+    tied = np.mean(np.sum(tf.nn.space_to_depth(x, 2).numpy().reshape(2, 8, 12, 4, 8) ==
+                          tf.nn.max_pool2d(x, 2, 2, "VALID").numpy()[:, :, :, None, :], axis=3) > 1)
+    assert tied > 0.2, "the sample must contain many tied windows to test the tie rule"
+    ours = MaxUnpooling2D()([updates, x]).numpy()
+    np.testing.assert_array_equal(ours, argmax_unpool_reference(updates, x))
+
+
+def test_plain_equality_mask_would_be_wrong_on_ties():
+    x = np.zeros((1, 2, 2, 1), np.float32)
+    updates = np.ones((1, 1, 1, 1), np.float32)
+    out = MaxUnpooling2D()([updates, x]).numpy()
+    assert out.sum() == 1.0 and out[0, 0, 0, 0] == 1.0
+
+
+def _check_roundtrip_and_save(layer, inputs, tmp_path):
+    """Config round trip and .keras save/reload with safe_mode give identical outputs."""
+    if isinstance(inputs, list):
+        model_inputs = [keras.Input(t.shape[1:]) for t in inputs]
+    else:
+        model_inputs = keras.Input(inputs.shape[1:])
+    model = keras.Model(model_inputs, layer(model_inputs))
+    expected = model(inputs, training=False)
+    clone = layer.__class__.from_config(layer.get_config())
+    assert clone.get_config() == layer.get_config()
+    path = tmp_path / "m.keras"
+    model.save(path)
+    reloaded = keras.saving.load_model(path, safe_mode=True)
+    np.testing.assert_array_equal(reloaded(inputs, training=False), expected)
+    shape = layer.compute_output_shape(
+        [tuple(t.shape) for t in inputs] if isinstance(inputs, list) else tuple(inputs.shape))
+    assert tuple(shape) == tuple(expected.shape)
+
+
+LAYER_CASES = {
+    "initial": (lambda: InitialBlock(16, name="initial"), [(1, 32, 64, 3)]),
+    "initial_rgba": (lambda: InitialBlock(16, activation="prelu"), [(1, 32, 64, 4)]),
+    "factorized": (lambda: FactorizedBlock(32, dilation_rate=2, dropout_rate=0.1), [(1, 16, 32, 32)]),
+    "factorized_down": (lambda: FactorizedBlock(64, downsample=True), [(1, 16, 32, 16)]),
+    "factorized_map": (lambda: FactorizedBlock(8, downsample=True, shortcut_map=[3, -1, 0, -1, 1, -1, -1, 2]),
+                       [(1, 16, 32, 4)]),
+    "upsample": (lambda: UpsampleBlock(16), [(1, 8, 16, 32), (1, 16, 32, 16)]),
+    "enet_down": (lambda: ENetBottleneck(64, kind="downsample"), [(1, 16, 32, 16)]),
+    "enet_asym": (lambda: ENetBottleneck(32, kind="asymmetric"), [(1, 16, 32, 32)]),
+    "enet_dilated": (lambda: ENetBottleneck(32, kind="dilated", dilation_rate=4, activation="relu"),
+                     [(1, 16, 32, 32)]),
+    "unpool": (lambda: MaxUnpooling2D(), [(1, 4, 8, 6), (1, 8, 16, 6)]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(LAYER_CASES))
+def test_layer_roundtrip_save_reload(case, tmp_path):
+    make, shapes = LAYER_CASES[case]
+    rng = np.random.default_rng(7)
+    tensors = [rng.normal(size=s).astype(np.float32) for s in shapes]
+    _check_roundtrip_and_save(make(), tensors if len(tensors) > 1 else tensors[0], tmp_path)
+
+
+def test_shortcut_map_places_input_channels():
+    block = FactorizedBlock(4, downsample=True, shortcut_map=[2, -1, 0, 1])
+    x = np.random.default_rng(0).normal(size=(1, 4, 4, 3)).astype(np.float32)
+    block(x)
+    for weight in block.expand_bn.weights:  # make the main branch exactly zero
+        if "gamma" in weight.path or "beta" in weight.path:
+            weight.assign(np.zeros(weight.shape))
+    out = block(x, training=False).numpy()
+    pooled = np.maximum(tf.nn.max_pool2d(x, 2, 2, "VALID").numpy(), 0)
+    np.testing.assert_allclose(out[..., 0], pooled[..., 2], rtol=1e-6)
+    np.testing.assert_allclose(out[..., 2], pooled[..., 0], rtol=1e-6)
+    np.testing.assert_allclose(out[..., 3], pooled[..., 1], rtol=1e-6)
+    assert np.all(out[..., 1] == 0)
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: FactorizedBlock(0), "filters=0"),
+    (lambda: FactorizedBlock(64, ratio=-1), "ratio=-1"),
+    (lambda: FactorizedBlock(64, dropout_rate=1.5), "dropout_rate=1.5"),
+    (lambda: FactorizedBlock(64, activation="tanhh"), "activation='tanhh'"),
+    (lambda: FactorizedBlock(64, downsample=True, dilation_rate=2), "dilation_rate=2"),
+    (lambda: InitialBlock(-16), "filters=-16"),
+    (lambda: UpsampleBlock(16, internal_channels=0), "internal_channels=0"),
+    (lambda: ENetBottleneck(64, kind="dilate"), "kind='dilate'"),
+])
+def test_bad_arguments_name_argument_and_value(make, message):
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        make()
+
+
+def test_build_time_checks_name_the_mismatch():
+    with pytest.raises(ValueError, match="filters=3 for an input with 3 channels"):
+        InitialBlock(3)(np.zeros((1, 8, 8, 3), np.float32))
+    with pytest.raises(ValueError, match="filters=32 for an input with 16 channels"):
+        FactorizedBlock(32)(np.zeros((1, 8, 8, 16), np.float32))
+    with pytest.raises(ValueError, match="filters=16, pooled tensor with 8 channels"):
+        UpsampleBlock(16)([np.zeros((1, 4, 4, 32), np.float32), np.zeros((1, 8, 8, 8), np.float32)])
+
+
+def test_equation4_depthwise_separable_cost_ratio():
+    """The paper's Eq. 4: separable / standard 3x3 cost = 1/N + 1/k^2 with N = 64 outputs."""
+    shape = (64, 128, 32)
+    depthwise = keras.layers.DepthwiseConv2D(3, padding="same")
+    pointwise = keras.layers.Conv2D(64, 1)
+    standard = keras.layers.Conv2D(64, 3, padding="same")
+    dw_macs, dw_out = conv_macs(depthwise, shape)
+    separable = dw_macs + conv_macs(pointwise, dw_out)[0]
+    ratio = separable / conv_macs(standard, shape)[0]
+    assert ratio == pytest.approx(1 / 64 + 1 / 9, rel=1e-12)
+    assert ratio == pytest.approx(0.1267, abs=1e-4)

@@ -1,0 +1,100 @@
+"""The Table 1 network, the ENet baseline, their counts and their serialization."""
+
+import numpy as np
+import pytest
+
+from navseg_keras._backend import keras
+from navseg_keras.complexity import complexity
+from navseg_keras.models import build_enet, build_navseg
+
+# (layer name, output shape) for every row of the paper's Table 1 at 512x256 (H x W x C here).
+TABLE1 = [
+    ("initial", (128, 256, 16)),
+    ("stage2_block00", (64, 128, 64)),
+    *[(f"stage2_block{i:02d}", (64, 128, 64)) for i in range(1, 5)],
+    ("stage3_block00", (32, 64, 128)),
+    *[(f"stage3_block{i:02d}", (32, 64, 128)) for i in range(1, 18)],
+    ("stage4_block00", (64, 128, 64)),
+    ("stage4_block01", (64, 128, 64)),
+    ("stage4_block02", (64, 128, 64)),
+    ("stage5_block00", (128, 256, 16)),
+    ("stage5_block01", (128, 256, 16)),
+    ("fullconv", (256, 512, 2)),
+]
+
+
+@pytest.fixture(scope="module")
+def navseg128():
+    return build_navseg((256, 512, 3), width=128)
+
+
+def test_table1_output_shapes(navseg128):
+    for name, shape in TABLE1:
+        assert tuple(navseg128.get_layer(name).output.shape[1:]) == shape, name
+    out = navseg128(np.zeros((1, 256, 512, 3), np.float32), training=False)
+    assert out.shape == (1, 256, 512, 2)
+
+
+def test_table1_has_the_paper_block_counts(navseg128):
+    names = [layer.name for layer in navseg128.layers]
+    assert sum(n.startswith("stage2_block") for n in names) == 5
+    assert sum(n.startswith("stage3_block") for n in names) == 18
+
+
+def test_parameter_counts():
+    # Exact counts of this implementation; docs/architecture.md explains the gap to 227,393.
+    assert complexity(build_navseg(width=128)).total_params == 198_341
+    assert complexity(build_navseg(width=64)).total_params == 75_173
+    enet = complexity(build_enet())
+    assert abs(enet.total_params - 371_116) / 371_116 < 0.01
+    assert enet.trainable_params == pytest.approx(363_000, rel=0.01)
+
+
+def test_enet_macs_match_the_reference_figure():
+    # ENet's 3.83 GFLOPs quoted at 1024x512 are multiply-adds: about 0.95 G at 512x256.
+    assert complexity(build_enet((256, 512, 3))).macs == pytest.approx(0.95e9, rel=0.02)
+
+
+def test_width64_is_cheaper_than_enet():
+    navseg64, enet = complexity(build_navseg(width=64)), complexity(build_enet())
+    assert navseg64.macs < 0.35 * enet.macs
+    assert navseg64.total_params < 0.25 * enet.total_params
+
+
+@pytest.mark.parametrize("shape", [(250, 512, 3), (256, 500, 3), (0, 512, 3)])
+def test_input_size_must_divide_by_8(shape):
+    with pytest.raises(ValueError, match="multiple of 8"):
+        build_navseg(shape)
+    with pytest.raises(ValueError, match="multiple of 8"):
+        build_enet(shape)
+
+
+def test_other_sizes_and_channels():
+    model = build_navseg((352, 480, 4), width=96, num_classes=3)
+    assert model.output_shape == (None, 352, 480, 3)
+
+
+@pytest.mark.parametrize("builder", [build_navseg, build_enet])
+def test_model_save_reload_safe_mode(builder, tmp_path):
+    model = builder((64, 128, 3))
+    x = np.random.default_rng(3).uniform(size=(2, 64, 128, 3)).astype(np.float32)
+    expected = model(x, training=False)
+    model.save(tmp_path / "m.keras")
+    reloaded = keras.saving.load_model(tmp_path / "m.keras", safe_mode=True)
+    np.testing.assert_array_equal(reloaded(x, training=False), expected)
+    assert [w.path for w in reloaded.weights] == [w.path for w in model.weights]
+
+
+def test_layer_names_are_predictable(navseg128):
+    block = navseg128.get_layer("stage3_block05")
+    assert block.dw.name == "stage3_block05_dw"
+    assert [navseg128.get_layer(f"stage3_block{i:02d}").dilation_rate for i in range(1, 6)] == [1, 2, 4, 8, 1]
+
+
+def test_bad_builder_arguments():
+    with pytest.raises(ValueError, match="num_classes=1"):
+        build_navseg(num_classes=1)
+    with pytest.raises(ValueError, match="width=0"):
+        build_navseg(width=0)
+    with pytest.raises(ValueError, match="width=32"):
+        build_navseg(width=32)
