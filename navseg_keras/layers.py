@@ -80,7 +80,7 @@ def first_max_one_hot(pool_input):
     a, b, c, d = ops.split(phases, 4, axis=-1)
     window_max = ops.maximum(ops.maximum(a, b), ops.maximum(c, d))
     # One comparison for all four phases keeps the ops XNNPACK cannot take to two per unpooling.
-    is_max = ops.cast(ops.equal(phases, ops.tile(window_max, [1, 1, 1, 4])), pool_input.dtype)
+    is_max = ops.cast(ops.equal(phases, ops.concatenate([window_max] * 4, axis=-1)), pool_input.dtype)
     eq_a, eq_b, eq_c, _ = ops.split(is_max, 4, axis=-1)
     one_a = eq_a
     one_b = eq_b * (1.0 - one_a)

@@ -1,0 +1,198 @@
+"""Run configuration: typed dataclasses with defaults, YAML overrides, ``--set a.b=c`` last.
+
+Unknown keys are errors that name the key and the closest valid one. The resolved config is
+written into the run directory, so every run can be reproduced from its folder.
+"""
+
+import dataclasses
+import difflib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from navseg_keras.cli import UserError
+
+
+class ConfigError(UserError):
+    """A config file or override that does not fit the schema."""
+
+
+@dataclass
+class ModelConfig:
+    name: str = "navseg"  # navseg | enet
+    width: int = 128
+    internal_ratio: int = 4
+    activation: str = "relu"
+    dilated: bool = True  # navseg only
+
+
+@dataclass
+class AugmentSettings:
+    enabled: bool = True
+    scale_min: float = 1.0
+    scale_max: float = 1.5
+    flip: bool = True
+    brightness: float = 0.2
+    contrast: float = 0.25
+    saturation: float = 0.25
+
+
+@dataclass
+class DataConfig:
+    dataset: str = "synthetic"  # KIND:PATH, see navseg_keras.data.sources
+    train_split: str = "train"
+    val_split: str = "val"
+    input_size: str = "512x256"  # WIDTHxHEIGHT, multiples of 8
+    ground_ids: list | None = None  # override the dataset's grouping
+    void_ids: list | None = None
+    skip_bad: bool = False
+    synthetic_train: int = 300
+    synthetic_val: int = 60
+    class_weights: str | list = "none"  # none | enet | [w_not_ground, w_ground]
+    augment: AugmentSettings = field(default_factory=AugmentSettings)
+
+
+@dataclass
+class PruneConfig:
+    enabled: bool = False
+    epoch: int = 0  # prune after this many epochs of training (0: prune the initial model)
+    fraction: float = 0.5
+    stages: list = field(default_factory=lambda: ["stage3"])
+    method: str = "l1"  # l1 | random (the ablation's control)
+
+
+@dataclass
+class TrainConfig:
+    epochs: int = 30
+    batch_size: int = 8
+    learning_rate: float = 1e-3
+    lr_schedule: str = "cosine"  # constant | cosine | poly
+    weight_decay: float = 0.0
+    seed: int = 0
+    run_dir: str = "runs/quickstart"
+    init_from: str | None = None  # .keras model for transfer learning (weights by layer name)
+    tensorboard: bool = True
+    distribution: str = "none"  # none | mirrored | multi_worker
+
+
+@dataclass
+class Config:
+    model: ModelConfig = field(default_factory=ModelConfig)
+    data: DataConfig = field(default_factory=DataConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    prune: PruneConfig = field(default_factory=PruneConfig)
+
+
+def _fields(cls):
+    return {f.name: f for f in dataclasses.fields(cls)}
+
+
+def _unknown_key(key, where, valid):
+    close = difflib.get_close_matches(key, valid, n=1)
+    hint = f"; did you mean {where}{close[0]!r}?" if close else f"; valid keys: {', '.join(sorted(valid))}"
+    return ConfigError(f"unknown config key {where}{key!r}{hint}")
+
+
+def _merge(obj, values, where=""):
+    """Applies a nested dict of overrides onto a dataclass instance, strictly."""
+    if not isinstance(values, dict):
+        raise ConfigError(f"config section {where or 'root'} must be a mapping, got {values!r}")
+    fields = _fields(type(obj))
+    for key, value in values.items():
+        if key not in fields:
+            raise _unknown_key(key, where, list(fields))
+        current = getattr(obj, key)
+        if dataclasses.is_dataclass(current):
+            _merge(current, value, f"{where}{key}.")
+        else:
+            setattr(obj, key, _coerce(current, value, f"{where}{key}"))
+    return obj
+
+
+def _coerce(current, value, key):
+    """Checks an override against the default's type (ints may stand for floats)."""
+    if current is None or value is None:
+        return value
+    if isinstance(current, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"config key {key} expects true or false, got {value!r}")
+        return value
+    if isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if isinstance(current, (int, float)) and not isinstance(value, type(current)):
+        raise ConfigError(f"config key {key} expects a {type(current).__name__}, got {value!r}")
+    return value
+
+
+def parse_override(text):
+    """``a.b=c`` into a nested dict, with ``c`` read as YAML (numbers, lists, booleans)."""
+    key, sep, raw = text.partition("=")
+    if not sep or not key:
+        raise ConfigError(f"--set expects key=value such as train.epochs=5, got {text!r}")
+    value = yaml.safe_load(raw) if raw else ""
+    nested = value
+    for part in reversed(key.split(".")):
+        nested = {part: nested}
+    return nested
+
+
+PACKAGED_CONFIGS = Path(__file__).resolve().parent / "configs"
+
+
+def resolve_config_path(name_or_path):
+    """A config file path, or the name of a packaged config (``quickstart``, ``camvid_navseg``)."""
+    path = Path(name_or_path)
+    if path.exists():
+        return path
+    packaged = PACKAGED_CONFIGS / f"{path.stem}.yaml"
+    if path.parent == Path(".") and packaged.exists():
+        return packaged
+    known = ", ".join(sorted(p.stem for p in PACKAGED_CONFIGS.glob("*.yaml")))
+    raise ConfigError(f"config file not found: {name_or_path} (packaged configs: {known})")
+
+
+def load_config(path=None, overrides=()):
+    """Defaults, then the YAML file at ``path``, then each ``a.b=c`` override."""
+    config = Config()
+    if path is not None:
+        path = Path(path)
+        if not path.exists():
+            raise ConfigError(f"config file not found: {path}")
+        try:
+            values = yaml.safe_load(path.read_text()) or {}
+        except yaml.YAMLError as error:
+            raise ConfigError(f"{path}: not valid YAML ({error})") from None
+        _merge(config, values)
+    for text in overrides:
+        _merge(config, parse_override(text))
+    validate(config)
+    return config
+
+
+def validate(config):
+    if config.model.name not in ("navseg", "enet"):
+        raise ConfigError(f"model.name must be navseg or enet, got {config.model.name!r}")
+    if config.train.epochs <= 0 or config.train.batch_size <= 0:
+        raise ConfigError("train.epochs and train.batch_size must be positive")
+    if config.train.lr_schedule not in ("constant", "cosine", "poly"):
+        raise ConfigError(f"train.lr_schedule must be constant, cosine or poly, got {config.train.lr_schedule!r}")
+    weights = config.data.class_weights
+    if not (weights in ("none", "enet") or (isinstance(weights, list) and len(weights) == 2)):
+        raise ConfigError(f"data.class_weights must be none, enet or two numbers, got {weights!r}")
+    if config.prune.enabled and not 0 < config.prune.fraction < 1:
+        raise ConfigError(f"prune.fraction must be in (0, 1), got {config.prune.fraction}")
+    if config.prune.enabled and config.prune.epoch >= config.train.epochs:
+        raise ConfigError(f"prune.epoch ({config.prune.epoch}) must be below train.epochs "
+                          f"({config.train.epochs}) to leave epochs for fine-tuning")
+    if config.train.distribution not in ("none", "mirrored", "multi_worker"):
+        raise ConfigError(f"train.distribution must be none, mirrored or multi_worker, got "
+                          f"{config.train.distribution!r}")
+
+
+def to_dict(config):
+    return dataclasses.asdict(config)
+
+
+def save_config(config, path):
+    Path(path).write_text(yaml.safe_dump(to_dict(config), sort_keys=False))

@@ -1,0 +1,125 @@
+"""tf.data input pipelines: decode, resize to the model size, augment, batch, prefetch.
+
+Training order and augmentation are functions of ``(seed, epoch, position)`` only: each epoch
+draws its own permutation and every element its own stateless random seed. A resumed run
+therefore sees exactly the batches an uninterrupted run would have seen from that epoch on.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from navseg_keras._backend import tf
+from navseg_keras.data.labels import VOID
+
+AUTOTUNE = tf.data.AUTOTUNE
+
+
+@dataclass(frozen=True)
+class AugmentConfig:
+    """Augmentation applied identically to image and mask (colour jitter to the image only)."""
+
+    enabled: bool = True
+    scale_min: float = 1.0  # random zoom-in, then a random crop back to the model size
+    scale_max: float = 1.5
+    flip: bool = True
+    brightness: float = 0.2
+    contrast: float = 0.25
+    saturation: float = 0.25
+
+
+def _decode_labels(mask_bytes, mask_format, lut):
+    if mask_format == "kitti_rgb":
+        rgb = tf.io.decode_png(mask_bytes, channels=3)
+        red, blue = rgb[..., 0] > 127, rgb[..., 2] > 127
+        labels = tf.where(red & blue, 1, tf.where(red, 0, VOID))
+        return tf.cast(labels, tf.uint8)[..., None]
+    ids = tf.io.decode_png(mask_bytes, channels=1)
+    return tf.gather(lut, tf.cast(ids, tf.int32))
+
+
+def make_loader(split, size):
+    """Returns a function ``(image_path, mask_path) -> (image float32 [0, 1], labels uint8 HxW)``."""
+    lut = tf.constant(split.label_map.lut(), tf.uint8)
+    height, width = size
+
+    def load(image_path, mask_path):
+        image = tf.io.decode_image(tf.io.read_file(image_path), channels=3, expand_animations=False)
+        image = tf.image.resize(tf.image.convert_image_dtype(image, tf.float32), (height, width),
+                                method="bilinear")
+        labels = _decode_labels(tf.io.read_file(mask_path), split.mask_format, lut)
+        labels = tf.image.resize(labels, (height, width), method="nearest")
+        image.set_shape((height, width, 3))
+        return image, tf.reshape(labels, (height, width))
+
+    return load
+
+
+def augment(image, labels, seed, config):
+    """Random scale + crop, horizontal flip, colour jitter; ``seed`` is a stateless [2] seed."""
+    height, width = image.shape[0], image.shape[1]
+    seeds = tf.random.experimental.stateless_split(seed, 6)
+    if config.scale_max > config.scale_min or config.scale_min != 1.0:
+        scale = tf.random.stateless_uniform((), seeds[0], config.scale_min, config.scale_max)
+        new_size = tf.cast(tf.math.ceil(tf.constant([height, width], tf.float32) * scale), tf.int32)
+        big_image = tf.image.resize(image, new_size, method="bilinear")
+        big_labels = tf.image.resize(labels[..., None], new_size, method="nearest")
+        stacked = tf.concat([big_image, tf.cast(big_labels, tf.float32)], axis=-1)
+        stacked = tf.image.stateless_random_crop(stacked, (height, width, 4), seeds[1])
+        image, labels = stacked[..., :3], tf.cast(stacked[..., 3], tf.uint8)
+    if config.flip:
+        flip = tf.random.stateless_uniform((), seeds[2]) < 0.5
+        image = tf.where(flip, image[:, ::-1], image)
+        labels = tf.where(flip, labels[:, ::-1], labels)
+    if config.brightness:
+        image = tf.image.stateless_random_brightness(image, config.brightness, seeds[3])
+    if config.contrast:
+        image = tf.image.stateless_random_contrast(image, 1 - config.contrast, 1 + config.contrast, seeds[4])
+    if config.saturation:
+        image = tf.image.stateless_random_saturation(image, 1 - config.saturation, 1 + config.saturation,
+                                                     seeds[5])
+    return tf.clip_by_value(image, 0.0, 1.0), labels
+
+
+def epoch_order(count, seed, first_epoch, epochs):
+    """Indices of the elements for epochs ``first_epoch .. epochs - 1``, one permutation each."""
+    return np.concatenate([np.random.default_rng([seed, epoch]).permutation(count)
+                           for epoch in range(first_epoch, epochs)]).astype(np.int64)
+
+
+def train_dataset(split, size, batch_size, seed, epochs, first_epoch=0, augment_config=AugmentConfig()):
+    """The training stream for epochs ``first_epoch .. epochs - 1`` (use with steps_per_epoch).
+
+    Each epoch holds ``len(pairs) // batch_size`` full batches (the remainder is dropped, so
+    every step has the same batch size and the stream is the same whatever the resume point).
+    """
+    count = len(split.pairs)
+    steps = count // batch_size
+    if steps == 0:
+        raise ValueError(f"batch_size={batch_size} exceeds the {count} training pairs of split {split.name!r}")
+    order = epoch_order(count, seed, first_epoch, epochs).reshape(epochs - first_epoch, count)
+    order = order[:, : steps * batch_size].reshape(-1)
+    positions = np.arange(first_epoch * steps * batch_size, epochs * steps * batch_size, dtype=np.int64)
+    image_paths = tf.constant([p[0] for p in split.pairs])
+    mask_paths = tf.constant([p[1] for p in split.pairs])
+    load = make_loader(split, size)
+
+    def element(index, position):
+        image, labels = load(tf.gather(image_paths, index), tf.gather(mask_paths, index))
+        if augment_config.enabled:
+            element_seed = tf.stack([tf.constant(seed, tf.int64), position])
+            image, labels = augment(image, labels, element_seed, augment_config)
+        return image, labels
+
+    ds = tf.data.Dataset.from_tensor_slices((order, positions))
+    ds = ds.map(element, num_parallel_calls=AUTOTUNE, deterministic=True)
+    return ds.batch(batch_size, drop_remainder=True).prefetch(AUTOTUNE), steps
+
+
+def eval_dataset(split, size, batch_size, cache=True):
+    """Validation pairs in file order, decoded once and cached in memory."""
+    paths = tf.data.Dataset.from_tensor_slices(([p[0] for p in split.pairs], [p[1] for p in split.pairs]))
+    ds = paths.map(make_loader(split, size), num_parallel_calls=AUTOTUNE, deterministic=True)
+    if cache:
+        ds = ds.cache()
+    return ds.batch(batch_size).prefetch(AUTOTUNE)

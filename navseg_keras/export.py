@@ -1,0 +1,212 @@
+"""Export a ``.keras`` model to TFLite (fp32, fp16, dynamic-range, full int8), verified.
+
+``python -m navseg_keras.export --model M.keras --out DIR --quant fp32,fp16,int8
+[--calib-data camvid:PATH --calib-n 200] [--verify-data camvid:PATH --verify-split val]
+[--io-type uint8|int8|float]`` writes one ``.tflite`` per quantization and ``export_report.json``
+and ``.md`` beside them: builtin-op check, XNNPACK delegation, and the agreement of every file
+with the Keras model on validation images (argmax pixel agreement, ground IoU of each).
+"""
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from navseg_keras.cli import UserError, run_main
+
+QUANTIZATIONS = ("fp32", "fp16", "dynamic", "int8")
+IO_TYPES = ("uint8", "int8", "float")
+
+
+class ExportError(UserError):
+    """A model that cannot be exported as asked."""
+
+
+def _frozen_function(model):
+    """A batch-1, fixed-shape, frozen inference function (weights as constants, BN foldable).
+
+    Converting an unfrozen concrete function keeps the weights as variables: ~1,700 ops, batch
+    norm not folded, and int8 calibration fails with ``variable != nullptr``.
+    """
+    from tensorflow.python.framework.convert_to_constants import convert_variables_to_constants_v2
+
+    from navseg_keras._backend import tf
+
+    height, width, channels = model.input_shape[1:]
+
+    @tf.function(input_signature=[tf.TensorSpec((1, height, width, channels), tf.float32, name="image")])
+    def serve(image):
+        return model(image, training=False)
+
+    return convert_variables_to_constants_v2(serve.get_concrete_function())
+
+
+def builtin_op_problems(tflite_bytes):
+    """Names of custom and Flex ops in a TFLite flatbuffer (empty when all ops are builtins)."""
+    from tensorflow.lite.python import schema_py_generated as schema
+
+    model = schema.Model.GetRootAsModel(tflite_bytes, 0)
+    custom = schema.BuiltinOperator.CUSTOM
+    problems = []
+    for i in range(model.OperatorCodesLength()):
+        code = model.OperatorCodes(i)
+        builtin = max(code.BuiltinCode(), code.DeprecatedBuiltinCode())
+        if builtin == custom:
+            problems.append(code.CustomCode().decode())
+    return problems
+
+
+def convert(model, quant, calibration_images=None, io_type="uint8"):
+    """Converts a Keras model to TFLite bytes with only builtin ops; raises naming any other op."""
+    from navseg_keras._backend import silenced_stderr, tf
+
+    if quant not in QUANTIZATIONS:
+        raise ExportError(f"unknown quantization {quant!r}; use {', '.join(QUANTIZATIONS)}")
+    converter = tf.lite.TFLiteConverter.from_concrete_functions([_frozen_function(model)])
+    converter.target_spec.supported_ops = [tf.lite.OpsSet.TFLITE_BUILTINS]
+    if quant == "fp16":
+        converter.optimizations = [tf.lite.Optimize.DEFAULT]
+        converter.target_spec.supported_types = [tf.float16]
+    elif quant == "dynamic":
+        converter.optimizations = [tf.lite.Optimize.DEFAULT]
+    elif quant == "int8":
+        if calibration_images is None or len(calibration_images) == 0:
+            raise ExportError("int8 export needs calibration images (--calib-data)")
+        if io_type not in IO_TYPES:
+            raise ExportError(f"--io-type must be one of {', '.join(IO_TYPES)}, got {io_type!r}")
+        converter.optimizations = [tf.lite.Optimize.DEFAULT]
+        converter.target_spec.supported_ops = [tf.lite.OpsSet.TFLITE_BUILTINS_INT8]
+        converter.representative_dataset = lambda: ([image[None].astype(np.float32)] for image in calibration_images)
+        types = {"uint8": tf.uint8, "int8": tf.int8, "float": tf.float32}
+        converter.inference_input_type = types[io_type]
+        converter.inference_output_type = types[io_type]
+    try:
+        with silenced_stderr():
+            data = converter.convert()
+    except Exception as error:  # the converter raises ConverterError with the unsupported ops
+        message = str(error)
+        ops = sorted({line.split("tf.")[1].split()[0].rstrip(",;{") for line in message.splitlines()
+                      if "tf." in line and ("not supported" in message or "Flex" in message)
+                      and len(line.split("tf.")) > 1})
+        named = f" (ops: {', '.join(ops)})" if ops else ""
+        raise ExportError(f"model {model.name} cannot be converted to builtin TFLite ops{named}: "
+                          f"{message.splitlines()[0][:300]}") from None
+    problems = builtin_op_problems(data)
+    if problems:
+        raise ExportError(f"model {model.name} converts only with non-builtin ops: {', '.join(problems)}; "
+                          "replace them (LiteRT ships no Flex delegate)")
+    return data
+
+
+def load_images(spec, split_name, size, count, seed=0):
+    """Up to ``count`` (images float [0,1], labels) from a dataset split, evenly spaced."""
+    from navseg_keras.data.pipeline import eval_dataset
+    from navseg_keras.data.sources import find_split, validate_split
+
+    split = find_split(spec, split_name, synthetic_count=count, synthetic_size=size, synthetic_seed=seed)
+    if len(split.pairs) > count:
+        picks = np.linspace(0, len(split.pairs) - 1, count).round().astype(int)
+        split.pairs = [split.pairs[i] for i in picks]
+    split = validate_split(split, skip_bad=True)
+    images, labels = [], []
+    for batch_images, batch_labels in eval_dataset(split, size, 8, cache=False).as_numpy_iterator():
+        images.extend(batch_images)
+        labels.extend(batch_labels)
+    return np.stack(images), np.stack(labels)
+
+
+def verify(tflite_path, model, images, labels, num_threads=2):
+    """Agreement of a .tflite file with the Keras model on ``images`` (argmax pixels, IoU)."""
+    from navseg_keras.metrics import confusion_matrix, scores
+    from navseg_keras.runtime import SegmentationRuntime
+
+    runtime = SegmentationRuntime(tflite_path, num_threads=num_threads)
+    keras_labels = np.concatenate([np.asarray(model(images[i:i + 8], training=False)).argmax(-1)
+                                   for i in range(0, len(images), 8)])
+    tflite_labels = runtime.predict_labels_float(images)
+    keep = labels != 255
+    return {
+        "images": int(len(images)),
+        "pixel_agreement": float(np.mean(keras_labels == tflite_labels)),
+        "ground_iou_keras": float(scores(confusion_matrix(labels, keras_labels))["ground_iou"]) if keep.any() else None,
+        "ground_iou_tflite": float(scores(confusion_matrix(labels, tflite_labels))["ground_iou"]) if keep.any() else None,
+    }
+
+
+def export_model(model_path, out_dir, quants=("fp32", "int8"), calib_spec="synthetic", calib_n=200,
+                 verify_spec=None, verify_split="val", verify_n=50, io_type="uint8"):
+    """Exports and verifies every quantization; returns the report dict."""
+    from navseg_keras.io import load_keras_model
+    from navseg_keras.runtime import delegation_report
+
+    model = load_keras_model(model_path, compile=False)
+    size = tuple(model.input_shape[1:3])
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    calib = None
+    if "int8" in quants:
+        calib, _ = load_images(calib_spec, "train", size, calib_n)
+    verify_images, verify_labels = load_images(verify_spec or calib_spec, verify_split, size, verify_n)
+    report = {"model": str(model_path), "input_size": f"{size[1]}x{size[0]}", "calibration":
+              {"data": calib_spec, "images": 0 if calib is None else int(len(calib))},
+              "verification": {"data": verify_spec or calib_spec, "split": verify_split}, "files": {}}
+    for quant in quants:
+        data = convert(model, quant, calib, io_type)
+        path = out_dir / f"{Path(model_path).stem}_{quant}.tflite"
+        path.write_bytes(data)
+        entry = {"path": str(path), "size_kb": round(len(data) / 1024, 1), "builtin_ops_only": True,
+                 "xnnpack": delegation_report(path)}
+        entry.update(verify(path, model, verify_images, verify_labels))
+        report["files"][quant] = entry
+        print(f"{quant:>8}: {path} {entry['size_kb']} KiB, agreement {entry['pixel_agreement']:.5f}, "
+              f"XNNPACK takes {entry['xnnpack']['delegated']}/{entry['xnnpack']['nodes']} nodes")
+    (out_dir / "export_report.json").write_text(json.dumps(report, indent=2))
+    (out_dir / "export_report.md").write_text(format_markdown(report))
+    return report
+
+
+def format_markdown(report):
+    lines = [f"# Export of {report['model']}", "",
+             f"Input {report['input_size']}; calibration: {report['calibration']['images']} images of "
+             f"`{report['calibration']['data']}`; verification: `{report['verification']['data']}` "
+             f"split {report['verification']['split']}.", "",
+             "| quant | size KiB | pixel agreement | ground IoU keras | ground IoU tflite | XNNPACK nodes | not delegated |",
+             "|---|---|---|---|---|---|---|"]
+    for quant, e in report["files"].items():
+        x = e["xnnpack"]
+        iou_k = "n/a" if e["ground_iou_keras"] is None else f"{e['ground_iou_keras']:.4f}"
+        iou_t = "n/a" if e["ground_iou_tflite"] is None else f"{e['ground_iou_tflite']:.4f}"
+        lines.append(f"| {quant} | {e['size_kb']} | {e['pixel_agreement']:.5f} | {iou_k} | {iou_t} | "
+                     f"{x['delegated']}/{x['nodes']} | {', '.join(x['not_delegated_ops']) or 'none'} |")
+    return "\n".join(lines) + "\n"
+
+
+def _main(argv):
+    parser = argparse.ArgumentParser(prog="python -m navseg_keras.export", description=__doc__.splitlines()[0])
+    parser.add_argument("--model", required=True, help=".keras model")
+    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--quant", default="fp32,int8", help=f"comma-separated: {', '.join(QUANTIZATIONS)}")
+    parser.add_argument("--calib-data", default="synthetic", help="dataset spec for int8 calibration (train split)")
+    parser.add_argument("--calib-n", type=int, default=200)
+    parser.add_argument("--verify-data", help="dataset spec for verification (default: the calibration data)")
+    parser.add_argument("--verify-split", default="val")
+    parser.add_argument("--verify-n", type=int, default=50)
+    parser.add_argument("--io-type", default="uint8", choices=IO_TYPES, help="int8 model input/output type")
+    args = parser.parse_args(argv)
+    quants = [q.strip() for q in args.quant.split(",") if q.strip()]
+    for q in quants:
+        if q not in QUANTIZATIONS:
+            raise ExportError(f"--quant {q}: unknown; use {', '.join(QUANTIZATIONS)}")
+    report = export_model(args.model, args.out, quants, args.calib_data, args.calib_n, args.verify_data,
+                          args.verify_split, args.verify_n, args.io_type)
+    print(format_markdown(report))
+    return 0
+
+
+def main(argv=None) -> int:
+    return run_main(_main, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

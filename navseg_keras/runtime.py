@@ -1,0 +1,212 @@
+"""Run an exported ``.tflite`` model with LiteRT, numpy and OpenCV only (no TensorFlow).
+
+This is the embedded path: it starts in a fraction of a second and needs only the
+``ai-edge-litert`` wheel. Importing this module never imports TensorFlow or Keras.
+
+Example:
+    >>> runtime = SegmentationRuntime("navseg_int8.tflite", num_threads=2)
+    >>> result = runtime.predict(frame_rgb)          # any size, uint8 RGB
+    >>> result.mask.shape == frame_rgb.shape[:2]     # 1 = ground, at the frame's size
+    True
+"""
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+TFLITE_MAGIC = b"TFL3"
+
+
+class RuntimeModelError(Exception):
+    """A .tflite file that is missing, corrupt or not a segmentation model of the expected shape."""
+
+
+@dataclass
+class Prediction:
+    """One frame's result: ``mask`` (uint8, 1 = ground) and ``ground_probability`` (float32)."""
+
+    mask: np.ndarray
+    ground_probability: np.ndarray
+
+
+def _interpreter_class():
+    from ai_edge_litert.interpreter import Interpreter
+
+    return Interpreter
+
+
+def check_tflite_file(path):
+    """Raises :class:`RuntimeModelError` unless ``path`` looks like a TFLite flatbuffer."""
+    path = Path(path)
+    if not path.exists():
+        raise RuntimeModelError(f"model file not found: {path}")
+    with open(path, "rb") as handle:
+        head = handle.read(8)
+    if len(head) < 8 or head[4:8] != TFLITE_MAGIC:
+        raise RuntimeModelError(f"{path} is not a TFLite model (no TFL3 identifier; truncated, corrupt or "
+                                "another format)")
+    return path
+
+
+def _quiet_stderr():
+    from contextlib import contextmanager
+
+    @contextmanager
+    def silenced():  # LiteRT prints "Created TensorFlow Lite XNNPACK delegate" from C++
+        try:
+            saved = os.dup(2)
+        except OSError:
+            yield
+            return
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            os.close(devnull)
+
+    return silenced()
+
+
+class SegmentationRuntime:
+    """A ``.tflite`` segmentation model with its pre- and post-processing.
+
+    Args:
+        model_path: the ``.tflite`` file; input ``(1, H, W, 3)`` float32 in [0, 1], uint8 or
+            int8 (quantized); output ``(1, H, W, classes)`` logits, float or quantized.
+        num_threads: CPU threads for LiteRT/XNNPACK.
+
+    Raises:
+        RuntimeModelError: for a missing, corrupt or wrongly shaped model, naming the file.
+    """
+
+    def __init__(self, model_path, num_threads=2):
+        self.path = check_tflite_file(model_path)
+        try:
+            with _quiet_stderr():
+                self.interpreter = _interpreter_class()(model_path=str(self.path), num_threads=num_threads)
+                self.interpreter.allocate_tensors()
+        except (ValueError, RuntimeError) as error:
+            raise RuntimeModelError(f"{self.path} could not be loaded by LiteRT: "
+                                    f"{str(error).splitlines()[0]}") from None
+        inputs, outputs = self.interpreter.get_input_details(), self.interpreter.get_output_details()
+        if len(inputs) != 1 or len(outputs) != 1:
+            raise RuntimeModelError(f"{self.path}: expected one input and one output, found "
+                                    f"{len(inputs)} and {len(outputs)}")
+        self.input, self.output = inputs[0], outputs[0]
+        shape = tuple(self.input["shape"])
+        if len(shape) != 4 or shape[0] != 1 or shape[3] != 3:
+            raise RuntimeModelError(f"{self.path}: input shape {shape} is not (1, H, W, 3)")
+        out_shape = tuple(self.output["shape"])
+        if len(out_shape) != 4 or out_shape[1:3] != shape[1:3] or out_shape[3] < 2:
+            raise RuntimeModelError(f"{self.path}: output shape {out_shape} is not (1, {shape[1]}, {shape[2]}, classes)")
+        self.input_size = (int(shape[1]), int(shape[2]))
+        self.num_classes = int(out_shape[3])
+
+    @property
+    def input_dtype(self):
+        return np.dtype(self.input["dtype"])
+
+    def _to_input(self, images01):
+        """Float images in [0, 1] (N=1) to the model's input type."""
+        dtype = self.input_dtype
+        if dtype == np.float32:
+            return images01.astype(np.float32)
+        scale, zero_point = self.input["quantization"]
+        info = np.iinfo(dtype)
+        return np.clip(np.round(images01 / scale + zero_point), info.min, info.max).astype(dtype)
+
+    def logits(self, images01):
+        """Logits (float32, dequantized) for a ``(1, H, W, 3)`` float batch in [0, 1]."""
+        self.interpreter.set_tensor(self.input["index"], self._to_input(images01))
+        self.interpreter.invoke()
+        raw = self.interpreter.get_tensor(self.output["index"])
+        if np.dtype(self.output["dtype"]) == np.float32:
+            return raw
+        scale, zero_point = self.output["quantization"]
+        return (raw.astype(np.float32) - zero_point) * scale
+
+    def preprocess(self, frame_rgb):
+        """An RGB uint8 frame of any size to a ``(1, H, W, 3)`` float batch in [0, 1]."""
+        frame = np.asarray(frame_rgb)
+        if frame.ndim != 3 or frame.shape[2] != 3:
+            raise ValueError(f"expected an RGB frame (H, W, 3), got shape {frame.shape}")
+        height, width = self.input_size
+        if frame.shape[:2] != (height, width):
+            frame = cv2.resize(frame, (width, height), interpolation=cv2.INTER_LINEAR)
+        return (frame.astype(np.float32) / 255.0)[None]
+
+    def predict(self, frame_rgb, output_size="frame"):
+        """Ground mask and probability for one RGB frame.
+
+        Args:
+            frame_rgb: uint8 RGB image, any size.
+            output_size: ``"frame"`` (the frame's size) or ``"model"`` (the model's input size).
+        """
+        probability = ground_probability(self.logits(self.preprocess(frame_rgb))[0])
+        if output_size == "frame" and probability.shape != frame_rgb.shape[:2]:
+            probability = cv2.resize(probability, (frame_rgb.shape[1], frame_rgb.shape[0]),
+                                     interpolation=cv2.INTER_LINEAR)
+        return Prediction((probability > 0.5).astype(np.uint8), probability)
+
+    def predict_labels_float(self, images01):
+        """Argmax labels for a batch of float images at the model size (used by evaluate)."""
+        return np.stack([self.logits(image[None])[0].argmax(-1) for image in images01])
+
+
+def ground_probability(logits):
+    """Softmax probability of class 1 (ground) from ``(H, W, classes)`` logits."""
+    logits = logits.astype(np.float32)
+    if logits.shape[-1] == 2:
+        return 1.0 / (1.0 + np.exp(logits[..., 0] - logits[..., 1]))
+    shifted = np.exp(logits - logits.max(-1, keepdims=True))
+    return shifted[..., 1] / shifted.sum(-1)
+
+
+def ops_in_model(interpreter):
+    return [op["op_name"] for op in interpreter._get_ops_details()]
+
+
+def delegation_report(model_path, num_threads=1):
+    """How much of the graph XNNPACK takes: ``{"nodes", "delegated", "not_delegated", "partitions"}``.
+
+    LiteRT lists the original nodes followed by one DELEGATE node per partition. A node runs
+    outside the delegate when one of its outputs is materialized for a consumer that is not in
+    the same partition: a DELEGATE input, a graph output, or a non-delegated node.
+    """
+    with _quiet_stderr():
+        interpreter = _interpreter_class()(model_path=str(check_tflite_file(model_path)),
+                                           num_threads=num_threads)
+        interpreter.allocate_tensors()
+    details = interpreter._get_ops_details()
+    delegates = [op for op in details if op["op_name"] == "DELEGATE"]
+    nodes = [op for op in details if op["op_name"] != "DELEGATE"]
+    delegate_inputs = {int(t) for op in delegates for t in op["inputs"]}
+    delegate_outputs = {int(t) for op in delegates for t in op["outputs"]}
+    graph_outputs = {int(d["index"]) for d in interpreter.get_output_details()}
+    consumers = {}
+    for op in nodes:
+        for t in op["inputs"]:
+            consumers.setdefault(int(t), []).append(op["index"])
+    outside = set()
+    changed = True
+    while changed:
+        changed = False
+        for op in nodes:
+            if op["index"] in outside:
+                continue
+            for t in map(int, op["outputs"]):
+                if t in delegate_outputs:
+                    continue
+                if t in delegate_inputs or t in graph_outputs or any(c in outside for c in consumers.get(t, [])):
+                    outside.add(op["index"])
+                    changed = True
+                    break
+    kinds = sorted({op["op_name"] for op in nodes if op["index"] in outside})
+    return {"nodes": len(nodes), "delegated": len(nodes) - len(outside), "not_delegated": len(outside),
+            "not_delegated_ops": kinds, "partitions": len(delegates)}

@@ -1,0 +1,64 @@
+"""Small datasets written in each supported layout, for the tests."""
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from navseg_keras.data.synthetic import generate_scene
+
+
+def write_png(path, array):
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if array.ndim == 3 and array.shape[2] == 3:
+        array = cv2.cvtColor(array, cv2.COLOR_RGB2BGR)
+    assert cv2.imwrite(str(path), array)
+    return path
+
+
+def scene(i, height=64, width=128):
+    return generate_scene(1000 + i, height, width)
+
+
+def folder_dataset(root, count=6, height=64, width=128, splits=("train", "val"), binary255=True):
+    for split in splits:
+        for i in range(count):
+            image, mask = scene(i + (100 if split == "val" else 0), height, width)
+            write_png(Path(root) / split / "images" / f"f{i:03d}.png", image)
+            write_png(Path(root) / split / "masks" / f"f{i:03d}.png", mask * (255 if binary255 else 1))
+    return Path(root)
+
+
+def camvid_dataset(root, count=4, height=48, width=64):
+    """CamVid SegNet layout: split/ and splitannot/ with label ids 0-11."""
+    rng = np.random.default_rng(0)
+    for split in ("train", "val"):
+        for i in range(count):
+            image, _ = scene(i, height, width)
+            ids = rng.integers(0, 12, (height, width)).astype(np.uint8)
+            write_png(Path(root) / split / f"0001TP_{i:06d}.png", image)
+            write_png(Path(root) / f"{split}annot" / f"0001TP_{i:06d}.png", ids)
+    return Path(root)
+
+
+def cityscapes_dataset(root, height=32, width=64):
+    rng = np.random.default_rng(1)
+    ids = rng.integers(0, 34, (height, width)).astype(np.uint8)
+    image, _ = scene(0, height, width)
+    stem = "aachen_000000_000019"
+    write_png(Path(root) / "leftImg8bit" / "train" / "aachen" / f"{stem}_leftImg8bit.png", image)
+    write_png(Path(root) / "gtFine" / "train" / "aachen" / f"{stem}_gtFine_labelIds.png", ids)
+    return Path(root), ids
+
+
+def kitti_dataset(root, height=32, width=64):
+    image, mask = scene(0, height, width)
+    colours = np.zeros((height, width, 3), np.uint8)
+    colours[mask == 1] = (255, 0, 255)
+    colours[mask == 0] = (255, 0, 0)
+    colours[:4] = 0  # an unlabelled band
+    write_png(Path(root) / "training" / "image_2" / "um_000000.png", image)
+    write_png(Path(root) / "training" / "gt_image_2" / "um_road_000000.png", colours)
+    write_png(Path(root) / "training" / "gt_image_2" / "um_lane_000000.png", colours)
+    return Path(root), mask

@@ -1,0 +1,42 @@
+"""Config: defaults, YAML overrides, strict keys, --set last."""
+
+import pytest
+
+from navseg_keras.config import ConfigError, load_config, parse_override, resolve_config_path, save_config
+
+
+def test_yaml_then_set_overrides(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text("train:\n  epochs: 4\n  learning_rate: 0.01\nmodel:\n  width: 64\n")
+    config = load_config(path, ["train.epochs=7", "data.augment.flip=false", "data.ground_ids=[3, 4]"])
+    assert config.train.epochs == 7 and config.train.learning_rate == 0.01
+    assert config.model.width == 64 and config.data.augment.flip is False
+    assert config.data.ground_ids == [3, 4]
+    save_config(config, tmp_path / "resolved.yaml")
+    assert load_config(tmp_path / "resolved.yaml").train.epochs == 7
+
+
+def test_unknown_key_names_the_closest_valid_one(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text("train:\n  epochz: 4\n")
+    with pytest.raises(ConfigError, match=r"unknown config key train\.'epochz'; did you mean train\.'epochs'"):
+        load_config(path)
+    with pytest.raises(ConfigError, match="did you mean 'model'"):
+        load_config(None, ["modle.width=3"])
+
+
+def test_type_errors_and_bad_values():
+    with pytest.raises(ConfigError, match="train.epochs expects a int"):
+        load_config(None, ["train.epochs=many"])
+    with pytest.raises(ConfigError, match="lr_schedule"):
+        load_config(None, ["train.lr_schedule=step"])
+    with pytest.raises(ConfigError, match="key=value"):
+        parse_override("train.epochs")
+
+
+def test_packaged_configs_resolve_and_load():
+    for name in ("quickstart", "camvid_navseg", "camvid_enet", "cityscapes_navseg", "kitti_road_navseg",
+                 "camvid_navseg_prune"):
+        load_config(resolve_config_path(name))
+    with pytest.raises(ConfigError, match="packaged configs"):
+        resolve_config_path("nope")

@@ -1,0 +1,124 @@
+"""TFLite export (builtin ops only), verification, the TensorFlow-free runtime, bad files."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import REPO
+
+from navseg_keras._backend import keras, tf
+from navseg_keras.export import ExportError, builtin_op_problems, convert, export_model
+from navseg_keras.models import build_enet, build_navseg
+from navseg_keras.runtime import RuntimeModelError, SegmentationRuntime, delegation_report
+
+SIZE = (64, 128)
+
+
+@pytest.fixture(scope="module")
+def small_model(tmp_path_factory):
+    model = build_navseg((*SIZE, 3), width=64)
+    # Give batch norm non-trivial statistics so that the check is not on an identity network.
+    rng = np.random.default_rng(0)
+    for weight in model.weights:
+        if "moving_variance" in weight.path:
+            weight.assign(rng.uniform(0.5, 2.0, weight.shape))
+        elif "moving_mean" in weight.path:
+            weight.assign(rng.normal(0, 0.1, weight.shape))
+    path = tmp_path_factory.mktemp("m") / "small.keras"
+    model.save(path)
+    return path
+
+
+def test_export_every_quantization_and_verify(small_model, tmp_path):
+    report = export_model(small_model, tmp_path, ("fp32", "fp16", "dynamic", "int8"), calib_spec=
+                          f"synthetic:{tmp_path / 'syn'}", calib_n=8, verify_n=6)
+    files = report["files"]
+    assert set(files) == {"fp32", "fp16", "dynamic", "int8"}
+    assert files["fp32"]["pixel_agreement"] >= 0.9999
+    assert files["fp16"]["pixel_agreement"] >= 0.999
+    # Weights shrink 4x; per-channel scales and tensor names are a fixed overhead on a tiny model.
+    assert files["int8"]["size_kb"] < 0.75 * files["fp32"]["size_kb"]
+    # XNNPACK takes everything but the unpooling comparisons (EQUAL + CAST, twice).
+    xnn = files["fp32"]["xnnpack"]
+    assert xnn["not_delegated"] <= 4 and set(xnn["not_delegated_ops"]) <= {"EQUAL", "CAST"}
+    assert (tmp_path / "export_report.md").exists() and (tmp_path / "export_report.json").exists()
+    runtime = SegmentationRuntime(files["int8"]["path"])
+    assert runtime.input_dtype == np.uint8 and runtime.input_size == SIZE
+
+
+def test_fp32_tflite_matches_keras_logits(small_model, tmp_path):
+    model = keras.saving.load_model(small_model)
+    path = tmp_path / "m.tflite"
+    path.write_bytes(convert(model, "fp32"))
+    image = np.random.default_rng(1).uniform(size=(1, *SIZE, 3)).astype(np.float32)
+    runtime = SegmentationRuntime(path)
+    np.testing.assert_allclose(runtime.logits(image), model(image, training=False), atol=1e-4)
+    ops = {op["op_name"] for op in runtime.interpreter._get_ops_details()}
+    assert "TILE" not in ops and "BATCH_NORMALIZATION" not in ops  # BN folded, no UpSampling2D
+
+
+def test_enet_exports_with_builtins_only(tmp_path):
+    data = convert(build_enet((*SIZE, 3)), "fp32")
+    assert builtin_op_problems(data) == []
+
+
+def test_non_builtin_op_is_refused_by_name():
+    class ArgmaxPool(keras.layers.Layer):
+        def call(self, x):
+            pooled, argmax = tf.nn.max_pool_with_argmax(x, 2, 2, "VALID")
+            return pooled + tf.cast(argmax, x.dtype) * 0.0
+
+    inputs = keras.Input((8, 8, 3))
+    model = keras.Model(inputs, ArgmaxPool()(inputs))
+    with pytest.raises(ExportError, match="MaxPoolWithArgmax"):
+        convert(model, "fp32")
+
+
+def test_int8_needs_calibration_images():
+    with pytest.raises(ExportError, match="calibration"):
+        convert(build_navseg((*SIZE, 3), width=64), "int8")
+
+
+def test_runtime_predicts_at_frame_size(small_model, tmp_path):
+    path = tmp_path / "m.tflite"
+    path.write_bytes(convert(keras.saving.load_model(small_model), "fp32"))
+    frame = np.random.default_rng(2).integers(0, 255, (90, 160, 3), dtype=np.uint8)
+    result = SegmentationRuntime(path).predict(frame)
+    assert result.mask.shape == (90, 160) and result.mask.dtype == np.uint8
+    assert np.all((0 <= result.ground_probability) & (result.ground_probability <= 1))
+
+
+def test_runtime_rejects_corrupt_and_wrong_shape_files(tmp_path):
+    bad = tmp_path / "bad.tflite"
+    bad.write_bytes(b"not a model at all")
+    with pytest.raises(RuntimeModelError, match="not a TFLite model"):
+        SegmentationRuntime(bad)
+    with pytest.raises(RuntimeModelError, match="not found"):
+        SegmentationRuntime(tmp_path / "missing.tflite")
+    inputs = keras.Input((8, 8, 3))
+    classifier = keras.Model(inputs, keras.layers.Dense(4)(keras.layers.Flatten()(inputs)))
+    path = tmp_path / "classifier.tflite"
+    path.write_bytes(convert(classifier, "fp32"))
+    with pytest.raises(RuntimeModelError, match="output shape"):
+        SegmentationRuntime(path)
+    truncated = tmp_path / "truncated.tflite"
+    truncated.write_bytes(path.read_bytes()[:200])
+    with pytest.raises(RuntimeModelError, match="truncated"):
+        SegmentationRuntime(truncated)
+
+
+def test_delegation_report_counts_nodes(small_model, tmp_path):
+    path = tmp_path / "m.tflite"
+    path.write_bytes(convert(keras.saving.load_model(small_model), "fp32"))
+    report = delegation_report(path)
+    assert report["nodes"] > 50 and report["delegated"] + report["not_delegated"] == report["nodes"]
+    assert report["partitions"] >= 1
+
+
+def test_runtime_imports_without_tensorflow():
+    code = ("import sys, navseg_keras.runtime, navseg_keras.viz; "
+            "bad = [m for m in ('tensorflow', 'keras') if m in sys.modules]; "
+            "print(bad); sys.exit(1 if bad else 0)")
+    result = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr

@@ -1,0 +1,111 @@
+"""The training entry point end to end: run files, resume after SIGKILL, transfer, errors."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+from conftest import REPO
+
+from navseg_keras.train import main
+
+TINY = ["model.width=64", "data.input_size=128x64", "data.synthetic_train=16", "data.synthetic_val=8",
+        "train.batch_size=4", "train.tensorboard=false"]
+
+
+def _args(run_dir, cache, *extra):
+    sets = [*TINY, f"train.run_dir={run_dir}", f"data.dataset=synthetic:{cache}", *extra]
+    return [arg for s in sets for arg in ("--set", s)]
+
+
+def _csv_epochs(path):
+    with open(path, newline="") as handle:
+        return [int(row["epoch"]) for row in csv.DictReader(handle)]
+
+
+def test_training_writes_the_run_folder(tmp_path):
+    run = tmp_path / "run"
+    assert main(_args(run, tmp_path / "cache", "train.epochs=2")) == 0
+    for name in ("config.yaml", "best.keras", "last.keras", "log.csv", "metrics.json", "state.json"):
+        assert (run / name).exists(), name
+    metrics = json.loads((run / "metrics.json").read_text())
+    assert set(metrics["val"]) >= {"recall", "precision", "accuracy", "ground_iou", "mean_iou"}
+    assert metrics["epochs"] == 2 and _csv_epochs(run / "log.csv") == [0, 1]
+    # Running the finished command again trains nothing and keeps the log.
+    assert main(_args(run, tmp_path / "cache", "train.epochs=2")) == 0
+    assert _csv_epochs(run / "log.csv") == [0, 1]
+    # Extending the epochs continues the same run.
+    assert main(_args(run, tmp_path / "cache", "train.epochs=3")) == 0
+    assert _csv_epochs(run / "log.csv") == [0, 1, 2]
+
+
+def test_resume_after_sigkill(tmp_path):
+    run, cache = tmp_path / "run", tmp_path / "cache"
+    command = [sys.executable, "-m", "navseg_keras.train", *_args(run, cache, "train.epochs=6")]
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    process = subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL)
+    deadline = time.time() + 240
+    while time.time() < deadline:
+        state = run / "state.json"
+        if state.exists() and json.loads(state.read_text())["epoch"] >= 2:
+            break
+        time.sleep(0.2)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    killed_at = json.loads((run / "state.json").read_text())["epoch"]
+    assert 2 <= killed_at < 6, "the run must be killed mid-training"
+    result = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert f"resuming {run} after epoch {killed_at}" in result.stdout
+    assert _csv_epochs(run / "log.csv") == list(range(6))
+
+
+def test_transfer_learning_reports_mismatches(tmp_path):
+    from navseg_keras.models import build_navseg
+    from navseg_keras.train import transfer_weights
+
+    source = build_navseg((64, 128, 3), width=64, num_classes=3)
+    source.save(tmp_path / "source.keras")
+    target = build_navseg((64, 128, 3), width=64)
+    copied, mismatched, missing = transfer_weights(target, tmp_path / "source.keras")
+    assert mismatched == ["fullconv"] and not missing
+    assert "stage3_block05" in copied
+    np.testing.assert_array_equal(target.get_layer("stage3_block05").get_weights()[0],
+                                  source.get_layer("stage3_block05").get_weights()[0])
+
+
+def test_nan_epoch_keeps_the_last_good_checkpoint(tmp_path):
+    from navseg_keras.models import build_navseg
+    from navseg_keras.train import make_run_state_callback
+
+    model = build_navseg((64, 128, 3), width=64)
+    callback = make_run_state_callback(tmp_path, "train", None)
+    callback.set_model(model)
+    callback.on_epoch_end(0, {"loss": 0.5, "val_ground_iou": 0.4})
+    before = (tmp_path / "last.keras").stat().st_mtime_ns
+    callback.on_epoch_end(1, {"loss": float("nan"), "val_ground_iou": 0.0})
+    assert model.stop_training and callback.nan_epoch == 1
+    assert (tmp_path / "last.keras").stat().st_mtime_ns == before
+    assert json.loads((tmp_path / "state.json").read_text())["epoch"] == 1
+
+
+def test_user_errors_are_one_line(tmp_path, capsys):
+    assert main(["--set", "train.epochz=3"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "did you mean train.'epochs'" in err
+    assert main(["--config", str(tmp_path / "missing.yaml")]) == 2
+    assert "config file not found" in capsys.readouterr().err
+    assert main(_args(tmp_path / "r", tmp_path / "c", "data.dataset=camvid:/nonexistent")) == 2
+    assert "not found: /nonexistent" in capsys.readouterr().err
+
+
+def test_unwritable_run_dir_is_reported_before_training(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(_args(blocker / "run", tmp_path / "c", "train.epochs=1")) == 2
+    assert "cannot be written" in capsys.readouterr().err
