@@ -301,6 +301,12 @@ def final_metrics(run_dir, data, config, seconds):
                "epochs": state.get("epoch"), "train_seconds_this_call": round(seconds, 1),
                "val": report["scores"], "complexity": complexity(best).as_dict()}
     _write_json(Path(run_dir) / "metrics.json", payload)
+    prune_report = Path(run_dir) / "prune_report.json"
+    if prune_report.exists():
+        pruned = json.loads(prune_report.read_text())
+        pruned["after_finetune"] = {"complexity": payload["complexity"], "val": payload["val"],
+                                    "file_kb": round((Path(run_dir) / "best.keras").stat().st_size / 1024, 1)}
+        _write_json(prune_report, pruned)
     return payload
 
 
