@@ -59,4 +59,15 @@ def _import_quietly():
 tf, keras = _import_quietly()
 silenced_stderr = _stderr_silenced
 
-__all__ = ["tf", "keras", "silenced_stderr"]
+
+def set_tf_threads(threads):
+    """Sets TensorFlow's intra-op threads; returns False once TF has started (it can then not change)."""
+    try:
+        tf.config.threading.set_intra_op_parallelism_threads(threads)
+        tf.config.threading.set_inter_op_parallelism_threads(1)
+        return True
+    except RuntimeError:
+        return False
+
+
+__all__ = ["tf", "keras", "silenced_stderr", "set_tf_threads"]

@@ -1,0 +1,86 @@
+"""ENet fp32 against navseg-64 fp32 and int8 on LiteRT, side by side, and the machine's matmul rate.
+
+    python bench/latency.py [--runs 100] [--threads 1,2] [--size 512x256] [--models DIR]
+
+Without --models it builds the three models with random weights (latency does not depend on
+the weights' values) and calibrates int8 on synthetic scenes; with --models it takes
+``enet_fp32.tflite``, ``navseg64_fp32.tflite`` and ``navseg64_int8.tflite`` from DIR (e.g. the
+trained models in saved_models/). Prints the profile table and the ratios the project targets:
+navseg-64 fp32 / ENet fp32 <= 0.45, navseg-64 int8 / ENet fp32 <= 0.30, and navseg-64 fp32's
+achieved GFLOP/s (2 x MACs / latency) against numpy's fp32 matmul GFLOP/s on the same threads.
+"""
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+
+def matmul_gflops(threads, n=1024, repeats=20):
+    """numpy float32 matmul throughput with ``threads`` BLAS threads."""
+    from threadpoolctl import threadpool_limits
+
+    a = np.random.default_rng(0).standard_normal((n, n)).astype(np.float32)
+    with threadpool_limits(threads):
+        a @ a
+        start = time.perf_counter()
+        for _ in range(repeats):
+            a @ a
+        seconds = (time.perf_counter() - start) / repeats
+    return 2 * n ** 3 / seconds / 1e9
+
+
+def build_models(folder, size):
+    from navseg_keras.data.synthetic import generate_scene
+    from navseg_keras.export import convert
+    from navseg_keras.models import build_enet, build_navseg
+
+    height, width = size
+    calib = np.stack([generate_scene(i, height, width)[0] for i in range(16)]).astype(np.float32) / 255.0
+    enet, navseg = build_enet((height, width, 3)), build_navseg((height, width, 3), width=64)
+    paths = {"enet_fp32": convert(enet, "fp32"), "navseg64_fp32": convert(navseg, "fp32"),
+             "navseg64_int8": convert(navseg, "int8", calib)}
+    for name, data in paths.items():
+        (Path(folder) / f"{name}.tflite").write_bytes(data)
+    return [Path(folder) / f"{name}.tflite" for name in paths]
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=100)
+    parser.add_argument("--threads", default="1,2")
+    parser.add_argument("--size", default="512x256")
+    parser.add_argument("--models", help="folder with enet_fp32/navseg64_fp32/navseg64_int8 .tflite files")
+    args = parser.parse_args()
+    from navseg_keras.cli import parse_size
+    from navseg_keras.profile import format_table, profile_models
+
+    threads = tuple(int(t) for t in args.threads.split(","))
+    with tempfile.TemporaryDirectory() as tmp:
+        if args.models:
+            paths = [Path(args.models) / f"{n}.tflite" for n in ("enet_fp32", "navseg64_fp32", "navseg64_int8")]
+        else:
+            paths = build_models(tmp, parse_size(args.size, "--size"))
+        rows = profile_models(paths, threads, args.runs, warmup=10)
+    print(format_table(rows))
+    print()
+    print(f"machine: {os.cpu_count()} CPUs")
+    for t in threads:
+        by = {Path(r.model).stem: r for r in rows if r.threads == t}
+        enet, fp32, int8 = by["enet_fp32"], by["navseg64_fp32"], by["navseg64_int8"]
+        peak = matmul_gflops(t)
+        achieved = 2 * fp32.macs / (fp32.mean_ms / 1000) / 1e9
+        print(f"{t} thread(s): navseg64 fp32 / ENet fp32 = {fp32.mean_ms / enet.mean_ms:.3f} (target <= 0.45); "
+              f"navseg64 int8 / ENet fp32 = {int8.mean_ms / enet.mean_ms:.3f} (target <= 0.30); "
+              f"navseg64 fp32 {achieved:.1f} GFLOP/s = {achieved / peak:.1%} of matmul {peak:.1f} GFLOP/s "
+              "(target >= 40%)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,227 @@
+"""Latency, memory, size, parameters and MACs of several models side by side (Table 3).
+
+``python -m navseg_keras.profile --models a.tflite b.tflite c.keras --threads 1,2 --runs 200
+[--warmup 20] [--out DIR]`` loads every model, warms each up, then times them interleaved
+(one inference of each model in turn, ``runs`` rounds), so that machine load affects all rows
+alike. Peak resident memory is measured per model in a fresh subprocess. Prints a table with each
+row's ratio to the first model at the same thread count, and writes ``profile.json`` and
+``profile.png``. "weights" counts stored weight values: for a ``.tflite`` file that is after
+batch-norm folding (every convolution gains a bias), for a ``.keras`` file Keras's total.
+"""
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from navseg_keras.cli import UserError, run_main
+
+
+@dataclass
+class Row:
+    model: str
+    kind: str  # tflite dtype (float32/uint8/int8) or keras
+    threads: int
+    params: int
+    macs: int
+    size_kb: float
+    mean_ms: float
+    p50_ms: float
+    p90_ms: float
+    p99_ms: float
+    fps: float
+    peak_rss_mb: float
+    latency_ratio: float = 1.0
+    size_ratio: float = 1.0
+
+
+def tflite_params_and_macs(path):
+    """Stored weight values and multiply-accumulates counted from a .tflite graph's conv ops."""
+    from ai_edge_litert.interpreter import Interpreter
+
+    from navseg_keras.runtime import _quiet_stderr
+
+    with _quiet_stderr():
+        interpreter = Interpreter(model_path=str(path), experimental_preserve_all_tensors=False)
+        interpreter.allocate_tensors()
+    tensors = {d["index"]: d for d in interpreter.get_tensor_details()}
+    macs, weights = 0, set()
+    for op in interpreter._get_ops_details():
+        name, ins, outs = op["op_name"], list(op["inputs"]), list(op["outputs"])
+        if name == "CONV_2D":
+            out, kernel = tensors[outs[0]]["shape"], tensors[ins[1]]["shape"]
+            macs += int(np.prod(out[1:])) * int(np.prod(kernel[1:]))
+        elif name == "DEPTHWISE_CONV_2D":
+            out, kernel = tensors[outs[0]]["shape"], tensors[ins[1]]["shape"]
+            macs += int(np.prod(out[1:3])) * int(np.prod(kernel[1:]))
+        elif name == "TRANSPOSE_CONV":
+            kernel, x = tensors[ins[1]]["shape"], tensors[ins[2]]["shape"]
+            macs += int(np.prod(x[1:])) * int(np.prod(kernel[:3]))
+        else:
+            continue
+        weights.update(i for i in ins[1:] if i >= 0)
+    params = sum(int(np.prod(tensors[i]["shape"])) for i in weights if i in tensors)
+    return params, macs
+
+
+class _TfliteModel:
+    def __init__(self, path, threads):
+        from navseg_keras.runtime import SegmentationRuntime
+
+        self.runtime = SegmentationRuntime(path, num_threads=threads)
+        self.input = self.runtime._to_input(np.random.default_rng(0).uniform(size=(1, *self.runtime.input_size, 3)))
+        self.kind = str(self.runtime.input_dtype)
+        self.params, self.macs = tflite_params_and_macs(path)
+
+    def __call__(self):
+        interpreter = self.runtime.interpreter
+        interpreter.set_tensor(self.runtime.input["index"], self.input)
+        interpreter.invoke()
+
+
+class _KerasModel:
+    def __init__(self, path, threads):
+        from navseg_keras._backend import set_tf_threads, tf
+
+        set_tf_threads(threads)
+        from navseg_keras.complexity import complexity
+        from navseg_keras.io import load_keras_model
+
+        model = load_keras_model(path, compile=False)
+        counts = complexity(model)
+        self.params, self.macs, self.kind = counts.total_params, counts.macs, "keras"
+        self.input = tf.constant(np.random.default_rng(0).uniform(size=(1, *model.input_shape[1:])), tf.float32)
+        self.fn = tf.function(lambda x: model(x, training=False))
+
+    def __call__(self):
+        self.fn(self.input).numpy()
+
+
+def load_for_profile(path, threads):
+    path = Path(path)
+    if not path.exists():
+        raise UserError(f"model file not found: {path}")
+    if path.suffix == ".tflite":
+        return _TfliteModel(path, threads)
+    if path.suffix == ".keras":
+        return _KerasModel(path, threads)
+    raise UserError(f"{path}: expected a .tflite or .keras file")
+
+
+def peak_rss_mb(path, threads, runs=10):
+    """Peak resident memory of a fresh process that loads the model and runs it ``runs`` times."""
+    code = ("import resource, sys; from navseg_keras.profile import load_for_profile; "
+            f"m = load_for_profile({str(path)!r}, {threads}); [m() for _ in range({runs})]; "
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    if result.returncode != 0:
+        return float("nan")
+    return int(result.stdout.strip().splitlines()[-1]) / 1024.0
+
+
+def profile_models(paths, threads=(1, 2), runs=200, warmup=20, measure_memory=True):
+    """Profiles every model at every thread count, interleaved; returns a list of :class:`Row`."""
+    rows = []
+    for thread_count in threads:
+        models = [load_for_profile(p, thread_count) for p in paths]
+        for model in models:
+            for _ in range(warmup):
+                model()
+        times = [[] for _ in models]
+        for _ in range(runs):
+            for model, bucket in zip(models, times, strict=True):
+                start = time.perf_counter()
+                model()
+                bucket.append((time.perf_counter() - start) * 1000.0)
+        for path, model, bucket in zip(paths, models, times, strict=True):
+            t = np.asarray(bucket)
+            rows.append(Row(
+                model=str(path), kind=model.kind, threads=thread_count, params=int(model.params),
+                macs=int(model.macs), size_kb=round(Path(path).stat().st_size / 1024, 1),
+                mean_ms=round(float(t.mean()), 3), p50_ms=round(float(np.percentile(t, 50)), 3),
+                p90_ms=round(float(np.percentile(t, 90)), 3), p99_ms=round(float(np.percentile(t, 99)), 3),
+                fps=round(1000.0 / float(t.mean()), 2),
+                peak_rss_mb=round(peak_rss_mb(path, thread_count), 1) if measure_memory else float("nan"),
+            ))
+        first = rows[-len(paths)]
+        for row in rows[-len(paths):]:
+            row.latency_ratio = round(row.mean_ms / first.mean_ms, 3)
+            row.size_ratio = round(row.size_kb / first.size_kb, 3)
+    return rows
+
+
+def format_table(rows):
+    header = (f"{'model':<34} {'kind':<8} {'thr':>3} {'weights':>9} {'GMACs':>6} {'size KB':>8} {'mean ms':>8} "
+              f"{'p50':>7} {'p90':>7} {'p99':>7} {'fps':>7} {'RSS MB':>7} {'lat/1st':>7} {'size/1st':>8}")
+    lines = [header, "-" * len(header)]
+    for r in rows:
+        name = r.model if len(r.model) <= 34 else "..." + r.model[-31:]
+        lines.append(f"{name:<34} {r.kind:<8} {r.threads:>3} {r.params:>9,} {r.macs / 1e9:>6.3f} {r.size_kb:>8.1f} "
+                     f"{r.mean_ms:>8.2f} {r.p50_ms:>7.2f} {r.p90_ms:>7.2f} {r.p99_ms:>7.2f} {r.fps:>7.1f} "
+                     f"{r.peak_rss_mb:>7.1f} {r.latency_ratio:>7.3f} {r.size_ratio:>8.3f}")
+    return "\n".join(lines)
+
+
+def plot(rows, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    threads = sorted({r.threads for r in rows})
+    names = list(dict.fromkeys(Path(r.model).name for r in rows))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+    width = 0.8 / len(threads)
+    for i, t in enumerate(threads):
+        values = [next(r.mean_ms for r in rows if r.threads == t and Path(r.model).name == n) for n in names]
+        axes[0].bar(np.arange(len(names)) + i * width, values, width, label=f"{t} thread(s)")
+    axes[0].set(ylabel="ms per frame (mean)", title="latency")
+    sizes = [next(r.size_kb for r in rows if Path(r.model).name == n) for n in names]
+    axes[1].bar(np.arange(len(names)), sizes, 0.6)
+    axes[1].set(ylabel="KB", title="file size")
+    for ax in axes:
+        ax.set_xticks(np.arange(len(names)) + (0 if ax is axes[1] else width * (len(threads) - 1) / 2))
+        ax.set_xticklabels(names, rotation=20, ha="right", fontsize=8)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _main(argv):
+    parser = argparse.ArgumentParser(prog="python -m navseg_keras.profile", description=__doc__.splitlines()[0])
+    parser.add_argument("--models", nargs="+", required=True, help=".tflite and/or .keras files")
+    parser.add_argument("--threads", default="1,2", help="comma-separated thread counts")
+    parser.add_argument("--runs", type=int, default=200)
+    parser.add_argument("--warmup", type=int, default=20)
+    parser.add_argument("--no-memory", action="store_true", help="skip the per-model memory subprocesses")
+    parser.add_argument("--out", default="profile_out", help="folder for profile.json and profile.png")
+    args = parser.parse_args(argv)
+    try:
+        threads = tuple(int(t) for t in args.threads.split(","))
+    except ValueError:
+        raise UserError(f"--threads expects numbers such as 1,2; got {args.threads!r}") from None
+    rows = profile_models(args.models, threads, args.runs, args.warmup, not args.no_memory)
+    print(format_table(rows))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "profile.json").write_text(json.dumps([asdict(r) for r in rows], indent=2))
+    plot(rows, out / "profile.png")
+    print(f"wrote {out / 'profile.json'} and {out / 'profile.png'}; this process peaked at "
+          f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
+    return 0
+
+
+def main(argv=None) -> int:
+    return run_main(_main, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

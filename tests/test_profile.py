@@ -1,0 +1,49 @@
+"""The Table 3 profiler on two tiny models, and TFLite MAC counting against Keras."""
+
+import json
+
+import pytest
+
+from navseg_keras.complexity import complexity
+from navseg_keras.export import convert
+from navseg_keras.models import build_enet, build_navseg
+from navseg_keras.profile import format_table, main, profile_models, tflite_params_and_macs
+
+
+@pytest.fixture(scope="module")
+def two_models(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("profile")
+    enet, navseg = build_enet((64, 128, 3)), build_navseg((64, 128, 3), width=64)
+    (folder / "enet.tflite").write_bytes(convert(enet, "fp32"))
+    (folder / "navseg.tflite").write_bytes(convert(navseg, "fp32"))
+    navseg.save(folder / "navseg.keras")
+    return folder, enet, navseg
+
+
+def test_tflite_macs_equal_the_keras_count(two_models):
+    folder, enet, navseg = two_models
+    for name, model in (("enet", enet), ("navseg", navseg)):
+        params, macs = tflite_params_and_macs(folder / f"{name}.tflite")
+        assert macs == complexity(model).macs, name
+        # Stored values: BN folds into the convolutions, each of which then carries a bias.
+        assert complexity(model).trainable_params * 0.9 <= params <= complexity(model).total_params * 1.5, name
+
+
+def test_profile_rows_and_ratios(two_models):
+    folder, _, _ = two_models
+    paths = [folder / "enet.tflite", folder / "navseg.tflite", folder / "navseg.keras"]
+    rows = profile_models(paths, threads=(1,), runs=5, warmup=2, measure_memory=False)
+    assert [r.kind for r in rows] == ["float32", "float32", "keras"]
+    assert rows[0].latency_ratio == 1.0 and all(r.mean_ms > 0 and r.p99_ms >= r.p50_ms for r in rows)
+    assert rows[1].macs < rows[0].macs
+    assert "navseg.tflite" in format_table(rows)
+
+
+def test_profile_cli_writes_json_and_chart(two_models, tmp_path):
+    folder, _, _ = two_models
+    assert main(["--models", str(folder / "enet.tflite"), str(folder / "navseg.tflite"), "--threads", "1",
+                 "--runs", "3", "--warmup", "1", "--out", str(tmp_path)]) == 0
+    rows = json.loads((tmp_path / "profile.json").read_text())
+    assert len(rows) == 2 and rows[0]["peak_rss_mb"] > 10
+    assert (tmp_path / "profile.png").stat().st_size > 1000
+    assert main(["--models", str(tmp_path / "missing.tflite"), "--runs", "1"]) == 2
