@@ -227,6 +227,7 @@ def _check_run_dir(run_dir, config):
         for section in (previous, current):
             section["train"].pop("epochs", None)  # extending a run is allowed
             section["train"].pop("init_from", None)
+            section["train"].pop("run_dir", None)  # a run folder may be moved
         if previous != current:
             raise UserError(f"{run} holds a run with another config; resume it with the same config, "
                             "or set train.run_dir to a new folder")

@@ -5,9 +5,16 @@ import json
 import cv2
 import numpy as np
 import pytest
-
 from conftest import VIDEO, require
-from navseg_keras.stream import StreamError, flicker, freespace_boundary, load_predictor, open_source, run_stream
+
+from navseg_keras.stream import (
+    StreamError,
+    flicker,
+    freespace_boundary,
+    load_predictor,
+    open_source,
+    run_stream,
+)
 
 
 @pytest.fixture(scope="module")

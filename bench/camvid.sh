@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# The CamVid comparison of docs/results.md, end to end: ENet, navseg-128 and navseg pruned to 64
+# by L1 and fine-tuned, the same data, size, seed and epoch budget for each; fp32 and int8
+# exports calibrated on CamVid train; Table 2 on CamVid val; Table 3 on LiteRT; the report.
+#   CAMVID=../shared/datasets/camvid SIZE=240x176 EPOCHS=30 PRUNE_AT=20 bash bench/camvid.sh
+# Interrupted? Run it again: every training run resumes from its last finished epoch.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+CAMVID=${CAMVID:-../shared/datasets/camvid}
+SIZE=${SIZE:-240x176}
+EPOCHS=${EPOCHS:-30}
+PRUNE_AT=${PRUNE_AT:-20}
+PY=${PY:-.venv/bin/python}
+OUT=${OUT:-runs/camvid_$SIZE}
+common=(--set "data.dataset=camvid:$CAMVID" --set "data.input_size=$SIZE" --set "train.epochs=$EPOCHS"
+        --set train.seed=0)
+
+$PY -m navseg_keras.train --config camvid_navseg "${common[@]}" --set "train.run_dir=$OUT/navseg128"
+$PY -m navseg_keras.train --config camvid_navseg_prune "${common[@]}" --set "prune.epoch=$PRUNE_AT" \
+    --set "train.run_dir=$OUT/navseg_pruned"
+$PY -m navseg_keras.train --config camvid_enet "${common[@]}" --set "train.run_dir=$OUT/enet"
+
+for run in navseg128 navseg_pruned enet; do
+  $PY -m navseg_keras.export --model "$OUT/$run/best.keras" --out "$OUT/$run/tflite" --quant fp32,int8 \
+      --calib-data "camvid:$CAMVID" --calib-n 200 --verify-data "camvid:$CAMVID" --verify-split val --verify-n 101
+  for model in "$OUT/$run/best.keras" "$OUT/$run/tflite/best_int8.tflite"; do
+    $PY -m navseg_keras.evaluate --model "$model" --data "camvid:$CAMVID" --split val \
+        --out "$OUT/$run/eval_$(basename "$model" | tr . _)"
+  done
+done
+$PY -m navseg_keras.prune analyze --model "$OUT/navseg_pruned/before_prune.keras" --out "$OUT/navseg_pruned"
+$PY -m navseg_keras.profile --models "$OUT/enet/tflite/best_fp32.tflite" "$OUT/enet/tflite/best_int8.tflite" \
+    "$OUT/navseg128/tflite/best_fp32.tflite" "$OUT/navseg128/tflite/best_int8.tflite" \
+    "$OUT/navseg_pruned/tflite/best_fp32.tflite" "$OUT/navseg_pruned/tflite/best_int8.tflite" \
+    --threads 1,2 --runs 100 --out "$OUT/profile"
+$PY bench/camvid_report.py --runs "$OUT" --command "CAMVID=$CAMVID SIZE=$SIZE EPOCHS=$EPOCHS PRUNE_AT=$PRUNE_AT bash bench/camvid.sh"

@@ -1,0 +1,237 @@
+"""Writes docs/results.md from the CamVid runs of bench/camvid.sh (no number typed by hand).
+
+    python bench/camvid_report.py --runs runs/camvid_240x176 --command "..."
+
+Reads each run's metrics.json, eval_*/report.json, tflite/export_report.json, prune_report.json
+and profile/profile.json; copies the plots into docs/img/; writes Table 2 and Table 3 with the
+paper's published figures beside the measured ones.
+"""
+
+import argparse
+import json
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+RUNS = (("enet", "ENet"), ("navseg128", "navseg-128"), ("navseg_pruned", "navseg pruned to 64 (L1 + fine-tune)"))
+PAPER = {  # Asadi et al. 2019, Tables 2 and 3 (their own 150-image test set, Tesla K40)
+    "ENet": {"recall": 0.9890, "precision": 0.8855, "accuracy": 0.9435, "params": 371116, "size_kb": 2225,
+             "ms": 44.7},
+    "proposed": {"recall": 0.9908, "precision": 0.8384, "accuracy": 0.9231, "params": 227393, "size_kb": 1068,
+                 "ms": 36.5},
+}
+
+
+def _load(path):
+    return json.loads(Path(path).read_text())
+
+
+def table2(runs):
+    lines = ["| model | file | recall | precision | accuracy | ground IoU | mean IoU |", "|---|---|---|---|---|---|---|"]
+    ious = {}
+    for key, label in RUNS:
+        for tag, name in (("best_keras", "fp32 .keras"), ("best_int8_tflite", "int8 .tflite")):
+            report = runs / key / f"eval_{tag}" / "report.json"
+            if not report.exists():
+                continue
+            s = _load(report)["scores"]
+            ious[(key, tag)] = s["ground_iou"]
+            lines.append(f"| {label} | {name} | {s['recall']:.4f} | {s['precision']:.4f} | {s['accuracy']:.4f} | "
+                         f"{s['ground_iou']:.4f} | {s['mean_iou']:.4f} |")
+    for label, p in (("ENet (paper, own test set)", PAPER["ENet"]), ("proposed (paper, own test set)", PAPER["proposed"])):
+        lines.append(f"| {label} | | {p['recall']:.4f} | {p['precision']:.4f} | {p['accuracy']:.4f} | | |")
+    return "\n".join(lines), ious
+
+
+def table3(runs):
+    rows = _load(runs / "profile" / "profile.json")
+    name_of = {}
+    for key, label in RUNS:
+        for quant in ("fp32", "int8"):
+            name_of[str(runs / key / "tflite" / f"best_{quant}.tflite")] = (key, label, quant)
+    lines = ["| model | quant | threads | ms p50 | ms p90 | fps | weights | GMACs | file KB | peak RSS MB | "
+             "latency / ENet fp32 | size / ENet fp32 |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    ratios = {}
+    for threads in sorted({r["threads"] for r in rows}):
+        base = next(r for r in rows if r["threads"] == threads and name_of.get(r["model"], ("",))[0] == "enet"
+                    and name_of[r["model"]][2] == "fp32")
+        for r in (r for r in rows if r["threads"] == threads):
+            key, label, quant = name_of.get(r["model"], (r["model"], r["model"], r["kind"]))
+            lat, size = r["mean_ms"] / base["mean_ms"], r["size_kb"] / base["size_kb"]
+            ratios[(key, quant, threads)] = lat
+            lines.append(f"| {label} | {quant} | {threads} | {r['p50_ms']:.2f} | {r['p90_ms']:.2f} | {r['fps']:.1f} | "
+                         f"{r['params']:,} | {r['macs'] / 1e9:.3f} | {r['size_kb']:.1f} | {r['peak_rss_mb']:.1f} | "
+                         f"{lat:.3f} | {size:.3f} |")
+    return "\n".join(lines), ratios
+
+
+def keras_sizes(runs):
+    lines = ["| model | parameters (Keras total) | trainable | GMACs | .keras file KB | params / ENet |",
+             "|---|---|---|---|---|---|"]
+    enet = _load(runs / "enet" / "metrics.json")["complexity"]["total_params"]
+    for key, label in RUNS:
+        m = _load(runs / key / "metrics.json")
+        c = m["complexity"]
+        size = (runs / key / "best.keras").stat().st_size / 1024
+        lines.append(f"| {label} | {c['total_params']:,} | {c['trainable_params']:,} | {c['macs'] / 1e9:.3f} | "
+                     f"{size:.1f} | {c['total_params'] / enet:.3f} |")
+    for label, p in (("ENet (paper)", PAPER["ENet"]), ("proposed (paper)", PAPER["proposed"])):
+        lines.append(f"| {label} | {p['params']:,} | | | {p['size_kb']} | {p['params'] / PAPER['ENet']['params']:.3f} |")
+    return "\n".join(lines)
+
+
+def prune_section(runs):
+    report = _load(runs / "navseg_pruned" / "prune_report.json")
+    lines = ["| stage of the run | parameters | GMACs | .keras KB | val ground IoU | val accuracy |", "|---|---|---|---|---|---|"]
+    for key, label in (("before", "before pruning"), ("after_pruning", "right after pruning"),
+                       ("after_finetune", "after fine-tuning")):
+        if key not in report:
+            continue
+        r = report[key]
+        lines.append(f"| {label} | {r['complexity']['total_params']:,} | {r['complexity']['macs'] / 1e9:.3f} | "
+                     f"{r['file_kb']} | {r['val']['ground_iou']:.4f} | {r['val']['accuracy']:.4f} |")
+    return "\n".join(lines), report
+
+
+def export_section(runs):
+    lines = ["| model | quant | pixel agreement with Keras | ground IoU Keras | ground IoU tflite | XNNPACK nodes | not delegated |",
+             "|---|---|---|---|---|---|---|"]
+    for key, label in RUNS:
+        report = runs / key / "tflite" / "export_report.json"
+        if not report.exists():
+            continue
+        for quant, e in _load(report)["files"].items():
+            x = e["xnnpack"]
+            lines.append(f"| {label} | {quant} | {e['pixel_agreement']:.5f} | {e['ground_iou_keras']:.4f} | "
+                         f"{e['ground_iou_tflite']:.4f} | {x['delegated']}/{x['nodes']} | "
+                         f"{', '.join(x['not_delegated_ops']) or 'none'} |")
+    return "\n".join(lines)
+
+
+def plots(runs, img):
+    from navseg_keras.viz import plot_training_curves
+
+    img.mkdir(parents=True, exist_ok=True)
+    logs = {label: runs / key / "log.csv" for key, label in RUNS if (runs / key / "log.csv").exists()}
+    plot_training_curves(logs, img / "camvid_training_curves.png")
+    for source, target in ((runs / "navseg_pruned" / "l1_distributions.png", "camvid_l1_distributions.png"),
+                           (runs / "profile" / "profile.png", "camvid_profile.png")):
+        if source.exists():
+            shutil.copy(source, img / target)
+    overlays(runs, img)
+
+
+def overlays(runs, img, count=3):
+    """Pruned int8 model's predictions on evenly spaced CamVid val frames, errors coloured."""
+    import cv2
+
+    from navseg_keras.data.sources import find_split, read_labels, validate_split
+    from navseg_keras.runtime import SegmentationRuntime
+    from navseg_keras.viz import overlay
+
+    config = (runs / "navseg_pruned" / "config.yaml").read_text()
+    spec = next(line.split("dataset:")[1].strip() for line in config.splitlines() if "dataset:" in line)
+    split = validate_split(find_split(spec, "val"))
+    runtime = SegmentationRuntime(runs / "navseg_pruned" / "tflite" / "best_int8.tflite")
+    tiles = []
+    for i in np.linspace(0, len(split.pairs) - 1, count).round().astype(int):
+        image = cv2.cvtColor(cv2.imread(split.pairs[i][0]), cv2.COLOR_BGR2RGB)
+        mask = runtime.predict(image).mask
+        tiles.append(overlay(image, mask, read_labels(split.pairs[i][1], split)))
+    cv2.imwrite(str(img / "camvid_overlays.png"), cv2.cvtColor(np.concatenate(tiles, axis=1), cv2.COLOR_RGB2BGR))
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", required=True)
+    parser.add_argument("--command", required=True, help="the command that produced the runs")
+    parser.add_argument("--out", default=str(REPO / "docs" / "results.md"))
+    args = parser.parse_args()
+    runs = Path(args.runs)
+    config = (runs / "navseg128" / "config.yaml").read_text()
+    size = next(line.split("input_size:")[1].strip() for line in config.splitlines() if "input_size:" in line)
+    t2, ious = table2(runs)
+    t3, ratios = table3(runs)
+    prune_table, prune = prune_section(runs)
+    plots(runs, Path(args.out).parent / "img")
+    enet_iou, pruned_iou = ious.get(("enet", "best_keras")), ious.get(("navseg_pruned", "best_keras"))
+    int8_gap = {key: ious[(key, "best_keras")] - ious[(key, "best_int8_tflite")] for key, _ in RUNS
+                if (key, "best_int8_tflite") in ious}
+    targets = [
+        f"- navseg pruned vs ENet, ground IoU: {pruned_iou:.4f} vs {enet_iou:.4f} "
+        f"({(pruned_iou - enet_iou) * 100:+.2f} points; target: within 1.0 point)",
+        *[f"- {key} int8 vs fp32 ground IoU: {-gap * 100:+.2f} points (target: within 0.5)" for key, gap in int8_gap.items()],
+        *[f"- {key} {quant} latency / ENet fp32 at {threads} thread(s): {ratio:.3f}"
+          for (key, quant, threads), ratio in sorted(ratios.items()) if key.startswith("navseg")],
+    ]
+    text = f"""# Results on CamVid
+
+All figures below were printed by one command, run on this project's CPU machine (2 cores):
+
+```
+{args.command}
+```
+
+It trains each model on CamVid train (367 frames), selects the checkpoint by validation ground
+IoU and reports on CamVid val (101 frames; the test split is held out) at {size}. Ground is Road +
+Pavement; Unlabelled pixels are void and excluded from the loss and every score. Training: Adam,
+cosine schedule, batch 8, seed 0, the same epochs for every model (the pruned model's budget
+includes its fine-tuning). The paper's figures come from its own 150-image construction-site test
+set and a Tesla K40: they are quoted beside ours, not comparable number for number.
+
+Input size: CamVid frames are 480x360; the CPU budget of this machine trains at {size}
+(the same 4:3 aspect, a quarter of the pixels). `SIZE=480x352 bash bench/camvid.sh` runs the
+full-resolution comparison with the same code.
+
+## Targets
+
+{chr(10).join(targets)}
+
+## Table 2: accuracy on CamVid val
+
+{t2}
+
+## Model size
+
+{keras_sizes(runs)}
+
+## Table 3: speed on LiteRT (XNNPACK, this machine's CPU, batch 1)
+
+{t3}
+
+Latencies are measured interleaved in one process after warm-up; peak RSS is each model alone
+in a fresh process. "weights" counts stored values after batch-norm folding.
+
+![latency and size](img/camvid_profile.png)
+
+## Export verification (CamVid val, all 101 frames)
+
+{export_section(runs)}
+
+## Pruning: L1 filter pruning of stage 3 (128 to 64 channels) at epoch {prune['at_epoch']}
+
+{prune_table}
+
+![L1 distributions per stage before pruning](img/camvid_l1_distributions.png)
+
+## Training curves
+
+![training curves](img/camvid_training_curves.png)
+
+## Examples (navseg pruned, int8, CamVid val)
+
+Green: ground found; red: ground missed; yellow: predicted ground that is not.
+
+![overlays](img/camvid_overlays.png)
+"""
+    Path(args.out).write_text(text)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
