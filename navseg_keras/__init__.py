@@ -17,16 +17,23 @@ _EXPORTS = {
     "build_navseg": "navseg_keras.models",
     "build_enet": "navseg_keras.models",
     "build_model": "navseg_keras.models",
-    "complexity": "navseg_keras.complexity",
     "count_macs": "navseg_keras.complexity",
+    "SegmentationRuntime": "navseg_keras.runtime",
+    "freespace_boundary": "navseg_keras.stream",
 }
+# A public name that differs from the attribute in its module (a submodule named "complexity"
+# would shadow a function of that name on the package).
+_RENAMED = {"model_complexity": ("navseg_keras.complexity", "complexity")}
 
-__all__ = sorted(_EXPORTS) + ["__version__"]
+__all__ = sorted([*_EXPORTS, *_RENAMED]) + ["__version__"]
 
 
 def __getattr__(name):
     if name in _EXPORTS:
         return getattr(importlib.import_module(_EXPORTS[name]), name)
+    if name in _RENAMED:
+        module, attribute = _RENAMED[name]
+        return getattr(importlib.import_module(module), attribute)
     raise AttributeError(f"module 'navseg_keras' has no attribute {name!r}")
 
 
