@@ -73,7 +73,7 @@ class TrainConfig:
     run_dir: str = "runs/quickstart"
     init_from: str | None = None  # .keras model for transfer learning (weights by layer name)
     tensorboard: bool = True
-    distribution: str = "none"  # none | mirrored | multi_worker
+    distribution: str = "none"  # none | mirrored (multi_worker: refused, see validate)
 
 
 @dataclass
@@ -120,6 +120,11 @@ def _coerce(current, value, key):
         return value
     if isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
+    if isinstance(current, float) and isinstance(value, str):
+        try:  # YAML 1.1 reads 1e-3 (no dot) as a string
+            return float(value)
+        except ValueError:
+            pass
     if isinstance(current, (int, float)) and not isinstance(value, type(current)):
         raise ConfigError(f"config key {key} expects a {type(current).__name__}, got {value!r}")
     return value
@@ -185,9 +190,12 @@ def validate(config):
     if config.prune.enabled and config.prune.epoch >= config.train.epochs:
         raise ConfigError(f"prune.epoch ({config.prune.epoch}) must be below train.epochs "
                           f"({config.train.epochs}) to leave epochs for fine-tuning")
-    if config.train.distribution not in ("none", "mirrored", "multi_worker"):
-        raise ConfigError(f"train.distribution must be none, mirrored or multi_worker, got "
-                          f"{config.train.distribution!r}")
+    if config.train.distribution == "multi_worker":
+        raise ConfigError("train.distribution=multi_worker is not supported: Keras 3's fit fails under "
+                          "MultiWorkerMirroredStrategy (keras-team/keras#20585, tensorflow/tensorflow#72388); "
+                          "use mirrored for the GPUs of one machine")
+    if config.train.distribution not in ("none", "mirrored"):
+        raise ConfigError(f"train.distribution must be none or mirrored, got {config.train.distribution!r}")
 
 
 def to_dict(config):

@@ -12,6 +12,7 @@ import csv
 import json
 import math
 import os
+import shutil
 import sys
 import time
 from dataclasses import dataclass
@@ -21,6 +22,7 @@ from navseg_keras.cli import UserError, parse_size, run_main
 from navseg_keras.config import load_config, resolve_config_path, save_config, to_dict
 
 MONITOR = "val_ground_iou"
+MIN_FREE_MB = 200  # several checkpoints of the largest model, with room to spare
 STATE_FILE = "state.json"
 
 
@@ -218,6 +220,10 @@ def _check_run_dir(run_dir, config):
     except OSError as error:
         raise UserError(f"run directory {run} cannot be written ({error.strerror}); set train.run_dir "
                         "to a writable folder") from None
+    free_mb = shutil.disk_usage(run).free / 2**20
+    if free_mb < MIN_FREE_MB:
+        raise UserError(f"run directory {run} has only {free_mb:.0f} MB free; checkpoints need at least "
+                        f"{MIN_FREE_MB} MB; free some space or set train.run_dir to another disk")
     saved = run / "config.yaml"
     if saved.exists() and (run / STATE_FILE).exists():
         import yaml
@@ -233,11 +239,35 @@ def _check_run_dir(run_dir, config):
                             "or set train.run_dir to a new folder")
 
 
+def make_strategy(kind):
+    """The tf.distribute strategy for ``train.distribution`` (None for a single device)."""
+    if kind == "none":
+        return None
+    from navseg_keras._backend import tf
+
+    return tf.distribute.MirroredStrategy()
+
+
 def train(config):
-    """Runs (or resumes) the training described by ``config``; returns the final metrics dict."""
+    """Runs (or resumes) the training described by ``config``; returns the final metrics dict.
+
+    With ``train.distribution: mirrored`` the model and optimizer are built in a
+    MirroredStrategy's scope (every GPU of the machine); ``train.batch_size`` is the global
+    batch, split evenly over the replicas.
+    """
+    import contextlib
+
+    from navseg_keras._backend import keras
+
+    keras.utils.set_random_seed(config.train.seed)  # weight init and dropout, as the data order
+    strategy = make_strategy(config.train.distribution)
+    with strategy.scope() if strategy is not None else contextlib.nullcontext():
+        return _train(config, Path(config.train.run_dir))
+
+
+def _train(config, run_dir):
     from navseg_keras.io import load_keras_model
 
-    run_dir = Path(config.train.run_dir)
     _check_run_dir(run_dir, config)
     data = prepare_data(config)
     print(f"data: {config.data.dataset} train {len(data.train.pairs)} / val {len(data.val.pairs)} pairs "
@@ -284,9 +314,10 @@ def train(config):
 
 
 def _nan_exit(run_dir, state):
-    raise UserError(f"loss became NaN or infinite in epoch {state.nan_epoch + 1}; training stopped and "
-                    f"{Path(run_dir) / 'last.keras'} still holds the last good epoch (lower "
-                    "train.learning_rate and rerun to resume from it)")
+    last = Path(run_dir) / "last.keras"
+    kept = (f"{last} still holds the last good epoch (lower train.learning_rate and rerun to resume from it)"
+            if last.exists() else "no epoch had finished, so there is no checkpoint (lower train.learning_rate)")
+    raise UserError(f"loss became NaN or infinite in epoch {state.nan_epoch + 1}; training stopped; {kept}")
 
 
 def final_metrics(run_dir, data, config, seconds):

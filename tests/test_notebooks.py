@@ -4,7 +4,6 @@ from pathlib import Path
 
 import nbformat
 import pytest
-
 from conftest import REPO, VIDEO
 
 NOTEBOOKS = sorted((REPO / "notebooks").glob("*.ipynb"))
