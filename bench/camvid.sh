@@ -34,3 +34,4 @@ $PY -m navseg_keras.profile --models "$OUT/enet/tflite/best_fp32.tflite" "$OUT/e
     "$OUT/navseg_pruned/tflite/best_fp32.tflite" "$OUT/navseg_pruned/tflite/best_int8.tflite" \
     --threads 1,2 --runs 100 --out "$OUT/profile"
 $PY bench/camvid_report.py --runs "$OUT" --command "CAMVID=$CAMVID SIZE=$SIZE EPOCHS=$EPOCHS PRUNE_AT=$PRUNE_AT bash bench/camvid.sh"
+$PY bench/model_cards.py --runs "$OUT" --command "CAMVID=$CAMVID SIZE=$SIZE EPOCHS=$EPOCHS PRUNE_AT=$PRUNE_AT bash bench/camvid.sh"

@@ -10,8 +10,8 @@ from collections import namedtuple
 
 import numpy as np
 import pytest
-
 from conftest import REPO
+
 from navseg_keras.train import main
 
 TINY = ["model.width=64", "data.input_size=128x64", "data.synthetic_train=16", "data.synthetic_val=8",
