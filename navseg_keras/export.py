@@ -2,7 +2,7 @@
 
 ``python -m navseg_keras.export --model M.keras --out DIR --quant fp32,fp16,int8
 [--calib-data camvid:PATH --calib-n 200] [--verify-data camvid:PATH --verify-split val]
-[--io-type uint8|int8|float]`` writes one ``.tflite`` per quantization and ``export_report.json``
+[--io-type uint8|int8|float] [--format tflite,onnx]`` writes one ``.tflite`` per quantization and ``export_report.json``
 and ``.md`` beside them: builtin-op check, XNNPACK delegation, and the agreement of every file
 with the Keras model on validation images (argmax pixel agreement, ground IoU of each).
 """
@@ -99,6 +99,43 @@ def convert(model, quant, calibration_images=None, io_type="uint8"):
     return data
 
 
+def export_onnx(model, path, opset=17):
+    """Writes an ONNX model (for TensorRT on Jetson boards), converted from the fp32 TFLite graph.
+
+    tf2onnx's Keras and SavedModel front ends do not take Keras 3 models; its TFLite front end
+    reads the frozen, batch-norm-folded fp32 graph, which is the same graph the embedded path runs.
+    """
+    import tempfile
+
+    try:
+        import tf2onnx
+    except ImportError:
+        raise ExportError("ONNX export needs tf2onnx and onnxruntime: pip install 'navseg-keras[onnx]'") from None
+    from navseg_keras._backend import silenced_stderr
+
+    with tempfile.TemporaryDirectory() as tmp:
+        tflite_path = Path(tmp) / "model.tflite"
+        tflite_path.write_bytes(convert(model, "fp32"))
+        with silenced_stderr():
+            tf2onnx.convert.from_tflite(str(tflite_path), opset=opset, output_path=str(path))
+    return Path(path)
+
+
+def verify_onnx(onnx_path, model, images, labels):
+    """Agreement of an ONNX file (run with onnxruntime) with the Keras model on ``images``."""
+    import onnxruntime
+
+    from navseg_keras.metrics import confusion_matrix, scores
+
+    session = onnxruntime.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
+    name = session.get_inputs()[0].name
+    onnx_labels = np.stack([session.run(None, {name: image[None]})[0][0].argmax(-1) for image in images])
+    keras_labels = np.asarray(model.predict(images, batch_size=8, verbose=0)).argmax(-1)
+    return {"images": int(len(images)), "pixel_agreement": float(np.mean(onnx_labels == keras_labels)),
+            "ground_iou_keras": float(scores(confusion_matrix(labels, keras_labels))["ground_iou"]),
+            "ground_iou_onnx": float(scores(confusion_matrix(labels, onnx_labels))["ground_iou"])}
+
+
 def load_images(spec, split_name, size, count, seed=0):
     """Up to ``count`` (images float [0,1], labels) from a dataset split, evenly spaced."""
     from navseg_keras.data.pipeline import eval_dataset
@@ -135,7 +172,7 @@ def verify(tflite_path, model, images, labels, num_threads=2):
 
 
 def export_model(model_path, out_dir, quants=("fp32", "int8"), calib_spec="synthetic", calib_n=200,
-                 verify_spec=None, verify_split="val", verify_n=50, io_type="uint8"):
+                 verify_spec=None, verify_split="val", verify_n=50, io_type="uint8", formats=("tflite",)):
     """Exports and verifies every quantization; returns the report dict."""
     from navseg_keras.io import load_keras_model
     from navseg_keras.runtime import delegation_report
@@ -151,7 +188,13 @@ def export_model(model_path, out_dir, quants=("fp32", "int8"), calib_spec="synth
     report = {"model": str(model_path), "input_size": f"{size[1]}x{size[0]}", "calibration":
               {"data": calib_spec, "images": 0 if calib is None else int(len(calib))},
               "verification": {"data": verify_spec or calib_spec, "split": verify_split}, "files": {}}
-    for quant in quants:
+    if "onnx" in formats:
+        path = export_onnx(model, out_dir / f"{Path(model_path).stem}.onnx")
+        entry = {"path": str(path), "size_kb": round(path.stat().st_size / 1024, 1)}
+        entry.update(verify_onnx(path, model, verify_images, verify_labels))
+        report["onnx"] = entry
+        print(f"    onnx: {path} {entry['size_kb']} KiB, agreement {entry['pixel_agreement']:.5f}")
+    for quant in (quants if "tflite" in formats else ()):
         data = convert(model, quant, calib, io_type)
         path = out_dir / f"{Path(model_path).stem}_{quant}.tflite"
         path.write_bytes(data)
@@ -179,6 +222,10 @@ def format_markdown(report):
         iou_t = "n/a" if e["ground_iou_tflite"] is None else f"{e['ground_iou_tflite']:.4f}"
         lines.append(f"| {quant} | {e['size_kb']} | {e['pixel_agreement']:.5f} | {iou_k} | {iou_t} | "
                      f"{x['delegated']}/{x['nodes']} | {', '.join(x['not_delegated_ops']) or 'none'} |")
+    if "onnx" in report:
+        e = report["onnx"]
+        lines += ["", f"ONNX (onnxruntime): {e['size_kb']} KiB, pixel agreement {e['pixel_agreement']:.5f}, "
+                  f"ground IoU keras {e['ground_iou_keras']:.4f}, onnx {e['ground_iou_onnx']:.4f}."]
     return "\n".join(lines) + "\n"
 
 
@@ -193,13 +240,18 @@ def _main(argv):
     parser.add_argument("--verify-split", default="val")
     parser.add_argument("--verify-n", type=int, default=50)
     parser.add_argument("--io-type", default="uint8", choices=IO_TYPES, help="int8 model input/output type")
+    parser.add_argument("--format", default="tflite", help="comma-separated: tflite, onnx (ONNX for TensorRT)")
     args = parser.parse_args(argv)
+    formats = tuple(f.strip() for f in args.format.split(","))
+    for f in formats:
+        if f not in ("tflite", "onnx"):
+            raise ExportError(f"--format {f}: unknown; use tflite and/or onnx")
     quants = [q.strip() for q in args.quant.split(",") if q.strip()]
     for q in quants:
         if q not in QUANTIZATIONS:
             raise ExportError(f"--quant {q}: unknown; use {', '.join(QUANTIZATIONS)}")
     report = export_model(args.model, args.out, quants, args.calib_data, args.calib_n, args.verify_data,
-                          args.verify_split, args.verify_n, args.io_type)
+                          args.verify_split, args.verify_n, args.io_type, formats)
     print(format_markdown(report))
     return 0
 

@@ -122,3 +122,11 @@ def test_runtime_imports_without_tensorflow():
             "print(bad); sys.exit(1 if bad else 0)")
     result = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_onnx_export_matches_keras(small_model, tmp_path):
+    pytest.importorskip("tf2onnx")
+    report = export_model(small_model, tmp_path, (), calib_spec=f"synthetic:{tmp_path / 'syn'}", verify_n=4,
+                          formats=("onnx",))
+    assert report["onnx"]["pixel_agreement"] >= 0.9999
+    assert (tmp_path / "small.onnx").exists() and report["files"] == {}
