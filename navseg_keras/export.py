@@ -9,6 +9,7 @@ with the Keras model on validation images (argmax pixel agreement, ground IoU of
 
 import argparse
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -84,14 +85,12 @@ def convert(model, quant, calibration_images=None, io_type="uint8"):
     try:
         with silenced_stderr():
             data = converter.convert()
-    except Exception as error:  # the converter raises ConverterError with the unsupported ops
+    except Exception as error:  # the converter raises ConverterError naming the unsupported ops
         message = str(error)
-        ops = sorted({line.split("tf.")[1].split()[0].rstrip(",;{") for line in message.splitlines()
-                      if "tf." in line and ("not supported" in message or "Flex" in message)
-                      and len(line.split("tf.")) > 1})
+        ops = sorted(set(re.findall(r"'tf\.(\w+)' op is neither", message)))
         named = f" (ops: {', '.join(ops)})" if ops else ""
-        raise ExportError(f"model {model.name} cannot be converted to builtin TFLite ops{named}: "
-                          f"{message.splitlines()[0][:300]}") from None
+        raise ExportError(f"model {model.name} cannot be converted to builtin TFLite ops{named}; replace them "
+                          f"(LiteRT ships no Flex delegate): {message.splitlines()[0][:200]}") from None
     problems = builtin_op_problems(data)
     if problems:
         raise ExportError(f"model {model.name} converts only with non-builtin ops: {', '.join(problems)}; "
