@@ -8,9 +8,11 @@ Every figure in a card is read from the run's metrics.json and evaluation report
 import argparse
 import json
 import shutil
+import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
 MODELS = (("navseg_pruned", "navseg_pruned", "navseg-128 pruned to 64 channels in stage 3 by L1, fine-tuned"),
           ("navseg128", "navseg128", "navseg-128, the paper's Table 1 network"),
           ("enet", "enet", "ENet (Paszke et al. 2016), the paper's baseline"))
@@ -53,6 +55,8 @@ before relying on it, and never use the mask as the only safety layer.
 
 
 def main():
+    from navseg_keras.io import load_keras_model
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", required=True)
     parser.add_argument("--command", required=True)
@@ -65,7 +69,8 @@ def main():
     index = ["# Trained models", "", "| model | files | card |", "|---|---|---|"]
     for key, name, title in MODELS:
         run = runs / key
-        shutil.copy(run / "best.keras", out / f"{name}.keras")
+        # Without the optimizer state (two Adam moments per weight): a third of the file.
+        load_keras_model(run / "best.keras", compile=False).save(out / f"{name}.keras")
         shutil.copy(run / "tflite" / "best_int8.tflite", out / f"{name}_int8.tflite")
         (out / f"{name}.md").write_text(card(name, title, run, args.command, size))
         index.append(f"| {title} | `{name}.keras`, `{name}_int8.tflite` | [{name}.md]({name}.md) |")

@@ -53,6 +53,9 @@ def _import_quietly():
             "or set KERAS_BACKEND=tensorflow."
         )
     tf_module.get_logger().setLevel("ERROR")
+    import absl.logging  # the TFLite converter warns through absl on every conversion
+
+    absl.logging.set_verbosity(absl.logging.ERROR)
     return tf_module, keras_module
 
 

@@ -70,24 +70,29 @@ def _spatial_dropout(rate, name):
     return layers.SpatialDropout2D(rate, name=name) if rate > 0 else None
 
 
-def first_max_one_hot(pool_input):
-    """One-hot of each 2x2 window's first maximum (row-major), as the four phases a, b, c, d.
+def first_max_mask(pool_input):
+    """0/1 mask at ``pool_input``'s size: 1 at each 2x2 window's first maximum (row-major).
 
-    This is what ``tf.nn.max_pool_with_argmax`` picks on ties. ReLU activations are full of
-    tied zeros, so a plain ``x == max`` mask would put a value at several positions.
+    This is the position ``tf.nn.max_pool_with_argmax`` picks on ties. ReLU activations are full
+    of tied zeros, so a plain ``x == upsample(max)`` mask would mark several positions.
     """
     phases = tf.nn.space_to_depth(pool_input, 2)  # channels: [top-left, top-right, bottom-left, bottom-right]
-    a, b, c, d = ops.split(phases, 4, axis=-1)
-    window_max = ops.maximum(ops.maximum(a, b), ops.maximum(c, d))
-    # One comparison for all four phases keeps the ops XNNPACK cannot take to two per unpooling.
+    # MAX_POOL_2D rather than MAXIMUM ops: XNNPACK delegates it in int8 too.
+    window_max = ops.max_pool(pool_input, 2, 2, padding="valid")
+    # One comparison for the four phases keeps the ops XNNPACK cannot take to EQUAL + CAST.
     is_max = ops.cast(ops.equal(phases, ops.concatenate([window_max] * 4, axis=-1)), pool_input.dtype)
     eq_a, eq_b, eq_c, _ = ops.split(is_max, 4, axis=-1)
-    one_a = eq_a
-    one_b = eq_b * (1.0 - one_a)
-    taken = one_a + one_b
+    one_b = eq_b * (1.0 - eq_a)
+    taken = eq_a + one_b
     one_c = eq_c * (1.0 - taken)
     one_d = 1.0 - taken - one_c
-    return one_a, one_b, one_c, one_d
+    return tf.nn.depth_to_space(ops.concatenate([eq_a, one_b, one_c, one_d], axis=-1), 2)
+
+
+def nearest_upsample2x(x):
+    """Nearest-neighbour 2x upsampling as CONCATENATION + DEPTH_TO_SPACE (both XNNPACK-delegated;
+    Keras UpSampling2D lowers to TILE and a nearest resize is not delegated)."""
+    return tf.nn.depth_to_space(ops.concatenate([x] * 4, axis=-1), 2)
 
 
 @keras.saving.register_keras_serializable(package=_PACKAGE)
@@ -95,8 +100,9 @@ class MaxUnpooling2D(layers.Layer):
     """Places each value at the position of its 2x2 window's maximum in the pooled tensor.
 
     Equal to unpooling with the indices of ``tf.nn.max_pool_with_argmax`` (ties go to the first
-    maximum in row-major order), but built from SPACE_TO_DEPTH, EQUAL, MUL and DEPTH_TO_SPACE,
-    which are TFLite builtins.
+    maximum in row-major order), but built from SPACE_TO_DEPTH, MAX_POOL_2D, EQUAL, MUL and
+    DEPTH_TO_SPACE, which are TFLite builtins. The values are upsampled and multiplied with the
+    mask once at full resolution, so an int8 model requantizes nothing on the way.
 
     Input shape:
         ``[updates, pool_input]``: ``(batch, H/2, W/2, C)`` and ``(batch, H, W, C)``, where
@@ -114,8 +120,7 @@ class MaxUnpooling2D(layers.Layer):
 
     def call(self, inputs):
         updates, pool_input = inputs
-        phases = [updates * one for one in first_max_one_hot(pool_input)]
-        return tf.nn.depth_to_space(ops.concatenate(phases, axis=-1), 2)
+        return nearest_upsample2x(updates) * first_max_mask(pool_input)
 
     def compute_output_shape(self, input_shape):
         return tuple(input_shape[1])
