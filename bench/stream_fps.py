@@ -20,15 +20,16 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 PROBE = """
-import json, resource, sys, time
+import json, sys, time
 start = time.perf_counter()
+from navseg_keras.profile import own_peak_rss_kb
 from navseg_keras.stream import load_predictor, run_stream
 predictor = load_predictor(sys.argv[1], 2)
 summary = run_stream(predictor, sys.argv[2], max_frames=int(sys.argv[3]))
 print(json.dumps({"first_frame_s": round(time.perf_counter() - start - (summary["frames_processed"] - 1)
                   / max(summary["end_to_end_fps"], 1e-9), 3),
                   "tensorflow_imported": "tensorflow" in sys.modules,
-                  "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}))
+                  "peak_rss_mb": round(own_peak_rss_kb() / 1024, 1)}))
 """
 
 

@@ -116,13 +116,29 @@ def load_for_profile(path, threads):
 
 def peak_rss_mb(path, threads, runs=10):
     """Peak resident memory of a fresh process that loads the model and runs it ``runs`` times."""
-    code = ("import resource, sys; from navseg_keras.profile import load_for_profile; "
+    code = ("from navseg_keras.profile import load_for_profile, own_peak_rss_kb; "
             f"m = load_for_profile({str(path)!r}, {threads}); [m() for _ in range({runs})]; "
-            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
+            "print(own_peak_rss_kb())")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     if result.returncode != 0:
         return float("nan")
     return int(result.stdout.strip().splitlines()[-1]) / 1024.0
+
+
+def own_peak_rss_kb():
+    """This process's peak resident memory in KiB.
+
+    Linux's VmHWM belongs to the process image and starts afresh at exec; ``ru_maxrss`` would
+    carry over the parent's peak at fork (a parent that has imported TensorFlow reads ~850 MB).
+    """
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1])
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 
 
 def profile_models(paths, threads=(1, 2), runs=200, warmup=20, measure_memory=True):
