@@ -62,3 +62,13 @@ def kitti_dataset(root, height=32, width=64):
     write_png(Path(root) / "training" / "gt_image_2" / "um_road_000000.png", colours)
     write_png(Path(root) / "training" / "gt_image_2" / "um_lane_000000.png", colours)
     return Path(root), mask
+
+
+TINY_TRAIN = ["model.width=64", "data.input_size=128x64", "data.synthetic_train=16", "data.synthetic_val=8",
+              "train.batch_size=4", "train.tensorboard=false"]
+
+
+def tiny_train_args(run_dir, cache, *extra):
+    """Command-line arguments for a seconds-long training run on synthetic scenes."""
+    sets = [*TINY_TRAIN, f"train.run_dir={run_dir}", f"data.dataset=synthetic:{cache}", *extra]
+    return [arg for s in sets for arg in ("--set", s)]

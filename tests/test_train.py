@@ -10,16 +10,11 @@ import time
 
 import numpy as np
 from conftest import REPO
+from fixtures import tiny_train_args
 
 from navseg_keras.train import main
 
-TINY = ["model.width=64", "data.input_size=128x64", "data.synthetic_train=16", "data.synthetic_val=8",
-        "train.batch_size=4", "train.tensorboard=false"]
-
-
-def _args(run_dir, cache, *extra):
-    sets = [*TINY, f"train.run_dir={run_dir}", f"data.dataset=synthetic:{cache}", *extra]
-    return [arg for s in sets for arg in ("--set", s)]
+_args = tiny_train_args
 
 
 def _csv_epochs(path):
