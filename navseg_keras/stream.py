@@ -258,11 +258,14 @@ def draw_overlay(frame_bgr, mask, boundary, fps_now=None):
 
 
 def _reader(frames, slots, stats, realtime, stop):
+    iterator = iter(frames)
     try:
-        for frame, timestamp in frames:
-            if stop.is_set():
+        while not stop.is_set():
+            start = time.perf_counter()  # the source decodes inside next()
+            try:
+                frame, timestamp = next(iterator)
+            except StopIteration:
                 break
-            start = time.perf_counter()
             stats.frames_read += 1
             if frame is None:
                 stats.bad_frames += 1
