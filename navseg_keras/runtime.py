@@ -10,12 +10,13 @@ Example:
     True
 """
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
+
+from navseg_keras._quiet import stderr_silenced as _quiet_stderr
 
 TFLITE_MAGIC = b"TFL3"
 
@@ -49,28 +50,6 @@ def check_tflite_file(path):
         raise RuntimeModelError(f"{path} is not a TFLite model (no TFL3 identifier; truncated, corrupt or "
                                 "another format)")
     return path
-
-
-def _quiet_stderr():
-    from contextlib import contextmanager
-
-    @contextmanager
-    def silenced():  # LiteRT prints "Created TensorFlow Lite XNNPACK delegate" from C++
-        try:
-            saved = os.dup(2)
-        except OSError:
-            yield
-            return
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, 2)
-        try:
-            yield
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-            os.close(devnull)
-
-    return silenced()
 
 
 class SegmentationRuntime:
