@@ -3,26 +3,46 @@
     python bench/prune_ablation.py [--camvid ../shared/datasets/camvid] [--size 240x176]
                                    [--epochs 30] [--prune-at 20] [--out runs/prune_ablation]
 
-Three training runs with the same data, size, seed and epoch budget: navseg-128 pruned by L1 at
-``--prune-at`` then fine-tuned; the same with randomly chosen filters; navseg-64 trained from
-scratch for all epochs. Prints the validation ground IoU of each and its difference to L1.
-Runs resume when repeated.
+Same data, size, seed, optimizer settings and epoch budget for every arm:
+
+- base: navseg-128 trained for ``--prune-at`` epochs (shared by the two pruning arms, so they
+  differ only in which filters they remove);
+- L1: the base pruned by L1 norm, then fine-tuned to ``--epochs``;
+- random: the base pruned with randomly chosen filters, then fine-tuned the same way;
+- scratch: navseg-64 (the pruned layout) trained from scratch for all ``--epochs``.
+
+Each arm is an ordinary ``navseg_keras.train`` run (configs/camvid_navseg_prune.yaml), so the whole
+script resumes when repeated. Prints, and writes to ``OUT/ablation.json``, the validation scores
+of each arm right after pruning and at the end, with the difference to L1.
 """
 
 import argparse
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+CONFIG = "camvid_navseg_prune"
+BRANCH_FILES = ("last.keras", "best.keras", "state.json", "log.csv")  # what a resumed run reads
 
 
-def run(config, run_dir, sets):
-    command = [sys.executable, "-m", "navseg_keras.train", "--config", config,
+def train(run_dir, sets):
+    command = [sys.executable, "-m", "navseg_keras.train", "--config", CONFIG,
                *[a for s in [*sets, f"train.run_dir={run_dir}"] for a in ("--set", s)]]
     subprocess.run(command, cwd=REPO, check=True)
-    return json.loads((Path(run_dir) / "metrics.json").read_text())["val"]
+    return json.loads((Path(run_dir) / "metrics.json").read_text())
+
+
+def branch(base, run_dir):
+    """Starts a pruning arm from the base run's state at the prune epoch (once)."""
+    run_dir = Path(run_dir)
+    if (run_dir / "state.json").exists():
+        return  # already branched (and maybe further along): resume it
+    run_dir.mkdir(parents=True, exist_ok=True)
+    for name in BRANCH_FILES:
+        shutil.copy2(base / name, run_dir / name)
 
 
 def main():
@@ -33,19 +53,36 @@ def main():
     parser.add_argument("--prune-at", type=int, default=20)
     parser.add_argument("--out", default="runs/prune_ablation")
     args = parser.parse_args()
-    common = [f"data.dataset=camvid:{args.camvid}", f"data.input_size={args.size}", f"train.epochs={args.epochs}",
-              "train.seed=0"]
+    if not 0 < args.prune_at < args.epochs:
+        parser.error(f"--prune-at must be between 1 and --epochs - 1, got {args.prune_at}")
     out = Path(args.out)
-    results = {
-        "L1 pruning + fine-tune": run("camvid_navseg_prune", out / "l1", [*common, f"prune.epoch={args.prune_at}"]),
-        "random pruning + fine-tune": run("camvid_navseg_prune", out / "random",
-                                          [*common, f"prune.epoch={args.prune_at}", "prune.method=random"]),
-        "width 64 from scratch": run("camvid_navseg", out / "scratch64", [*common, "model.width=64"]),
-    }
-    l1 = results["L1 pruning + fine-tune"]["ground_iou"]
-    for name, scores in results.items():
-        print(f"{name:<28} val ground IoU {scores['ground_iou']:.4f} ({(scores['ground_iou'] - l1) * 100:+.2f} "
-              f"points vs L1), accuracy {scores['accuracy']:.4f}")
+    common = [f"data.dataset=camvid:{args.camvid}", f"data.input_size={args.size}", "train.seed=0"]
+    # Without pruning the schedule spans --prune-at epochs, as in a pruning run's first phase.
+    train(out / "base", [*common, f"train.epochs={args.prune_at}", "prune.enabled=false"])
+    arms = {}
+    for name, method in (("L1 pruning + fine-tune", "l1"), ("random pruning + fine-tune", "random")):
+        run_dir = out / method
+        branch(out / "base", run_dir)
+        metrics = train(run_dir, [*common, f"train.epochs={args.epochs}", f"prune.epoch={args.prune_at}",
+                                  f"prune.method={method}"])
+        report = json.loads((run_dir / "prune_report.json").read_text())
+        arms[name] = {"right_after_pruning": report["after_pruning"]["val"], "final": metrics["val"],
+                      "params": metrics["complexity"]["total_params"]}
+    scratch = train(out / "scratch64", [*common, f"train.epochs={args.epochs}", "prune.enabled=false",
+                                        "model.width=64"])
+    arms["width 64 from scratch"] = {"right_after_pruning": None, "final": scratch["val"],
+                                     "params": scratch["complexity"]["total_params"]}
+    l1 = arms["L1 pruning + fine-tune"]["final"]["ground_iou"]
+    summary = {"command": "python bench/prune_ablation.py " + " ".join(sys.argv[1:]), "size": args.size,
+               "epochs": args.epochs, "prune_at": args.prune_at, "seed": 0, "arms": arms}
+    (out / "ablation.json").write_text(json.dumps(summary, indent=2) + "\n")
+    for name, arm in arms.items():
+        iou = arm["final"]["ground_iou"]
+        after = arm["right_after_pruning"]
+        after_text = f"right after pruning {after['ground_iou']:.4f}, " if after else ""
+        print(f"{name:<28} {arm['params']:>7,} params  {after_text}val ground IoU {iou:.4f} "
+              f"({(iou - l1) * 100:+.2f} points vs L1), accuracy {arm['final']['accuracy']:.4f}")
+    print(f"wrote {out / 'ablation.json'}")
 
 
 if __name__ == "__main__":
