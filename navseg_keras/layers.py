@@ -183,8 +183,18 @@ class InitialBlock(layers.Layer):
         self.act.build(out)
 
     def call(self, inputs, training=None):
-        x = self.concat([self.conv(inputs), self.pool(inputs)])
-        return self.act(self.bn(x, training=training))
+        conv, pooled = self.conv(inputs), self.pool(inputs)
+        if training:
+            return self.act(self.bn(self.concat([conv, pooled]), training=True))
+        # Inference: the same per-channel batch norm, applied to each branch before the concat.
+        # An int8 concat gives its inputs one scale, so normalizing after it squeezed the pooled
+        # [0, 1] image into the conv's far wider range (about 13 levels); per branch, the conv
+        # part still folds into the conv and the pooled part keeps its own scale until normalized.
+        scale = self.bn.gamma * ops.rsqrt(self.bn.moving_variance + self.bn.epsilon)
+        shift = self.bn.beta - self.bn.moving_mean * scale
+        n = conv.shape[-1]
+        x = self.concat([conv * scale[:n] + shift[:n], pooled * scale[n:] + shift[n:]])
+        return self.act(x)
 
     def compute_output_shape(self, input_shape):
         batch, height, width, _ = input_shape

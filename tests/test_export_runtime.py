@@ -5,10 +5,12 @@ import sys
 
 import numpy as np
 import pytest
+from ai_edge_litert.interpreter import Interpreter
 from conftest import REPO
 
 from navseg_keras._backend import keras, tf
 from navseg_keras.export import ExportError, builtin_op_problems, convert, export_model
+from navseg_keras.layers import InitialBlock
 from navseg_keras.models import build_enet, build_navseg
 from navseg_keras.runtime import RuntimeModelError, SegmentationRuntime, delegation_report
 
@@ -56,6 +58,32 @@ def test_fp32_tflite_matches_keras_logits(small_model, tmp_path):
     np.testing.assert_allclose(runtime.logits(image), model(image, training=False), atol=1e-4)
     ops = {op["op_name"] for op in runtime.interpreter._get_ops_details()}
     assert "TILE" not in ops and "BATCH_NORMALIZATION" not in ops  # BN folded, no UpSampling2D
+
+
+def test_int8_initial_block_keeps_the_pooled_image_resolution(tmp_path):
+    # The pooled RGB channels span [0, 1] while the conv channels span far more; normalized after
+    # an int8 concat, the image got the conv's scale (about 13 levels) and int8 CamVid models lost
+    # up to 8 points of ground IoU. Normalized per branch, its error stays near one output step.
+    inputs = keras.Input((32, 64, 3))
+    model = keras.Model(inputs, InitialBlock(16, name="initial")(inputs))
+    initial = model.get_layer("initial")
+    initial.conv.kernel.assign(np.random.default_rng(0).normal(0, 3.0, initial.conv.kernel.shape))
+    initial.bn.moving_mean.assign(np.r_[np.zeros(13), np.full(3, 0.45)].astype(np.float32))
+    initial.bn.moving_variance.assign(np.r_[np.full(13, 25.0), np.full(3, 0.04)].astype(np.float32))
+    images = np.random.default_rng(1).uniform(size=(16, 32, 64, 3)).astype(np.float32)
+    path = tmp_path / "initial_int8.tflite"
+    path.write_bytes(convert(model, "int8", images, io_type="float"))
+    interpreter = Interpreter(model_path=str(path))
+    interpreter.allocate_tensors()
+    expected = np.asarray(model(images[:4], training=False))
+    got = []
+    for image in images[:4]:
+        interpreter.set_tensor(interpreter.get_input_details()[0]["index"], image[None])
+        interpreter.invoke()
+        got.append(interpreter.get_tensor(interpreter.get_output_details()[0]["index"]))
+    got = np.concatenate(got)
+    pooled_error = np.sqrt(np.mean((got - expected)[..., 13:] ** 2)) / expected[..., 13:].std()
+    assert pooled_error < 0.05, f"pooled channels lost resolution: relative RMS error {pooled_error:.3f}"
 
 
 def test_enet_exports_with_builtins_only(tmp_path):

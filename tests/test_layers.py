@@ -126,6 +126,19 @@ def test_build_time_checks_name_the_mismatch():
         UpsampleBlock(16)([np.zeros((1, 4, 4, 32), np.float32), np.zeros((1, 8, 8, 8), np.float32)])
 
 
+def test_initial_block_inference_equals_batch_norm_of_the_concat():
+    # At inference the block normalizes each branch before concatenating (for int8); it must
+    # compute exactly what batch norm of the concatenation computes.
+    block = InitialBlock(16)
+    x = np.random.default_rng(0).uniform(size=(2, 16, 32, 3)).astype(np.float32)
+    block(x)
+    rng = np.random.default_rng(1)
+    for weight in block.bn.weights:
+        weight.assign(rng.uniform(0.2, 3.0, weight.shape).astype(np.float32))
+    reference = block.act(block.bn(block.concat([block.conv(x), block.pool(x)]), training=False))
+    np.testing.assert_allclose(block(x, training=False), reference, atol=1e-5)
+
+
 def test_equation4_depthwise_separable_cost_ratio():
     """The paper's Eq. 4: separable / standard 3x3 cost = 1/N + 1/k^2 with N = 64 outputs."""
     shape = (64, 128, 32)
