@@ -8,6 +8,7 @@ with the Keras model on validation images (argmax pixel agreement, ground IoU of
 """
 
 import argparse
+import contextlib
 import json
 import re
 from pathlib import Path
@@ -22,6 +23,81 @@ IO_TYPES = ("uint8", "int8", "float")
 
 class ExportError(UserError):
     """A model that cannot be exported as asked."""
+
+
+def _is_subpixel_transpose(layer):
+    """A transposed conv that a stride-1 conv + DEPTH_TO_SPACE computes exactly (output = s x input)."""
+    from navseg_keras._backend import keras
+
+    if not isinstance(layer, keras.layers.Conv2DTranspose):
+        return False
+    kernel, strides = tuple(layer.kernel_size), tuple(layer.strides)
+    return (strides[0] == strides[1] and tuple(layer.dilation_rate) == (1, 1) and layer.output_padding is None
+            and layer.data_format == "channels_last" and keras.activations.serialize(layer.activation) == "linear"
+            and (layer.padding == "same" or kernel == strides))
+
+
+def _subpixel_taps(k, s, padding):
+    """For one axis: the input offsets ``t`` (output ``s*m + a`` reads input ``m - t`` with kernel
+    tap ``a + pad + s*t``), as (t_lo, t_hi, pad)."""
+    pad = max(k - s, 0) // 2 if padding == "same" else 0
+    return -((s - 1 + pad) // s), (k - 1 - pad) // s, pad
+
+
+def subpixel_weights(kernel, bias, strides, padding):
+    """Sub-pixel form of a transposed conv: (conv kernel, bias, input padding) for a stride-1
+    VALID conv to ``s*s*out`` channels that DEPTH_TO_SPACE turns into the transposed conv's output.
+
+    ``kernel`` is Keras' ``(kh, kw, out, in)``; depth-to-space reads channel ``(a*s + b)*out + o``
+    into output offset ``(a, b)``, channel ``o``.
+    """
+    kh, kw, out, inp = kernel.shape
+    s = strides[0]
+    (lo_h, hi_h, pad_h), (lo_w, hi_w, pad_w) = _subpixel_taps(kh, s, padding), _subpixel_taps(kw, s, padding)
+    weights = np.zeros((hi_h - lo_h + 1, hi_w - lo_w + 1, inp, s * s * out), kernel.dtype)
+    for a in range(s):
+        for b in range(s):
+            for dy in range(weights.shape[0]):
+                for dx in range(weights.shape[1]):
+                    ky, kx = a + pad_h + s * (hi_h - dy), b + pad_w + s * (hi_w - dx)
+                    if 0 <= ky < kh and 0 <= kx < kw:
+                        weights[dy, dx, :, (a * s + b) * out:(a * s + b + 1) * out] = kernel[ky, kx].T
+    bias = np.zeros(out, kernel.dtype) if bias is None else bias
+    return weights, np.tile(bias, s * s), ((hi_h, -lo_h), (hi_w, -lo_w))
+
+
+@contextlib.contextmanager
+def subpixel_transposed_convs(model):
+    """While active, the model's transposed convs (nested ones too) compute as conv + DEPTH_TO_SPACE.
+
+    The same function (tested to 1e-5), a faster graph: the upsampling blocks' 3x3 stride-2
+    TRANSPOSE_CONV runs about 7x slower in int8 than in fp32 under XNNPACK, and the final 2x2
+    stride-2 full conv to two classes about 10x slower than its 1x1 form. Each layer's ``call``
+    is shadowed on the instance while the export traces the model, then restored; nothing else
+    of the model changes. Yields the number of layers rewritten.
+    """
+    from navseg_keras._backend import keras, tf
+
+    def subpixel_call(layer):
+        bias = None if layer.bias is None else np.asarray(layer.bias)
+        kernel, bias, pads = subpixel_weights(np.asarray(layer.kernel), bias, layer.strides, layer.padding)
+        paddings = [[0, 0], list(pads[0]), list(pads[1]), [0, 0]]
+
+        def call(inputs):
+            x = tf.pad(inputs, paddings) if any(any(p) for p in pads) else inputs
+            return tf.nn.depth_to_space(tf.nn.conv2d(x, kernel, 1, "VALID") + bias, layer.strides[0])
+
+        return call
+
+    layers = [layer for layer in model._flatten_layers(include_self=False, recursive=True)
+              if isinstance(layer, keras.layers.Conv2DTranspose) and _is_subpixel_transpose(layer)]
+    for layer in layers:
+        object.__setattr__(layer, "call", subpixel_call(layer))  # bypasses Keras' layer tracking
+    try:
+        yield len(layers)
+    finally:
+        for layer in layers:
+            object.__delattr__(layer, "call")
 
 
 def _frozen_function(model):
@@ -40,7 +116,8 @@ def _frozen_function(model):
     def serve(image):
         return model(image, training=False)
 
-    return convert_variables_to_constants_v2(serve.get_concrete_function())
+    with subpixel_transposed_convs(model):
+        return convert_variables_to_constants_v2(serve.get_concrete_function())
 
 
 def builtin_op_problems(tflite_bytes):

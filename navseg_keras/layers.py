@@ -193,8 +193,12 @@ class InitialBlock(layers.Layer):
         scale = self.bn.gamma * ops.rsqrt(self.bn.moving_variance + self.bn.epsilon)
         shift = self.bn.beta - self.bn.moving_mean * scale
         n = conv.shape[-1]
-        x = self.concat([conv * scale[:n] + shift[:n], pooled * scale[n:] + shift[n:]])
-        return self.act(x)
+        conv, pooled = conv * scale[:n] + shift[:n], pooled * scale[n:] + shift[n:]
+        if self.activation == "prelu":  # one slope per channel of the concatenation
+            return self.act(self.concat([conv, pooled]))
+        # Element-wise activations go into each branch, where they fuse into the conv and the add
+        # (XNNPACK does not take a standalone int8 RELU).
+        return self.concat([self.act(conv), self.act(pooled)])
 
     def compute_output_shape(self, input_shape):
         batch, height, width, _ = input_shape

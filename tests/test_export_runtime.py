@@ -9,7 +9,13 @@ from ai_edge_litert.interpreter import Interpreter
 from conftest import REPO
 
 from navseg_keras._backend import keras, tf
-from navseg_keras.export import ExportError, builtin_op_problems, convert, export_model
+from navseg_keras.export import (
+    ExportError,
+    builtin_op_problems,
+    convert,
+    export_model,
+    subpixel_transposed_convs,
+)
 from navseg_keras.layers import InitialBlock
 from navseg_keras.models import build_enet, build_navseg
 from navseg_keras.runtime import RuntimeModelError, SegmentationRuntime, delegation_report
@@ -56,8 +62,27 @@ def test_fp32_tflite_matches_keras_logits(small_model, tmp_path):
     image = np.random.default_rng(1).uniform(size=(1, *SIZE, 3)).astype(np.float32)
     runtime = SegmentationRuntime(path)
     np.testing.assert_allclose(runtime.logits(image), model(image, training=False), atol=1e-4)
-    ops = {op["op_name"] for op in runtime.interpreter._get_ops_details()}
+    ops = [op["op_name"] for op in runtime.interpreter._get_ops_details() if op["op_name"] != "DELEGATE"]
     assert "TILE" not in ops and "BATCH_NORMALIZATION" not in ops  # BN folded, no UpSampling2D
+    assert "TRANSPOSE_CONV" not in ops and ops[-2:] == ["CONV_2D", "DEPTH_TO_SPACE"]  # sub-pixel form
+
+
+@pytest.mark.parametrize("kernel,stride,padding", [(2, 2, "valid"), (3, 2, "same"), (2, 2, "same"),
+                                                    (5, 3, "same"), (4, 2, "same")])
+def test_subpixel_rewrite_equals_the_transposed_conv(kernel, stride, padding):
+    inputs = keras.Input((5, 7, 6))
+    layer = keras.layers.Conv2DTranspose(4, kernel, strides=stride, padding=padding, name="up")
+    model = keras.Model(inputs, layer(inputs))
+    rng = np.random.default_rng(kernel * 10 + stride)
+    layer.kernel.assign(rng.normal(size=layer.kernel.shape))
+    layer.bias.assign(rng.normal(size=layer.bias.shape))
+    x = rng.normal(size=(2, 5, 7, 6)).astype(np.float32)
+    expected = np.asarray(model(x))
+    with subpixel_transposed_convs(model) as rewritten:
+        got = np.asarray(model(x))
+    assert rewritten == 1
+    np.testing.assert_allclose(got, expected, atol=1e-5)
+    np.testing.assert_allclose(model(x), expected, atol=0)  # restored afterwards
 
 
 def test_int8_initial_block_keeps_the_pooled_image_resolution(tmp_path):
