@@ -100,7 +100,7 @@ def subpixel_transposed_convs(model):
             object.__delattr__(layer, "call")
 
 
-def _frozen_function(model):
+def _frozen_function(model, subpixel=True):
     """A batch-1, fixed-shape, frozen inference function (weights as constants, BN foldable).
 
     Converting an unfrozen concrete function keeps the weights as variables: ~1,700 ops, batch
@@ -116,7 +116,7 @@ def _frozen_function(model):
     def serve(image):
         return model(image, training=False)
 
-    with subpixel_transposed_convs(model):
+    with subpixel_transposed_convs(model) if subpixel else contextlib.nullcontext():
         return convert_variables_to_constants_v2(serve.get_concrete_function())
 
 
@@ -135,13 +135,16 @@ def builtin_op_problems(tflite_bytes):
     return problems
 
 
-def convert(model, quant, calibration_images=None, io_type="uint8"):
-    """Converts a Keras model to TFLite bytes with only builtin ops; raises naming any other op."""
+def convert(model, quant, calibration_images=None, io_type="uint8", subpixel=True):
+    """Converts a Keras model to TFLite bytes with only builtin ops; raises naming any other op.
+
+    ``subpixel=False`` keeps TRANSPOSE_CONV (for bench/export_graph.py's comparison).
+    """
     from navseg_keras._backend import silenced_stderr, tf
 
     if quant not in QUANTIZATIONS:
         raise ExportError(f"unknown quantization {quant!r}; use {', '.join(QUANTIZATIONS)}")
-    converter = tf.lite.TFLiteConverter.from_concrete_functions([_frozen_function(model)])
+    converter = tf.lite.TFLiteConverter.from_concrete_functions([_frozen_function(model, subpixel)])
     converter.target_spec.supported_ops = [tf.lite.OpsSet.TFLITE_BUILTINS]
     if quant == "fp16":
         converter.optimizations = [tf.lite.Optimize.DEFAULT]
