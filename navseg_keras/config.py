@@ -73,7 +73,7 @@ class TrainConfig:
     run_dir: str = "runs/quickstart"
     init_from: str | None = None  # .keras model for transfer learning (weights by layer name)
     tensorboard: bool = True
-    distribution: str = "none"  # none | mirrored (multi_worker: refused, see validate)
+    distribution: str = "none"  # none | mirrored | multi_worker (TF_CONFIG; navseg_keras.distributed)
 
 
 @dataclass
@@ -190,12 +190,12 @@ def validate(config):
     if config.prune.enabled and config.prune.epoch >= config.train.epochs:
         raise ConfigError(f"prune.epoch ({config.prune.epoch}) must be below train.epochs "
                           f"({config.train.epochs}) to leave epochs for fine-tuning")
-    if config.train.distribution == "multi_worker":
-        raise ConfigError("train.distribution=multi_worker is not supported: Keras 3's fit fails under "
-                          "MultiWorkerMirroredStrategy (keras-team/keras#20585, tensorflow/tensorflow#72388); "
-                          "use mirrored for the GPUs of one machine")
-    if config.train.distribution not in ("none", "mirrored"):
-        raise ConfigError(f"train.distribution must be none or mirrored, got {config.train.distribution!r}")
+    if config.train.distribution not in ("none", "mirrored", "multi_worker"):
+        raise ConfigError(f"train.distribution must be none, mirrored or multi_worker, "
+                          f"got {config.train.distribution!r}")
+    if config.train.distribution == "multi_worker" and config.prune.enabled:
+        raise ConfigError("prune.enabled does not combine with train.distribution=multi_worker; train on "
+                          "several machines, then prune and fine-tune with none or mirrored")
 
 
 def to_dict(config):

@@ -259,6 +259,10 @@ def train(config):
 
     from navseg_keras._backend import keras
 
+    if config.train.distribution == "multi_worker":
+        from navseg_keras.distributed import train_multi_worker
+
+        return train_multi_worker(config)[0]
     keras.utils.set_random_seed(config.train.seed)  # weight init and dropout, as the data order
     strategy = make_strategy(config.train.distribution)
     with strategy.scope() if strategy is not None else contextlib.nullcontext():
