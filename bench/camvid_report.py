@@ -146,11 +146,32 @@ def overlays(runs, img, count=3):
     cv2.imwrite(str(img / "camvid_overlays.png"), cv2.cvtColor(np.concatenate(tiles, axis=1), cv2.COLOR_RGB2BGR))
 
 
+def ablation_section(path):
+    """The pruning ablation (bench/prune_ablation.py) as Markdown, or a line saying how to run it."""
+    if not path.exists():
+        return f"Not run yet: `python bench/prune_ablation.py` writes {path}."
+    report = json.loads(path.read_text())
+    l1 = report["arms"]["L1 pruning + fine-tune"]["final"]["ground_iou"]
+    lines = [f"Printed by `{report['command'].strip()}` ({report['size']}, {report['epochs']} epochs, "
+             f"pruned after {report['prune_at']}, seed {report['seed']}; the two pruning arms share the "
+             "pre-pruning run):", "",
+             "| arm | parameters | val ground IoU right after pruning | final val ground IoU | vs L1 | final accuracy |",
+             "|---|---|---|---|---|---|"]
+    for name, arm in report["arms"].items():
+        after = arm["right_after_pruning"]
+        final = arm["final"]
+        lines.append(f"| {name} | {arm['params']:,} | {'-' if after is None else format(after['ground_iou'], '.4f')} | "
+                     f"{final['ground_iou']:.4f} | {(final['ground_iou'] - l1) * 100:+.2f} | {final['accuracy']:.4f} |")
+    return "\n".join(lines)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", required=True)
     parser.add_argument("--command", required=True, help="the command that produced the runs")
     parser.add_argument("--out", default=str(REPO / "docs" / "results.md"))
+    parser.add_argument("--ablation", default=str(REPO / "runs" / "prune_ablation" / "ablation.json"),
+                        help="bench/prune_ablation.py's ablation.json")
     args = parser.parse_args()
     runs = Path(args.runs)
     config = (runs / "navseg128" / "config.yaml").read_text()
@@ -218,6 +239,10 @@ in a fresh process. "weights" counts stored values after batch-norm folding.
 {prune_table}
 
 ![L1 distributions per stage before pruning](img/camvid_l1_distributions.png)
+
+### Ablation: which filters to remove, and pruning against training the small model
+
+{ablation_section(Path(args.ablation))}
 
 ## Training curves
 
