@@ -20,11 +20,17 @@ def two_models(tmp_path_factory):
     return folder, enet, navseg
 
 
-def test_tflite_macs_equal_the_keras_count(two_models):
+def test_tflite_macs_equal_the_keras_count(two_models, tmp_path):
     folder, enet, navseg = two_models
     for name, model in (("enet", enet), ("navseg", navseg)):
+        # As Keras traces it (TRANSPOSE_CONV), the graph does exactly the model's MACs ...
+        plain = tmp_path / f"{name}_transpose.tflite"
+        plain.write_bytes(convert(model, "fp32", subpixel=False))
+        assert tflite_params_and_macs(plain)[1] == complexity(model).macs, name
+        # ... and the sub-pixel form also multiplies the zero taps of its 3x3 stride-2 convs
+        # (4 phases of 2x2 = 16 taps for 9).
         params, macs = tflite_params_and_macs(folder / f"{name}.tflite")
-        assert macs == complexity(model).macs, name
+        assert complexity(model).macs < macs < 1.05 * complexity(model).macs, name
         # Stored values: BN folds into the convolutions, each of which then carries a bias.
         assert complexity(model).trainable_params * 0.9 <= params <= complexity(model).total_params * 1.5, name
 
