@@ -45,7 +45,8 @@ def cluster_role():
 def train_multi_worker(config):
     """Runs (or resumes) ``config``'s training on the cluster of ``TF_CONFIG``; returns ``(metrics, model)``.
 
-    ``metrics`` is the metrics.json payload (on every worker; only the chief writes it).
+    ``metrics`` is the metrics.json payload the chief writes (``None`` on the other workers).
+    Pruning is refused by the config's validation.
     """
     from navseg_keras._backend import keras, tf
     from navseg_keras.config import save_config, to_dict
@@ -63,9 +64,6 @@ def train_multi_worker(config):
         read_state,
     )
 
-    if config.prune.enabled:
-        raise UserError("prune.enabled is not supported with train.distribution=multi_worker; train on "
-                        "several machines, then prune and fine-tune with distribution none or mirrored")
     _, task_id, chief = cluster_role()
     strategy = tf.distribute.MultiWorkerMirroredStrategy()
     keras.utils.set_random_seed(config.train.seed)  # the same initial weights on every worker
@@ -144,12 +142,12 @@ def train_multi_worker(config):
                         log.write("epoch,loss,val_ground_iou\n")
                     log.write(f"{epoch},{loss:.6f},{score:.6f}\n")
                 print(f"epoch {epoch + 1}/{t.epochs}: loss {loss:.4f}  val ground_iou {score:.4f}", flush=True)
-    final = evaluate_keras(model if not (out_dir / "best.keras").exists() else load_keras_model(out_dir / "best.keras"),
-                           data.val, t.batch_size)
-    payload = {"model": config.model.name, "dataset": config.data.dataset, "split": data.val.name,
-               "epochs": t.epochs, "train_seconds_this_call": round(time.time() - started, 1),
-               "workers": strategy.num_replicas_in_sync, "val": final["scores"]}
-    if chief:
+    payload = None
+    if chief:  # only the chief's run directory keeps best.keras across calls
+        final = evaluate_keras(load_keras_model(run_dir / "best.keras"), data.val, t.batch_size)
+        payload = {"model": config.model.name, "dataset": config.data.dataset, "split": data.val.name,
+                   "epochs": t.epochs, "train_seconds_this_call": round(time.time() - started, 1),
+                   "workers": strategy.num_replicas_in_sync, "val": final["scores"]}
         _write_json(run_dir / "metrics.json", payload)
     if scratch is not None:
         shutil.rmtree(scratch, ignore_errors=True)

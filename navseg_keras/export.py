@@ -70,13 +70,12 @@ def subpixel_weights(kernel, bias, strides, padding):
 def subpixel_transposed_convs(model):
     """While active, the model's transposed convs (nested ones too) compute as conv + DEPTH_TO_SPACE.
 
-    The same function (tested to 1e-5), a faster graph: the upsampling blocks' 3x3 stride-2
-    TRANSPOSE_CONV runs about 7x slower in int8 than in fp32 under XNNPACK, and the final 2x2
-    stride-2 full conv to two classes about 10x slower than its 1x1 form. Each layer's ``call``
-    is shadowed on the instance while the export traces the model, then restored; nothing else
-    of the model changes. Yields the number of layers rewritten.
+    The same function (tested to 1e-5), a faster graph: XNNPACK runs TRANSPOSE_CONV slowly, in
+    int8 above all (bench/export_graph.py compares both graphs). Each layer's ``call`` is
+    shadowed on the instance while the export traces the model, then restored; nothing else of
+    the model changes. Yields the number of layers rewritten.
     """
-    from navseg_keras._backend import keras, tf
+    from navseg_keras._backend import tf
 
     def subpixel_call(layer):
         bias = None if layer.bias is None else np.asarray(layer.bias)
@@ -90,7 +89,7 @@ def subpixel_transposed_convs(model):
         return call
 
     layers = [layer for layer in model._flatten_layers(include_self=False, recursive=True)
-              if isinstance(layer, keras.layers.Conv2DTranspose) and _is_subpixel_transpose(layer)]
+              if _is_subpixel_transpose(layer)]
     for layer in layers:
         object.__setattr__(layer, "call", subpixel_call(layer))  # bypasses Keras' layer tracking
     try:

@@ -188,7 +188,7 @@ class InitialBlock(layers.Layer):
             return self.act(self.bn(self.concat([conv, pooled]), training=True))
         # Inference: the same per-channel batch norm, applied to each branch before the concat.
         # An int8 concat gives its inputs one scale, so normalizing after it squeezed the pooled
-        # [0, 1] image into the conv's far wider range (about 13 levels); per branch, the conv
+        # [0, 1] image into the conv's far wider range (a few levels); per branch, the conv
         # part still folds into the conv and the pooled part keeps its own scale until normalized.
         scale = self.bn.gamma * ops.rsqrt(self.bn.moving_variance + self.bn.epsilon)
         shift = self.bn.beta - self.bn.moving_mean * scale
