@@ -87,7 +87,7 @@ def test_subpixel_rewrite_equals_the_transposed_conv(kernel, stride, padding):
 
 def test_int8_initial_block_keeps_the_pooled_image_resolution(tmp_path):
     # The pooled RGB channels span [0, 1] while the conv channels span far more; normalized after
-    # an int8 concat, the image got the conv's scale (about 13 levels) and int8 CamVid models lost
+    # an int8 concat, the image got the conv's scale (a few levels) and int8 CamVid models lost
     # up to 8 points of ground IoU. Normalized per branch, its error stays near one output step.
     inputs = keras.Input((32, 64, 3))
     model = keras.Model(inputs, InitialBlock(16, name="initial")(inputs))
