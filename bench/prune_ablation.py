@@ -9,6 +9,8 @@ Same data, size, seed, optimizer settings and epoch budget for every arm:
   differ only in which filters they remove);
 - L1: the base pruned by L1 norm, then fine-tuned to ``--epochs``;
 - random: the base pruned with randomly chosen filters, then fine-tuned the same way;
+- L1 + distillation: as L1, with the base model as the fine-tuning teacher
+  (``distill.teacher=before_prune``, navseg_keras.distill);
 - scratch: navseg-64 (the pruned layout) trained from scratch for all ``--epochs``.
 
 Each arm is an ordinary ``navseg_keras.train`` run (configs/camvid_navseg_prune.yaml), so the whole
@@ -60,11 +62,14 @@ def main():
     # Without pruning the schedule spans --prune-at epochs, as in a pruning run's first phase.
     train(out / "base", [*common, f"train.epochs={args.prune_at}", "prune.enabled=false"])
     arms = {}
-    for name, method in (("L1 pruning + fine-tune", "l1"), ("random pruning + fine-tune", "random")):
-        run_dir = out / method
+    pruning_arms = (("L1 pruning + fine-tune", "l1", []), ("random pruning + fine-tune", "random", []),
+                    ("L1 pruning + distillation", "l1_distill", ["distill.teacher=before_prune"]))
+    for name, folder, extra in pruning_arms:
+        run_dir = out / folder
         branch(out / "base", run_dir)
+        method = folder.split("_")[0]
         metrics = train(run_dir, [*common, f"train.epochs={args.epochs}", f"prune.epoch={args.prune_at}",
-                                  f"prune.method={method}"])
+                                  f"prune.method={method}", *extra])
         report = json.loads((run_dir / "prune_report.json").read_text())
         arms[name] = {"right_after_pruning": report["after_pruning"]["val"], "final": metrics["val"],
                       "params": metrics["complexity"]["total_params"]}

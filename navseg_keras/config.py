@@ -63,6 +63,13 @@ class PruneConfig:
 
 
 @dataclass
+class DistillConfig:
+    teacher: str | None = None  # a .keras teacher, or before_prune (the run's own model, fine-tuning only)
+    alpha: float = 0.5  # weight of the teacher's soft targets against the labels
+    temperature: float = 2.0
+
+
+@dataclass
 class TrainConfig:
     epochs: int = 30
     batch_size: int = 8
@@ -82,6 +89,7 @@ class Config:
     data: DataConfig = field(default_factory=DataConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     prune: PruneConfig = field(default_factory=PruneConfig)
+    distill: DistillConfig = field(default_factory=DistillConfig)
 
 
 def _fields(cls):
@@ -196,6 +204,23 @@ def validate(config):
     if config.train.distribution == "multi_worker" and config.prune.enabled:
         raise ConfigError("prune.enabled does not combine with train.distribution=multi_worker; train on "
                           "several machines, then prune and fine-tune with none or mirrored")
+
+
+    d = config.distill
+    if d.teacher and config.train.distribution == "multi_worker":
+        raise ConfigError("distill.teacher does not combine with train.distribution=multi_worker; distill "
+                          "with none or mirrored")
+    if d.teacher == "before_prune" and not config.prune.enabled:
+        raise ConfigError("distill.teacher=before_prune needs prune.enabled=true (it distills the model "
+                          "before pruning into the pruned one); give a .keras teacher instead")
+    if d.teacher and not (0 <= d.alpha <= 1 and d.temperature > 0):
+        raise ConfigError(f"distill.alpha must be in [0, 1] and distill.temperature > 0, got "
+                          f"{d.alpha} and {d.temperature}")
+
+
+def from_dict(values):
+    """A config from a saved ``config.yaml`` dict; sections it lacks (older runs) take defaults."""
+    return _merge(Config(), values)
 
 
 def to_dict(config):

@@ -99,7 +99,76 @@ def subpixel_transposed_convs(model):
             object.__delattr__(layer, "call")
 
 
-def _frozen_function(model, subpixel=True):
+# Exact in float32 for gaps down to 2**-64 (5e-20) and activations up to 2**64 (2e19).
+FP32_UNPOOL_SHARPNESS = 2.0 ** 64
+
+
+def unpooling_layers(model):
+    from navseg_keras.layers import MaxUnpooling2D
+
+    return [layer for layer in model._flatten_layers(include_self=False, recursive=True)
+            if isinstance(layer, MaxUnpooling2D)]
+
+
+def unpooling_gaps(model, images, batch_size=8):
+    """Per unpooling layer, the largest gap between a 2x2 window's max and its other values.
+
+    This is the range int8 calibration gives that difference tensor, so one int8 step of it
+    is ``gap / 255``: the int8 export sets the sharpness to ``255 / gap``.
+    """
+    from navseg_keras.layers import window_max_gap
+
+    layers = unpooling_layers(model)
+    gaps = [0.0] * len(layers)
+
+    def recording(index, layer):
+        original = type(layer).call
+
+        def call(inputs):
+            gaps[index] = max(gaps[index], float(window_max_gap(inputs[1])))
+            return original(layer, inputs)
+
+        return call
+
+    for index, layer in enumerate(layers):
+        object.__setattr__(layer, "call", recording(index, layer))
+    try:
+        for start in range(0, len(images), batch_size):
+            model(images[start:start + batch_size], training=False)
+    finally:
+        for layer in layers:
+            object.__delattr__(layer, "call")
+    return gaps
+
+
+@contextlib.contextmanager
+def delegated_unpooling(model, sharpness):
+    """While active, max-unpooling finds each window's max without EQUAL + CAST (XNNPACK takes neither).
+
+    ``sharpness``: one value for every unpooling layer, or a list in ``unpooling_layers`` order
+    (see ``navseg_keras.layers.first_max_mask`` for when the result is exact). Yields the
+    number of layers changed.
+    """
+    layers = unpooling_layers(model)
+    values = sharpness if isinstance(sharpness, (list, tuple)) else [sharpness] * len(layers)
+    for layer, value in zip(layers, values, strict=True):
+        object.__setattr__(layer, "sharpness", float(value))
+    try:
+        yield len(layers)
+    finally:
+        for layer in layers:
+            object.__delattr__(layer, "sharpness")
+
+
+def unpool_sharpness(model, quant, calibration_images):
+    """The unpooling sharpness an export uses: None keeps EQUAL (fp16 would overflow 2**64)."""
+    if quant == "int8":
+        return [255.0 / gap if gap > 0 else FP32_UNPOOL_SHARPNESS
+                for gap in unpooling_gaps(model, calibration_images)]
+    return None if quant == "fp16" else FP32_UNPOOL_SHARPNESS
+
+
+def _frozen_function(model, subpixel=True, sharpness=None):
     """A batch-1, fixed-shape, frozen inference function (weights as constants, BN foldable).
 
     Converting an unfrozen concrete function keeps the weights as variables: ~1,700 ops, batch
@@ -115,7 +184,11 @@ def _frozen_function(model, subpixel=True):
     def serve(image):
         return model(image, training=False)
 
-    with subpixel_transposed_convs(model) if subpixel else contextlib.nullcontext():
+    with contextlib.ExitStack() as rewrites:
+        if subpixel:
+            rewrites.enter_context(subpixel_transposed_convs(model))
+        if sharpness is not None:
+            rewrites.enter_context(delegated_unpooling(model, sharpness))
         return convert_variables_to_constants_v2(serve.get_concrete_function())
 
 
@@ -134,16 +207,30 @@ def builtin_op_problems(tflite_bytes):
     return problems
 
 
-def convert(model, quant, calibration_images=None, io_type="uint8", subpixel=True):
+def _full_range(images):
+    """Calibration images whose first one holds a 0 and a 1 pixel, so the int8 input is quantized
+    over exactly [0, 1] (scale 1/255): the runtime then feeds uint8 frames without arithmetic."""
+    for index, image in enumerate(images):
+        image = np.array(image, np.float32, copy=index == 0)
+        if index == 0:
+            image[0, 0], image[0, 1] = 0.0, 1.0
+        yield image
+
+
+def convert(model, quant, calibration_images=None, io_type="int8", subpixel=True, delegated_unpool=True):
     """Converts a Keras model to TFLite bytes with only builtin ops; raises naming any other op.
 
-    ``subpixel=False`` keeps TRANSPOSE_CONV (for bench/export_graph.py's comparison).
+    ``subpixel=False`` keeps TRANSPOSE_CONV and ``delegated_unpool=False`` keeps the EQUAL +
+    CAST unpooling mask (for bench/export_graph.py's comparison, and for ONNX).
     """
     from navseg_keras._backend import silenced_stderr, tf
 
     if quant not in QUANTIZATIONS:
         raise ExportError(f"unknown quantization {quant!r}; use {', '.join(QUANTIZATIONS)}")
-    converter = tf.lite.TFLiteConverter.from_concrete_functions([_frozen_function(model, subpixel)])
+    if quant == "int8" and (calibration_images is None or len(calibration_images) == 0):
+        raise ExportError("int8 export needs calibration images (--calib-data)")
+    sharpness = unpool_sharpness(model, quant, calibration_images) if delegated_unpool else None
+    converter = tf.lite.TFLiteConverter.from_concrete_functions([_frozen_function(model, subpixel, sharpness)])
     converter.target_spec.supported_ops = [tf.lite.OpsSet.TFLITE_BUILTINS]
     if quant == "fp16":
         converter.optimizations = [tf.lite.Optimize.DEFAULT]
@@ -151,13 +238,11 @@ def convert(model, quant, calibration_images=None, io_type="uint8", subpixel=Tru
     elif quant == "dynamic":
         converter.optimizations = [tf.lite.Optimize.DEFAULT]
     elif quant == "int8":
-        if calibration_images is None or len(calibration_images) == 0:
-            raise ExportError("int8 export needs calibration images (--calib-data)")
         if io_type not in IO_TYPES:
             raise ExportError(f"--io-type must be one of {', '.join(IO_TYPES)}, got {io_type!r}")
         converter.optimizations = [tf.lite.Optimize.DEFAULT]
         converter.target_spec.supported_ops = [tf.lite.OpsSet.TFLITE_BUILTINS_INT8]
-        converter.representative_dataset = lambda: ([image[None].astype(np.float32)] for image in calibration_images)
+        converter.representative_dataset = lambda: ([image[None]] for image in _full_range(calibration_images))
         types = {"uint8": tf.uint8, "int8": tf.int8, "float": tf.float32}
         converter.inference_input_type = types[io_type]
         converter.inference_output_type = types[io_type]
@@ -193,7 +278,8 @@ def export_onnx(model, path, opset=17):
 
     with tempfile.TemporaryDirectory() as tmp:
         tflite_path = Path(tmp) / "model.tflite"
-        tflite_path.write_bytes(convert(model, "fp32"))
+        # EQUAL, not 2**64: TensorRT may run the graph in fp16, where that constant overflows.
+        tflite_path.write_bytes(convert(model, "fp32", delegated_unpool=False))
         with silenced_stderr():
             tf2onnx.convert.from_tflite(str(tflite_path), opset=opset, output_path=str(path))
     return Path(path)
@@ -250,7 +336,7 @@ def verify(tflite_path, model, images, labels, num_threads=2):
 
 
 def export_model(model_path, out_dir, quants=("fp32", "int8"), calib_spec="synthetic", calib_n=200,
-                 verify_spec=None, verify_split="val", verify_n=50, io_type="uint8", formats=("tflite",)):
+                 verify_spec=None, verify_split="val", verify_n=50, io_type="int8", formats=("tflite",)):
     """Exports and verifies every quantization; returns the report dict."""
     from navseg_keras.io import load_keras_model
     from navseg_keras.runtime import delegation_report
@@ -317,7 +403,9 @@ def _main(argv):
     parser.add_argument("--verify-data", help="dataset spec for verification (default: the calibration data)")
     parser.add_argument("--verify-split", default="val")
     parser.add_argument("--verify-n", type=int, default=50)
-    parser.add_argument("--io-type", default="uint8", choices=IO_TYPES, help="int8 model input/output type")
+    parser.add_argument("--io-type", default="int8", choices=IO_TYPES,
+                        help="int8 model input/output type (int8: XNNPACK takes the whole graph and the runtime "
+                             "feeds uint8 frames by flipping the top bit; uint8 adds two undelegated QUANTIZE ops)")
     parser.add_argument("--format", default="tflite", help="comma-separated: tflite, onnx (ONNX for TensorRT)")
     args = parser.parse_args(argv)
     formats = tuple(f.strip() for f in args.format.split(","))

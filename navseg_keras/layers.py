@@ -70,22 +70,49 @@ def _spatial_dropout(rate, name):
     return layers.SpatialDropout2D(rate, name=name) if rate > 0 else None
 
 
-def first_max_mask(pool_input):
+def _phases_and_window_max(pool_input):
+    """The four 2x2 phases of ``pool_input`` along channels, and each window's max repeated 4x."""
+    phases = tf.nn.space_to_depth(pool_input, 2)  # channels: [top-left, top-right, bottom-left, bottom-right]
+    # MAX_POOL_2D rather than MAXIMUM ops: XNNPACK delegates it in int8 too.
+    window_max = ops.max_pool(pool_input, 2, 2, padding="valid")
+    return phases, ops.concatenate([window_max] * 4, axis=-1)
+
+
+def window_max_gap(pool_input):
+    """The largest gap between a 2x2 window's maximum and another of its values (a scalar)."""
+    phases, window_max = _phases_and_window_max(pool_input)
+    return ops.max(window_max - phases)
+
+
+def first_max_mask(pool_input, sharpness=None):
     """0/1 mask at ``pool_input``'s size: 1 at each 2x2 window's first maximum (row-major).
 
     This is the position ``tf.nn.max_pool_with_argmax`` picks on ties. ReLU activations are full
     of tied zeros, so a plain ``x == upsample(max)`` mask would mark several positions.
+
+    With ``sharpness`` k, "is the maximum" is ``relu(1 - (max(k x) - k x))`` instead of EQUAL +
+    CAST, which XNNPACK does not delegate (they split the graph in two). It is exact wherever
+    every value below its window's max lies at least ``1 / k`` below it: with k = 2**64 in
+    float32, and in int8 with k = 255 / (largest gap), where one quantization step is at least
+    that far (the export sets it; see ``navseg_keras.export.delegated_unpooling``).
     """
-    phases = tf.nn.space_to_depth(pool_input, 2)  # channels: [top-left, top-right, bottom-left, bottom-right]
-    # MAX_POOL_2D rather than MAXIMUM ops: XNNPACK delegates it in int8 too.
-    window_max = ops.max_pool(pool_input, 2, 2, padding="valid")
-    # One comparison for the four phases keeps the ops XNNPACK cannot take to EQUAL + CAST.
-    is_max = ops.cast(ops.equal(phases, ops.concatenate([window_max] * 4, axis=-1)), pool_input.dtype)
-    eq_a, eq_b, eq_c, _ = ops.split(is_max, 4, axis=-1)
+    if sharpness is None:
+        phases, window_max = _phases_and_window_max(pool_input)
+        # One comparison for the four phases keeps the ops XNNPACK cannot take to one EQUAL + CAST.
+        is_max = ops.cast(ops.equal(phases, window_max), pool_input.dtype)
+    else:
+        # Scaled first, so that in int8 one step of the scaled tensor is at least 1. Compared at
+        # full resolution: a SUB of SPACE_TO_DEPTH's output stays float in the int8 converter.
+        scaled = pool_input * sharpness
+        gap = nearest_upsample2x(ops.max_pool(scaled, 2, 2, padding="valid")) - scaled
+        is_max = tf.nn.space_to_depth(ops.relu(1.0 - gap), 2)
+    eq_a, eq_b, eq_c, eq_d = ops.split(is_max, 4, axis=-1)
     one_b = eq_b * (1.0 - eq_a)
     taken = eq_a + one_b
     one_c = eq_c * (1.0 - taken)
-    one_d = 1.0 - taken - one_c
+    # eq_d is 1 wherever a, b and c are not the max; using it keeps the int8 SPLIT in int8 (the
+    # converter leaves a SPLIT with an unused output in float).
+    one_d = eq_d * (1.0 - taken - one_c)
     return tf.nn.depth_to_space(ops.concatenate([eq_a, one_b, one_c, one_d], axis=-1), 2)
 
 
@@ -118,9 +145,12 @@ class MaxUnpooling2D(layers.Layer):
         TensorShape([1, 4, 4, 3])
     """
 
+    # Set only while an export traces the model (navseg_keras.export.delegated_unpooling).
+    sharpness = None
+
     def call(self, inputs):
         updates, pool_input = inputs
-        return nearest_upsample2x(updates) * first_max_mask(pool_input)
+        return nearest_upsample2x(updates) * first_max_mask(pool_input, self.sharpness)
 
     def compute_output_shape(self, input_shape):
         return tuple(input_shape[1])

@@ -14,6 +14,13 @@ def enet_class_weights(frequencies, c=1.02):
     return (1.0 / np.log(c + frequencies)).tolist()
 
 
+def labels_of(y_true, num_classes):
+    """The label map of a target: itself, or channel 0 of ``[labels, teacher logits]`` (distill)."""
+    if len(y_true.shape) == 4 and y_true.shape[-1] == num_classes + 1:
+        return y_true[..., 0]
+    return y_true
+
+
 @keras.saving.register_keras_serializable(package="navseg_keras")
 class MaskedSparseCrossEntropy(keras.losses.Loss):
     """Sparse categorical cross-entropy from logits, averaged over non-void pixels.
@@ -32,6 +39,7 @@ class MaskedSparseCrossEntropy(keras.losses.Loss):
         self.ignore_label = int(ignore_label)
 
     def call(self, y_true, y_pred):
+        y_true = labels_of(y_true, y_pred.shape[-1])
         labels = ops.cast(ops.reshape(y_true, ops.shape(y_pred)[:-1]), "int32")
         valid = ops.not_equal(labels, self.ignore_label)
         safe = ops.where(valid, labels, 0)

@@ -8,6 +8,7 @@ import numpy as np
 
 from navseg_keras._backend import keras
 from navseg_keras.data.labels import VOID
+from navseg_keras.losses import labels_of
 
 ops = keras.ops
 SCORES = ("recall", "precision", "accuracy", "ground_iou", "mean_iou", "f1")
@@ -67,7 +68,7 @@ class SegmentationScore(keras.metrics.Metric):
                                     name="confusion_matrix")
 
     def update_state(self, y_true, y_pred, sample_weight=None):
-        labels = ops.reshape(ops.cast(y_true, "int32"), (-1,))
+        labels = ops.reshape(ops.cast(labels_of(y_true, self.num_classes), "int32"), (-1,))
         predicted = ops.reshape(ops.cast(ops.argmax(y_pred, axis=-1), "int32"), (-1,))
         valid = ops.cast(ops.not_equal(labels, self.ignore_label), "float32")[:, None]
         # one_hot(true)^T @ one_hot(predicted): XLA-compilable, unlike bincount.

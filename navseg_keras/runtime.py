@@ -86,23 +86,51 @@ class SegmentationRuntime:
             raise RuntimeModelError(f"{self.path}: output shape {out_shape} is not (1, {shape[1]}, {shape[2]}, classes)")
         self.input_size = (int(shape[1]), int(shape[2]))
         self.num_classes = int(out_shape[3])
+        self._passthrough = self._uint8_passthrough()
 
     @property
     def input_dtype(self):
         return np.dtype(self.input["dtype"])
 
-    def _to_input(self, images01):
-        """Float images in [0, 1] (N=1) to the model's input type."""
+    def _uint8_passthrough(self):
+        """How a uint8 frame maps onto the input with no arithmetic: "same", "xor" or None.
+
+        An input quantized with scale 1/255 takes the frame's bytes as they are (uint8, zero
+        point 0) or with the top bit flipped (int8, zero point -128: ``(v ^ 0x80) as int8 ==
+        v - 128``). The export calibrates the input to exactly [0, 1] for this.
+        """
         dtype = self.input_dtype
         if dtype == np.float32:
-            return images01.astype(np.float32)
+            return None
+        scale, zero_point = self.input["quantization"]
+        if abs(scale * 255.0 - 1.0) > 1e-6:
+            return None
+        if dtype == np.uint8 and zero_point == 0:
+            return "same"
+        if dtype == np.int8 and zero_point == -128:
+            return "xor"
+        return None
+
+    def _to_input(self, images):
+        """A ``(1, H, W, 3)`` batch, uint8 [0, 255] or float [0, 1], to the model's input type."""
+        images = np.asarray(images)
+        if images.dtype == np.uint8:
+            passthrough = self._passthrough
+            if passthrough == "same":
+                return images
+            if passthrough == "xor":
+                return (images ^ np.uint8(0x80)).view(np.int8)
+            images = images.astype(np.float32) / 255.0
+        dtype = self.input_dtype
+        if dtype == np.float32:
+            return images.astype(np.float32)
         scale, zero_point = self.input["quantization"]
         info = np.iinfo(dtype)
-        return np.clip(np.round(images01 / scale + zero_point), info.min, info.max).astype(dtype)
+        return np.clip(np.round(images / scale + zero_point), info.min, info.max).astype(dtype)
 
-    def logits(self, images01):
-        """Logits (float32, dequantized) for a ``(1, H, W, 3)`` float batch in [0, 1]."""
-        self.interpreter.set_tensor(self.input["index"], self._to_input(images01))
+    def logits(self, images):
+        """Logits (float32, dequantized) for a ``(1, H, W, 3)`` batch: uint8 [0, 255] or float [0, 1]."""
+        self.interpreter.set_tensor(self.input["index"], self._to_input(images))
         self.interpreter.invoke()
         raw = self.interpreter.get_tensor(self.output["index"])
         if np.dtype(self.output["dtype"]) == np.float32:
@@ -111,14 +139,14 @@ class SegmentationRuntime:
         return (raw.astype(np.float32) - zero_point) * scale
 
     def preprocess(self, frame_rgb):
-        """An RGB uint8 frame of any size to a ``(1, H, W, 3)`` float batch in [0, 1]."""
+        """An RGB uint8 frame of any size to a ``(1, H, W, 3)`` uint8 batch at the model size."""
         frame = np.asarray(frame_rgb)
         if frame.ndim != 3 or frame.shape[2] != 3:
             raise ValueError(f"expected an RGB frame (H, W, 3), got shape {frame.shape}")
         height, width = self.input_size
         if frame.shape[:2] != (height, width):
             frame = cv2.resize(frame, (width, height), interpolation=cv2.INTER_LINEAR)
-        return (frame.astype(np.float32) / 255.0)[None]
+        return np.ascontiguousarray(frame, dtype=np.uint8)[None]
 
     def predict(self, frame_rgb, output_size="frame"):
         """Ground mask and probability for one RGB frame.

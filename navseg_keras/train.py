@@ -86,12 +86,15 @@ def make_optimizer(config, total_steps):
     return keras.optimizers.Adam(lr)
 
 
-def compile_model(model, config, data, total_steps):
+def compile_model(model, config, data, total_steps, distill=False):
+    from navseg_keras.distill import DistillationLoss
     from navseg_keras.losses import MaskedSparseCrossEntropy
     from navseg_keras.metrics import fit_metrics
 
-    model.compile(optimizer=make_optimizer(config, total_steps),
-                  loss=MaskedSparseCrossEntropy(data.class_weights), metrics=fit_metrics(),
+    d = config.distill
+    loss = (DistillationLoss(d.alpha, d.temperature, data.class_weights) if distill
+            else MaskedSparseCrossEntropy(data.class_weights))
+    model.compile(optimizer=make_optimizer(config, total_steps), loss=loss, metrics=fit_metrics(),
                   jit_compile=False)  # XLA on CPU runs depthwise convs 2.5x slower here
     return model
 
@@ -190,11 +193,15 @@ def fit_phase(model, config, data, run_dir, first_epoch, last_epoch, phase, best
     """Fits epochs ``first_epoch .. last_epoch - 1``; returns the RunState callback."""
     from navseg_keras._backend import keras
     from navseg_keras.data.pipeline import AugmentConfig, eval_dataset, train_dataset
+    from navseg_keras.distill import load_teacher, with_teacher_logits
 
     t = config.train
     augment = AugmentConfig(**to_dict(config)["data"]["augment"])
     train_ds, steps = train_dataset(data.train, data.size, t.batch_size, t.seed, last_epoch, first_epoch,
                                     augment)
+    teacher = load_teacher(config, run_dir, phase, model)
+    if teacher is not None:
+        train_ds = with_teacher_logits(train_ds, teacher)
     val_ds = eval_dataset(data.val, data.size, t.batch_size)
     state = make_run_state_callback(run_dir, phase, best_so_far)
     csv_path = Path(run_dir) / "log.csv"
@@ -228,7 +235,9 @@ def _check_run_dir(run_dir, config):
     if saved.exists() and (run / STATE_FILE).exists():
         import yaml
 
-        previous = yaml.safe_load(saved.read_text())
+        from navseg_keras.config import from_dict
+
+        previous = to_dict(from_dict(yaml.safe_load(saved.read_text())))
         current = to_dict(config)
         for section in (previous, current):
             section["train"].pop("epochs", None)  # extending a run is allowed
@@ -294,7 +303,7 @@ def _train(config, run_dir):
             print(f"init from {config.train.init_from}: {len(copied)} layers copied; "
                   f"shape mismatch: {mismatched or 'none'}; not in source: {missing or 'none'}")
         end = prune_at if prune_at else config.train.epochs
-        compile_model(model, config, data, end * steps)
+        compile_model(model, config, data, end * steps, distill=_distills(config, "train"))
     if prune_at is not None and phase == "train" and first_epoch <= prune_at:
         if first_epoch < prune_at:
             result = fit_phase(model, config, data, run_dir, first_epoch, prune_at, "train", best)
@@ -304,7 +313,8 @@ def _train(config, run_dir):
         from navseg_keras.pruning import prune_and_report
 
         model = prune_and_report(model, config, data, run_dir)
-        compile_model(model, config, data, (config.train.epochs - prune_at) * steps)
+        compile_model(model, config, data, (config.train.epochs - prune_at) * steps,
+                      distill=_distills(config, "finetune"))
         first_epoch, phase, best = prune_at, "finetune", None
     if first_epoch < config.train.epochs:
         result = fit_phase(model, config, data, run_dir, first_epoch, config.train.epochs, phase, best)
@@ -315,6 +325,13 @@ def _train(config, run_dir):
     metrics = final_metrics(run_dir, data, config, time.time() - started)
     print("val " + "  ".join(f"{k} {v:.4f}" for k, v in metrics["val"].items()))
     return metrics
+
+
+def _distills(config, phase):
+    from navseg_keras.distill import BEFORE_PRUNE
+
+    teacher = config.distill.teacher
+    return bool(teacher) and (teacher != BEFORE_PRUNE or phase == "finetune")
 
 
 def _nan_exit(run_dir, state):

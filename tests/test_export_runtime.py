@@ -16,7 +16,7 @@ from navseg_keras.export import (
     export_model,
     subpixel_transposed_convs,
 )
-from navseg_keras.layers import InitialBlock
+from navseg_keras.layers import InitialBlock, MaxUnpooling2D
 from navseg_keras.models import build_enet, build_navseg
 from navseg_keras.runtime import RuntimeModelError, SegmentationRuntime, delegation_report
 
@@ -47,12 +47,56 @@ def test_export_every_quantization_and_verify(small_model, tmp_path):
     assert files["fp16"]["pixel_agreement"] >= 0.999
     # Weights shrink 4x; per-channel scales and tensor names are a fixed overhead on a tiny model.
     assert files["int8"]["size_kb"] < 0.75 * files["fp32"]["size_kb"]
-    # XNNPACK takes everything but the unpooling comparisons (EQUAL + CAST, twice).
-    xnn = files["fp32"]["xnnpack"]
-    assert xnn["not_delegated"] <= 4 and set(xnn["not_delegated_ops"]) <= {"EQUAL", "CAST"}
+    # XNNPACK takes the whole fp32 and int8 graphs in one partition (unpooling without EQUAL,
+    # int8 io without QUANTIZE); fp16 keeps EQUAL + CAST, since 2**64 overflows in half precision.
+    for quant in ("fp32", "dynamic", "int8"):
+        xnn = files[quant]["xnnpack"]
+        assert (xnn["not_delegated"], xnn["partitions"]) == (0, 1), (quant, xnn)
+    assert set(files["fp16"]["xnnpack"]["not_delegated_ops"]) <= {"EQUAL", "CAST"}
     assert (tmp_path / "export_report.md").exists() and (tmp_path / "export_report.json").exists()
     runtime = SegmentationRuntime(files["int8"]["path"])
-    assert runtime.input_dtype == np.uint8 and runtime.input_size == SIZE
+    assert runtime.input_dtype == np.int8 and runtime.input_size == SIZE
+    scale, zero_point = runtime.input["quantization"]
+    assert zero_point == -128 and scale == pytest.approx(1 / 255, rel=1e-6)
+
+
+@pytest.mark.parametrize("io_type", ["int8", "uint8", "float"])
+def test_uint8_frames_feed_every_int8_io_type_alike(small_model, tmp_path, io_type):
+    model = keras.saving.load_model(small_model)
+    calib = np.random.default_rng(0).uniform(0.1, 0.9, (4, *SIZE, 3)).astype(np.float32)
+    path = tmp_path / f"m_{io_type}.tflite"
+    path.write_bytes(convert(model, "int8", calib, io_type=io_type))
+    runtime = SegmentationRuntime(path)
+    # The calibration never reaches 0 or 1; the export still quantizes the input over [0, 1].
+    assert runtime._passthrough == {"int8": "xor", "uint8": "same", "float": None}[io_type]
+    frame = np.random.default_rng(3).integers(0, 256, (1, *SIZE, 3), dtype=np.uint8)
+    np.testing.assert_array_equal(runtime.logits(frame), runtime.logits(frame.astype(np.float32) / 255.0))
+
+
+def test_int8_unpooling_keeps_one_position_per_window(tmp_path):
+    # Delegated unpooling tests "is the max" as relu(1 - k * (max - x)) with k = 255 / (largest
+    # gap): one int8 step below the max must already give 0, or several positions would share a
+    # window's value.
+    inputs = keras.Input((32, 64, 8))
+    features = keras.layers.ReLU()(keras.layers.Conv2D(8, 3, padding="same")(inputs))
+    pooled = keras.layers.MaxPooling2D(2)(features)
+    model = keras.Model(inputs, MaxUnpooling2D()([pooled * 0.5 + 1.0, features]))
+    images = np.random.default_rng(0).normal(size=(8, 32, 64, 8)).astype(np.float32)
+    path = tmp_path / "unpool_int8.tflite"
+    path.write_bytes(convert(model, "int8", images, io_type="float"))
+    assert delegation_report(path)["not_delegated"] == 0
+    interpreter = Interpreter(model_path=str(path))
+    interpreter.allocate_tensors()
+    got, expected = [], np.asarray(model(images[:4]))
+    for image in images[:4]:
+        interpreter.set_tensor(interpreter.get_input_details()[0]["index"], image[None])
+        interpreter.invoke()
+        got.append(interpreter.get_tensor(interpreter.get_output_details()[0]["index"]))
+    got = np.concatenate(got)
+    per_window = tf.nn.space_to_depth(got, 2).numpy().reshape(4, 16, 32, 4, 8)
+    assert np.all(np.sum(per_window > 0.25, axis=3) == 1), "a window kept several positions"
+    # Positions agree with the float model wherever its max is clear of the rest by one int8 step.
+    assert np.mean((got > 0.25) == (expected > 0.25)) > 0.99
 
 
 def test_fp32_tflite_matches_keras_logits(small_model, tmp_path):

@@ -11,6 +11,7 @@ from navseg_keras.layers import (
     MaxUnpooling2D,
     UpsampleBlock,
     conv_macs,
+    first_max_mask,
 )
 
 
@@ -35,6 +36,17 @@ def test_unpooling_equals_argmax_reference_with_ties(seed):
     assert tied > 0.2, "the sample must contain many tied windows to test the tie rule"
     ours = MaxUnpooling2D()([updates, x]).numpy()
     np.testing.assert_array_equal(ours, argmax_unpool_reference(updates, x))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_export_mask_without_equal_is_the_same_mask(seed):
+    rng = np.random.default_rng(seed)
+    x = np.maximum(rng.normal(size=(2, 16, 24, 8)), 0).astype(np.float32)
+    x[:, ::2, ::2, :3] = x[:, 1::2, 1::2, :3]
+    x[:, 1::2, ::2, 3] = np.nextafter(x[:, ::2, ::2, 3], np.float32(np.inf))  # a max one float step up
+    x[..., 4] *= 1e-15  # tiny activations: gaps near 1e-16 must still count
+    x[..., 6] *= 1e8
+    np.testing.assert_array_equal(first_max_mask(x, sharpness=2.0 ** 64).numpy(), first_max_mask(x).numpy())
 
 
 def test_plain_equality_mask_would_be_wrong_on_ties():

@@ -1,0 +1,92 @@
+"""Knowledge distillation: the loss, packed targets in the metrics, and a distilled pruning run."""
+
+import json
+
+import numpy as np
+import pytest
+
+from navseg_keras.cli import UserError
+from navseg_keras.config import ConfigError, load_config
+from navseg_keras.data.labels import VOID
+from navseg_keras.distill import DistillationLoss, load_teacher
+from navseg_keras.losses import MaskedSparseCrossEntropy
+from navseg_keras.metrics import SegmentationScore
+from navseg_keras.models import build_navseg
+
+rng = np.random.default_rng(0)
+LABELS = rng.integers(0, 2, (2, 8, 16)).astype(np.float32)
+LABELS[0, :2] = VOID
+STUDENT = rng.normal(size=(2, 8, 16, 2)).astype(np.float32)
+TEACHER = rng.normal(size=(2, 8, 16, 2)).astype(np.float32)
+
+
+def packed(teacher_logits):
+    return np.concatenate([LABELS[..., None], teacher_logits], axis=-1)
+
+
+def test_alpha_zero_or_plain_labels_give_the_masked_cross_entropy():
+    ce = float(MaskedSparseCrossEntropy()(LABELS, STUDENT))
+    assert float(DistillationLoss(alpha=0.0)(packed(TEACHER), STUDENT)) == pytest.approx(ce, rel=1e-6)
+    assert float(DistillationLoss(alpha=0.7)(LABELS, STUDENT)) == pytest.approx(ce, rel=1e-6)
+
+
+def test_soft_term_is_zero_for_an_identical_teacher_and_grows_with_disagreement():
+    ce = float(MaskedSparseCrossEntropy()(LABELS, STUDENT))
+    loss = DistillationLoss(alpha=0.5, temperature=3.0)
+    assert float(loss(packed(STUDENT), STUDENT)) == pytest.approx(0.5 * ce, rel=1e-5)
+    near = float(loss(packed(STUDENT + 0.1 * TEACHER), STUDENT))
+    far = float(loss(packed(STUDENT + 2.0 * TEACHER), STUDENT))
+    assert 0.5 * ce < near < far
+
+
+def test_soft_term_matches_a_numpy_kl_over_every_pixel():
+    t = 2.0
+    log_softmax = lambda z: z - np.log(np.exp(z).sum(-1, keepdims=True))  # noqa: E731
+    p_teacher = np.exp(log_softmax(TEACHER / t))
+    kl = (p_teacher * (log_softmax(TEACHER / t) - log_softmax(STUDENT / t))).sum(-1).mean()
+    got = float(DistillationLoss(alpha=1.0, temperature=t)(packed(TEACHER), STUDENT))
+    assert got == pytest.approx(t * t * kl, rel=1e-5)
+
+
+def test_metrics_read_the_labels_of_packed_targets():
+    plain, with_teacher = SegmentationScore("ground_iou"), SegmentationScore("ground_iou")
+    plain.update_state(LABELS, STUDENT)
+    with_teacher.update_state(packed(TEACHER), STUDENT)
+    assert float(with_teacher.result()) == pytest.approx(float(plain.result()))
+    assert float(plain.result()) > 0
+
+
+def test_config_errors():
+    with pytest.raises(ConfigError, match="before_prune needs prune.enabled"):
+        load_config(None, ["distill.teacher=before_prune"])
+    with pytest.raises(ConfigError, match="distill.alpha"):
+        load_config(None, ["distill.teacher=t.keras", "distill.alpha=1.5"])
+
+
+def test_teacher_of_another_size_or_missing_is_refused(tmp_path):
+    student = build_navseg((64, 128, 3), width=64)
+    teacher_path = tmp_path / "teacher.keras"
+    build_navseg((64, 64, 3), width=64).save(teacher_path)
+    with pytest.raises(UserError, match="same data.input_size"):
+        load_teacher(load_config(None, [f"distill.teacher={teacher_path}"]), tmp_path, "train", student)
+    with pytest.raises(UserError, match="not found"):
+        load_teacher(load_config(None, [f"distill.teacher={tmp_path / 'none.keras'}"]), tmp_path, "train", student)
+
+
+def test_pruning_run_distills_the_model_before_pruning(tmp_path, capsys):
+    from navseg_keras.io import load_keras_model
+    from navseg_keras.train import main
+
+    run = tmp_path / "run"
+    sets = ["model.width=128", "data.input_size=128x64", "data.synthetic_train=8", "data.synthetic_val=4",
+            "train.batch_size=4", "train.tensorboard=false", "train.epochs=2", "prune.enabled=true",
+            "prune.epoch=1", "distill.teacher=before_prune", f"train.run_dir={run}",
+            f"data.dataset=synthetic:{tmp_path / 'cache'}"]
+    assert main([arg for s in sets for arg in ("--set", s)]) == 0
+    assert f"distilling from {run / 'before_prune.keras'}" in capsys.readouterr().out
+    model = load_keras_model(run / "last.keras")
+    assert isinstance(model.loss, DistillationLoss)
+    assert json.loads((run / "state.json").read_text())["phase"] == "finetune"
+    # Repeating the command resumes the finished run instead of refusing its config.
+    assert main([arg for s in sets for arg in ("--set", s)]) == 0
+    assert "already finished 2 epochs" in capsys.readouterr().out
