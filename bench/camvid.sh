@@ -1,24 +1,26 @@
 #!/usr/bin/env bash
 # The CamVid comparison of docs/results.md, end to end: ENet, navseg-128 and navseg pruned to 64
-# by L1 and fine-tuned, the same data, size, seed and epoch budget for each; fp32 and int8
-# exports calibrated on CamVid train; Table 2 on CamVid val; Table 3 on LiteRT; the report.
-#   CAMVID=../shared/datasets/camvid SIZE=240x176 EPOCHS=30 PRUNE_AT=20 bash bench/camvid.sh
+# by L1 and fine-tuned with ENet as its distillation teacher, the same data, size, seed and epoch
+# budget for each; fp32 and int8 exports calibrated on CamVid train; Table 2 on CamVid val;
+# Table 3 on LiteRT; the report.
+#   CAMVID=../shared/datasets/camvid SIZE=240x176 EPOCHS=30 PRUNE_AT=10 bash bench/camvid.sh
 # Interrupted? Run it again: every training run resumes from its last finished epoch.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 CAMVID=${CAMVID:-../shared/datasets/camvid}
 SIZE=${SIZE:-240x176}
 EPOCHS=${EPOCHS:-30}
-PRUNE_AT=${PRUNE_AT:-20}
+PRUNE_AT=${PRUNE_AT:-10}
 PY=${PY:-.venv/bin/python}
 OUT=${OUT:-runs/camvid_$SIZE}
 common=(--set "data.dataset=camvid:$CAMVID" --set "data.input_size=$SIZE" --set "train.epochs=$EPOCHS"
         --set train.seed=0)
 
+# ENet first: the pruned model learns from it as well as from the labels (navseg_keras.distill).
+$PY -m navseg_keras.train --config camvid_enet "${common[@]}" --set "train.run_dir=$OUT/enet"
 $PY -m navseg_keras.train --config camvid_navseg "${common[@]}" --set "train.run_dir=$OUT/navseg128"
 $PY -m navseg_keras.train --config camvid_navseg_prune "${common[@]}" --set "prune.epoch=$PRUNE_AT" \
-    --set "train.run_dir=$OUT/navseg_pruned"
-$PY -m navseg_keras.train --config camvid_enet "${common[@]}" --set "train.run_dir=$OUT/enet"
+    --set "distill.teacher=$OUT/enet/best.keras" --set "train.run_dir=$OUT/navseg_pruned"
 
 for run in navseg128 navseg_pruned enet; do
   $PY -m navseg_keras.export --model "$OUT/$run/best.keras" --out "$OUT/$run/tflite" --quant fp32,int8 \

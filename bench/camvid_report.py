@@ -18,7 +18,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-RUNS = (("enet", "ENet"), ("navseg128", "navseg-128"), ("navseg_pruned", "navseg pruned to 64 (L1 + fine-tune)"))
+RUNS = (("enet", "ENet"), ("navseg128", "navseg-128"), ("navseg_pruned", "navseg pruned to 64 (L1, fine-tuned with ENet as teacher)"))
 PAPER = {  # Asadi et al. 2019, Tables 2 and 3 (their own 150-image test set, Tesla K40)
     "ENet": {"recall": 0.9890, "precision": 0.8855, "accuracy": 0.9435, "params": 371116, "size_kb": 2225,
              "ms": 44.7},

@@ -1,13 +1,18 @@
-"""What the export's graph rewrites buy on LiteRT: transposed convs as sub-pixel convs, or not.
+"""What each of the export's graph rewrites buys on LiteRT, step by step, side by side.
 
     python bench/export_graph.py [--runs 60] [--threads 2] [--size 512x256]
 
-Exports ENet and navseg-64 (random weights; latency does not depend on their values) in fp32 and
-int8 twice, with ``subpixel=False`` (TRANSPOSE_CONV as Keras traces it) and with the default
-sub-pixel form (a stride-1 conv + DEPTH_TO_SPACE), profiles all of them interleaved in one
-process and prints each pair's latency ratio. The batch norm per branch of the initial block is
-always on (it is part of the layer); its effect is on int8 accuracy, measured in the export
-report, not here.
+Exports ENet (fp32) and navseg-64 (fp32 and int8) with random weights (latency does not depend
+on their values), cumulatively:
+
+1. ``plain``: TRANSPOSE_CONV as Keras traces it, the EQUAL + CAST unpooling mask, uint8 io;
+2. ``subpixel``: transposed convs as a stride-1 conv + DEPTH_TO_SPACE;
+3. ``unpool``: the unpooling mask without EQUAL + CAST, so XNNPACK takes the whole graph;
+4. ``int8io`` (int8 only): int8 input and output instead of uint8 (no QUANTIZE at the ends;
+   the runtime feeds uint8 frames by flipping the top bit).
+
+Profiles all of them interleaved in one process and prints each step's latency ratio to the
+step before and to ``plain``. The last step of each row is what ``navseg_keras.export`` writes.
 """
 
 import argparse
@@ -18,6 +23,13 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+STEPS = {  # name: convert() keyword arguments
+    "plain": dict(subpixel=False, delegated_unpool=False, io_type="uint8"),
+    "subpixel": dict(subpixel=True, delegated_unpool=False, io_type="uint8"),
+    "unpool": dict(subpixel=True, delegated_unpool=True, io_type="uint8"),
+    "int8io": dict(subpixel=True, delegated_unpool=True, io_type="int8"),
+}
 
 
 def main():
@@ -31,30 +43,41 @@ def main():
     from navseg_keras.export import convert
     from navseg_keras.models import build_enet, build_navseg
     from navseg_keras.profile import format_table, profile_models
+    from navseg_keras.runtime import delegation_report
 
     height, width = parse_size(args.size, "--size")
     calib = np.stack([generate_scene(i, height, width)[0] for i in range(16)]).astype(np.float32) / 255.0
     models = {"enet": build_enet((height, width, 3)), "navseg64": build_navseg((height, width, 3), width=64)}
+    # int8 PReLU is not delegated: ENet int8 is not a deployment target here.
+    rows_of = [("enet", "fp32"), ("navseg64", "fp32"), ("navseg64", "int8")]
     threads = tuple(int(t) for t in args.threads.split(","))
     with tempfile.TemporaryDirectory() as tmp:
-        paths = []
-        for name, model in models.items():
-            for quant in ("fp32", "int8"):
-                if name == "enet" and quant == "int8":
-                    continue  # int8 PReLU is not delegated: ENet int8 is not a deployment target here
-                for subpixel in (False, True):
-                    path = Path(tmp) / f"{name}_{quant}_{'subpixel' if subpixel else 'transpose'}.tflite"
-                    path.write_bytes(convert(model, quant, calib, subpixel=subpixel))
-                    paths.append(path)
+        paths, nodes = [], {}
+        for name, quant in rows_of:
+            for step, options in STEPS.items():
+                if step == "int8io" and quant != "int8":
+                    continue  # io types apply to int8 models only
+                path = Path(tmp) / f"{name}_{quant}_{step}.tflite"
+                path.write_bytes(convert(models[name], quant, calib, **options))
+                report = delegation_report(path)
+                nodes[path.stem] = f"{report['not_delegated']} not delegated, {report['partitions']} partition(s)"
+                paths.append(path)
         rows = profile_models(paths, threads, args.runs, warmup=10, measure_memory=False)
     print(format_table(rows))
     print()
     for t in threads:
         by = {Path(r.model).stem: r for r in rows if r.threads == t}
-        for stem in sorted({s.rsplit("_", 1)[0] for s in by}):
-            before, after = by[f"{stem}_transpose"], by[f"{stem}_subpixel"]
-            print(f"{t} thread(s) {stem:<14} TRANSPOSE_CONV {before.mean_ms:7.2f} ms -> sub-pixel "
-                  f"{after.mean_ms:7.2f} ms: ratio {after.mean_ms / before.mean_ms:.3f}")
+        for name, quant in rows_of:
+            plain = previous = by[f"{name}_{quant}_plain"].mean_ms
+            line = f"{t} thread(s) {name} {quant}: plain {plain:.2f} ms ({nodes[f'{name}_{quant}_plain']})"
+            for step in list(STEPS)[1:]:
+                row = by.get(f"{name}_{quant}_{step}")
+                if row is None:
+                    continue
+                line += (f"; {step} {row.mean_ms:.2f} ms (x{row.mean_ms / previous:.3f} step, "
+                         f"x{row.mean_ms / plain:.3f} total; {nodes[f'{name}_{quant}_{step}']})")
+                previous = row.mean_ms
+            print(line)
 
 
 if __name__ == "__main__":

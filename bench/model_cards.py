@@ -13,7 +13,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
-MODELS = (("navseg_pruned", "navseg_pruned", "navseg-128 pruned to 64 channels in stage 3 by L1, fine-tuned"),
+MODELS = (("navseg_pruned", "navseg_pruned", "navseg-128 pruned to 64 channels in stage 3 by L1, fine-tuned with ENet as distillation teacher"),
           ("navseg128", "navseg128", "navseg-128, the paper's Table 1 network"),
           ("enet", "enet", "ENet (Paszke et al. 2016), the paper's baseline"))
 

@@ -2,6 +2,7 @@
 
     python bench/prune_ablation.py [--camvid ../shared/datasets/camvid] [--size 240x176]
                                    [--epochs 30] [--prune-at 20] [--out runs/prune_ablation]
+                                   [--teacher runs/camvid_240x176/enet/best.keras]
 
 Same data, size, seed, optimizer settings and epoch budget for every arm:
 
@@ -11,6 +12,7 @@ Same data, size, seed, optimizer settings and epoch budget for every arm:
 - random: the base pruned with randomly chosen filters, then fine-tuned the same way;
 - L1 + distillation: as L1, with the base model as the fine-tuning teacher
   (``distill.teacher=before_prune``, navseg_keras.distill);
+- with ``--teacher M.keras`` (e.g. bench/camvid.sh's ENet), L1 + distillation from that model;
 - scratch: navseg-64 (the pruned layout) trained from scratch for all ``--epochs``.
 
 Each arm is an ordinary ``navseg_keras.train`` run (configs/camvid_navseg_prune.yaml), so the whole
@@ -54,6 +56,7 @@ def main():
     parser.add_argument("--epochs", type=int, default=30)
     parser.add_argument("--prune-at", type=int, default=20)
     parser.add_argument("--out", default="runs/prune_ablation")
+    parser.add_argument("--teacher", help="a .keras model of the same input size: adds an arm distilled from it")
     args = parser.parse_args()
     if not 0 < args.prune_at < args.epochs:
         parser.error(f"--prune-at must be between 1 and --epochs - 1, got {args.prune_at}")
@@ -64,6 +67,9 @@ def main():
     arms = {}
     pruning_arms = (("L1 pruning + fine-tune", "l1", []), ("random pruning + fine-tune", "random", []),
                     ("L1 pruning + distillation", "l1_distill", ["distill.teacher=before_prune"]))
+    if args.teacher:
+        pruning_arms += ((f"L1 pruning + distillation from {Path(args.teacher).parent.name}", "l1_distill_teacher",
+                          [f"distill.teacher={args.teacher}"]),)
     for name, folder, extra in pruning_arms:
         run_dir = out / folder
         branch(out / "base", run_dir)
