@@ -153,7 +153,7 @@ def ablation_section(path):
     report = json.loads(path.read_text())
     l1 = report["arms"]["L1 pruning + fine-tune"]["final"]["ground_iou"]
     lines = [f"Printed by `{report['command'].strip()}` ({report['size']}, {report['epochs']} epochs, "
-             f"pruned after {report['prune_at']}, seed {report['seed']}; the two pruning arms share the "
+             f"pruned after {report['prune_at']}, seed {report['seed']}; the pruning arms share the "
              "pre-pruning run):", "",
              "| arm | parameters | val ground IoU right after pruning | final val ground IoU | vs L1 | final accuracy |",
              "|---|---|---|---|---|---|"]
@@ -163,6 +163,19 @@ def ablation_section(path):
         lines.append(f"| {name} | {arm['params']:,} | {'-' if after is None else format(after['ground_iou'], '.4f')} | "
                      f"{final['ground_iou']:.4f} | {(final['ground_iou'] - l1) * 100:+.2f} | {final['accuracy']:.4f} |")
     return "\n".join(lines)
+
+
+def distill_text(runs):
+    """How the pruned model was fine-tuned, read from its run's config.yaml."""
+    import yaml
+
+    config = yaml.safe_load((runs / "navseg_pruned" / "config.yaml").read_text())
+    prune, distill = config["prune"], config.get("distill") or {}
+    text = f"The pruned model is trained as navseg-128 for {prune['epoch']} epochs, pruned, and fine-tuned for the rest"
+    if distill.get("teacher"):
+        text += (f" on the labels and on the soft masks of `{distill['teacher']}` (navseg_keras.distill: "
+                 f"weight {distill['alpha']}, temperature {distill['temperature']})")
+    return text + "."
 
 
 def main():
@@ -202,7 +215,7 @@ It trains each model on CamVid train (367 frames), selects the checkpoint by val
 IoU and reports on CamVid val (101 frames; the test split is held out) at {size}. Ground is Road +
 Pavement; Unlabelled pixels are void and excluded from the loss and every score. Training: Adam,
 cosine schedule, batch 8, seed 0, the same epochs for every model (the pruned model's budget
-includes its fine-tuning). The paper's figures come from its own 150-image construction-site test
+includes its fine-tuning). {distill_text(runs)} The paper's figures come from its own 150-image construction-site test
 set and a Tesla K40: they are quoted beside ours, not comparable number for number.
 
 Input size: CamVid frames are 480x360; the CPU budget of this machine trains at {size}

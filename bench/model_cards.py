@@ -29,8 +29,9 @@ def card(name, title, run, command, size):
     return f"""# {name}: {title}
 
 - Files: `{name}.keras` (Keras 3, load with `keras.saving.load_model(path, safe_mode=True)` after
-  `import navseg_keras`), `{name}_int8.tflite` (full-integer, uint8 input and output; run with
-  `navseg_keras.runtime.SegmentationRuntime`, no TensorFlow needed).
+  `import navseg_keras`), `{name}_int8.tflite` (full-integer, int8 input and output; run with
+  `navseg_keras.runtime.SegmentationRuntime`, no TensorFlow needed, which feeds it uint8 frames
+  with no arithmetic per pixel).
 - Input: RGB, {size} (width x height), values in [0, 1] for `.keras`; any frame size through the
   runtime, which resizes. Output: 2-class logits (0 not ground, 1 ground).
 - Parameters: {c['total_params']:,} (trainable {c['trainable_params']:,}); {c['macs'] / 1e9:.3f} GMACs.
