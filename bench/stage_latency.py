@@ -1,0 +1,103 @@
+"""Where navseg-64's LiteRT time goes: latency up to the end of each stage, fp32 and int8.
+
+    python bench/stage_latency.py [--runs 60] [--threads 2] [--size 512x256]
+
+Cuts navseg-64 (random weights; latency does not depend on their values) after the initial
+block and after each stage, exports every cut in fp32 and int8 as ``navseg_keras.export``
+does, times all of them interleaved in one process (LiteRT, XNNPACK) and prints each stage's
+share: the difference between consecutive cuts. A cut's output is copied out of the
+interpreter, so differences carry a little noise of that size. One more pair, ``no unpool
+mask``, is the whole model with the unpooling mask replaced by a constant: not a valid model,
+a measure of what the mask costs.
+"""
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+CUTS = (("initial block", "initial"), ("stage 2 (encoder, 64 ch)", "stage2_block04"),
+        ("stage 3 (encoder, 64 ch)", "stage3_block17"), ("stage 4 (decoder, 64 ch)", "stage4_block02"),
+        ("stage 5 (decoder, 16 ch)", "stage5_block01"), ("full conv", "fullconv"))
+
+
+def time_interleaved(paths, threads, runs, warmup=10):
+    from ai_edge_litert.interpreter import Interpreter
+
+    interpreters = []
+    for path in paths:
+        interpreter = Interpreter(model_path=str(path), num_threads=threads)
+        interpreter.allocate_tensors()
+        detail = interpreter.get_input_details()[0]
+        interpreter.set_tensor(detail["index"], np.zeros(detail["shape"], detail["dtype"]))
+        for _ in range(warmup):
+            interpreter.invoke()
+        interpreters.append(interpreter)
+    times = [[] for _ in paths]
+    for _ in range(runs):
+        for interpreter, bucket in zip(interpreters, times, strict=True):
+            start = time.perf_counter()
+            interpreter.invoke()
+            bucket.append(time.perf_counter() - start)
+    return [float(np.median(t)) * 1000 for t in times]
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=60)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--size", default="512x256")
+    args = parser.parse_args()
+    from navseg_keras import layers as navseg_layers
+    from navseg_keras._backend import keras
+    from navseg_keras.cli import parse_size
+    from navseg_keras.data.synthetic import generate_scene
+    from navseg_keras.export import convert
+    from navseg_keras.models import build_navseg
+
+    height, width = parse_size(args.size, "--size")
+    calib = np.stack([generate_scene(i, height, width)[0] for i in range(8)]).astype(np.float32) / 255.0
+    keras.utils.set_random_seed(0)
+    model = build_navseg((height, width, 3), width=64)
+    quants = ("fp32", "int8")
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = {}
+        for label, layer in CUTS:
+            cut = keras.Model(model.input, model.get_layer(layer).output)
+            for quant in quants:
+                paths[label, quant] = Path(tmp) / f"{layer}_{quant}.tflite"
+                paths[label, quant].write_bytes(convert(cut, quant, calib))
+        real_mask = navseg_layers.first_max_mask
+        navseg_layers.first_max_mask = lambda pool_input, sharpness=None: keras.ops.ones_like(pool_input) * 0.25
+        try:
+            for quant in quants:
+                paths["no unpool mask", quant] = Path(tmp) / f"nomask_{quant}.tflite"
+                paths["no unpool mask", quant].write_bytes(convert(model, quant, calib, delegated_unpool=False))
+        finally:
+            navseg_layers.first_max_mask = real_mask
+        keys = list(paths)
+        ms = dict(zip(keys, time_interleaved([paths[k] for k in keys], args.threads, args.runs), strict=True))
+    print(f"navseg-64 at {args.size}, {args.threads} thread(s), p50 of {args.runs} interleaved runs")
+    print(f"{'section':<28} {'fp32 ms':>8} {'share':>6} {'int8 ms':>8} {'share':>6} {'int8/fp32':>9}")
+    previous = {q: 0.0 for q in quants}
+    total = {q: ms[CUTS[-1][0], q] for q in quants}
+    for label, _ in CUTS:
+        step = {q: ms[label, q] - previous[q] for q in quants}
+        previous = {q: ms[label, q] for q in quants}
+        print(f"{label:<28} {step['fp32']:8.2f} {step['fp32'] / total['fp32']:6.1%} {step['int8']:8.2f} "
+              f"{step['int8'] / total['int8']:6.1%} {step['int8'] / step['fp32']:9.2f}")
+    print(f"{'whole model':<28} {total['fp32']:8.2f} {'':>6} {total['int8']:8.2f} {'':>6} "
+          f"{total['int8'] / total['fp32']:9.2f}")
+    for quant in quants:
+        cost = total[quant] - ms["no unpool mask", quant]
+        print(f"unpooling mask, {quant}: {cost:.2f} ms of {total[quant]:.2f} ({cost / total[quant]:.1%}); "
+              f"without it {ms['no unpool mask', quant]:.2f} ms")
+
+
+if __name__ == "__main__":
+    main()
