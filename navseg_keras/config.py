@@ -204,8 +204,6 @@ def validate(config):
     if config.train.distribution == "multi_worker" and config.prune.enabled:
         raise ConfigError("prune.enabled does not combine with train.distribution=multi_worker; train on "
                           "several machines, then prune and fine-tune with none or mirrored")
-
-
     d = config.distill
     if d.teacher and config.train.distribution == "multi_worker":
         raise ConfigError("distill.teacher does not combine with train.distribution=multi_worker; distill "
