@@ -8,7 +8,8 @@ from navseg_keras.cli import UserError
 
 def load_keras_model(path, compile=True):
     """Loads a ``.keras`` file with ``safe_mode=True`` (no arbitrary code such as Lambda layers)."""
-    import navseg_keras.layers  # noqa: F401  (registers the custom layers)
+    import navseg_keras.distill  # noqa: F401  (registers the custom layers, losses and metrics)
+    import navseg_keras.layers  # noqa: F401
     import navseg_keras.losses  # noqa: F401
     import navseg_keras.metrics  # noqa: F401
     from navseg_keras._backend import keras

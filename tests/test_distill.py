@@ -1,9 +1,12 @@
 """Knowledge distillation: the loss, packed targets in the metrics, and a distilled pruning run."""
 
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
+from conftest import REPO
 
 from navseg_keras.cli import UserError
 from navseg_keras.config import ConfigError, load_config
@@ -87,6 +90,12 @@ def test_pruning_run_distills_the_model_before_pruning(tmp_path, capsys):
     model = load_keras_model(run / "last.keras")
     assert isinstance(model.loss, DistillationLoss)
     assert json.loads((run / "state.json").read_text())["phase"] == "finetune"
+    # A fresh process (evaluate, export, a resumed run) loads the distilled checkpoint too.
+    probe = ("from navseg_keras.io import load_keras_model; import sys; "
+             "print(type(load_keras_model(sys.argv[1]).loss).__name__)")
+    loaded = subprocess.run([sys.executable, "-c", probe, str(run / "last.keras")], capture_output=True, text=True,
+                            cwd=REPO)
+    assert loaded.stdout.strip().splitlines()[-1:] == ["DistillationLoss"], loaded.stderr[-2000:]
     # Repeating the command resumes the finished run instead of refusing its config.
     assert main([arg for s in sets for arg in ("--set", s)]) == 0
     assert "already finished 2 epochs" in capsys.readouterr().out
