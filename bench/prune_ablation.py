@@ -87,11 +87,12 @@ def main():
     summary = {"command": "python bench/prune_ablation.py " + " ".join(sys.argv[1:]), "size": args.size,
                "epochs": args.epochs, "prune_at": args.prune_at, "seed": 0, "arms": arms}
     (out / "ablation.json").write_text(json.dumps(summary, indent=2) + "\n")
+    name_width = max(len(name) for name in arms)
     for name, arm in arms.items():
         iou = arm["final"]["ground_iou"]
         after = arm["right_after_pruning"]
         after_text = f"right after pruning {after['ground_iou']:.4f}, " if after else ""
-        print(f"{name:<28} {arm['params']:>7,} params  {after_text}val ground IoU {iou:.4f} "
+        print(f"{name:<{name_width}} {arm['params']:>7,} params  {after_text}val ground IoU {iou:.4f} "
               f"({(iou - l1) * 100:+.2f} points vs L1), accuracy {arm['final']['accuracy']:.4f}")
     print(f"wrote {out / 'ablation.json'}")
 
