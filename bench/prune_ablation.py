@@ -66,7 +66,7 @@ def main():
     train(out / "base", [*common, f"train.epochs={args.prune_at}", "prune.enabled=false"])
     arms = {}
     pruning_arms = (("L1 pruning + fine-tune", "l1", []), ("random pruning + fine-tune", "random", []),
-                    ("L1 pruning + distillation", "l1_distill", ["distill.teacher=before_prune"]))
+                    ("L1 pruning + distillation from the model before pruning", "l1_distill", ["distill.teacher=before_prune"]))
     if args.teacher:
         pruning_arms += ((f"L1 pruning + distillation from {Path(args.teacher).parent.name}", "l1_distill_teacher",
                           [f"distill.teacher={args.teacher}"]),)
