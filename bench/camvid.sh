@@ -13,6 +13,9 @@ EPOCHS=${EPOCHS:-30}
 PRUNE_AT=${PRUNE_AT:-10}
 PY=${PY:-.venv/bin/python}
 OUT=${OUT:-runs/camvid_$SIZE}
+REPORT=${REPORT:-docs/results.md}  # another size: REPORT=docs/results_512x256.md IMG_PREFIX=camvid_512x256 CARDS=0
+IMG_PREFIX=${IMG_PREFIX:-camvid}
+CARDS=${CARDS:-1}  # 1: copy the models and their cards into saved_models/
 common=(--set "data.dataset=camvid:$CAMVID" --set "data.input_size=$SIZE" --set "train.epochs=$EPOCHS"
         --set train.seed=0)
 
@@ -35,5 +38,7 @@ $PY -m navseg_keras.profile --models "$OUT/enet/tflite/best_fp32.tflite" "$OUT/e
     "$OUT/navseg128/tflite/best_fp32.tflite" "$OUT/navseg128/tflite/best_int8.tflite" \
     "$OUT/navseg_pruned/tflite/best_fp32.tflite" "$OUT/navseg_pruned/tflite/best_int8.tflite" \
     --threads 1,2 --runs 100 --out "$OUT/profile"
-$PY bench/camvid_report.py --runs "$OUT" --command "CAMVID=$CAMVID SIZE=$SIZE EPOCHS=$EPOCHS PRUNE_AT=$PRUNE_AT bash bench/camvid.sh"
-$PY bench/model_cards.py --runs "$OUT" --command "CAMVID=$CAMVID SIZE=$SIZE EPOCHS=$EPOCHS PRUNE_AT=$PRUNE_AT bash bench/camvid.sh"
+command="CAMVID=$CAMVID SIZE=$SIZE EPOCHS=$EPOCHS PRUNE_AT=$PRUNE_AT bash bench/camvid.sh"
+if [ "$REPORT" != docs/results.md ]; then command="REPORT=$REPORT IMG_PREFIX=$IMG_PREFIX CARDS=$CARDS $command"; fi
+$PY bench/camvid_report.py --runs "$OUT" --command "$command" --out "$REPORT" --img-prefix "$IMG_PREFIX"
+if [ "$CARDS" = 1 ]; then $PY bench/model_cards.py --runs "$OUT" --command "$command"; fi

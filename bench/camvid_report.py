@@ -113,20 +113,20 @@ def export_section(runs):
     return "\n".join(lines)
 
 
-def plots(runs, img):
+def plots(runs, img, prefix):
     from navseg_keras.viz import plot_training_curves
 
     img.mkdir(parents=True, exist_ok=True)
     logs = {label: runs / key / "log.csv" for key, label in RUNS if (runs / key / "log.csv").exists()}
-    plot_training_curves(logs, img / "camvid_training_curves.png")
-    for source, target in ((runs / "navseg_pruned" / "l1_distributions.png", "camvid_l1_distributions.png"),
-                           (runs / "profile" / "profile.png", "camvid_profile.png")):
+    plot_training_curves(logs, img / f"{prefix}_training_curves.png")
+    for source, target in ((runs / "navseg_pruned" / "l1_distributions.png", f"{prefix}_l1_distributions.png"),
+                           (runs / "profile" / "profile.png", f"{prefix}_profile.png")):
         if source.exists():
             shutil.copy(source, img / target)
-    overlays(runs, img)
+    overlays(runs, img, prefix)
 
 
-def overlays(runs, img, count=3):
+def overlays(runs, img, prefix, count=3):
     """Pruned int8 model's predictions on evenly spaced CamVid val frames, errors coloured."""
     import cv2
 
@@ -143,7 +143,7 @@ def overlays(runs, img, count=3):
         image = cv2.cvtColor(cv2.imread(split.pairs[i][0]), cv2.COLOR_BGR2RGB)
         mask = runtime.predict(image).mask
         tiles.append(overlay(image, mask, read_labels(split.pairs[i][1], split)))
-    cv2.imwrite(str(img / "camvid_overlays.png"), cv2.cvtColor(np.concatenate(tiles, axis=1), cv2.COLOR_RGB2BGR))
+    cv2.imwrite(str(img / f"{prefix}_overlays.png"), cv2.cvtColor(np.concatenate(tiles, axis=1), cv2.COLOR_RGB2BGR))
 
 
 def ablation_section(path):
@@ -165,6 +165,17 @@ def ablation_section(path):
     return "\n".join(lines)
 
 
+def size_text(size):
+    if size == "512x256":
+        return ("Input size: 512x256, the paper's (2:1, so CamVid's 480x360 frames are stretched "
+                "sideways). The 4:3 comparison at 240x176, with a longer budget, is docs/results.md.")
+    return (f"Input size: CamVid frames are 480x360; the CPU budget of this machine trains at {size} (the "
+            "same 4:3 aspect, a quarter of the pixels). `SIZE=480x352 bash bench/camvid.sh` runs the "
+            "full-resolution comparison with the same code."
+            + (" The paper's 512x256, on a shorter budget, is in [results_512x256.md](results_512x256.md)."
+               if (REPO / "docs" / "results_512x256.md").exists() else ""))
+
+
 def distill_text(runs):
     """How the pruned model was fine-tuned, read from its run's config.yaml."""
     import yaml
@@ -183,6 +194,7 @@ def main():
     parser.add_argument("--runs", required=True)
     parser.add_argument("--command", required=True, help="the command that produced the runs")
     parser.add_argument("--out", default=str(REPO / "docs" / "results.md"))
+    parser.add_argument("--img-prefix", default="camvid", help="file name prefix of the plots in docs/img/")
     parser.add_argument("--ablation", default=str(REPO / "runs" / "prune_ablation" / "ablation.json"),
                         help="bench/prune_ablation.py's ablation.json")
     args = parser.parse_args()
@@ -192,7 +204,8 @@ def main():
     t2, ious = table2(runs)
     t3, ratios = table3(runs)
     prune_table, prune = prune_section(runs)
-    plots(runs, Path(args.out).parent / "img")
+    prefix = args.img_prefix
+    plots(runs, Path(args.out).parent / "img", prefix)
     enet_iou, pruned_iou = ious.get(("enet", "best_keras")), ious.get(("navseg_pruned", "best_keras"))
     int8_gap = {key: ious[(key, "best_keras")] - ious[(key, "best_int8_tflite")] for key, _ in RUNS
                 if (key, "best_int8_tflite") in ious}
@@ -214,13 +227,11 @@ All figures below were printed by one command, run on this project's CPU machine
 It trains each model on CamVid train (367 frames), selects the checkpoint by validation ground
 IoU and reports on CamVid val (101 frames; the test split is held out) at {size}. Ground is Road +
 Pavement; Unlabelled pixels are void and excluded from the loss and every score. Training: Adam,
-cosine schedule, batch 8, seed 0, the same epochs for every model (the pruned model's budget
+cosine schedule, batch 8, seed 0, the same {_load(runs / "enet" / "metrics.json")["epochs"]} epochs for every model (the pruned model's budget
 includes its fine-tuning). {distill_text(runs)} The paper's figures come from its own 150-image construction-site test
 set and a Tesla K40: they are quoted beside ours, not comparable number for number.
 
-Input size: CamVid frames are 480x360; the CPU budget of this machine trains at {size}
-(the same 4:3 aspect, a quarter of the pixels). `SIZE=480x352 bash bench/camvid.sh` runs the
-full-resolution comparison with the same code.
+{size_text(size)}
 
 ## Targets
 
@@ -241,7 +252,7 @@ full-resolution comparison with the same code.
 Latencies are measured interleaved in one process after warm-up; peak RSS is each model alone
 in a fresh process. "weights" counts stored values after batch-norm folding.
 
-![latency and size](img/camvid_profile.png)
+![latency and size](img/{prefix}_profile.png)
 
 ## Export verification (CamVid val, all 101 frames)
 
@@ -251,7 +262,7 @@ in a fresh process. "weights" counts stored values after batch-norm folding.
 
 {prune_table}
 
-![L1 distributions per stage before pruning](img/camvid_l1_distributions.png)
+![L1 distributions per stage before pruning](img/{prefix}_l1_distributions.png)
 
 ### Ablation: which filters to remove, and pruning against training the small model
 
@@ -259,13 +270,13 @@ in a fresh process. "weights" counts stored values after batch-norm folding.
 
 ## Training curves
 
-![training curves](img/camvid_training_curves.png)
+![training curves](img/{prefix}_training_curves.png)
 
 ## Examples (navseg pruned, int8, CamVid val)
 
 Green: ground found; red: ground missed; yellow: predicted ground that is not.
 
-![overlays](img/camvid_overlays.png)
+![overlays](img/{prefix}_overlays.png)
 """
     Path(args.out).write_text(text)
     print(f"wrote {args.out}")
