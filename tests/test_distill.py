@@ -99,3 +99,20 @@ def test_pruning_run_distills_the_model_before_pruning(tmp_path, capsys):
     # Repeating the command resumes the finished run instead of refusing its config.
     assert main([arg for s in sets for arg in ("--set", s)]) == 0
     assert "already finished 2 epochs" in capsys.readouterr().out
+
+
+def test_run_folder_saved_before_the_distill_section_still_resumes(tmp_path):
+    import yaml
+
+    from navseg_keras.config import save_config
+    from navseg_keras.train import _check_run_dir
+
+    config = load_config(None, [f"train.run_dir={tmp_path}"])
+    save_config(config, tmp_path / "config.yaml")
+    old = yaml.safe_load((tmp_path / "config.yaml").read_text())
+    del old["distill"]  # as written by a version without distillation
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump(old))
+    (tmp_path / "state.json").write_text('{"epoch": 1, "phase": "train", "best": 0.5}')
+    _check_run_dir(tmp_path, config)  # no "holds a run with another config"
+    with pytest.raises(UserError, match="another config"):
+        _check_run_dir(tmp_path, load_config(None, [f"train.run_dir={tmp_path}", "distill.teacher=t.keras"]))
