@@ -27,6 +27,8 @@ CUTS = (("initial block", "initial"), ("stage 2 (encoder, 64 ch)", "stage2_block
 
 
 def time_interleaved(paths, threads, runs, warmup=10):
+    """p50 ms per file, interleaved. Not profile.profile_models: its SegmentationRuntime refuses
+    the cuts, whose outputs are feature maps, not (1, H, W, classes) logits."""
     from ai_edge_litert.interpreter import Interpreter
 
     interpreters = []
