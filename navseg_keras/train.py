@@ -96,6 +96,9 @@ def compile_model(model, config, data, total_steps, distill=False):
             else MaskedSparseCrossEntropy(data.class_weights))
     model.compile(optimizer=make_optimizer(config, total_steps), loss=loss, metrics=fit_metrics(),
                   jit_compile=False)  # XLA on CPU runs depthwise convs 2.5x slower here
+    # Built now, not inside the first train step: variables created while tf.function traces make
+    # it trace the whole train step a second time (about 10 s per phase for navseg on 2 cores).
+    model.optimizer.build(model.trainable_variables)
     return model
 
 
@@ -293,6 +296,8 @@ def _train(config, run_dir):
     started = time.time()
     if state is not None:
         model = load_keras_model(run_dir / "last.keras")
+        if not model.optimizer.built:  # see compile_model
+            model.optimizer.build(model.trainable_variables)
         first_epoch, phase, best = state["epoch"], state["phase"], state["best"]
         print(f"resuming {run_dir} after epoch {first_epoch} ({phase})")
     else:

@@ -1,12 +1,10 @@
-"""Knowledge distillation: the loss, packed targets in the metrics, and a distilled pruning run."""
+"""Knowledge distillation: the loss, packed targets in the metrics, teachers and old run folders.
 
-import json
-import subprocess
-import sys
+The distilled pruning run itself is tested in test_pruning.py, with the pruning run."""
+
 
 import numpy as np
 import pytest
-from conftest import REPO
 
 from navseg_keras.cli import UserError
 from navseg_keras.config import ConfigError, load_config
@@ -74,31 +72,6 @@ def test_teacher_of_another_size_or_missing_is_refused(tmp_path):
         load_teacher(load_config(None, [f"distill.teacher={teacher_path}"]), tmp_path, "train", student)
     with pytest.raises(UserError, match="not found"):
         load_teacher(load_config(None, [f"distill.teacher={tmp_path / 'none.keras'}"]), tmp_path, "train", student)
-
-
-def test_pruning_run_distills_the_model_before_pruning(tmp_path, capsys):
-    from navseg_keras.io import load_keras_model
-    from navseg_keras.train import main
-
-    run = tmp_path / "run"
-    sets = ["model.width=128", "data.input_size=128x64", "data.synthetic_train=8", "data.synthetic_val=4",
-            "train.batch_size=4", "train.tensorboard=false", "train.epochs=2", "prune.enabled=true",
-            "prune.epoch=1", "distill.teacher=before_prune", f"train.run_dir={run}",
-            f"data.dataset=synthetic:{tmp_path / 'cache'}"]
-    assert main([arg for s in sets for arg in ("--set", s)]) == 0
-    assert f"distilling from {run / 'before_prune.keras'}" in capsys.readouterr().out
-    model = load_keras_model(run / "last.keras")
-    assert isinstance(model.loss, DistillationLoss)
-    assert json.loads((run / "state.json").read_text())["phase"] == "finetune"
-    # A fresh process (evaluate, export, a resumed run) loads the distilled checkpoint too.
-    probe = ("from navseg_keras.io import load_keras_model; import sys; "
-             "print(type(load_keras_model(sys.argv[1]).loss).__name__)")
-    loaded = subprocess.run([sys.executable, "-c", probe, str(run / "last.keras")], capture_output=True, text=True,
-                            cwd=REPO)
-    assert loaded.stdout.strip().splitlines()[-1:] == ["DistillationLoss"], loaded.stderr[-2000:]
-    # Repeating the command resumes the finished run instead of refusing its config.
-    assert main([arg for s in sets for arg in ("--set", s)]) == 0
-    assert "already finished 2 epochs" in capsys.readouterr().out
 
 
 def test_run_folder_saved_before_the_distill_section_still_resumes(tmp_path):

@@ -1,9 +1,12 @@
 """Structural L1 pruning: exactness against zeroed filters, sizes, the training integration."""
 
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
+from conftest import REPO
 
 from navseg_keras.complexity import complexity
 from navseg_keras.models import build_navseg
@@ -94,14 +97,19 @@ def test_l1_statistics_cover_every_stage():
     assert filter_l1(np.ones((1, 1, 4, 3))).tolist() == [4.0, 4.0, 4.0]
 
 
-def test_training_run_prunes_and_fine_tunes(tmp_path):
+def test_training_run_prunes_and_fine_tunes_distilling_the_model_before_pruning(tmp_path, capsys):
+    """One run covers pruning inside training, distillation in fine-tuning, and resuming it."""
+    from navseg_keras.distill import DistillationLoss
+    from navseg_keras.io import load_keras_model
     from navseg_keras.train import main
 
     run = tmp_path / "run"
-    sets = ["model.width=128", "data.input_size=128x64", "data.synthetic_train=16", "data.synthetic_val=8",
-            "train.batch_size=4", "train.tensorboard=false", "train.epochs=3", "prune.enabled=true",
-            "prune.epoch=1", f"train.run_dir={run}", f"data.dataset=synthetic:{tmp_path / 'cache'}"]
+    sets = ["model.width=128", "data.input_size=128x64", "data.synthetic_train=8", "data.synthetic_val=4",
+            "train.batch_size=4", "train.tensorboard=false", "train.epochs=2", "prune.enabled=true",
+            "prune.epoch=1", "distill.teacher=before_prune", f"train.run_dir={run}",
+            f"data.dataset=synthetic:{tmp_path / 'cache'}"]
     assert main([arg for s in sets for arg in ("--set", s)]) == 0
+    assert f"distilling from {run / 'before_prune.keras'}" in capsys.readouterr().out
     for name in ("before_prune.keras", "pruned.keras", "best.keras", "prune_report.json", "metrics.json"):
         assert (run / name).exists(), name
     report = json.loads((run / "prune_report.json").read_text())
@@ -109,6 +117,17 @@ def test_training_run_prunes_and_fine_tunes(tmp_path):
     assert "after_finetune" in report
     metrics = json.loads((run / "metrics.json").read_text())
     assert metrics["complexity"]["total_params"] == report["after_pruning"]["complexity"]["total_params"]
+    assert isinstance(load_keras_model(run / "last.keras").loss, DistillationLoss)
+    assert json.loads((run / "state.json").read_text())["phase"] == "finetune"
+    # A fresh process (evaluate, export, a resumed run) loads the distilled checkpoint too.
+    probe = ("from navseg_keras.io import load_keras_model; import sys; "
+             "print(type(load_keras_model(sys.argv[1]).loss).__name__)")
+    loaded = subprocess.run([sys.executable, "-c", probe, str(run / "last.keras")], capture_output=True, text=True,
+                            cwd=REPO)
+    assert loaded.stdout.strip().splitlines()[-1:] == ["DistillationLoss"], loaded.stderr[-2000:]
+    # Repeating the command resumes the finished run instead of refusing its config.
+    assert main([arg for s in sets for arg in ("--set", s)]) == 0
+    assert "already finished 2 epochs" in capsys.readouterr().out
 
 
 def test_prune_cli_analyze_and_apply(tmp_path, capsys):
