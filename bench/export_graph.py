@@ -8,11 +8,13 @@ on their values), cumulatively:
 1. ``plain``: TRANSPOSE_CONV as Keras traces it, the EQUAL + CAST unpooling mask, uint8 io;
 2. ``subpixel``: transposed convs as a stride-1 conv + DEPTH_TO_SPACE;
 3. ``unpool``: the unpooling mask without EQUAL + CAST, so XNNPACK takes the whole graph;
-4. ``int8io`` (int8 only): int8 input and output instead of uint8 (no QUANTIZE at the ends;
-   the runtime feeds uint8 frames by flipping the top bit).
+4. ``phase``: unpooling computed in the 2x2 phase layout (``layers.unpool_in_phase_space``),
+   fewer full-resolution passes; measured for int8 too, where the export does not use it;
+5. ``int8io`` (int8 only, after ``unpool``): int8 input and output instead of uint8 (no
+   QUANTIZE at the ends; the runtime feeds uint8 frames by flipping the top bit).
 
 Profiles all of them interleaved in one process and prints each step's latency ratio to the
-step before and to ``plain``. The last step of each row is what ``navseg_keras.export`` writes.
+step before and to ``plain``. ``navseg_keras.export`` writes ``phase`` for float and ``int8io`` for int8.
 """
 
 import argparse
@@ -24,11 +26,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-STEPS = {  # name: convert() keyword arguments
-    "plain": dict(subpixel=False, delegated_unpool=False, io_type="uint8"),
-    "subpixel": dict(subpixel=True, delegated_unpool=False, io_type="uint8"),
-    "unpool": dict(subpixel=True, delegated_unpool=True, io_type="uint8"),
-    "int8io": dict(subpixel=True, delegated_unpool=True, io_type="int8"),
+STEPS = {  # name: (step it follows, convert() keyword arguments)
+    "plain": (None, dict(subpixel=False, delegated_unpool=False, io_type="uint8")),
+    "subpixel": ("plain", dict(subpixel=True, delegated_unpool=False, io_type="uint8")),
+    "unpool": ("subpixel", dict(subpixel=True, delegated_unpool=True, phase_space=False, io_type="uint8")),
+    "phase": ("unpool", dict(subpixel=True, delegated_unpool=True, phase_space=True, io_type="uint8")),
+    "int8io": ("unpool", dict(subpixel=True, delegated_unpool=True, phase_space=False, io_type="int8")),
 }
 
 
@@ -54,7 +57,7 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         paths, nodes = [], {}
         for name, quant in rows_of:
-            for step, options in STEPS.items():
+            for step, (_, options) in STEPS.items():
                 if step == "int8io" and quant != "int8":
                     continue  # io types apply to int8 models only
                 path = Path(tmp) / f"{name}_{quant}_{step}.tflite"
@@ -68,15 +71,15 @@ def main():
     for t in threads:
         by = {Path(r.model).stem: r for r in rows if r.threads == t}
         for name, quant in rows_of:
-            plain = previous = by[f"{name}_{quant}_plain"].mean_ms
+            plain = by[f"{name}_{quant}_plain"].mean_ms
             line = f"{t} thread(s) {name} {quant}: plain {plain:.2f} ms ({nodes[f'{name}_{quant}_plain']})"
-            for step in list(STEPS)[1:]:
+            for step, (after, _) in list(STEPS.items())[1:]:
                 row = by.get(f"{name}_{quant}_{step}")
                 if row is None:
                     continue
-                line += (f"; {step} {row.mean_ms:.2f} ms (x{row.mean_ms / previous:.3f} step, "
+                previous = by[f"{name}_{quant}_{after}"].mean_ms
+                line += (f"; {step} {row.mean_ms:.2f} ms (x{row.mean_ms / previous:.3f} vs {after}, "
                          f"x{row.mean_ms / plain:.3f} total; {nodes[f'{name}_{quant}_{step}']})")
-                previous = row.mean_ms
             print(line)
 
 

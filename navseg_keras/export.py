@@ -142,22 +142,25 @@ def unpooling_gaps(model, images, batch_size=8):
 
 
 @contextlib.contextmanager
-def delegated_unpooling(model, sharpness):
+def delegated_unpooling(model, sharpness, phase_space=False):
     """While active, max-unpooling finds each window's max without EQUAL + CAST (XNNPACK takes neither).
 
     ``sharpness``: one value for every unpooling layer, or a list in ``unpooling_layers`` order
-    (see ``navseg_keras.layers.first_max_mask`` for when the result is exact). Yields the
-    number of layers changed.
+    (see ``navseg_keras.layers.first_max_mask`` for when the result is exact). ``phase_space``:
+    compute in the 2x2 phase layout (``navseg_keras.layers.unpool_in_phase_space``; float
+    graphs only). Yields the number of layers changed.
     """
     layers = unpooling_layers(model)
     values = sharpness if isinstance(sharpness, (list, tuple)) else [sharpness] * len(layers)
     for layer, value in zip(layers, values, strict=True):
         object.__setattr__(layer, "sharpness", float(value))
+        object.__setattr__(layer, "phase_space", phase_space)
     try:
         yield len(layers)
     finally:
         for layer in layers:
             object.__delattr__(layer, "sharpness")
+            object.__delattr__(layer, "phase_space")
 
 
 def unpool_sharpness(model, quant, calibration_images):
@@ -168,7 +171,7 @@ def unpool_sharpness(model, quant, calibration_images):
     return None if quant == "fp16" else FP32_UNPOOL_SHARPNESS
 
 
-def _frozen_function(model, subpixel=True, sharpness=None):
+def _frozen_function(model, subpixel=True, sharpness=None, phase_space=False):
     """A batch-1, fixed-shape, frozen inference function (weights as constants, BN foldable).
 
     Converting an unfrozen concrete function keeps the weights as variables: ~1,700 ops, batch
@@ -188,7 +191,7 @@ def _frozen_function(model, subpixel=True, sharpness=None):
         if subpixel:
             rewrites.enter_context(subpixel_transposed_convs(model))
         if sharpness is not None:
-            rewrites.enter_context(delegated_unpooling(model, sharpness))
+            rewrites.enter_context(delegated_unpooling(model, sharpness, phase_space))
         return convert_variables_to_constants_v2(serve.get_concrete_function())
 
 
@@ -217,11 +220,14 @@ def _full_range(images):
         yield image
 
 
-def convert(model, quant, calibration_images=None, io_type="int8", subpixel=True, delegated_unpool=True):
+def convert(model, quant, calibration_images=None, io_type="int8", subpixel=True, delegated_unpool=True,
+            phase_space=None):
     """Converts a Keras model to TFLite bytes with only builtin ops; raises naming any other op.
 
     ``subpixel=False`` keeps TRANSPOSE_CONV and ``delegated_unpool=False`` keeps the EQUAL +
-    CAST unpooling mask (for bench/export_graph.py's comparison, and for ONNX).
+    CAST unpooling mask (for bench/export_graph.py's comparison, and for ONNX). ``phase_space``
+    (default: float quantizations only) unpools in the 2x2 phase layout, which is faster in
+    float graphs and slower in int8 ones.
     """
     from navseg_keras._backend import silenced_stderr, tf
 
@@ -230,7 +236,10 @@ def convert(model, quant, calibration_images=None, io_type="int8", subpixel=True
     if quant == "int8" and (calibration_images is None or len(calibration_images) == 0):
         raise ExportError("int8 export needs calibration images (--calib-data)")
     sharpness = unpool_sharpness(model, quant, calibration_images) if delegated_unpool else None
-    converter = tf.lite.TFLiteConverter.from_concrete_functions([_frozen_function(model, subpixel, sharpness)])
+    if phase_space is None:
+        phase_space = quant != "int8"
+    frozen = _frozen_function(model, subpixel, sharpness, phase_space)
+    converter = tf.lite.TFLiteConverter.from_concrete_functions([frozen])
     converter.target_spec.supported_ops = [tf.lite.OpsSet.TFLITE_BUILTINS]
     if quant == "fp16":
         converter.optimizations = [tf.lite.Optimize.DEFAULT]

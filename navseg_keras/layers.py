@@ -116,6 +116,22 @@ def first_max_mask(pool_input, sharpness=None):
     return tf.nn.depth_to_space(ops.concatenate([eq_a, one_b, one_c, one_d], axis=-1), 2)
 
 
+def unpool_in_phase_space(updates, pool_input, sharpness):
+    """``nearest_upsample2x(updates) * first_max_mask(pool_input, sharpness)``, with fewer passes.
+
+    The mask stays in SPACE_TO_DEPTH's phase layout and each phase multiplies ``updates`` at
+    the low resolution; one DEPTH_TO_SPACE at the end. On 0/1 values the tie rule is
+    ``relu(b - a)``, ``max(a, b)``...: one op per step. Float exports only: the int8 converter
+    leaves a SUB of SPACE_TO_DEPTH's output in float (see ``first_max_mask``).
+    """
+    phases, window_max = _phases_and_window_max(pool_input * sharpness)
+    eq_a, eq_b, eq_c, eq_d = ops.split(ops.relu(1.0 - (window_max - phases)), 4, axis=-1)
+    taken = ops.maximum(eq_a, eq_b)
+    taken_c = ops.maximum(taken, eq_c)
+    firsts = (eq_a, ops.relu(eq_b - eq_a), ops.relu(eq_c - taken), ops.relu(eq_d - taken_c))
+    return tf.nn.depth_to_space(ops.concatenate([first * updates for first in firsts], axis=-1), 2)
+
+
 def nearest_upsample2x(x):
     """Nearest-neighbour 2x upsampling as CONCATENATION + DEPTH_TO_SPACE (both XNNPACK-delegated;
     Keras UpSampling2D lowers to TILE and a nearest resize is not delegated)."""
@@ -147,9 +163,12 @@ class MaxUnpooling2D(layers.Layer):
 
     # Set only while an export traces the model (navseg_keras.export.delegated_unpooling).
     sharpness = None
+    phase_space = False
 
     def call(self, inputs):
         updates, pool_input = inputs
+        if self.phase_space and self.sharpness is not None:
+            return unpool_in_phase_space(updates, pool_input, self.sharpness)
         return nearest_upsample2x(updates) * first_max_mask(pool_input, self.sharpness)
 
     def compute_output_shape(self, input_shape):

@@ -12,6 +12,7 @@ from navseg_keras.layers import (
     UpsampleBlock,
     conv_macs,
     first_max_mask,
+    unpool_in_phase_space,
 )
 
 
@@ -47,6 +48,20 @@ def test_export_mask_without_equal_is_the_same_mask(seed):
     x[..., 4] *= 1e-15  # tiny activations: gaps near 1e-16 must still count
     x[..., 6] *= 1e8
     np.testing.assert_array_equal(first_max_mask(x, sharpness=2.0 ** 64).numpy(), first_max_mask(x).numpy())
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_phase_space_unpooling_equals_the_argmax_reference(seed):
+    rng = np.random.default_rng(seed)
+    x = np.maximum(rng.normal(size=(2, 16, 24, 8)), 0).astype(np.float32)
+    x[:, ::2, ::2, :3] = x[:, 1::2, 1::2, :3]
+    x[:, 1::2, ::2, 3] = np.nextafter(x[:, ::2, ::2, 3], np.float32(np.inf))
+    x[..., 4] *= 1e-15
+    x[..., 5] = 0.0
+    x[..., 6] *= 1e8
+    updates = rng.normal(size=(2, 8, 12, 8)).astype(np.float32)
+    ours = unpool_in_phase_space(updates, x, 2.0 ** 64).numpy()
+    np.testing.assert_array_equal(ours, argmax_unpool_reference(updates, x))
 
 
 def test_plain_equality_mask_would_be_wrong_on_ties():
