@@ -71,19 +71,44 @@ def build_from_config(config, size):
                         dilated=m.dilated)
 
 
-def make_optimizer(config, total_steps):
+def make_schedule(config, total_steps):
+    """The learning rate: a float, or a schedule that decays over ``total_steps``."""
     from navseg_keras._backend import keras
 
     t = config.train
-    lr = t.learning_rate
     if t.lr_schedule == "cosine":
-        lr = keras.optimizers.schedules.CosineDecay(t.learning_rate, max(1, total_steps), alpha=0.01)
-    elif t.lr_schedule == "poly":
-        lr = keras.optimizers.schedules.PolynomialDecay(t.learning_rate, max(1, total_steps),
-                                                        t.learning_rate * 0.01, power=0.9)
-    if t.weight_decay:
-        return keras.optimizers.AdamW(lr, weight_decay=t.weight_decay)
+        return keras.optimizers.schedules.CosineDecay(t.learning_rate, max(1, total_steps), alpha=0.01)
+    if t.lr_schedule == "poly":
+        return keras.optimizers.schedules.PolynomialDecay(t.learning_rate, max(1, total_steps),
+                                                          t.learning_rate * 0.01, power=0.9)
+    return t.learning_rate
+
+
+def make_optimizer(config, total_steps):
+    from navseg_keras._backend import keras
+
+    lr = make_schedule(config, total_steps)
+    if config.train.weight_decay:
+        return keras.optimizers.AdamW(lr, weight_decay=config.train.weight_decay)
     return keras.optimizers.Adam(lr)
+
+
+def fit_schedule_to_phase(model, config, total_steps):
+    """On resume, stretches a saved decaying schedule to the phase's current length.
+
+    A run extended with more epochs would otherwise spend them at the decayed schedule's floor
+    (1% of the learning rate). The Adam moments and the step count are kept: the rate moves to
+    where a run planned for the new length would be at this step. Returns (old, new) steps, or
+    None when nothing changed.
+    """
+    saved = model.optimizer.get_config()["learning_rate"]
+    if not isinstance(saved, dict) or "decay_steps" not in saved.get("config", {}):
+        return None
+    old, new = int(saved["config"]["decay_steps"]), max(1, total_steps)
+    if old == new:
+        return None
+    model.optimizer.learning_rate = make_schedule(config, new)
+    return old, new
 
 
 def compile_model(model, config, data, total_steps, distill=False):
@@ -300,6 +325,11 @@ def _train(config, run_dir):
             model.optimizer.build(model.trainable_variables)
         first_epoch, phase, best = state["epoch"], state["phase"], state["best"]
         print(f"resuming {run_dir} after epoch {first_epoch} ({phase})")
+        phase_epochs = (prune_at or config.train.epochs) if phase == "train" else config.train.epochs - prune_at
+        stretched = fit_schedule_to_phase(model, config, phase_epochs * steps)
+        if stretched:
+            print(f"learning-rate schedule stretched from {stretched[0]} to {stretched[1]} steps "
+                  "(the epoch count changed)")
     else:
         model = build_from_config(config, data.size)
         first_epoch, phase, best = 0, "train", None

@@ -22,7 +22,7 @@ def _csv_epochs(path):
         return [int(row["epoch"]) for row in csv.DictReader(handle)]
 
 
-def test_training_writes_the_run_folder(tmp_path):
+def test_training_writes_the_run_folder(tmp_path, capsys):
     run = tmp_path / "run"
     assert main(_args(run, tmp_path / "cache", "train.epochs=2")) == 0
     for name in ("config.yaml", "best.keras", "last.keras", "log.csv", "metrics.json", "state.json"):
@@ -33,9 +33,16 @@ def test_training_writes_the_run_folder(tmp_path):
     # Running the finished command again trains nothing and keeps the log.
     assert main(_args(run, tmp_path / "cache", "train.epochs=2")) == 0
     assert _csv_epochs(run / "log.csv") == [0, 1]
-    # Extending the epochs continues the same run.
+    # Extending the epochs continues the same run, its cosine schedule stretched to the new
+    # length (16 pairs / batch 4 = 4 steps an epoch) instead of staying at its floor.
+    capsys.readouterr()
     assert main(_args(run, tmp_path / "cache", "train.epochs=3")) == 0
     assert _csv_epochs(run / "log.csv") == [0, 1, 2]
+    assert "learning-rate schedule stretched from 8 to 12 steps" in capsys.readouterr().out
+    from navseg_keras.io import load_keras_model
+
+    saved = load_keras_model(run / "last.keras").optimizer.get_config()["learning_rate"]
+    assert saved["config"]["decay_steps"] == 12
 
 
 def test_resume_after_sigkill(tmp_path):
