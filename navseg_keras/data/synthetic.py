@@ -8,6 +8,7 @@ people-sized shapes), sky and buildings behind, and global lighting changes. The
 Only numpy and OpenCV drawing: one 512x256 scene takes a few milliseconds.
 """
 
+import os
 from pathlib import Path
 
 import cv2
@@ -196,9 +197,10 @@ def write_synthetic_split(directory, count, seed, height=256, width=512):
     masks.mkdir(parents=True, exist_ok=True)
     for i, name in enumerate(names):
         image, mask = generate_scene(seed * 100003 + i, height, width)
-        # Write through a temporary name so an interrupted run never leaves a truncated PNG.
+        # Write through a temporary name so an interrupted run never leaves a truncated PNG; the
+        # name is per process because several workers of one run may fill the same cache.
         for folder, array in ((images, cv2.cvtColor(image, cv2.COLOR_RGB2BGR)), (masks, mask)):
-            tmp = folder / f".{name}"
+            tmp = folder / f".{os.getpid()}.{name}"
             cv2.imwrite(str(tmp), array)
-            tmp.rename(folder / name)
+            tmp.replace(folder / name)
     return directory
