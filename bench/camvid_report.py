@@ -176,6 +176,16 @@ def size_text(size):
                if (REPO / "docs" / "results_512x256.md").exists() else ""))
 
 
+def extension_text(extended_from, epochs):
+    """How a budget reached in two calls was trained (bench/camvid.sh's EXTENDED_FROM)."""
+    if not extended_from:
+        return ""
+    return (f"The runs were first trained for {extended_from} epochs, then extended to {epochs} by the same "
+            "command with the larger EPOCHS: each resumed run stretched its cosine schedule to the new length "
+            "(`learning-rate schedule stretched from A to B steps` in its log), a warm restart, so the budget "
+            f"is the same for every model but the schedule is not the single {epochs}-epoch cosine of a fresh run.")
+
+
 def distill_text(runs):
     """How the pruned model was fine-tuned, read from its run's config.yaml."""
     import yaml
@@ -195,6 +205,8 @@ def main():
     parser.add_argument("--command", required=True, help="the command that produced the runs")
     parser.add_argument("--out", default=str(REPO / "docs" / "results.md"))
     parser.add_argument("--img-prefix", default="camvid", help="file name prefix of the plots in docs/img/")
+    parser.add_argument("--extended-from", type=int, default=0,
+                        help="the epochs the runs had before an extension (bench/camvid.sh's EXTENDED_FROM)")
     parser.add_argument("--ablation", default=str(REPO / "runs" / "prune_ablation" / "ablation.json"),
                         help="bench/prune_ablation.py's ablation.json")
     args = parser.parse_args()
@@ -228,7 +240,8 @@ It trains each model on CamVid train (367 frames), selects the checkpoint by val
 IoU and reports on CamVid val (101 frames; the test split is held out) at {size}. Ground is Road +
 Pavement; Unlabelled pixels are void and excluded from the loss and every score. Training: Adam,
 cosine schedule, batch 8, seed 0, the same {_load(runs / "enet" / "metrics.json")["epochs"]} epochs for every model (the pruned model's budget
-includes its fine-tuning). {distill_text(runs)} The paper's figures come from its own 150-image construction-site test
+includes its fine-tuning). {extension_text(args.extended_from, _load(runs / "enet" / "metrics.json")["epochs"])}
+{distill_text(runs)} The paper's figures come from its own 150-image construction-site test
 set and a Tesla K40: they are quoted beside ours, not comparable number for number.
 
 {size_text(size)}
