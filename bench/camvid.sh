@@ -4,7 +4,8 @@
 # budget for each; fp32 and int8 exports calibrated on CamVid train; Table 2 on CamVid val;
 # Table 3 on LiteRT; the report.
 #   CAMVID=../shared/datasets/camvid SIZE=240x176 EPOCHS=30 PRUNE_AT=10 bash bench/camvid.sh
-# Interrupted? Run it again: every training run resumes from its last finished epoch.
+# Interrupted? Run it again: every training run resumes from its last finished epoch. A larger
+# EPOCHS extends finished runs (set EXTENDED_FROM to the earlier EPOCHS so the report says so).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 CAMVID=${CAMVID:-../shared/datasets/camvid}
@@ -16,6 +17,7 @@ OUT=${OUT:-runs/camvid_$SIZE}
 REPORT=${REPORT:-docs/results.md}  # another size: REPORT=docs/results_512x256.md IMG_PREFIX=camvid_512x256 CARDS=0
 IMG_PREFIX=${IMG_PREFIX:-camvid}
 CARDS=${CARDS:-1}  # 1: copy the models and their cards into saved_models/
+EXTENDED_FROM=${EXTENDED_FROM:-}  # the EPOCHS of an earlier call these runs were extended from (for the report)
 common=(--set "data.dataset=camvid:$CAMVID" --set "data.input_size=$SIZE" --set "train.epochs=$EPOCHS"
         --set train.seed=0)
 
@@ -40,5 +42,7 @@ $PY -m navseg_keras.profile --models "$OUT/enet/tflite/best_fp32.tflite" "$OUT/e
     --threads 1,2 --runs 100 --out "$OUT/profile"
 command="CAMVID=$CAMVID SIZE=$SIZE EPOCHS=$EPOCHS PRUNE_AT=$PRUNE_AT bash bench/camvid.sh"
 if [ "$REPORT" != docs/results.md ]; then command="REPORT=$REPORT IMG_PREFIX=$IMG_PREFIX CARDS=$CARDS $command"; fi
-$PY bench/camvid_report.py --runs "$OUT" --command "$command" --out "$REPORT" --img-prefix "$IMG_PREFIX"
+if [ -n "$EXTENDED_FROM" ]; then command="EXTENDED_FROM=$EXTENDED_FROM $command"; fi
+$PY bench/camvid_report.py --runs "$OUT" --command "$command" --out "$REPORT" --img-prefix "$IMG_PREFIX" \
+    --extended-from "${EXTENDED_FROM:-0}"
 if [ "$CARDS" = 1 ]; then $PY bench/model_cards.py --runs "$OUT" --command "$command"; fi
