@@ -85,10 +85,8 @@ def train_multi_worker(config):
         if state is not None:
             model = load_keras_model(run_dir / "last.keras")
             first_epoch, best = state["epoch"], state["best"]
-            stretched = fit_schedule_to_phase(model, config, t.epochs * steps)  # an extended run
-            if stretched and chief:
-                print(f"learning-rate schedule stretched from {stretched[0]} to {stretched[1]} steps "
-                      "(the epoch count changed)")
+            # An extended run; only the chief prints.
+            fit_schedule_to_phase(model, config, t.epochs * steps, log=print if chief else lambda _: None)
         else:
             model = build_from_config(config, data.size)
             compile_model(model, config, data, t.epochs * steps)

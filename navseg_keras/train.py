@@ -93,13 +93,13 @@ def make_optimizer(config, total_steps):
     return keras.optimizers.Adam(lr)
 
 
-def fit_schedule_to_phase(model, config, total_steps):
+def fit_schedule_to_phase(model, config, total_steps, log=print):
     """On resume, stretches a saved decaying schedule to the phase's current length.
 
     A run extended with more epochs would otherwise spend them at the decayed schedule's floor
     (1% of the learning rate). The Adam moments and the step count are kept: the rate moves to
-    where a run planned for the new length would be at this step. Returns (old, new) steps, or
-    None when nothing changed.
+    where a run planned for the new length would be at this step; ``log`` says so. Returns
+    (old, new) steps, or None when nothing changed.
     """
     saved = model.optimizer.get_config()["learning_rate"]
     if not isinstance(saved, dict) or "decay_steps" not in saved.get("config", {}):
@@ -108,6 +108,7 @@ def fit_schedule_to_phase(model, config, total_steps):
     if old == new:
         return None
     model.optimizer.learning_rate = make_schedule(config, new)
+    log(f"learning-rate schedule stretched from {old} to {new} steps (the epoch count changed)")
     return old, new
 
 
@@ -321,15 +322,10 @@ def _train(config, run_dir):
     started = time.time()
     if state is not None:
         model = load_keras_model(run_dir / "last.keras")
-        if not model.optimizer.built:  # see compile_model
-            model.optimizer.build(model.trainable_variables)
         first_epoch, phase, best = state["epoch"], state["phase"], state["best"]
         print(f"resuming {run_dir} after epoch {first_epoch} ({phase})")
         phase_epochs = (prune_at or config.train.epochs) if phase == "train" else config.train.epochs - prune_at
-        stretched = fit_schedule_to_phase(model, config, phase_epochs * steps)
-        if stretched:
-            print(f"learning-rate schedule stretched from {stretched[0]} to {stretched[1]} steps "
-                  "(the epoch count changed)")
+        fit_schedule_to_phase(model, config, phase_epochs * steps)
     else:
         model = build_from_config(config, data.size)
         first_epoch, phase, best = 0, "train", None
