@@ -1,6 +1,6 @@
 """ENet fp32 against navseg-64 fp32 and int8 on LiteRT, side by side, and the machine's matmul rate.
 
-    python bench/latency.py [--runs 100] [--threads 1,2] [--size 512x256] [--models DIR]
+    python bench/latency.py [--runs 100] [--threads 1,2] [--size 512x256] [--models DIR] [--no-amx]
 
 Without --models it builds the three models with random weights (latency does not depend on
 the weights' values) and calibrates int8 on synthetic scenes; with --models it takes
@@ -8,10 +8,16 @@ the weights' values) and calibrates int8 on synthetic scenes; with --models it t
 trained models in saved_models/). Prints the profile table and the ratios the project targets:
 navseg-64 fp32 / ENet fp32 <= 0.45, navseg-64 int8 / ENet fp32 <= 0.30, and navseg-64 fp32's
 achieved GFLOP/s (2 x MACs / latency) against numpy's fp32 matmul GFLOP/s on the same threads.
+
+On a CPU with Intel AMX it then runs the same files again in a child process that keeps XNNPACK
+off AMX (``--no-amx``; navseg_keras.amx): XNNPACK chooses its kernels once per process, so the
+two cannot share one. Each process's ratios are to its own ENet fp32 run, which AMX does not
+touch (XNNPACK uses AMX for int8 only).
 """
 
 import argparse
 import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -57,9 +63,13 @@ def main():
     parser.add_argument("--threads", default="1,2")
     parser.add_argument("--size", default="512x256")
     parser.add_argument("--models", help="folder with enet_fp32/navseg64_fp32/navseg64_int8 .tflite files")
+    parser.add_argument("--no-amx", action="store_true", help="keep XNNPACK off Intel AMX (navseg_keras.amx)")
     args = parser.parse_args()
-    from navseg_keras.cli import parse_size
-    from navseg_keras.profile import format_table, profile_models
+    from navseg_keras import amx
+    from navseg_keras.cli import apply_no_amx_flag, parse_size
+    from navseg_keras.profile import profile_models
+
+    apply_no_amx_flag(args)
 
     threads = tuple(int(t) for t in args.threads.split(","))
     with tempfile.TemporaryDirectory() as tmp:
@@ -68,9 +78,20 @@ def main():
         else:
             paths = build_models(tmp, parse_size(args.size, "--size"))
         rows = profile_models(paths, threads, args.runs, warmup=10)
+        report(rows, threads)
+        if amx.amx_state() == "used":
+            print("\nthe same files, XNNPACK kept off AMX (--no-amx, a child process):", flush=True)
+            subprocess.run([sys.executable, __file__, "--runs", str(args.runs), "--threads", args.threads,
+                            "--models", str(Path(paths[0]).parent), "--no-amx"], check=True)
+
+
+def report(rows, threads):
+    from navseg_keras import amx
+    from navseg_keras.profile import format_table
+
     print(format_table(rows))
     print()
-    print(f"machine: {os.cpu_count()} CPUs")
+    print(f"machine: {os.cpu_count()} CPUs; XNNPACK on Intel AMX: {amx.amx_state()}")
     for t in threads:
         by = {Path(r.model).stem: r for r in rows if r.threads == t}
         enet, fp32, int8 = by["enet_fp32"], by["navseg64_fp32"], by["navseg64_int8"]

@@ -1,5 +1,6 @@
-"""Helpers shared by the command-line entry points: one-line errors and size parsing."""
+"""Helpers shared by the command-line entry points: one-line errors, size parsing, --no-amx."""
 
+import os
 import sys
 
 
@@ -16,6 +17,24 @@ def parse_size(text, option="--input-size"):
     if width <= 0 or height <= 0 or width % 8 or height % 8:
         raise UserError(f"{option} {text}: width and height must be positive multiples of 8")
     return height, width
+
+
+def add_no_amx_flag(parser):
+    parser.add_argument("--no-amx", action="store_true",
+                        help="keep XNNPACK off Intel AMX: faster int8 for these narrow models (navseg_keras.amx)")
+
+
+def apply_no_amx_flag(args):
+    """Acts on ``--no-amx`` before any model is loaded; children inherit it through the environment."""
+    if not args.no_amx:
+        return
+    from navseg_keras import amx
+
+    os.environ[amx.ENV_VAR] = "1"
+    try:
+        amx.deny_amx()
+    except amx.AmxError as error:
+        raise UserError(str(error)) from None
 
 
 def run_main(body, argv):

@@ -20,7 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from navseg_keras.cli import UserError, run_main
+from navseg_keras import amx
+from navseg_keras.cli import UserError, add_no_amx_flag, apply_no_amx_flag, run_main
 
 
 @dataclass
@@ -39,16 +40,15 @@ class Row:
     peak_rss_mb: float
     latency_ratio: float = 1.0
     size_ratio: float = 1.0
+    amx: str = ""  # XNNPACK on Intel AMX: used, denied (--no-amx) or absent (navseg_keras.amx)
 
 
 def tflite_params_and_macs(path):
     """Stored weight values and multiply-accumulates counted from a .tflite graph's conv ops."""
-    from ai_edge_litert.interpreter import Interpreter
-
-    from navseg_keras.runtime import _quiet_stderr
+    from navseg_keras.runtime import _interpreter_class, _quiet_stderr
 
     with _quiet_stderr():
-        interpreter = Interpreter(model_path=str(path), experimental_preserve_all_tensors=False)
+        interpreter = _interpreter_class()(model_path=str(path), experimental_preserve_all_tensors=False)
         interpreter.allocate_tensors()
     tensors = {d["index"]: d for d in interpreter.get_tensor_details()}
     macs, weights = 0, set()
@@ -164,6 +164,7 @@ def profile_models(paths, threads=(1, 2), runs=200, warmup=20, measure_memory=Tr
                 p90_ms=round(float(np.percentile(t, 90)), 3), p99_ms=round(float(np.percentile(t, 99)), 3),
                 fps=round(1000.0 / float(t.mean()), 2),
                 peak_rss_mb=round(peak_rss_mb(path, thread_count), 1) if measure_memory else float("nan"),
+                amx=amx.amx_state(),
             ))
         first = rows[-len(paths)]
         for row in rows[-len(paths):]:
@@ -219,13 +220,16 @@ def _main(argv):
     parser.add_argument("--warmup", type=int, default=20)
     parser.add_argument("--no-memory", action="store_true", help="skip the per-model memory subprocesses")
     parser.add_argument("--out", default="profile_out", help="folder for profile.json and profile.png")
+    add_no_amx_flag(parser)
     args = parser.parse_args(argv)
+    apply_no_amx_flag(args)
     try:
         threads = tuple(int(t) for t in args.threads.split(","))
     except ValueError:
         raise UserError(f"--threads expects numbers such as 1,2; got {args.threads!r}") from None
     rows = profile_models(args.models, threads, args.runs, args.warmup, not args.no_memory)
     print(format_table(rows))
+    print(f"XNNPACK on Intel AMX: {amx.amx_state()}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "profile.json").write_text(json.dumps([asdict(r) for r in rows], indent=2))

@@ -16,6 +16,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from navseg_keras import amx
 from navseg_keras._quiet import stderr_silenced as _quiet_stderr
 
 TFLITE_MAGIC = b"TFL3"
@@ -35,6 +36,8 @@ class Prediction:
 
 def _interpreter_class():
     from ai_edge_litert.interpreter import Interpreter
+
+    amx.before_first_interpreter()  # NAVSEG_NO_AMX=1 must act before XNNPACK picks its kernels
 
     return Interpreter
 

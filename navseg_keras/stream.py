@@ -24,6 +24,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from navseg_keras.cli import UserError, add_no_amx_flag, apply_no_amx_flag
 from navseg_keras.runtime import Prediction, RuntimeModelError, SegmentationRuntime, ground_probability
 from navseg_keras.viz import overlay
 
@@ -383,12 +384,14 @@ def main(argv=None) -> int:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--max-frames", type=int)
     parser.add_argument("--summary-json", help="also write the summary here")
+    add_no_amx_flag(parser)
     args = parser.parse_args(argv)
     try:
+        apply_no_amx_flag(args)
         predictor = load_predictor(args.model, args.threads)
         summary = run_stream(predictor, args.source, args.output, args.masks, args.freespace, args.smooth,
                              args.realtime, args.show, args.max_frames)
-    except StreamError as error:
+    except (StreamError, UserError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     print(format_summary(summary))
