@@ -40,6 +40,13 @@ $PY -m navseg_keras.profile --models "$OUT/enet/tflite/best_fp32.tflite" "$OUT/e
     "$OUT/navseg128/tflite/best_fp32.tflite" "$OUT/navseg128/tflite/best_int8.tflite" \
     "$OUT/navseg_pruned/tflite/best_fp32.tflite" "$OUT/navseg_pruned/tflite/best_int8.tflite" \
     --threads 1,2 --runs 100 --out "$OUT/profile"
+# XNNPACK's int8 AMX kernels are slow on narrow layers; on an AMX CPU profile once more without them
+# (another process: XNNPACK picks its kernels once per process).
+if $PY -c "from navseg_keras.amx import has_amx; raise SystemExit(0 if has_amx() else 1)"; then
+  $PY -m navseg_keras.profile --no-amx --models "$OUT/enet/tflite/best_fp32.tflite" \
+      "$OUT/navseg128/tflite/best_int8.tflite" "$OUT/navseg_pruned/tflite/best_int8.tflite" \
+      --threads 1,2 --runs 100 --out "$OUT/profile_no_amx"
+fi
 command="CAMVID=$CAMVID SIZE=$SIZE EPOCHS=$EPOCHS PRUNE_AT=$PRUNE_AT bash bench/camvid.sh"
 if [ "$REPORT" != docs/results.md ]; then command="REPORT=$REPORT IMG_PREFIX=$IMG_PREFIX CARDS=$CARDS $command"; fi
 if [ -n "$EXTENDED_FROM" ]; then command="EXTENDED_FROM=$EXTENDED_FROM $command"; fi

@@ -49,7 +49,11 @@ def table2(runs):
 
 
 def table3(runs):
-    rows = _load(runs / "profile" / "profile.json")
+    """Table 3 from profile/profile.json, and on an AMX CPU the int8 rows of profile_no_amx/ as well.
+
+    XNNPACK picks its kernels once per process, so the no-AMX rows come from a second process;
+    each row's ratio is to the ENet fp32 row of its own process (AMX does not touch fp32).
+    """
     name_of = {}
     for key, label in RUNS:
         for quant in ("fp32", "int8"):
@@ -57,16 +61,23 @@ def table3(runs):
     lines = ["| model | quant | threads | ms p50 | ms p90 | fps | weights | GMACs | file KB | peak RSS MB | "
              "latency / ENet fp32 | size / ENet fp32 |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     ratios = {}
-    for threads in sorted({r["threads"] for r in rows}):
-        base = next(r for r in rows if r["threads"] == threads and name_of.get(r["model"], ("",))[0] == "enet"
-                    and name_of[r["model"]][2] == "fp32")
-        for r in (r for r in rows if r["threads"] == threads):
-            key, label, quant = name_of.get(r["model"], (r["model"], r["model"], r["kind"]))
-            lat, size = r["mean_ms"] / base["mean_ms"], r["size_kb"] / base["size_kb"]
-            ratios[(key, quant, threads)] = lat
-            lines.append(f"| {label} | {quant} | {threads} | {r['p50_ms']:.2f} | {r['p90_ms']:.2f} | {r['fps']:.1f} | "
-                         f"{r['params']:,} | {r['macs'] / 1e9:.3f} | {r['size_kb']:.1f} | {r['peak_rss_mb']:.1f} | "
-                         f"{lat:.3f} | {size:.3f} |")
+    sources = [("profile", "", None)]
+    if (runs / "profile_no_amx" / "profile.json").exists():
+        sources.append(("profile_no_amx", ", no AMX", "int8"))
+    for folder, suffix, only in sources:
+        rows = _load(runs / folder / "profile.json")
+        for threads in sorted({r["threads"] for r in rows}):
+            base = next(r for r in rows if r["threads"] == threads and name_of.get(r["model"], ("",))[0] == "enet"
+                        and name_of[r["model"]][2] == "fp32")
+            for r in (r for r in rows if r["threads"] == threads):
+                key, label, quant = name_of.get(r["model"], (r["model"], r["model"], r["kind"]))
+                if only and quant != only:
+                    continue
+                lat, size = r["mean_ms"] / base["mean_ms"], r["size_kb"] / base["size_kb"]
+                ratios[(key, quant + suffix, threads)] = lat
+                lines.append(f"| {label} | {quant}{suffix} | {threads} | {r['p50_ms']:.2f} | {r['p90_ms']:.2f} | "
+                             f"{r['fps']:.1f} | {r['params']:,} | {r['macs'] / 1e9:.3f} | {r['size_kb']:.1f} | "
+                             f"{r['peak_rss_mb']:.1f} | {lat:.3f} | {size:.3f} |")
     return "\n".join(lines), ratios
 
 
@@ -263,7 +274,10 @@ set and a Tesla K40: they are quoted beside ours, not comparable number for numb
 {t3}
 
 Latencies are measured interleaved in one process after warm-up; peak RSS is each model alone
-in a fresh process. "weights" counts stored values after batch-norm folding.
+in a fresh process. "weights" counts stored values after batch-norm folding. "no AMX" rows come
+from a second profile process run with `--no-amx` (on CPUs with Intel AMX only): XNNPACK's int8
+AMX kernels are 64 output channels wide, and these networks' high-resolution layers have 4 to 16
+(docs/architecture.md, "Why int8 was not faster here"); their ratio is to that process's ENet fp32.
 
 ![latency and size](img/{prefix}_profile.png)
 

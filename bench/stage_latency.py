@@ -1,6 +1,6 @@
 """Where navseg-64's LiteRT time goes: latency up to the end of each stage, fp32 and int8.
 
-    python bench/stage_latency.py [--runs 60] [--threads 2] [--size 512x256]
+    python bench/stage_latency.py [--runs 60] [--threads 2] [--size 512x256] [--no-amx]
 
 Cuts navseg-64 (random weights; latency does not depend on their values) after the initial
 block and after each stage, exports every cut in fp32 and int8 as ``navseg_keras.export``
@@ -29,11 +29,11 @@ CUTS = (("initial block", "initial"), ("stage 2 (encoder, 64 ch)", "stage2_block
 def time_interleaved(paths, threads, runs, warmup=10):
     """p50 ms per file, interleaved. Not profile.profile_models: its SegmentationRuntime refuses
     the cuts, whose outputs are feature maps, not (1, H, W, classes) logits."""
-    from ai_edge_litert.interpreter import Interpreter
+    from navseg_keras.runtime import _interpreter_class
 
     interpreters = []
     for path in paths:
-        interpreter = Interpreter(model_path=str(path), num_threads=threads)
+        interpreter = _interpreter_class()(model_path=str(path), num_threads=threads)
         interpreter.allocate_tensors()
         detail = interpreter.get_input_details()[0]
         interpreter.set_tensor(detail["index"], np.zeros(detail["shape"], detail["dtype"]))
@@ -54,7 +54,12 @@ def main():
     parser.add_argument("--runs", type=int, default=60)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--size", default="512x256")
+    parser.add_argument("--no-amx", action="store_true", help="keep XNNPACK off Intel AMX (navseg_keras.amx)")
     args = parser.parse_args()
+    from navseg_keras import amx
+    from navseg_keras.cli import apply_no_amx_flag
+
+    apply_no_amx_flag(args)
     from navseg_keras import layers as navseg_layers
     from navseg_keras._backend import keras
     from navseg_keras.cli import parse_size
@@ -84,7 +89,8 @@ def main():
             navseg_layers.first_max_mask = real_mask
         keys = list(paths)
         ms = dict(zip(keys, time_interleaved([paths[k] for k in keys], args.threads, args.runs), strict=True))
-    print(f"navseg-64 at {args.size}, {args.threads} thread(s), p50 of {args.runs} interleaved runs")
+    print(f"navseg-64 at {args.size}, {args.threads} thread(s), p50 of {args.runs} interleaved runs, "
+          f"XNNPACK on Intel AMX: {amx.amx_state()}")
     print(f"{'section':<28} {'fp32 ms':>8} {'share':>6} {'int8 ms':>8} {'share':>6} {'int8/fp32':>9}")
     previous = {q: 0.0 for q in quants}
     total = {q: ms[CUTS[-1][0], q] for q in quants}
