@@ -19,6 +19,7 @@ _EXPORTS = {
     "build_model": "navseg_keras.models",
     "count_macs": "navseg_keras.complexity",
     "SegmentationRuntime": "navseg_keras.runtime",
+    "deny_amx": "navseg_keras.amx",
     "freespace_boundary": "navseg_keras.stream",
 }
 # A public name that differs from the attribute in its module (a submodule named "complexity"
