@@ -9,6 +9,7 @@ import argparse
 import json
 import shutil
 import sys
+import zipfile
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -71,13 +72,29 @@ def main():
     for key, name, title in MODELS:
         run = runs / key
         # Without the optimizer state (two Adam moments per weight): a third of the file.
-        load_keras_model(run / "best.keras", compile=False).save(out / f"{name}.keras")
+        _save_unless_unchanged(load_keras_model(run / "best.keras", compile=False), out / f"{name}.keras")
         shutil.copy(run / "tflite" / "best_int8.tflite", out / f"{name}_int8.tflite")
         (out / f"{name}.md").write_text(card(name, title, run, args.command, size))
         index.append(f"| {title} | `{name}.keras`, `{name}_int8.tflite` | [{name}.md]({name}.md) |")
     (out / "README.md").write_text("\n".join(index) + "\n")
     total = sum(p.stat().st_size for p in out.iterdir()) / 2**20
     print(f"wrote {out}: {total:.2f} MB")
+
+
+def _save_unless_unchanged(model, path):
+    """Saves ``model`` to ``path`` unless the file there holds the same config and weights: a
+    rerun then leaves the committed binary alone (a .keras file also records when it was saved)."""
+    fresh = path.with_name(path.name + ".new.keras")
+    model.save(fresh)
+
+    def members(file):
+        with zipfile.ZipFile(file) as archive:
+            return [(i.filename, i.CRC) for i in archive.infolist() if i.filename != "metadata.json"]
+
+    if path.exists() and members(path) == members(fresh):
+        fresh.unlink()
+    else:
+        fresh.replace(path)
 
 
 if __name__ == "__main__":
