@@ -2,10 +2,13 @@
 
     python bench/latency.py [--runs 100] [--threads 1,2] [--size 512x256] [--models DIR] [--no-amx]
 
-Without --models it builds the three models with random weights (latency does not depend on
-the weights' values) and calibrates int8 on synthetic scenes; with --models it takes
-``enet_fp32.tflite``, ``navseg64_fp32.tflite`` and ``navseg64_int8.tflite`` from DIR (e.g. the
-trained models in saved_models/). Prints the profile table and the ratios the project targets:
+Without --models it builds the files with random weights (latency does not depend on the
+weights' values) and calibrates int8 on synthetic scenes; with --models it takes
+``enet_fp32.tflite``, ``navseg64_fp32.tflite`` and ``navseg64_int8.tflite`` from DIR, and
+``enet_fp16.tflite`` and ``navseg64_fp16.tflite`` where present. The fp16 files are also run
+with fp16 arithmetic (XNNPACK's FORCE_FP16; ``SegmentationRuntime(fp16=True)``), which prints
+one more line: no target, since the targets are set for fp32. Prints the profile table and the
+ratios the project targets:
 navseg-64 fp32 / ENet fp32 <= 0.45, navseg-64 int8 / ENet fp32 <= 0.30, and navseg-64 fp32's
 achieved GFLOP/s (2 x MACs / latency) against numpy's fp32 matmul GFLOP/s on the same threads.
 
@@ -26,6 +29,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+
+FP16_FILES = ("enet_fp16", "navseg64_fp16")  # run with fp16 arithmetic as well (XNNPACK FORCE_FP16)
 
 
 def matmul_gflops(threads, n=1024, repeats=20):
@@ -51,7 +57,8 @@ def build_models(folder, size):
     calib = np.stack([generate_scene(i, height, width)[0] for i in range(16)]).astype(np.float32) / 255.0
     enet, navseg = build_enet((height, width, 3)), build_navseg((height, width, 3), width=64)
     paths = {"enet_fp32": convert(enet, "fp32"), "navseg64_fp32": convert(navseg, "fp32"),
-             "navseg64_int8": convert(navseg, "int8", calib)}
+             "navseg64_int8": convert(navseg, "int8", calib), "enet_fp16": convert(enet, "fp16"),
+             "navseg64_fp16": convert(navseg, "fp16")}
     for name, data in paths.items():
         (Path(folder) / f"{name}.tflite").write_bytes(data)
     return [Path(folder) / f"{name}.tflite" for name in paths]
@@ -75,9 +82,11 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         if args.models:
             paths = [Path(args.models) / f"{n}.tflite" for n in ("enet_fp32", "navseg64_fp32", "navseg64_int8")]
+            paths += [p for p in (Path(args.models) / f"{n}.tflite" for n in FP16_FILES) if p.exists()]
         else:
             paths = build_models(tmp, parse_size(args.size, "--size"))
-        rows = profile_models(paths, threads, args.runs, warmup=10)
+        rows = profile_models(paths, threads, args.runs, warmup=10,
+                              fp16=[p for p in paths if Path(p).stem in FP16_FILES])
         report(rows, threads)
         if amx.amx_state() == "used":
             print("\nthe same files, XNNPACK kept off AMX (--no-amx, a child process):", flush=True)
@@ -93,7 +102,7 @@ def report(rows, threads):
     print()
     print(f"machine: {os.cpu_count()} CPUs; XNNPACK on Intel AMX: {amx.amx_state()}")
     for t in threads:
-        by = {Path(r.model).stem: r for r in rows if r.threads == t}
+        by = {Path(r.model).stem + (" fp16 run" if r.kind == "fp16 run" else ""): r for r in rows if r.threads == t}
         enet, fp32, int8 = by["enet_fp32"], by["navseg64_fp32"], by["navseg64_int8"]
         peak = matmul_gflops(t)
         achieved = 2 * fp32.macs / (fp32.mean_ms / 1000) / 1e9
@@ -101,6 +110,11 @@ def report(rows, threads):
               f"navseg64 int8 / ENet fp32 = {int8.mean_ms / enet.mean_ms:.3f} (target <= 0.30); "
               f"navseg64 fp32 {achieved:.1f} GFLOP/s = {achieved / peak:.1%} of matmul {peak:.1f} GFLOP/s "
               "(target >= 40%)")
+        if "navseg64_fp16 fp16 run" in by and "enet_fp16 fp16 run" in by:
+            half, enet_half = by["navseg64_fp16 fp16 run"], by["enet_fp16 fp16 run"]
+            print(f"{t} thread(s), fp16 arithmetic: navseg64 fp16 / ENet fp32 = {half.mean_ms / enet.mean_ms:.3f}; "
+                  f"/ ENet fp16 = {half.mean_ms / enet_half.mean_ms:.3f}; navseg64 fp16 / navseg64 fp32 = "
+                  f"{half.mean_ms / fp32.mean_ms:.3f}")
 
 
 if __name__ == "__main__":

@@ -67,31 +67,33 @@ def evaluate_keras(model, split, batch_size=8, overlays_dir=None):
                        lambda images: predict_fn(images).numpy(), overlays_dir)
 
 
-def evaluate_tflite(model_path, split, overlays_dir=None, num_threads=2):
-    """Table 2 scores of a ``.tflite`` model (run with LiteRT) on a validated split."""
+def evaluate_tflite(model_path, split, overlays_dir=None, num_threads=2, fp16=False):
+    """Table 2 scores of a ``.tflite`` model (run with LiteRT; ``fp16``: with fp16 arithmetic)."""
     from navseg_keras.data.pipeline import eval_dataset
     from navseg_keras.runtime import SegmentationRuntime
 
-    runtime = SegmentationRuntime(model_path, num_threads=num_threads)
+    runtime = SegmentationRuntime(model_path, num_threads=num_threads, fp16=fp16)
     return _accumulate(eval_dataset(split, runtime.input_size, 1, cache=False).as_numpy_iterator(),
                        lambda images: runtime.predict_labels_float(images), overlays_dir)
 
 
 def evaluate_path(model_path, spec, split_name, batch_size=8, overlays_dir=None, skip_bad=False,
-                  ground_ids=None, void_ids=None):
+                  ground_ids=None, void_ids=None, fp16=False):
     """Evaluates a ``.keras`` or ``.tflite`` file on ``spec``'s split; returns the report."""
     from navseg_keras.data.sources import find_split, validate_split
 
+    if fp16 and Path(model_path).suffix != ".tflite":
+        raise UserError(f"--fp16 runs a .tflite file with fp16 arithmetic; {model_path} is not one")
     split = validate_split(find_split(spec, split_name, ground_ids, void_ids), skip_bad=skip_bad)
     path = Path(model_path)
     if path.suffix == ".tflite":
-        report = evaluate_tflite(path, split, overlays_dir)
+        report = evaluate_tflite(path, split, overlays_dir, fp16=fp16)
     else:
         from navseg_keras.io import load_keras_model
 
         report = evaluate_keras(load_keras_model(path, compile=False), split, batch_size, overlays_dir)
     report.update({"model": str(path), "data": spec, "split": split_name,
-                   "skipped_pairs": len(split.skipped)})
+                   "skipped_pairs": len(split.skipped), "fp16_arithmetic": bool(fp16)})
     return report
 
 
@@ -99,7 +101,8 @@ def format_markdown(report):
     s = report["scores"]
     d = report["per_image_ground_iou"]
     return "\n".join([
-        f"# Evaluation of {report['model']}", "",
+        f"# Evaluation of {report['model']}" + (" (run with fp16 arithmetic)" if report.get("fp16_arithmetic") else ""),
+        "",
         f"Data: `{report['data']}`, split `{report['split']}`, {report['images']} images "
         f"({report['skipped_pairs']} skipped).", "",
         "| recall | precision | accuracy | ground IoU | mean IoU | F1 |",
@@ -121,8 +124,10 @@ def _main(argv):
     parser.add_argument("--batch-size", type=int, default=8)
     parser.add_argument("--save-overlays", metavar="DIR", help="write coloured overlays of every image here")
     parser.add_argument("--skip-bad", action="store_true", help="skip bad image/mask pairs instead of stopping")
+    parser.add_argument("--fp16", action="store_true", help="run the .tflite file with fp16 arithmetic (XNNPACK)")
     args = parser.parse_args(argv)
-    report = evaluate_path(args.model, args.data, args.split, args.batch_size, args.save_overlays, args.skip_bad)
+    report = evaluate_path(args.model, args.data, args.split, args.batch_size, args.save_overlays, args.skip_bad,
+                           fp16=args.fp16)
     out = Path(args.out) if args.out else Path(args.model).parent / f"eval_{Path(args.model).stem}_{args.split}"
     try:
         out.mkdir(parents=True, exist_ok=True)

@@ -101,6 +101,10 @@ def subpixel_transposed_convs(model):
 
 # Exact in float32 for gaps down to 2**-64 (5e-20) and activations up to 2**64 (2e19).
 FP32_UNPOOL_SHARPNESS = 2.0 ** 64
+# fp16 holds at most 65504, so 2**15 (gaps down to 3e-5 are told apart): the phase-space form
+# scales the gap, not the activations, so a large gap overflows to inf, which the mask reads as
+# "not the max" (relu(1 - inf) = 0).
+FP16_UNPOOL_SHARPNESS = 2.0 ** 15
 
 
 def unpooling_layers(model):
@@ -164,11 +168,12 @@ def delegated_unpooling(model, sharpness, phase_space=False):
 
 
 def unpool_sharpness(model, quant, calibration_images):
-    """The unpooling sharpness an export uses: None keeps EQUAL (fp16 would overflow 2**64)."""
+    """The unpooling sharpness an export uses (None keeps EQUAL + CAST)."""
     if quant == "int8":
         return [255.0 / gap if gap > 0 else FP32_UNPOOL_SHARPNESS
                 for gap in unpooling_gaps(model, calibration_images)]
-    return None if quant == "fp16" else FP32_UNPOOL_SHARPNESS
+    # An fp16 file may run with fp16 arithmetic (SegmentationRuntime(fp16=True)).
+    return FP16_UNPOOL_SHARPNESS if quant == "fp16" else FP32_UNPOOL_SHARPNESS
 
 
 def _frozen_function(model, subpixel=True, sharpness=None, phase_space=False):
@@ -326,12 +331,13 @@ def load_images(spec, split_name, size, count, seed=0):
     return np.stack(images), np.stack(labels)
 
 
-def verify(tflite_path, model, images, labels, num_threads=2):
-    """Agreement of a .tflite file with the Keras model on ``images`` (argmax pixels, IoU)."""
+def verify(tflite_path, model, images, labels, num_threads=2, fp16=False):
+    """Agreement of a .tflite file with the Keras model on ``images`` (argmax pixels, IoU);
+    ``fp16`` runs the file with fp16 arithmetic (``SegmentationRuntime(fp16=True)``)."""
     from navseg_keras.metrics import confusion_matrix, scores
     from navseg_keras.runtime import SegmentationRuntime
 
-    runtime = SegmentationRuntime(tflite_path, num_threads=num_threads)
+    runtime = SegmentationRuntime(tflite_path, num_threads=num_threads, fp16=fp16)
     keras_labels = np.concatenate([np.asarray(model(images[i:i + 8], training=False)).argmax(-1)
                                    for i in range(0, len(images), 8)])
     tflite_labels = runtime.predict_labels_float(images)
@@ -377,6 +383,9 @@ def export_model(model_path, out_dir, quants=("fp32", "int8"), calib_spec="synth
         report["files"][quant] = entry
         print(f"{quant:>8}: {path} {entry['size_kb']} KiB, agreement {entry['pixel_agreement']:.5f}, "
               f"XNNPACK takes {entry['xnnpack']['delegated']}/{entry['xnnpack']['nodes']} nodes")
+        if quant == "fp16":  # what it was made for: fp16 arithmetic on the target
+            entry["fp16_run"] = verify(path, model, verify_images, verify_labels, fp16=True)
+            print(f"{'':>8}  run with fp16 arithmetic: agreement {entry['fp16_run']['pixel_agreement']:.5f}")
     (out_dir / "export_report.json").write_text(json.dumps(report, indent=2))
     (out_dir / "export_report.md").write_text(format_markdown(report))
     return report
@@ -395,6 +404,10 @@ def format_markdown(report):
         iou_t = "n/a" if e["ground_iou_tflite"] is None else f"{e['ground_iou_tflite']:.4f}"
         lines.append(f"| {quant} | {e['size_kb']} | {e['pixel_agreement']:.5f} | {iou_k} | {iou_t} | "
                      f"{x['delegated']}/{x['nodes']} | {', '.join(x['not_delegated_ops']) or 'none'} |")
+        if "fp16_run" in e:
+            r = e["fp16_run"]
+            iou_r = "n/a" if r["ground_iou_tflite"] is None else f"{r['ground_iou_tflite']:.4f}"
+            lines.append(f"| {quant}, run with fp16 arithmetic | | {r['pixel_agreement']:.5f} | {iou_k} | {iou_r} | | |")
     if "onnx" in report:
         e = report["onnx"]
         lines += ["", f"ONNX (onnxruntime): {e['size_kb']} KiB, pixel agreement {e['pixel_agreement']:.5f}, "

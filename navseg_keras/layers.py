@@ -124,8 +124,10 @@ def unpool_in_phase_space(updates, pool_input, sharpness):
     ``relu(b - a)``, ``max(a, b)``...: one op per step. Float exports only: the int8 converter
     leaves a SUB of SPACE_TO_DEPTH's output in float (see ``first_max_mask``).
     """
-    phases, window_max = _phases_and_window_max(pool_input * sharpness)
-    eq_a, eq_b, eq_c, eq_d = ops.split(ops.relu(1.0 - (window_max - phases)), 4, axis=-1)
+    # The gap is scaled, not the input: a gap too large for the dtype becomes inf, and
+    # relu(1 - inf) = 0 still says "not the max" (fp16 exports use a sharpness of 2**15).
+    phases, window_max = _phases_and_window_max(pool_input)
+    eq_a, eq_b, eq_c, eq_d = ops.split(ops.relu(1.0 - (window_max - phases) * sharpness), 4, axis=-1)
     taken = ops.maximum(eq_a, eq_b)
     taken_c = ops.maximum(taken, eq_c)
     firsts = (eq_a, ops.relu(eq_b - eq_a), ops.relu(eq_c - taken), ops.relu(eq_d - taken_c))

@@ -71,18 +71,16 @@ def tflite_params_and_macs(path):
 
 
 class _TfliteModel:
-    def __init__(self, path, threads):
+    def __init__(self, path, threads, fp16=False):
         from navseg_keras.runtime import SegmentationRuntime
 
-        self.runtime = SegmentationRuntime(path, num_threads=threads)
+        self.runtime = SegmentationRuntime(path, num_threads=threads, fp16=fp16)
         self.input = self.runtime._to_input(np.random.default_rng(0).uniform(size=(1, *self.runtime.input_size, 3)))
-        self.kind = str(self.runtime.input_dtype)
+        self.kind = "fp16 run" if fp16 else str(self.runtime.input_dtype)
         self.params, self.macs = tflite_params_and_macs(path)
 
     def __call__(self):
-        interpreter = self.runtime.interpreter
-        interpreter.set_tensor(self.runtime.input["index"], self.input)
-        interpreter.invoke()
+        self.runtime.run(self.input)
 
 
 class _KerasModel:
@@ -103,21 +101,21 @@ class _KerasModel:
         self.fn(self.input).numpy()
 
 
-def load_for_profile(path, threads):
+def load_for_profile(path, threads, fp16=False):
     path = Path(path)
     if not path.exists():
         raise UserError(f"model file not found: {path}")
     if path.suffix == ".tflite":
-        return _TfliteModel(path, threads)
+        return _TfliteModel(path, threads, fp16)
     if path.suffix == ".keras":
         return _KerasModel(path, threads)
     raise UserError(f"{path}: expected a .tflite or .keras file")
 
 
-def peak_rss_mb(path, threads, runs=10):
+def peak_rss_mb(path, threads, runs=10, fp16=False):
     """Peak resident memory of a fresh process that loads the model and runs it ``runs`` times."""
     code = ("from navseg_keras.profile import load_for_profile, own_peak_rss_kb; "
-            f"m = load_for_profile({str(path)!r}, {threads}); [m() for _ in range({runs})]; "
+            f"m = load_for_profile({str(path)!r}, {threads}, {bool(fp16)}); [m() for _ in range({runs})]; "
             "print(own_peak_rss_kb())")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     if result.returncode != 0:
@@ -141,11 +139,25 @@ def own_peak_rss_kb():
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 
 
-def profile_models(paths, threads=(1, 2), runs=200, warmup=20, measure_memory=True):
-    """Profiles every model at every thread count, interleaved; returns a list of :class:`Row`."""
+def _is_float_tflite(path):
+    from navseg_keras.runtime import SegmentationRuntime
+
+    return Path(path).suffix == ".tflite" and SegmentationRuntime(path, num_threads=1).input_dtype == np.float32
+
+
+def profile_models(paths, threads=(1, 2), runs=200, warmup=20, measure_memory=True, fp16=False):
+    """Profiles every model at every thread count, interleaved; returns a list of :class:`Row`.
+
+    ``fp16`` adds, after the given models, each float ``.tflite`` (``True``) or each of the
+    files it lists once more, run with fp16 arithmetic (kind ``fp16 run``), in the same rounds.
+    """
+    if fp16 is True:
+        fp16 = [p for p in paths if _is_float_tflite(p)]
+    entries = [(p, False) for p in paths] + [(p, True) for p in (fp16 or ())]
+    paths = [p for p, _ in entries]
     rows = []
     for thread_count in threads:
-        models = [load_for_profile(p, thread_count) for p in paths]
+        models = [load_for_profile(p, thread_count, half) for p, half in entries]
         for model in models:
             for _ in range(warmup):
                 model()
@@ -155,7 +167,7 @@ def profile_models(paths, threads=(1, 2), runs=200, warmup=20, measure_memory=Tr
                 start = time.perf_counter()
                 model()
                 bucket.append((time.perf_counter() - start) * 1000.0)
-        for path, model, bucket in zip(paths, models, times, strict=True):
+        for (path, half), model, bucket in zip(entries, models, times, strict=True):
             t = np.asarray(bucket)
             rows.append(Row(
                 model=str(path), kind=model.kind, threads=thread_count, params=int(model.params),
@@ -163,7 +175,7 @@ def profile_models(paths, threads=(1, 2), runs=200, warmup=20, measure_memory=Tr
                 mean_ms=round(float(t.mean()), 3), p50_ms=round(float(np.percentile(t, 50)), 3),
                 p90_ms=round(float(np.percentile(t, 90)), 3), p99_ms=round(float(np.percentile(t, 99)), 3),
                 fps=round(1000.0 / float(t.mean()), 2),
-                peak_rss_mb=round(peak_rss_mb(path, thread_count), 1) if measure_memory else float("nan"),
+                peak_rss_mb=round(peak_rss_mb(path, thread_count, fp16=half), 1) if measure_memory else float("nan"),
                 amx=amx.amx_state(),
             ))
         first = rows[-len(paths)]
@@ -192,14 +204,17 @@ def plot(rows, path):
     import matplotlib.pyplot as plt
 
     threads = sorted({r.threads for r in rows})
-    names = list(dict.fromkeys(Path(r.model).name for r in rows))
+    def label(r):
+        return Path(r.model).name + (" (fp16 run)" if r.kind == "fp16 run" else "")
+
+    names = list(dict.fromkeys(label(r) for r in rows))
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
     width = 0.8 / len(threads)
     for i, t in enumerate(threads):
-        values = [next(r.mean_ms for r in rows if r.threads == t and Path(r.model).name == n) for n in names]
+        values = [next(r.mean_ms for r in rows if r.threads == t and label(r) == n) for n in names]
         axes[0].bar(np.arange(len(names)) + i * width, values, width, label=f"{t} thread(s)")
     axes[0].set(ylabel="ms per frame (mean)", title="latency")
-    sizes = [next(r.size_kb for r in rows if Path(r.model).name == n) for n in names]
+    sizes = [next(r.size_kb for r in rows if label(r) == n) for n in names]
     axes[1].bar(np.arange(len(names)), sizes, 0.6)
     axes[1].set(ylabel="KB", title="file size")
     for ax in axes:
@@ -220,6 +235,8 @@ def _main(argv):
     parser.add_argument("--warmup", type=int, default=20)
     parser.add_argument("--no-memory", action="store_true", help="skip the per-model memory subprocesses")
     parser.add_argument("--out", default="profile_out", help="folder for profile.json and profile.png")
+    parser.add_argument("--fp16", action="store_true",
+                        help="also run each float .tflite with fp16 arithmetic (XNNPACK), as extra rows")
     add_no_amx_flag(parser)
     args = parser.parse_args(argv)
     apply_no_amx_flag(args)
@@ -227,7 +244,7 @@ def _main(argv):
         threads = tuple(int(t) for t in args.threads.split(","))
     except ValueError:
         raise UserError(f"--threads expects numbers such as 1,2; got {args.threads!r}") from None
-    rows = profile_models(args.models, threads, args.runs, args.warmup, not args.no_memory)
+    rows = profile_models(args.models, threads, args.runs, args.warmup, not args.no_memory, args.fp16)
     print(format_table(rows))
     print(f"XNNPACK on Intel AMX: {amx.amx_state()}")
     out = Path(args.out)

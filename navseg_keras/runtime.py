@@ -20,6 +20,9 @@ from navseg_keras import amx
 from navseg_keras._quiet import stderr_silenced as _quiet_stderr
 
 TFLITE_MAGIC = b"TFL3"
+# XNNPACK delegate flags (tflite/delegates/xnnpack/xnnpack_delegate.h): signed and unsigned
+# int8 operators, and float operators computed in fp16.
+XNNPACK_FLAGS_FP16 = 0x1 | 0x2 | 0x4
 
 
 class RuntimeModelError(Exception):
@@ -62,17 +65,31 @@ class SegmentationRuntime:
         model_path: the ``.tflite`` file; input ``(1, H, W, 3)`` float32 in [0, 1], uint8 or
             int8 (quantized); output ``(1, H, W, classes)`` logits, float or quantized.
         num_threads: CPU threads for LiteRT/XNNPACK.
+        fp16: compute the float operators in fp16 (XNNPACK's FORCE_FP16, through LiteRT's
+            CompiledModel): faster on CPUs with fp16 arithmetic (AVX512-FP16, ARMv8.2-A and
+            later). Use an fp16 export calibrated on images (``--quant fp16 --calib-data``): its
+            unpooling fits fp16's range, where the fp32 export's 2**64 scale overflows.
 
     Raises:
         RuntimeModelError: for a missing, corrupt or wrongly shaped model, naming the file.
     """
 
-    def __init__(self, model_path, num_threads=2):
+    def __init__(self, model_path, num_threads=2, fp16=False):
         self.path = check_tflite_file(model_path)
+        self.fp16 = bool(fp16)
+        self._compiled = None
         try:
             with _quiet_stderr():
-                self.interpreter = _interpreter_class()(model_path=str(self.path), num_threads=num_threads)
-                self.interpreter.allocate_tensors()
+                if self.fp16:  # the interpreter only describes the model; CompiledModel runs it
+                    from ai_edge_litert.interpreter import OpResolverType
+
+                    self.interpreter = _interpreter_class()(
+                        model_path=str(self.path),
+                        experimental_op_resolver_type=OpResolverType.BUILTIN_WITHOUT_DEFAULT_DELEGATES)
+                    self._compiled = _fp16_compiled_model(self.path, num_threads)
+                else:
+                    self.interpreter = _interpreter_class()(model_path=str(self.path), num_threads=num_threads)
+                    self.interpreter.allocate_tensors()
         except (ValueError, RuntimeError) as error:
             raise RuntimeModelError(f"{self.path} could not be loaded by LiteRT: "
                                     f"{str(error).splitlines()[0]}") from None
@@ -90,6 +107,20 @@ class SegmentationRuntime:
         self.input_size = (int(shape[1]), int(shape[2]))
         self.num_classes = int(out_shape[3])
         self._passthrough = self._uint8_passthrough()
+        if self._compiled is not None:
+            self._buffers = (self._compiled.create_input_buffers(0), self._compiled.create_output_buffers(0))
+            self._output_shape = out_shape
+
+    def run(self, model_input):
+        """Runs the model on a batch already in its input dtype; returns the raw output tensor."""
+        if self._compiled is None:
+            self.interpreter.set_tensor(self.input["index"], model_input)
+            self.interpreter.invoke()
+            return self.interpreter.get_tensor(self.output["index"])
+        inputs, outputs = self._buffers
+        inputs[0].write(model_input)
+        self._compiled.run_by_index(0, inputs, outputs)
+        return outputs[0].read(int(np.prod(self._output_shape)), self.output["dtype"]).reshape(self._output_shape)
 
     @property
     def input_dtype(self):
@@ -133,9 +164,7 @@ class SegmentationRuntime:
 
     def logits(self, images):
         """Logits (float32, dequantized) for a ``(1, H, W, 3)`` batch: uint8 [0, 255] or float [0, 1]."""
-        self.interpreter.set_tensor(self.input["index"], self._to_input(images))
-        self.interpreter.invoke()
-        raw = self.interpreter.get_tensor(self.output["index"])
+        raw = self.run(self._to_input(images))
         if np.dtype(self.output["dtype"]) == np.float32:
             return raw
         scale, zero_point = self.output["quantization"]
@@ -167,6 +196,14 @@ class SegmentationRuntime:
     def predict_labels_float(self, images01):
         """Argmax labels for a batch of float images at the model size (used by evaluate)."""
         return np.stack([self.logits(image[None])[0].argmax(-1) for image in images01])
+
+
+def _fp16_compiled_model(path, num_threads):
+    from ai_edge_litert.compiled_model import CompiledModel
+    from ai_edge_litert.options import CpuOptions, Options
+
+    options = Options(cpu_options=CpuOptions(num_threads=num_threads, xnnpack_flags=XNNPACK_FLAGS_FP16))
+    return CompiledModel.from_file(str(path), options=options)
 
 
 def ground_probability(logits):

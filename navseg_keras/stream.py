@@ -76,11 +76,13 @@ class KerasPredictor:
         return self._fn(batch).numpy()
 
 
-def load_predictor(path, threads=2):
+def load_predictor(path, threads=2, fp16=False):
     path = Path(path)
+    if fp16 and path.suffix != ".tflite":
+        raise StreamError(f"--fp16 runs a .tflite file with fp16 arithmetic; {path} is not one")
     if path.suffix == ".tflite":
         try:
-            return SegmentationRuntime(path, num_threads=threads)
+            return SegmentationRuntime(path, num_threads=threads, fp16=fp16)
         except RuntimeModelError as error:
             raise StreamError(str(error)) from None
     if path.suffix == ".keras":
@@ -384,11 +386,13 @@ def main(argv=None) -> int:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--max-frames", type=int)
     parser.add_argument("--summary-json", help="also write the summary here")
+    parser.add_argument("--fp16", action="store_true",
+                        help="fp16 arithmetic (XNNPACK; an fp16 export, on CPUs with fp16 arithmetic)")
     add_no_amx_flag(parser)
     args = parser.parse_args(argv)
     try:
         apply_no_amx_flag(args)
-        predictor = load_predictor(args.model, args.threads)
+        predictor = load_predictor(args.model, args.threads, args.fp16)
         summary = run_stream(predictor, args.source, args.output, args.masks, args.freespace, args.smooth,
                              args.realtime, args.show, args.max_frames)
     except (StreamError, UserError) as error:

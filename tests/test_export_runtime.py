@@ -47,12 +47,13 @@ def test_export_every_quantization_and_verify(small_model, tmp_path):
     assert files["fp16"]["pixel_agreement"] >= 0.999
     # Weights shrink 4x; per-channel scales and tensor names are a fixed overhead on a tiny model.
     assert files["int8"]["size_kb"] < 0.75 * files["fp32"]["size_kb"]
-    # XNNPACK takes the whole fp32 and int8 graphs in one partition (unpooling without EQUAL,
-    # int8 io without QUANTIZE); fp16 keeps EQUAL + CAST, since 2**64 overflows in half precision.
-    for quant in ("fp32", "dynamic", "int8"):
+    # XNNPACK takes every graph in one partition (unpooling without EQUAL, int8 io without
+    # QUANTIZE; fp16 with a sharpness of 2**15, which half precision holds).
+    for quant in ("fp32", "fp16", "dynamic", "int8"):
         xnn = files[quant]["xnnpack"]
         assert (xnn["not_delegated"], xnn["partitions"]) == (0, 1), (quant, xnn)
-    assert set(files["fp16"]["xnnpack"]["not_delegated_ops"]) <= {"EQUAL", "CAST"}
+    # The fp16 file is also checked run with fp16 arithmetic, what it is made for.
+    assert files["fp16"]["fp16_run"]["pixel_agreement"] >= 0.95
     assert (tmp_path / "export_report.md").exists() and (tmp_path / "export_report.json").exists()
     runtime = SegmentationRuntime(files["int8"]["path"])
     assert runtime.input_dtype == np.int8 and runtime.input_size == SIZE

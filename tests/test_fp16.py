@@ -1,0 +1,80 @@
+"""fp16 arithmetic: the fp16 export, the runtime's fp16 mode, and where it is refused."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import REPO
+
+from navseg_keras.cli import UserError
+from navseg_keras.data.synthetic import generate_scene
+from navseg_keras.evaluate import evaluate_path
+from navseg_keras.export import convert
+from navseg_keras.io import load_keras_model
+from navseg_keras.models import build_navseg
+from navseg_keras.profile import profile_models
+from navseg_keras.runtime import SegmentationRuntime, delegation_report
+from navseg_keras.stream import StreamError, load_predictor
+
+SIZE = (64, 128)
+
+
+@pytest.fixture(scope="module")
+def model_and_scenes():
+    model = build_navseg((*SIZE, 3), width=64)
+    rng = np.random.default_rng(0)
+    for weight in model.weights:  # batch norm with statistics, so that activations are not tiny
+        if "moving_variance" in weight.path:
+            weight.assign(rng.uniform(0.5, 2.0, weight.shape))
+        elif "moving_mean" in weight.path:
+            weight.assign(rng.normal(0, 0.1, weight.shape))
+    scenes = np.stack([generate_scene(i, *SIZE)[0] for i in range(12)]).astype(np.float32) / 255.0
+    return model, scenes
+
+
+def test_fp16_export_is_delegated_and_agrees_in_fp16_arithmetic(tmp_path):
+    # The shipped CamVid model: its logits are decisive, unlike a random network's.
+    model = load_keras_model(REPO / "saved_models" / "navseg_pruned.keras", compile=False)
+    height, width = model.input_shape[1:3]
+    scenes = np.stack([generate_scene(i, height, width)[0] for i in range(6)]).astype(np.float32) / 255.0
+    path = tmp_path / "fp16.tflite"
+    path.write_bytes(convert(model, "fp16"))
+    assert delegation_report(path)["not_delegated"] == 0  # the unpooling has no EQUAL + CAST left
+    keras_labels = np.asarray(model(scenes, training=False)).argmax(-1)
+    agreement = {}
+    for fp16 in (False, True):
+        runtime = SegmentationRuntime(path, num_threads=1, fp16=fp16)
+        assert runtime.fp16 == fp16
+        agreement[fp16] = np.mean(runtime.predict_labels_float(scenes) == keras_labels)
+    assert agreement[False] >= 0.999 and agreement[True] >= 0.998, agreement
+
+
+def test_fp16_runtime_stays_free_of_tensorflow(model_and_scenes, tmp_path):
+    model, scenes = model_and_scenes
+    path = tmp_path / "m.tflite"
+    path.write_bytes(convert(model, "fp16"))
+    code = ("import sys, numpy as np; from navseg_keras.runtime import SegmentationRuntime\n"
+            f"r = SegmentationRuntime({str(path)!r}, fp16=True)\n"
+            "mask = r.predict(np.zeros((50, 70, 3), np.uint8)).mask\n"
+            "assert mask.shape == (50, 70), mask.shape\n"
+            "print([m for m in ('tensorflow', 'keras') if m in sys.modules])")
+    result = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0 and result.stdout.strip().splitlines()[-1] == "[]", result.stdout + result.stderr
+
+
+def test_profile_adds_fp16_runs_of_float_files_only(model_and_scenes, tmp_path):
+    model, scenes = model_and_scenes
+    fp32, int8 = tmp_path / "m_fp32.tflite", tmp_path / "m_int8.tflite"
+    fp32.write_bytes(convert(model, "fp32"))
+    int8.write_bytes(convert(model, "int8", scenes[:4]))
+    rows = profile_models([fp32, int8], threads=(1,), runs=3, warmup=1, measure_memory=False, fp16=True)
+    assert [(r.model, r.kind) for r in rows] == [(str(fp32), "float32"), (str(int8), "int8"), (str(fp32), "fp16 run")]
+
+
+def test_fp16_is_refused_for_keras_models(tmp_path):
+    path = tmp_path / "m.keras"
+    with pytest.raises(UserError, match="--fp16 runs a .tflite file"):
+        evaluate_path(path, "synthetic", "val", fp16=True)
+    with pytest.raises(StreamError, match="--fp16 runs a .tflite file"):
+        load_predictor(path, fp16=True)
