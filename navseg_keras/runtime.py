@@ -67,8 +67,8 @@ class SegmentationRuntime:
         num_threads: CPU threads for LiteRT/XNNPACK.
         fp16: compute the float operators in fp16 (XNNPACK's FORCE_FP16, through LiteRT's
             CompiledModel): faster on CPUs with fp16 arithmetic (AVX512-FP16, ARMv8.2-A and
-            later). Use an fp16 export calibrated on images (``--quant fp16 --calib-data``): its
-            unpooling fits fp16's range, where the fp32 export's 2**64 scale overflows.
+            later). Use an fp16 export (``--quant fp16``): its unpooling sharpness fits fp16's
+            range, where the fp32 export's 2**64 overflows.
 
     Raises:
         RuntimeModelError: for a missing, corrupt or wrongly shaped model, naming the file.
