@@ -106,7 +106,12 @@ def load_for_profile(path, threads, fp16=False):
     if not path.exists():
         raise UserError(f"model file not found: {path}")
     if path.suffix == ".tflite":
-        return _TfliteModel(path, threads, fp16)
+        from navseg_keras.runtime import RuntimeModelError
+
+        try:
+            return _TfliteModel(path, threads, fp16)
+        except RuntimeModelError as error:  # corrupt or not a segmentation model: one line
+            raise UserError(str(error)) from None
     if path.suffix == ".keras":
         return _KerasModel(path, threads)
     raise UserError(f"{path}: expected a .tflite or .keras file")
@@ -140,9 +145,9 @@ def own_peak_rss_kb():
 
 
 def _is_float_tflite(path):
-    from navseg_keras.runtime import SegmentationRuntime
-
-    return Path(path).suffix == ".tflite" and SegmentationRuntime(path, num_threads=1).input_dtype == np.float32
+    if Path(path).suffix != ".tflite":
+        return False
+    return load_for_profile(path, 1).runtime.input_dtype == np.float32
 
 
 def profile_models(paths, threads=(1, 2), runs=200, warmup=20, measure_memory=True, fp16=False):

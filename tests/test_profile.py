@@ -53,3 +53,6 @@ def test_profile_cli_writes_json_and_chart(two_models, tmp_path):
     assert len(rows) == 2 and rows[0]["peak_rss_mb"] > 10
     assert (tmp_path / "profile.png").stat().st_size > 1000
     assert main(["--models", str(tmp_path / "missing.tflite"), "--runs", "1"]) == 2
+    corrupt = tmp_path / "corrupt.tflite"
+    corrupt.write_bytes(b"not a model")
+    assert main(["--models", str(corrupt), "--runs", "1", "--fp16"]) == 2
