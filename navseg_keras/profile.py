@@ -144,20 +144,22 @@ def own_peak_rss_kb():
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 
 
-def _is_float_tflite(path):
+def _is_fp16_tflite(path):
+    from navseg_keras.runtime import has_fp16_weights
+
     if Path(path).suffix != ".tflite":
         return False
-    return load_for_profile(path, 1).runtime.input_dtype == np.float32
+    return has_fp16_weights(load_for_profile(path, 1).runtime.interpreter)
 
 
 def profile_models(paths, threads=(1, 2), runs=200, warmup=20, measure_memory=True, fp16=False):
     """Profiles every model at every thread count, interleaved; returns a list of :class:`Row`.
 
-    ``fp16`` adds, after the given models, each float ``.tflite`` (``True``) or each of the
-    files it lists once more, run with fp16 arithmetic (kind ``fp16 run``), in the same rounds.
+    ``fp16`` adds, after the given models, each fp16 export (``True``) or each of the files it
+    lists once more, run with fp16 arithmetic (kind ``fp16 run``), in the same rounds.
     """
     if fp16 is True:
-        fp16 = [p for p in paths if _is_float_tflite(p)]
+        fp16 = [p for p in paths if _is_fp16_tflite(p)]
     entries = [(p, False) for p in paths] + [(p, True) for p in (fp16 or ())]
     paths = [p for p, _ in entries]
     rows = []
@@ -241,7 +243,7 @@ def _main(argv):
     parser.add_argument("--no-memory", action="store_true", help="skip the per-model memory subprocesses")
     parser.add_argument("--out", default="profile_out", help="folder for profile.json and profile.png")
     parser.add_argument("--fp16", action="store_true",
-                        help="also run each float .tflite with fp16 arithmetic (XNNPACK), as extra rows")
+                        help="also run each fp16 export with fp16 arithmetic (XNNPACK), as extra rows")
     add_no_amx_flag(parser)
     args = parser.parse_args(argv)
     apply_no_amx_flag(args)

@@ -107,6 +107,10 @@ class SegmentationRuntime:
         self.input_size = (int(shape[1]), int(shape[2]))
         self.num_classes = int(out_shape[3])
         self._passthrough = self._uint8_passthrough()
+        if self.fp16 and not has_fp16_weights(self.interpreter):
+            # An fp32 export's unpooling scale (2**64) is inf in half precision: wrong masks, silently.
+            raise RuntimeModelError(f"{self.path}: fp16 arithmetic needs an fp16 export (python -m "
+                                    "navseg_keras.export --quant fp16); this file has no fp16 weights")
         if self._compiled is not None:
             self._buffers = (self._compiled.create_input_buffers(0), self._compiled.create_output_buffers(0))
             self._output_shape = out_shape
@@ -196,6 +200,11 @@ class SegmentationRuntime:
     def predict_labels_float(self, images01):
         """Argmax labels for a batch of float images at the model size (used by evaluate)."""
         return np.stack([self.logits(image[None])[0].argmax(-1) for image in images01])
+
+
+def has_fp16_weights(interpreter):
+    """Whether a LiteRT interpreter's model stores float16 tensors (an fp16 export does)."""
+    return any(np.dtype(d["dtype"]) == np.float16 for d in interpreter.get_tensor_details())
 
 
 def _fp16_compiled_model(path, num_threads):

@@ -14,7 +14,7 @@ from navseg_keras.export import convert
 from navseg_keras.io import load_keras_model
 from navseg_keras.models import build_navseg
 from navseg_keras.profile import profile_models
-from navseg_keras.runtime import SegmentationRuntime, delegation_report
+from navseg_keras.runtime import RuntimeModelError, SegmentationRuntime, delegation_report
 from navseg_keras.stream import StreamError, load_predictor
 
 SIZE = (64, 128)
@@ -63,13 +63,23 @@ def test_fp16_runtime_stays_free_of_tensorflow(model_and_scenes, tmp_path):
     assert result.returncode == 0 and result.stdout.strip().splitlines()[-1] == "[]", result.stdout + result.stderr
 
 
-def test_profile_adds_fp16_runs_of_float_files_only(model_and_scenes, tmp_path):
+def test_profile_adds_fp16_runs_of_fp16_exports_only(model_and_scenes, tmp_path):
     model, scenes = model_and_scenes
-    fp32, int8 = tmp_path / "m_fp32.tflite", tmp_path / "m_int8.tflite"
-    fp32.write_bytes(convert(model, "fp32"))
-    int8.write_bytes(convert(model, "int8", scenes[:4]))
-    rows = profile_models([fp32, int8], threads=(1,), runs=3, warmup=1, measure_memory=False, fp16=True)
-    assert [(r.model, r.kind) for r in rows] == [(str(fp32), "float32"), (str(int8), "int8"), (str(fp32), "fp16 run")]
+    paths = {quant: tmp_path / f"m_{quant}.tflite" for quant in ("fp32", "fp16", "int8")}
+    for quant, path in paths.items():
+        path.write_bytes(convert(model, quant, scenes[:4]))
+    rows = profile_models(list(paths.values()), threads=(1,), runs=3, warmup=1, measure_memory=False, fp16=True)
+    assert [(r.model, r.kind) for r in rows] == [(str(paths["fp32"]), "float32"), (str(paths["fp16"]), "float32"),
+                                                 (str(paths["int8"]), "int8"), (str(paths["fp16"]), "fp16 run")]
+
+
+def test_fp16_arithmetic_refuses_an_fp32_export(model_and_scenes, tmp_path):
+    # Its unpooling scale, 2**64, is inf in half precision: the masks would be wrong, silently.
+    model, _ = model_and_scenes
+    path = tmp_path / "m_fp32.tflite"
+    path.write_bytes(convert(model, "fp32"))
+    with pytest.raises(RuntimeModelError, match="needs an fp16 export"):
+        SegmentationRuntime(path, fp16=True)
 
 
 def test_fp16_is_refused_for_keras_models(tmp_path):
