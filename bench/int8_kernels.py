@@ -81,14 +81,15 @@ def report(median_us):
 
 
 def main():
+    from navseg_keras.cli import add_no_amx_flag, apply_no_amx_flag
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=30)
     parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--no-amx", action="store_true", help="keep XNNPACK off Intel AMX (navseg_keras.amx)")
+    add_no_amx_flag(parser)
     parser.add_argument("--folder", help=argparse.SUPPRESS)  # the child reuses the parent's files
     args = parser.parse_args()
     from navseg_keras import amx
-    from navseg_keras.cli import apply_no_amx_flag
 
     apply_no_amx_flag(args)
     with tempfile.TemporaryDirectory() as tmp:

@@ -65,15 +65,17 @@ def build_models(folder, size):
 
 
 def main():
+    from navseg_keras.cli import add_no_amx_flag, apply_no_amx_flag
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=100)
     parser.add_argument("--threads", default="1,2")
     parser.add_argument("--size", default="512x256")
     parser.add_argument("--models", help="folder with enet_fp32/navseg64_fp32/navseg64_int8 .tflite files")
-    parser.add_argument("--no-amx", action="store_true", help="keep XNNPACK off Intel AMX (navseg_keras.amx)")
+    add_no_amx_flag(parser)
     args = parser.parse_args()
     from navseg_keras import amx
-    from navseg_keras.cli import apply_no_amx_flag, parse_size
+    from navseg_keras.cli import parse_size
     from navseg_keras.profile import profile_models
 
     apply_no_amx_flag(args)

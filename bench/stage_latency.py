@@ -50,14 +50,15 @@ def time_interleaved(paths, threads, runs, warmup=10):
 
 
 def main():
+    from navseg_keras.cli import add_no_amx_flag, apply_no_amx_flag
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=60)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--size", default="512x256")
-    parser.add_argument("--no-amx", action="store_true", help="keep XNNPACK off Intel AMX (navseg_keras.amx)")
+    add_no_amx_flag(parser)
     args = parser.parse_args()
     from navseg_keras import amx
-    from navseg_keras.cli import apply_no_amx_flag
 
     apply_no_amx_flag(args)
     from navseg_keras import layers as navseg_layers

@@ -116,6 +116,6 @@ def deny_amx():
 
 def before_first_interpreter():
     """Called by the runtime before it creates a LiteRT interpreter: applies NAVSEG_NO_AMX=1."""
-    if os.environ.get(ENV_VAR, "") not in ("", "0") and not _state["denied"]:
-        deny_amx()
+    if os.environ.get(ENV_VAR, "") not in ("", "0"):
+        deny_amx()  # idempotent
     _state["litert_started"] = True

@@ -145,11 +145,15 @@ def own_peak_rss_kb():
 
 
 def _is_fp16_tflite(path):
-    from navseg_keras.runtime import has_fp16_weights
+    from navseg_keras.runtime import _describing_interpreter, _quiet_stderr, has_fp16_weights
 
-    if Path(path).suffix != ".tflite":
+    if Path(path).suffix != ".tflite" or not Path(path).exists():
         return False
-    return has_fp16_weights(load_for_profile(path, 1).runtime.interpreter)
+    try:
+        with _quiet_stderr():
+            return has_fp16_weights(_describing_interpreter(path))
+    except ValueError:  # not a model: load_for_profile reports it in one line
+        return False
 
 
 def profile_models(paths, threads=(1, 2), runs=200, warmup=20, measure_memory=True, fp16=False):
@@ -161,7 +165,6 @@ def profile_models(paths, threads=(1, 2), runs=200, warmup=20, measure_memory=Tr
     if fp16 is True:
         fp16 = [p for p in paths if _is_fp16_tflite(p)]
     entries = [(p, False) for p in paths] + [(p, True) for p in (fp16 or ())]
-    paths = [p for p, _ in entries]
     rows = []
     for thread_count in threads:
         models = [load_for_profile(p, thread_count, half) for p, half in entries]
@@ -185,8 +188,8 @@ def profile_models(paths, threads=(1, 2), runs=200, warmup=20, measure_memory=Tr
                 peak_rss_mb=round(peak_rss_mb(path, thread_count, fp16=half), 1) if measure_memory else float("nan"),
                 amx=amx.amx_state(),
             ))
-        first = rows[-len(paths)]
-        for row in rows[-len(paths):]:
+        first = rows[-len(entries)]
+        for row in rows[-len(entries):]:
             row.latency_ratio = round(row.mean_ms / first.mean_ms, 3)
             row.size_ratio = round(row.size_kb / first.size_kb, 3)
     return rows

@@ -81,12 +81,7 @@ class SegmentationRuntime:
         try:
             with _quiet_stderr():
                 if self.fp16:  # the interpreter only describes the model; CompiledModel runs it
-                    from ai_edge_litert.interpreter import OpResolverType
-
-                    self.interpreter = _interpreter_class()(
-                        model_path=str(self.path),
-                        experimental_op_resolver_type=OpResolverType.BUILTIN_WITHOUT_DEFAULT_DELEGATES)
-                    self._compiled = _fp16_compiled_model(self.path, num_threads)
+                    self.interpreter = _describing_interpreter(self.path)
                 else:
                     self.interpreter = _interpreter_class()(model_path=str(self.path), num_threads=num_threads)
                     self.interpreter.allocate_tensors()
@@ -107,13 +102,14 @@ class SegmentationRuntime:
         self.input_size = (int(shape[1]), int(shape[2]))
         self.num_classes = int(out_shape[3])
         self._passthrough = self._uint8_passthrough()
-        if self.fp16 and not has_fp16_weights(self.interpreter):
-            # An fp32 export's unpooling scale (2**64) is inf in half precision: wrong masks, silently.
-            raise RuntimeModelError(f"{self.path}: fp16 arithmetic needs an fp16 export (python -m "
-                                    "navseg_keras.export --quant fp16); this file has no fp16 weights")
-        if self._compiled is not None:
+        if self.fp16:
+            if not has_fp16_weights(self.interpreter):
+                # An fp32 export's unpooling scale (2**64) is inf in half precision: wrong masks, silently.
+                raise RuntimeModelError(f"{self.path}: fp16 arithmetic needs an fp16 export (python -m "
+                                        "navseg_keras.export --quant fp16); this file has no fp16 weights")
+            with _quiet_stderr():
+                self._compiled = _fp16_compiled_model(self.path, num_threads)
             self._buffers = (self._compiled.create_input_buffers(0), self._compiled.create_output_buffers(0))
-            self._output_shape = out_shape
 
     def run(self, model_input):
         """Runs the model on a batch already in its input dtype; returns the raw output tensor."""
@@ -124,7 +120,8 @@ class SegmentationRuntime:
         inputs, outputs = self._buffers
         inputs[0].write(model_input)
         self._compiled.run_by_index(0, inputs, outputs)
-        return outputs[0].read(int(np.prod(self._output_shape)), self.output["dtype"]).reshape(self._output_shape)
+        shape = self.output["shape"]
+        return outputs[0].read(int(np.prod(shape)), self.output["dtype"]).reshape(shape)
 
     @property
     def input_dtype(self):
@@ -200,6 +197,14 @@ class SegmentationRuntime:
     def predict_labels_float(self, images01):
         """Argmax labels for a batch of float images at the model size (used by evaluate)."""
         return np.stack([self.logits(image[None])[0].argmax(-1) for image in images01])
+
+
+def _describing_interpreter(path):
+    """An interpreter that reads the model's tensors without building XNNPACK (nothing runs on it)."""
+    from ai_edge_litert.interpreter import OpResolverType
+
+    return _interpreter_class()(model_path=str(path),
+                                experimental_op_resolver_type=OpResolverType.BUILTIN_WITHOUT_DEFAULT_DELEGATES)
 
 
 def has_fp16_weights(interpreter):

@@ -98,18 +98,15 @@ def fit_schedule_to_phase(model, config, total_steps, log=print):
 
     A run extended with more epochs would otherwise spend them at the decayed schedule's floor
     (1% of the learning rate). The Adam moments and the step count are kept: the rate moves to
-    where a run planned for the new length would be at this step; ``log`` says so. Returns
-    (old, new) steps, or None when nothing changed.
+    where a run planned for the new length would be at this step; ``log`` says so.
     """
     saved = model.optimizer.get_config()["learning_rate"]
     if not isinstance(saved, dict) or "decay_steps" not in saved.get("config", {}):
-        return None
+        return
     old, new = int(saved["config"]["decay_steps"]), max(1, total_steps)
-    if old == new:
-        return None
-    model.optimizer.learning_rate = make_schedule(config, new)
-    log(f"learning-rate schedule stretched from {old} to {new} steps (the epoch count changed)")
-    return old, new
+    if old != new:
+        model.optimizer.learning_rate = make_schedule(config, new)
+        log(f"learning-rate schedule stretched from {old} to {new} steps (the epoch count changed)")
 
 
 def compile_model(model, config, data, total_steps, distill=False):
