@@ -9,6 +9,15 @@ share: the difference between consecutive cuts. A cut's output is copied out of 
 interpreter, so differences carry a little noise of that size. One more pair, ``no unpool
 mask``, is the whole model with the unpooling mask replaced by a constant: not a valid model,
 a measure of what the mask costs.
+
+ENet is cut at the matching points (its stage 1 is navseg's stage 2 at 128x64x64, its stages 2
+and 3 at 64x32x128 are navseg's stage 3, the decoders have the same layout) and its fp32 cuts
+are timed in the same interleaved loop. The second table sets the sections side by side against
+ENet fp32, the yardstick of the #4 latency targets, and the last lines print the floor: the
+ratio navseg-64 would reach if its stage 3, the one section where the two differ in width,
+took no time at all. A target below that floor cannot be met by a faster stage 3; only by
+making the sections the two networks share cheaper, which speeds ENet up by as many
+milliseconds.
 """
 
 import argparse
@@ -24,6 +33,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 CUTS = (("initial block", "initial"), ("stage 2 (encoder, 64 ch)", "stage2_block04"),
         ("stage 3 (encoder, 64 ch)", "stage3_block17"), ("stage 4 (decoder, 64 ch)", "stage4_block02"),
         ("stage 5 (decoder, 16 ch)", "stage5_block01"), ("full conv", "fullconv"))
+# the layer that ends the same section in ENet
+ENET_CUTS = ("initial", "stage1_block04", "stage3_block08", "stage4_block02", "stage5_block01", "fullconv")
+OWN_SECTION = "stage 3 (encoder, 64 ch)"  # navseg's only section unlike ENet's: 64 wide, not 128
 
 
 def time_interleaved(paths, threads, runs, warmup=10):
@@ -66,20 +78,24 @@ def main():
     from navseg_keras.cli import parse_size
     from navseg_keras.data.synthetic import generate_scene
     from navseg_keras.export import convert
-    from navseg_keras.models import build_navseg
+    from navseg_keras.models import build_enet, build_navseg
 
     height, width = parse_size(args.size, "--size")
     calib = np.stack([generate_scene(i, height, width)[0] for i in range(8)]).astype(np.float32) / 255.0
     keras.utils.set_random_seed(0)
     model = build_navseg((height, width, 3), width=64)
+    enet = build_enet((height, width, 3))
     quants = ("fp32", "int8")
     with tempfile.TemporaryDirectory() as tmp:
         paths = {}
-        for label, layer in CUTS:
+        for (label, layer), enet_layer in zip(CUTS, ENET_CUTS, strict=True):
             cut = keras.Model(model.input, model.get_layer(layer).output)
             for quant in quants:
                 paths[label, quant] = Path(tmp) / f"{layer}_{quant}.tflite"
                 paths[label, quant].write_bytes(convert(cut, quant, calib))
+            enet_cut = keras.Model(enet.input, enet.get_layer(enet_layer).output)
+            paths[label, "enet fp32"] = Path(tmp) / f"enet_{enet_layer}_fp32.tflite"
+            paths[label, "enet fp32"].write_bytes(convert(enet_cut, "fp32"))
         real_mask = navseg_layers.first_max_mask
         navseg_layers.first_max_mask = lambda pool_input, sharpness=None: keras.ops.ones_like(pool_input) * 0.25
         try:
@@ -93,11 +109,10 @@ def main():
     print(f"navseg-64 at {args.size}, {args.threads} thread(s), p50 of {args.runs} interleaved runs, "
           f"XNNPACK on Intel AMX: {amx.amx_state()}")
     print(f"{'section':<28} {'fp32 ms':>8} {'share':>6} {'int8 ms':>8} {'share':>6} {'int8/fp32':>9}")
-    previous = {q: 0.0 for q in quants}
-    total = {q: ms[CUTS[-1][0], q] for q in quants}
+    sections = section_times(ms, quants + ("enet fp32",))
+    total = {q: ms[CUTS[-1][0], q] for q in quants + ("enet fp32",)}
     for label, _ in CUTS:
-        step = {q: ms[label, q] - previous[q] for q in quants}
-        previous = {q: ms[label, q] for q in quants}
+        step = sections[label]
         print(f"{label:<28} {step['fp32']:8.2f} {step['fp32'] / total['fp32']:6.1%} {step['int8']:8.2f} "
               f"{step['int8'] / total['int8']:6.1%} {step['int8'] / step['fp32']:9.2f}")
     print(f"{'whole model':<28} {total['fp32']:8.2f} {'':>6} {total['int8']:8.2f} {'':>6} "
@@ -106,6 +121,32 @@ def main():
         cost = total[quant] - ms["no unpool mask", quant]
         print(f"unpooling mask, {quant}: {cost:.2f} ms of {total[quant]:.2f} ({cost / total[quant]:.1%}); "
               f"without it {ms['no unpool mask', quant]:.2f} ms")
+    report_against_enet(sections, total)
+
+
+def section_times(ms, kinds):
+    """Each section's time: the difference between the cut that ends it and the one before."""
+    sections, previous = {}, {kind: 0.0 for kind in kinds}
+    for label, _ in CUTS:
+        sections[label] = {kind: ms[label, kind] - previous[kind] for kind in kinds}
+        previous = {kind: ms[label, kind] for kind in kinds}
+    return sections
+
+
+def report_against_enet(sections, total):
+    enet = total["enet fp32"]
+    print("\nagainst ENet fp32, cut at the matching layers (navseg's stage 2 is ENet's stage 1, "
+          "its stage 3 ENet's stages 2 and 3 at 128 channels)")
+    print(f"{'section':<28} {'ENet ms':>8} {'share':>6} {'fp32/ENet':>9} {'int8/ENet':>9}")
+    for label, _ in CUTS:
+        step = sections[label]
+        print(f"{label:<28} {step['enet fp32']:8.2f} {step['enet fp32'] / enet:6.1%} "
+              f"{step['fp32'] / step['enet fp32']:9.2f} {step['int8'] / step['enet fp32']:9.2f}")
+    print(f"{'whole model':<28} {enet:8.2f} {'':>6} {total['fp32'] / enet:9.3f} {total['int8'] / enet:9.3f}")
+    for quant, target in (("fp32", 0.45), ("int8", 0.30)):
+        floor = (total[quant] - sections[OWN_SECTION][quant]) / enet
+        print(f"floor, {quant}: navseg-64 with a stage 3 that took no time would be {floor:.3f} of ENet fp32 "
+              f"(now {total[quant] / enet:.3f}; target <= {target})")
 
 
 if __name__ == "__main__":
