@@ -17,7 +17,9 @@ ENet fp32, the yardstick of the #4 latency targets, and the last lines print the
 ratio navseg-64 would reach if its stage 3, the one section where the two differ in width,
 took no time at all. A target below that floor cannot be met by a faster stage 3; only by
 making the sections the two networks share cheaper, which speeds ENet up by as many
-milliseconds.
+milliseconds. Each floor line also gives the whole of navseg-64 without its unpooling mask
+against ENet fp32 with its mask: how far dropping the argmax unpooling from navseg alone
+would go.
 """
 
 import argparse
@@ -121,7 +123,7 @@ def main():
         cost = total[quant] - ms["no unpool mask", quant]
         print(f"unpooling mask, {quant}: {cost:.2f} ms of {total[quant]:.2f} ({cost / total[quant]:.1%}); "
               f"without it {ms['no unpool mask', quant]:.2f} ms")
-    report_against_enet(sections, total)
+    report_against_enet(sections, total, {q: ms["no unpool mask", q] for q in quants})
 
 
 def section_times(ms, kinds):
@@ -133,7 +135,7 @@ def section_times(ms, kinds):
     return sections
 
 
-def report_against_enet(sections, total):
+def report_against_enet(sections, total, without_mask):
     enet = total["enet fp32"]
     print("\nagainst ENet fp32, cut at the matching layers (navseg's stage 2 is ENet's stage 1, "
           "its stage 3 ENet's stages 2 and 3 at 128 channels)")
@@ -146,7 +148,8 @@ def report_against_enet(sections, total):
     for quant, target in (("fp32", 0.45), ("int8", 0.30)):
         floor = (total[quant] - sections[OWN_SECTION][quant]) / enet
         print(f"floor, {quant}: navseg-64 with a stage 3 that took no time would be {floor:.3f} of ENet fp32 "
-              f"(now {total[quant] / enet:.3f}; target <= {target})")
+              f"(now {total[quant] / enet:.3f}; target <= {target}); without its unpooling mask "
+              f"{without_mask[quant] / enet:.3f}")
 
 
 if __name__ == "__main__":
