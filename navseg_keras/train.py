@@ -237,8 +237,11 @@ def fit_phase(model, config, data, run_dir, first_epoch, last_epoch, phase, best
     if t.tensorboard:
         callbacks.append(keras.callbacks.TensorBoard(str(Path(run_dir) / "tensorboard"), write_graph=False,
                                                      profile_batch=0))
+    # shuffle=False: train_dataset already draws each epoch's order (resumably); Keras would only
+    # warn that it ignores shuffle=True for a tf.data.Dataset.
     model.fit(train_ds, steps_per_epoch=steps, epochs=last_epoch, initial_epoch=first_epoch,
-              validation_data=val_ds, callbacks=callbacks, verbose=1 if sys.stdout.isatty() else 2)
+              validation_data=val_ds, callbacks=callbacks, shuffle=False,
+              verbose=1 if sys.stdout.isatty() else 2)
     return state
 
 
