@@ -8,7 +8,7 @@ on their values), cumulatively:
 1. ``plain``: TRANSPOSE_CONV as Keras traces it, the EQUAL + CAST unpooling mask, uint8 io;
 2. ``subpixel``: transposed convs as a stride-1 conv + DEPTH_TO_SPACE;
 3. ``unpool``: the unpooling mask without EQUAL + CAST, so XNNPACK takes the whole graph;
-4. ``phase``: unpooling computed in the 2x2 phase layout (``layers.unpool_in_phase_space``),
+4. ``phase``: unpooling computed in the 2x2 phase layout (``unpooling.unpool_in_phase_space``),
    fewer full-resolution passes; measured for int8 too, where the export does not use it;
 5. ``int8io`` (int8 only, after ``unpool``): int8 input and output instead of uint8 (no
    QUANTIZE at the ends; the runtime feeds uint8 frames by flipping the top bit).

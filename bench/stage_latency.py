@@ -75,7 +75,7 @@ def main():
     from navseg_keras import amx
 
     apply_no_amx_flag(args)
-    from navseg_keras import layers as navseg_layers
+    from navseg_keras import unpooling
     from navseg_keras._backend import keras
     from navseg_keras.cli import parse_size
     from navseg_keras.data.synthetic import generate_scene
@@ -98,14 +98,14 @@ def main():
             enet_cut = keras.Model(enet.input, enet.get_layer(enet_layer).output)
             paths[label, "enet fp32"] = Path(tmp) / f"enet_{enet_layer}_fp32.tflite"
             paths[label, "enet fp32"].write_bytes(convert(enet_cut, "fp32"))
-        real_mask = navseg_layers.first_max_mask
-        navseg_layers.first_max_mask = lambda pool_input, sharpness=None: keras.ops.ones_like(pool_input) * 0.25
+        real_mask = unpooling.first_max_mask
+        unpooling.first_max_mask = lambda pool_input, sharpness=None: keras.ops.ones_like(pool_input) * 0.25
         try:
             for quant in quants:
                 paths["no unpool mask", quant] = Path(tmp) / f"nomask_{quant}.tflite"
                 paths["no unpool mask", quant].write_bytes(convert(model, quant, calib, delegated_unpool=False))
         finally:
-            navseg_layers.first_max_mask = real_mask
+            unpooling.first_max_mask = real_mask
         keys = list(paths)
         ms = dict(zip(keys, time_interleaved([paths[k] for k in keys], args.threads, args.runs), strict=True))
     print(f"navseg-64 at {args.size}, {args.threads} thread(s), p50 of {args.runs} interleaved runs, "

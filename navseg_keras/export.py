@@ -108,7 +108,7 @@ FP16_UNPOOL_SHARPNESS = 2.0 ** 15
 
 
 def unpooling_layers(model):
-    from navseg_keras.layers import MaxUnpooling2D
+    from navseg_keras.unpooling import MaxUnpooling2D
 
     return [layer for layer in model._flatten_layers(include_self=False, recursive=True)
             if isinstance(layer, MaxUnpooling2D)]
@@ -120,7 +120,7 @@ def unpooling_gaps(model, images, batch_size=8):
     This is the range int8 calibration gives that difference tensor, so one int8 step of it
     is ``gap / 255``: the int8 export sets the sharpness to ``255 / gap``.
     """
-    from navseg_keras.layers import window_max_gap
+    from navseg_keras.unpooling import window_max_gap
 
     layers = unpooling_layers(model)
     gaps = [0.0] * len(layers)
@@ -150,8 +150,8 @@ def delegated_unpooling(model, sharpness, phase_space=False):
     """While active, max-unpooling finds each window's max without EQUAL + CAST (XNNPACK takes neither).
 
     ``sharpness``: one value for every unpooling layer, or a list in ``unpooling_layers`` order
-    (see ``navseg_keras.layers.first_max_mask`` for when the result is exact). ``phase_space``:
-    compute in the 2x2 phase layout (``navseg_keras.layers.unpool_in_phase_space``; float
+    (see ``navseg_keras.unpooling.first_max_mask`` for when the result is exact). ``phase_space``:
+    compute in the 2x2 phase layout (``navseg_keras.unpooling.unpool_in_phase_space``; float
     graphs only). Yields the number of layers changed.
     """
     layers = unpooling_layers(model)

@@ -8,12 +8,10 @@ from navseg_keras.layers import (
     ENetBottleneck,
     FactorizedBlock,
     InitialBlock,
-    MaxUnpooling2D,
     UpsampleBlock,
     conv_macs,
-    first_max_mask,
-    unpool_in_phase_space,
 )
+from navseg_keras.unpooling import MaxUnpooling2D, first_max_mask, unpool_in_phase_space
 
 
 def argmax_unpool_reference(updates, pool_input):
