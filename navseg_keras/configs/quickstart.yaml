@@ -1,4 +1,4 @@
-# The quickstart: navseg on the built-in synthetic construction-site scenes, 7 to 9 minutes on
+# The quickstart: navseg on the built-in synthetic construction-site scenes, 7 to 11 minutes on
 # 2 CPU cores. `python -m navseg_keras.train` runs it.
 model:
   name: navseg
