@@ -19,6 +19,25 @@ def _seed():
     keras.utils.set_random_seed(1234)
 
 
+def random_navseg64(size, seed=0):
+    """A seeded random navseg-64 whose batch norms have non-trivial statistics (not an identity
+    network). Module-scoped fixtures run before the per-test seed above, hence the seed here."""
+    import keras
+    import numpy as np
+
+    from navseg_keras.models import build_navseg
+
+    keras.utils.set_random_seed(seed)
+    model = build_navseg((*size, 3), width=64)
+    rng = np.random.default_rng(seed)
+    for weight in model.weights:
+        if "moving_variance" in weight.path:
+            weight.assign(rng.uniform(0.5, 2.0, weight.shape))
+        elif "moving_mean" in weight.path:
+            weight.assign(rng.normal(0, 0.1, weight.shape))
+    return model
+
+
 def require(path):
     if not Path(path).exists():
         pytest.skip(f"{path} is absent (it ships only beside the developers' checkout in ../shared)")

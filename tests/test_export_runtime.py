@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 from ai_edge_litert.interpreter import Interpreter
-from conftest import REPO
+from conftest import REPO, random_navseg64
 
 from navseg_keras._backend import keras, tf
 from navseg_keras.export import (
@@ -26,19 +26,10 @@ SIZE = (64, 128)
 
 @pytest.fixture(scope="module")
 def small_model(tmp_path_factory):
-    # Seeded: an unseeded model's weights, and so its fp16 agreement, changed with whichever
-    # tests ran before it in the same process.
-    keras.utils.set_random_seed(0)
-    model = build_navseg((*SIZE, 3), width=64)
-    # Give batch norm non-trivial statistics so that the check is not on an identity network.
-    rng = np.random.default_rng(0)
-    for weight in model.weights:
-        if "moving_variance" in weight.path:
-            weight.assign(rng.uniform(0.5, 2.0, weight.shape))
-        elif "moving_mean" in weight.path:
-            weight.assign(rng.normal(0, 0.1, weight.shape))
+    # Seeded: unseeded, its weights, and so its fp16 agreement, changed with whichever tests ran
+    # before it in the same process.
     path = tmp_path_factory.mktemp("m") / "small.keras"
-    model.save(path)
+    random_navseg64(SIZE).save(path)
     return path
 
 

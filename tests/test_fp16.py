@@ -5,14 +5,13 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import REPO
+from conftest import REPO, random_navseg64
 
 from navseg_keras.cli import UserError
 from navseg_keras.data.synthetic import generate_scene
 from navseg_keras.evaluate import evaluate_path
 from navseg_keras.export import convert
 from navseg_keras.io import load_keras_model
-from navseg_keras.models import build_navseg
 from navseg_keras.profile import profile_models
 from navseg_keras.runtime import RuntimeModelError, SegmentationRuntime, delegation_report
 from navseg_keras.stream import StreamError, load_predictor
@@ -22,13 +21,7 @@ SIZE = (64, 128)
 
 @pytest.fixture(scope="module")
 def model_and_scenes():
-    model = build_navseg((*SIZE, 3), width=64)
-    rng = np.random.default_rng(0)
-    for weight in model.weights:  # batch norm with statistics, so that activations are not tiny
-        if "moving_variance" in weight.path:
-            weight.assign(rng.uniform(0.5, 2.0, weight.shape))
-        elif "moving_mean" in weight.path:
-            weight.assign(rng.normal(0, 0.1, weight.shape))
+    model = random_navseg64(SIZE)
     scenes = np.stack([generate_scene(i, *SIZE)[0] for i in range(12)]).astype(np.float32) / 255.0
     return model, scenes
 
