@@ -7,7 +7,10 @@ weights' values) and calibrates int8 on synthetic scenes; with --models it takes
 ``enet_fp32.tflite``, ``navseg64_fp32.tflite`` and ``navseg64_int8.tflite`` from DIR, and
 ``enet_fp16.tflite`` and ``navseg64_fp16.tflite`` where present. The fp16 files are also run
 with fp16 arithmetic (XNNPACK's FORCE_FP16; ``SegmentationRuntime(fp16=True)``), which prints
-one more line: no target, since the targets are set for fp32. Prints the profile table and the
+one more line: no target, since the targets are set for fp32. navseg-64 with the skip decoder
+(``build_navseg(decoder="skip")``: not the paper's; ``navseg64_skip_fp32`` / ``_int8`` in DIR,
+where present) is timed beside them and measured against the same targets on its own line.
+Prints the profile table and the
 ratios the project targets:
 navseg-64 fp32 / ENet fp32 <= 0.45, navseg-64 int8 / ENet fp32 <= 0.30, and navseg-64 fp32's
 achieved GFLOP/s (2 x MACs / latency) against numpy's fp32 matmul GFLOP/s on the same threads.
@@ -32,6 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 FP16_FILES = ("enet_fp16", "navseg64_fp16")  # run with fp16 arithmetic as well (XNNPACK FORCE_FP16)
+SKIP_FILES = ("navseg64_skip_fp32", "navseg64_skip_int8")  # the lighter decoder, not the paper's
 
 
 def matmul_gflops(threads, n=1024, repeats=20):
@@ -56,9 +60,11 @@ def build_models(folder, size):
     height, width = size
     calib = np.stack([generate_scene(i, height, width)[0] for i in range(16)]).astype(np.float32) / 255.0
     enet, navseg = build_enet((height, width, 3)), build_navseg((height, width, 3), width=64)
+    skip = build_navseg((height, width, 3), width=64, decoder="skip")
     paths = {"enet_fp32": convert(enet, "fp32"), "navseg64_fp32": convert(navseg, "fp32"),
              "navseg64_int8": convert(navseg, "int8", calib), "enet_fp16": convert(enet, "fp16"),
-             "navseg64_fp16": convert(navseg, "fp16")}
+             "navseg64_fp16": convert(navseg, "fp16"), "navseg64_skip_fp32": convert(skip, "fp32"),
+             "navseg64_skip_int8": convert(skip, "int8", calib)}
     for name, data in paths.items():
         (Path(folder) / f"{name}.tflite").write_bytes(data)
     return [Path(folder) / f"{name}.tflite" for name in paths]
@@ -84,7 +90,8 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         if args.models:
             paths = [Path(args.models) / f"{n}.tflite" for n in ("enet_fp32", "navseg64_fp32", "navseg64_int8")]
-            paths += [p for p in (Path(args.models) / f"{n}.tflite" for n in FP16_FILES) if p.exists()]
+            paths += [p for p in (Path(args.models) / f"{n}.tflite" for n in FP16_FILES + SKIP_FILES)
+                      if p.exists()]
         else:
             paths = build_models(tmp, parse_size(args.size, "--size"))
         rows = profile_models(paths, threads, args.runs, warmup=10,
@@ -112,6 +119,13 @@ def report(rows, threads):
               f"navseg64 int8 / ENet fp32 = {int8.mean_ms / enet.mean_ms:.3f} (target <= 0.30); "
               f"navseg64 fp32 {achieved:.1f} GFLOP/s = {achieved / peak:.1%} of matmul {peak:.1f} GFLOP/s "
               "(target >= 40%)")
+        if all(name in by for name in SKIP_FILES):
+            skip32, skip8 = by["navseg64_skip_fp32"], by["navseg64_skip_int8"]
+            achieved = 2 * skip32.macs / (skip32.mean_ms / 1000) / 1e9
+            print(f"{t} thread(s), skip decoder: navseg64_skip fp32 / ENet fp32 = "
+                  f"{skip32.mean_ms / enet.mean_ms:.3f} (target <= 0.45); navseg64_skip int8 / ENet fp32 = "
+                  f"{skip8.mean_ms / enet.mean_ms:.3f} (target <= 0.30); navseg64_skip fp32 {achieved:.1f} "
+                  f"GFLOP/s = {achieved / peak:.1%} of matmul (target >= 40%)")
         if "navseg64_fp16 fp16 run" in by and "enet_fp16 fp16 run" in by:
             half, enet_half = by["navseg64_fp16 fp16 run"], by["enet_fp16 fp16 run"]
             print(f"{t} thread(s), fp16 arithmetic: navseg64 fp16 / ENet fp32 = {half.mean_ms / enet.mean_ms:.3f}; "

@@ -12,6 +12,7 @@ _EXPORTS = {
     "InitialBlock": "navseg_keras.layers",
     "FactorizedBlock": "navseg_keras.layers",
     "UpsampleBlock": "navseg_keras.layers",
+    "SkipUpsampleBlock": "navseg_keras.layers",
     "MaxUnpooling2D": "navseg_keras.unpooling",
     "ENetBottleneck": "navseg_keras.layers",
     "build_navseg": "navseg_keras.models",

@@ -25,6 +25,7 @@ class ModelConfig:
     internal_ratio: int = 4
     activation: str = "relu"
     dilated: bool = True  # navseg only
+    decoder: str = "enet"  # navseg only: enet (Table 1) | skip (lighter, not the paper's; models.SKIP_DECODER)
 
 
 @dataclass
@@ -186,6 +187,10 @@ def load_config(path=None, overrides=()):
 def validate(config):
     if config.model.name not in ("navseg", "enet"):
         raise ConfigError(f"model.name must be navseg or enet, got {config.model.name!r}")
+    if config.model.decoder not in ("enet", "skip"):
+        raise ConfigError(f"model.decoder must be enet or skip, got {config.model.decoder!r}")
+    if config.model.name == "enet" and config.model.decoder != "enet":
+        raise ConfigError("model.decoder=skip is a navseg option; ENet keeps its own decoder")
     if config.train.epochs <= 0 or config.train.batch_size <= 0:
         raise ConfigError("train.epochs and train.batch_size must be positive")
     if config.train.lr_schedule not in ("constant", "cosine", "poly"):

@@ -8,7 +8,7 @@ Max-unpooling, written with TFLite builtin ops only, is in :mod:`navseg_keras.un
 """
 
 from navseg_keras._backend import keras
-from navseg_keras.unpooling import MaxUnpooling2D
+from navseg_keras.unpooling import MaxUnpooling2D, nearest_upsample2x
 
 ops = keras.ops
 layers = keras.layers
@@ -439,6 +439,75 @@ class UpsampleBlock(layers.Layer):
         return {**super().get_config(), "filters": self.filters,
                 "internal_channels": self.internal_channels, "ratio": self.ratio,
                 "activation": self.activation, "use_bias": self.use_bias}
+
+
+@keras.saving.register_keras_serializable(package=_PACKAGE)
+class SkipUpsampleBlock(layers.Layer):
+    """A light decoder entry (LinkNet-style): doubles the resolution and adds the encoder tensor.
+
+    1x1 conv to ``filters``, BN, nearest 2x upsampling (CONCATENATION + DEPTH_TO_SPACE, both
+    XNNPACK-delegated), plus the encoder tensor at that resolution, then the activation. Not the
+    paper's decoder (``UpsampleBlock``): it drops the argmax-unpooling mask and the transposed-conv
+    branch, which at 2x the resolution are most of the decoder's memory traffic.
+
+    Args:
+        filters: output channels; must equal the channels of the encoder tensor.
+        activation: one of ``ACTIVATIONS``.
+
+    Input shape:
+        ``[x, skip]``: ``(batch, H, W, C)`` and the encoder tensor ``(batch, 2H, 2W, filters)``.
+
+    Output shape:
+        ``(batch, 2H, 2W, filters)``.
+
+    Raises:
+        ValueError: on a bad argument; at build, when ``skip`` does not have ``filters`` channels
+            or twice the resolution of ``x``.
+
+    Example:
+        >>> x, skip = keras.ops.zeros((1, 8, 16, 128)), keras.ops.zeros((1, 16, 32, 64))
+        >>> SkipUpsampleBlock(64)([x, skip]).shape
+        TensorShape([1, 16, 32, 64])
+    """
+
+    def __init__(self, filters, activation="relu", **kwargs):
+        super().__init__(**kwargs)
+        _check_positive_int("filters", filters)
+        _check_activation(activation)
+        self.filters = filters
+        self.activation = activation
+        n = self.name
+        self.main = layers.Conv2D(filters, 1, use_bias=False, name=f"{n}_main")
+        self.main_bn = batch_norm(f"{n}_main_bn")
+        self.add = layers.Add(name=f"{n}_add")
+        self.out_act = make_activation(activation, f"{n}_act")
+
+    def build(self, input_shape):
+        x_shape, skip_shape = input_shape
+        if skip_shape[-1] != self.filters:
+            raise ValueError(f"SkipUpsampleBlock adds the encoder tensor, which must have filters channels. "
+                             f"Received: filters={self.filters}, encoder tensor with {skip_shape[-1]} channels")
+        for axis in (1, 2):
+            if None not in (x_shape[axis], skip_shape[axis]) and skip_shape[axis] != 2 * x_shape[axis]:
+                raise ValueError(f"SkipUpsampleBlock needs the encoder tensor at twice the input size. "
+                                 f"Received: input {tuple(x_shape)}, encoder tensor {tuple(skip_shape)}")
+        self.main.build(x_shape)
+        self.main_bn.build((*x_shape[:-1], self.filters))
+        self.out_act.build(skip_shape)
+
+    def call(self, inputs, training=None):
+        x, skip = inputs
+        up = nearest_upsample2x(self.main_bn(self.main(x), training=training))
+        return self.out_act(self.add([up, skip]))
+
+    def compute_output_shape(self, input_shape):
+        return (*input_shape[1][:-1], self.filters)
+
+    def compute_macs(self, input_shape):
+        return conv_macs(self.main, input_shape[0])[0]
+
+    def get_config(self):
+        return {**super().get_config(), "filters": self.filters, "activation": self.activation}
 
 
 ENET_KINDS = ("regular", "dilated", "asymmetric", "downsample")

@@ -7,7 +7,13 @@ pruning, export and profiling find layers by name. The layouts are data tables, 
 from dataclasses import dataclass
 
 from navseg_keras._backend import keras
-from navseg_keras.layers import ENetBottleneck, FactorizedBlock, InitialBlock, UpsampleBlock
+from navseg_keras.layers import (
+    ENetBottleneck,
+    FactorizedBlock,
+    InitialBlock,
+    SkipUpsampleBlock,
+    UpsampleBlock,
+)
 
 layers = keras.layers
 
@@ -16,7 +22,7 @@ layers = keras.layers
 class Stage:
     """One row group of a layout table.
 
-    ``first`` is the stage's entry block (``downsample`` or ``upsample``), followed by
+    ``first`` is the stage's entry block (``downsample``, ``upsample`` or ``skip``), followed by
     ``repeats`` standard blocks. ``channels`` is the stage's width; ``None`` means the builder's
     ``width`` argument (the stage that pruning halves). ``dilations`` cycles over the standard
     blocks.
@@ -39,6 +45,16 @@ NAVSEG_TABLE = (
     Stage("stage4", "upsample", 2, 64),
     Stage("stage5", "upsample", 1, 16),
 )
+
+# A lighter decoder than the paper's (``decoder="skip"``): each stage enters with a
+# SkipUpsampleBlock (1x1 conv, nearest 2x, plus the encoder tensor, as in LinkNet) instead of
+# ENet's unpooling bottleneck, and the 16-channel stage has no standard block. At 256x128 those
+# two are memory-bound and cost about as much as navseg's whole 64x32 stage (bench/latency.py).
+SKIP_DECODER = (
+    Stage("stage4", "skip", 2, 64),
+    Stage("stage5", "skip", 0, 16),
+)
+DECODERS = {"enet": NAVSEG_TABLE[2:], "skip": SKIP_DECODER}
 
 # ENet (Paszke et al. 2016): stage 1 downsample + 4; stages 2 and 3 the sequence below (stage 3
 # without the downsample); decoder upsample + 2, upsample + 1.
@@ -78,7 +94,7 @@ def block_name(stage, index):
 
 
 def build_navseg(input_shape=(256, 512, 3), num_classes=2, width=128, internal_ratio=4,
-                 activation="relu", dilated=True, dropout=(0.01, 0.1), name=None):
+                 activation="relu", dilated=True, dropout=(0.01, 0.1), decoder="enet", name=None):
     """Builds the paper's light segmentation network (Table 1), returning logits.
 
     Args:
@@ -89,7 +105,9 @@ def build_navseg(input_shape=(256, 512, 3), num_classes=2, width=128, internal_r
         activation: block activation (ReLU by default: int8 PReLU is not XNNPACK-delegated).
         dilated: cycle dilations 1, 2, 4, 8 over stage 3's standard blocks.
         dropout: spatial dropout for stage 2 and for stage 3 (ENet's 0.01 / 0.1).
-        name: model name; default ``navseg{width}``.
+        decoder: ``enet`` (Table 1: ENet's unpooling decoder) or ``skip`` (``SKIP_DECODER``:
+            nearest upsampling plus the encoder tensor; lighter, not the paper's).
+        name: model name; default ``navseg{width}``, ``navseg{width}_skip`` for the skip decoder.
 
     Returns:
         A functional ``keras.Model`` mapping ``(batch, H, W, C)`` images in [0, 1] to
@@ -107,16 +125,22 @@ def build_navseg(input_shape=(256, 512, 3), num_classes=2, width=128, internal_r
     if width < NAVSEG_TABLE[0].channels:
         raise ValueError(f"width must be at least stage 2's {NAVSEG_TABLE[0].channels} channels "
                          f"(the downsampling shortcut pads, it cannot narrow). Received: width={width}")
+    if decoder not in DECODERS:
+        raise ValueError(f"Expected decoder in {sorted(DECODERS)}. Received: decoder={decoder!r}")
     inputs = keras.Input(input_shape, name="image")
     x = InitialBlock(INITIAL_CHANNELS, activation=activation, use_bias=False, name="initial")(inputs)
     pooled_inputs = []  # the tensors each encoder downsampling max-pools, for the decoder
-    for stage in NAVSEG_TABLE:
+    for stage in NAVSEG_TABLE[:2] + DECODERS[decoder]:
         channels = width if stage.channels is None else stage.channels
         if stage.first == "downsample":
             rate = dropout[0] if stage.name == "stage2" else dropout[1]
             pooled_inputs.append(x)
             x = FactorizedBlock(channels, ratio=internal_ratio, downsample=True, dropout_rate=rate,
                                 activation=activation, name=block_name(stage.name, 0))(x)
+        elif stage.first == "skip":
+            rate = 0.0
+            x = SkipUpsampleBlock(channels, activation=activation,
+                                  name=block_name(stage.name, 0))([x, pooled_inputs.pop()])
         else:
             rate = 0.0
             x = UpsampleBlock(channels, ratio=internal_ratio, activation=activation,
@@ -127,7 +151,8 @@ def build_navseg(input_shape=(256, 512, 3), num_classes=2, width=128, internal_r
                                 dropout_rate=rate, activation=activation,
                                 name=block_name(stage.name, index))(x)
     logits = layers.Conv2DTranspose(num_classes, 2, strides=2, name="fullconv")(x)
-    return keras.Model(inputs, logits, name=name or f"navseg{width}")
+    suffix = "" if decoder == "enet" else f"_{decoder}"
+    return keras.Model(inputs, logits, name=name or f"navseg{width}{suffix}")
 
 
 def build_enet(input_shape=(256, 512, 3), num_classes=2, width=128, internal_ratio=4,

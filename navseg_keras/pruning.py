@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from navseg_keras._backend import keras
-from navseg_keras.layers import FactorizedBlock, UpsampleBlock
+from navseg_keras.layers import FactorizedBlock, SkipUpsampleBlock, UpsampleBlock
 
 STREAM_STAGES = ("stage3",)
 
@@ -140,6 +140,19 @@ def _shortcut_map(keep, in_channels):
     return mapping
 
 
+def _stream_readers(decoder_block):
+    """The convolutions of a decoder entry block that read the pruned stage's stream."""
+    return ("main",) if isinstance(decoder_block, SkipUpsampleBlock) else ("main", "project")
+
+
+def _reader_rest(decoder_block):
+    """A decoder entry block's other weighted sublayers, copied unchanged."""
+    if isinstance(decoder_block, SkipUpsampleBlock):
+        return ("main_bn", "out_act")
+    return ("main_bn", "project_bn", "project_act", "up", "up_bn", "up_act", "expand", "expand_bn",
+            "out_act")
+
+
 def apply_plan(model, plan):
     """Builds the narrower model of ``plan`` and copies the kept weights into it."""
     config = copy.deepcopy(model.get_config())
@@ -173,10 +186,9 @@ def apply_plan(model, plan):
                 getattr(layer, attribute).set_weights(values)
         elif layer.name in reader_of_stage:
             keep = reader_of_stage[layer.name]
-            for attribute in ("main", "project"):
+            for attribute in _stream_readers(old):
                 getattr(layer, attribute).set_weights(_conv(getattr(old, attribute), keep, None))
-            for attribute in ("main_bn", "project_bn", "project_act", "up", "up_bn", "up_act", "expand",
-                              "expand_bn", "out_act"):
+            for attribute in _reader_rest(old):
                 getattr(layer, attribute).set_weights(getattr(old, attribute).get_weights())
         else:
             layer.set_weights(old.get_weights())
@@ -221,8 +233,8 @@ def zero_removed(model, plan):
             if not block.downsample:
                 zero(block.project, 2, drop)
         reader = clone.get_layer(f"stage{int(stage[-1]) + 1}_block00")
-        zero(reader.main, 2, drop)
-        zero(reader.project, 2, drop)
+        for attribute in _stream_readers(reader):
+            zero(getattr(reader, attribute), 2, drop)
     return clone
 
 

@@ -68,7 +68,7 @@ def build_from_config(config, size):
     if m.name == "enet":
         return build_enet(shape, width=m.width, internal_ratio=m.internal_ratio)
     return build_navseg(shape, width=m.width, internal_ratio=m.internal_ratio, activation=m.activation,
-                        dilated=m.dilated)
+                        dilated=m.dilated, decoder=m.decoder)
 
 
 def make_schedule(config, total_steps):

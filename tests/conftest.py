@@ -19,7 +19,7 @@ def _seed():
     keras.utils.set_random_seed(1234)
 
 
-def random_navseg64(size, seed=0):
+def random_navseg64(size, seed=0, decoder="enet"):
     """A seeded random navseg-64 whose batch norms have non-trivial statistics (not an identity
     network). Module-scoped fixtures run before the per-test seed above, hence the seed here."""
     import keras
@@ -28,7 +28,7 @@ def random_navseg64(size, seed=0):
     from navseg_keras.models import build_navseg
 
     keras.utils.set_random_seed(seed)
-    model = build_navseg((*size, 3), width=64)
+    model = build_navseg((*size, 3), width=64, decoder=decoder)
     rng = np.random.default_rng(seed)
     for weight in model.weights:
         if "moving_variance" in weight.path:

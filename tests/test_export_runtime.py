@@ -98,6 +98,22 @@ def test_int8_unpooling_keeps_one_position_per_window(tmp_path):
     assert np.mean((got > 0.25) == (expected > 0.25)) > 0.99
 
 
+def test_skip_decoder_exports_fully_delegated_and_int8_keeps_its_masks(tmp_path):
+    from navseg_keras.data.synthetic import generate_scene
+
+    model = random_navseg64(SIZE, decoder="skip")
+    images = np.stack([generate_scene(i, *SIZE)[0] for i in range(8)]).astype(np.float32) / 255.0
+    keras_mask = np.argmax(model(images, training=False), -1)
+    for quant, bar in (("fp32", 0.9999), ("int8", 0.97)):
+        path = tmp_path / f"skip_{quant}.tflite"
+        path.write_bytes(convert(model, quant, images))
+        report = delegation_report(path)
+        assert (report["not_delegated"], report["partitions"]) == (0, 1), (quant, report)
+        runtime = SegmentationRuntime(path)
+        masks = np.stack([np.argmax(runtime.logits(image[None]), -1)[0] for image in images])
+        assert np.mean(masks == keras_mask) >= bar, quant
+
+
 def test_fp32_tflite_matches_keras_logits(small_model, tmp_path):
     model = keras.saving.load_model(small_model)
     path = tmp_path / "m.tflite"

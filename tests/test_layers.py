@@ -8,6 +8,7 @@ from navseg_keras.layers import (
     ENetBottleneck,
     FactorizedBlock,
     InitialBlock,
+    SkipUpsampleBlock,
     UpsampleBlock,
     conv_macs,
 )
@@ -96,6 +97,7 @@ LAYER_CASES = {
     "factorized_map": (lambda: FactorizedBlock(8, downsample=True, shortcut_map=[3, -1, 0, -1, 1, -1, -1, 2]),
                        [(1, 16, 32, 4)]),
     "upsample": (lambda: UpsampleBlock(16), [(1, 8, 16, 32), (1, 16, 32, 16)]),
+    "skip_upsample": (lambda: SkipUpsampleBlock(16), [(1, 8, 16, 32), (1, 16, 32, 16)]),
     "enet_down": (lambda: ENetBottleneck(64, kind="downsample"), [(1, 16, 32, 16)]),
     "enet_asym": (lambda: ENetBottleneck(32, kind="asymmetric"), [(1, 16, 32, 32)]),
     "enet_dilated": (lambda: ENetBottleneck(32, kind="dilated", dilation_rate=4, activation="relu"),
@@ -136,6 +138,7 @@ def test_shortcut_map_places_input_channels():
     (lambda: InitialBlock(-16), "filters=-16"),
     (lambda: UpsampleBlock(16, internal_channels=0), "internal_channels=0"),
     (lambda: ENetBottleneck(64, kind="dilate"), "kind='dilate'"),
+    (lambda: SkipUpsampleBlock(16, activation="gelu"), "activation='gelu'"),
 ])
 def test_bad_arguments_name_argument_and_value(make, message):
     with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
@@ -149,6 +152,20 @@ def test_build_time_checks_name_the_mismatch():
         FactorizedBlock(32)(np.zeros((1, 8, 8, 16), np.float32))
     with pytest.raises(ValueError, match="filters=16, pooled tensor with 8 channels"):
         UpsampleBlock(16)([np.zeros((1, 4, 4, 32), np.float32), np.zeros((1, 8, 8, 8), np.float32)])
+    with pytest.raises(ValueError, match="filters=16, encoder tensor with 8 channels"):
+        SkipUpsampleBlock(16)([np.zeros((1, 4, 4, 32), np.float32), np.zeros((1, 8, 8, 8), np.float32)])
+    with pytest.raises(ValueError, match="twice the input size"):
+        SkipUpsampleBlock(8)([np.zeros((1, 4, 4, 32), np.float32), np.zeros((1, 4, 8, 8), np.float32)])
+
+
+def test_skip_upsample_is_nearest_upsampling_of_the_projection_plus_the_skip():
+    rng = np.random.default_rng(3)
+    x, skip = rng.normal(size=(1, 4, 6, 8)).astype(np.float32), rng.normal(size=(1, 8, 12, 4)).astype(np.float32)
+    block = SkipUpsampleBlock(4)
+    block([x, skip])
+    projected = block.main_bn(block.main(x), training=False).numpy()
+    expected = np.maximum(np.repeat(np.repeat(projected, 2, axis=1), 2, axis=2) + skip, 0)
+    np.testing.assert_allclose(block([x, skip], training=False), expected, rtol=1e-5, atol=1e-6)
 
 
 def test_initial_block_inference_equals_batch_norm_of_the_concat():

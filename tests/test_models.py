@@ -91,7 +91,23 @@ def test_layer_names_are_predictable(navseg128):
     assert [navseg128.get_layer(f"stage3_block{i:02d}").dilation_rate for i in range(1, 6)] == [1, 2, 4, 8, 1]
 
 
+def test_skip_decoder_layout():
+    model = build_navseg((256, 512, 3), width=64, decoder="skip")
+    assert model.name == "navseg64_skip" and model.output_shape == (None, 256, 512, 2)
+    assert complexity(model).total_params == 69_617
+    assert complexity(build_navseg(width=128, decoder="skip")).total_params == 191_761
+    names = [layer.name for layer in model.layers]
+    assert "stage4_block02" in names and "stage5_block01" not in names  # no standard block at 16 channels
+    assert type(model.get_layer("stage5_block00")).__name__ == "SkipUpsampleBlock"
+    # The encoder is Table 1's, layer for layer.
+    paper = build_navseg((256, 512, 3), width=64)
+    encoder = [n for n in names if n.startswith(("initial", "stage2", "stage3"))]
+    assert encoder == [n.name for n in paper.layers if n.name.startswith(("initial", "stage2", "stage3"))]
+
+
 def test_bad_builder_arguments():
+    with pytest.raises(ValueError, match="decoder='unet'"):
+        build_navseg(decoder="unet")
     with pytest.raises(ValueError, match="num_classes=1"):
         build_navseg(num_classes=1)
     with pytest.raises(ValueError, match="width=0"):

@@ -27,10 +27,11 @@ def _randomized(model, seed=0):
     return model
 
 
-@pytest.mark.parametrize("method", ["l1", "random"])
-def test_pruned_model_equals_original_with_removed_filters_zeroed(method):
-    model = _randomized(build_navseg(SHAPE, width=128))
-    plan = make_plan(model, 0.5, ("stage3", "stage4"), method, seed=3)
+@pytest.mark.parametrize("method, decoder", [("l1", "enet"), ("random", "enet"), ("l1", "skip")])
+def test_pruned_model_equals_original_with_removed_filters_zeroed(method, decoder):
+    model = _randomized(build_navseg(SHAPE, width=128, decoder=decoder))
+    stages = ("stage3", "stage4") if decoder == "enet" else ("stage3",)
+    plan = make_plan(model, 0.5, stages, method, seed=3)
     pruned = apply_plan(model, plan)
     reference = zero_removed(model, plan)
     x = np.random.default_rng(1).uniform(size=(2, *SHAPE)).astype(np.float32)
@@ -51,6 +52,14 @@ def test_default_plan_gives_the_width64_layout():
     assert pruned.get_layer("stage3_block07").filters == 64
     assert pruned.get_layer("stage3_block07").internal == 16
     assert pruned.get_layer("stage4_block00").input[0].shape[-1] == 64
+
+
+def test_default_plan_gives_the_width64_skip_decoder_layout():
+    model = build_navseg((256, 512, 3), width=128, decoder="skip")
+    pruned = apply_plan(model, make_plan(model))
+    assert complexity(pruned).total_params == complexity(build_navseg((256, 512, 3), width=64,
+                                                                      decoder="skip")).total_params
+    assert pruned.get_layer("stage4_block00").main.kernel.shape == (1, 1, 64, 64)
 
 
 def test_l1_plan_keeps_the_strongest_stream_channels():
