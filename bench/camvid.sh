@@ -2,7 +2,9 @@
 # The CamVid comparison of docs/results.md, end to end: ENet, navseg-128 and navseg pruned to 64
 # by L1 and fine-tuned with ENet as its distillation teacher, the same data, size, seed and epoch
 # budget for each; fp32 and int8 exports calibrated on CamVid train; Table 2 on CamVid val;
-# Table 3 on LiteRT; the report.
+# Table 3 on LiteRT; the report. It also trains the pruned model once more with the lighter skip
+# decoder (model.decoder=skip, not the paper's) for its model card and docs/skip_decoder.md; the
+# report's tables keep to the paper's three.
 #   CAMVID=../shared/datasets/camvid SIZE=240x176 EPOCHS=30 PRUNE_AT=10 bash bench/camvid.sh
 # Interrupted? Run it again: every training run resumes from its last finished epoch. A larger
 # EPOCHS extends finished runs (set EXTENDED_FROM to the earlier EPOCHS so the report says so).
@@ -26,8 +28,10 @@ $PY -m navseg_keras.train --config camvid_enet "${common[@]}" --set "train.run_d
 $PY -m navseg_keras.train --config camvid_navseg "${common[@]}" --set "train.run_dir=$OUT/navseg128"
 $PY -m navseg_keras.train --config camvid_navseg_prune "${common[@]}" --set "prune.epoch=$PRUNE_AT" \
     --set "distill.teacher=$OUT/enet/best.keras" --set "train.run_dir=$OUT/navseg_pruned"
+$PY -m navseg_keras.train --config camvid_navseg_prune "${common[@]}" --set "prune.epoch=$PRUNE_AT" \
+    --set model.decoder=skip --set "distill.teacher=$OUT/enet/best.keras" --set "train.run_dir=$OUT/navseg_skip_pruned"
 
-for run in navseg128 navseg_pruned enet; do
+for run in navseg128 navseg_pruned navseg_skip_pruned enet; do
   $PY -m navseg_keras.export --model "$OUT/$run/best.keras" --out "$OUT/$run/tflite" --quant fp32,int8 \
       --calib-data "camvid:$CAMVID" --calib-n 200 --verify-data "camvid:$CAMVID" --verify-split val --verify-n 101
   for model in "$OUT/$run/best.keras" "$OUT/$run/tflite/best_int8.tflite"; do

@@ -1,6 +1,6 @@
 """Copies the trained CamVid models into saved_models/ and writes their model cards.
 
-    python bench/model_cards.py --runs runs/camvid_240x176 --command "..."
+    python bench/model_cards.py --runs runs/camvid_240x176 --command "..." [--only navseg_skip_pruned]
 
 Every figure in a card is read from the run's metrics.json and evaluation reports.
 """
@@ -16,7 +16,9 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 MODELS = (("navseg_pruned", "navseg_pruned", "navseg-128 pruned to 64 channels in stage 3 by L1, fine-tuned with ENet as distillation teacher"),
           ("navseg128", "navseg128", "navseg-128, the paper's Table 1 network"),
-          ("enet", "enet", "ENet (Paszke et al. 2016), the paper's baseline"))
+          ("enet", "enet", "ENet (Paszke et al. 2016), the paper's baseline"),
+          ("navseg_skip_pruned", "navseg_skip_pruned", "navseg-128 with the skip decoder (not the paper's), pruned to "
+           "64 channels in stage 3 by L1, fine-tuned with ENet as distillation teacher"))
 
 
 def card(name, title, run, command, size):
@@ -63,14 +65,20 @@ def main():
     parser.add_argument("--runs", required=True)
     parser.add_argument("--command", required=True)
     parser.add_argument("--out", default=str(REPO / "saved_models"))
+    parser.add_argument("--only", nargs="+", choices=[key for key, _, _ in MODELS],
+                        help="write these runs' cards only (the index lists every card in --out)")
     args = parser.parse_args()
     runs, out = Path(args.runs), Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    config = (runs / "navseg128" / "config.yaml").read_text()
-    size = next(line.split("input_size:")[1].strip() for line in config.splitlines() if "input_size:" in line)
     index = ["# Trained models", "", "| model | files | card |", "|---|---|---|"]
     for key, name, title in MODELS:
         run = runs / key
+        if args.only and key not in args.only:
+            if (out / f"{name}.md").exists():
+                index.append(f"| {title} | `{name}.keras`, `{name}_int8.tflite` | [{name}.md]({name}.md) |")
+            continue
+        config = (run / "config.yaml").read_text()
+        size = next(line.split("input_size:")[1].strip() for line in config.splitlines() if "input_size:" in line)
         # Without the optimizer state (two Adam moments per weight): a third of the file.
         _save_unless_unchanged(load_keras_model(run / "best.keras", compile=False), out / f"{name}.keras")
         shutil.copy(run / "tflite" / "best_int8.tflite", out / f"{name}_int8.tflite")

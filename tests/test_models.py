@@ -2,10 +2,12 @@
 
 import numpy as np
 import pytest
+from conftest import REPO
 
 from navseg_keras._backend import keras
 from navseg_keras.complexity import complexity
 from navseg_keras.models import build_enet, build_navseg
+from navseg_keras.runtime import SegmentationRuntime
 
 # (layer name, output shape) for every row of the paper's Table 1 at 512x256 (H x W x C here).
 TABLE1 = [
@@ -114,3 +116,15 @@ def test_bad_builder_arguments():
         build_navseg(width=0)
     with pytest.raises(ValueError, match="width=32"):
         build_navseg(width=32)
+
+
+@pytest.mark.parametrize("name, params", [("enet", 371_558), ("navseg128", 198_341), ("navseg_pruned", 75_173),
+                                          ("navseg_skip_pruned", 69_617)])
+def test_shipped_models_load_safely_and_match_their_int8_files(name, params):
+    model = keras.saving.load_model(REPO / "saved_models" / f"{name}.keras", safe_mode=True, compile=False)
+    assert complexity(model).total_params == params
+    runtime = SegmentationRuntime(REPO / "saved_models" / f"{name}_int8.tflite")
+    assert runtime.input_size == tuple(model.input_shape[1:3])
+    image = np.random.default_rng(0).uniform(size=(1, *runtime.input_size, 3)).astype(np.float32)
+    agreement = np.mean(np.argmax(runtime.logits(image), -1) == np.argmax(model(image, training=False), -1))
+    assert agreement >= 0.97, agreement
