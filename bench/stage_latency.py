@@ -1,11 +1,12 @@
 """Where navseg-64's LiteRT time goes: latency up to the end of each stage, fp32 and int8.
 
-    python bench/stage_latency.py [--runs 60] [--threads 2] [--size 512x256] [--no-amx]
+    python bench/stage_latency.py [--runs 60] [--threads 2] [--size 512x256] [--no-amx] [--decoder skip]
 
 Cuts navseg-64 (random weights; latency does not depend on their values) after the initial
 block and after each stage, exports every cut in fp32 and int8 as ``navseg_keras.export``
 does, times all of them interleaved in one process (LiteRT, XNNPACK) and prints each stage's
-share: the difference between consecutive cuts. A cut's output is copied out of the
+share: the difference between consecutive cuts, with its MACs and the fp32 GFLOP/s they give
+(2 x MACs / time, the measure of the #4 matmul-share target). A cut's output is copied out of the
 interpreter, so differences carry a little noise of that size. One more pair, ``no unpool
 mask``, is the whole model with the unpooling mask replaced by a constant: not a valid model,
 a measure of what the mask costs.
@@ -20,6 +21,9 @@ making the sections the two networks share cheaper, which speeds ENet up by as m
 milliseconds. Each floor line also gives the whole of navseg-64 without its unpooling mask
 against ENet fp32 with its mask: how far dropping the argmax unpooling from navseg alone
 would go.
+
+``--decoder skip`` cuts navseg-64 with the lighter skip decoder instead (docs/skip_decoder.md):
+its stage 5 ends at its entry block, and it has no unpooling mask to measure.
 """
 
 import argparse
@@ -70,6 +74,7 @@ def main():
     parser.add_argument("--runs", type=int, default=60)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--size", default="512x256")
+    parser.add_argument("--decoder", choices=("enet", "skip"), default="enet", help="navseg's decoder")
     add_no_amx_flag(parser)
     args = parser.parse_args()
     from navseg_keras import amx
@@ -78,6 +83,7 @@ def main():
     from navseg_keras import unpooling
     from navseg_keras._backend import keras
     from navseg_keras.cli import parse_size
+    from navseg_keras.complexity import count_macs
     from navseg_keras.data.synthetic import generate_scene
     from navseg_keras.export import convert
     from navseg_keras.models import build_enet, build_navseg
@@ -85,13 +91,16 @@ def main():
     height, width = parse_size(args.size, "--size")
     calib = np.stack([generate_scene(i, height, width)[0] for i in range(8)]).astype(np.float32) / 255.0
     keras.utils.set_random_seed(0)
-    model = build_navseg((height, width, 3), width=64)
+    model = build_navseg((height, width, 3), width=64, decoder=args.decoder)
     enet = build_enet((height, width, 3))
+    cuts = CUTS if args.decoder == "enet" else tuple(
+        (label, "stage5_block00" if layer == "stage5_block01" else layer) for label, layer in CUTS)
     quants = ("fp32", "int8")
     with tempfile.TemporaryDirectory() as tmp:
-        paths = {}
-        for (label, layer), enet_layer in zip(CUTS, ENET_CUTS, strict=True):
+        paths, macs, previous = {}, {}, 0
+        for (label, layer), enet_layer in zip(cuts, ENET_CUTS, strict=True):
             cut = keras.Model(model.input, model.get_layer(layer).output)
+            macs[label], previous = count_macs(cut) - previous, count_macs(cut)
             for quant in quants:
                 paths[label, quant] = Path(tmp) / f"{layer}_{quant}.tflite"
                 paths[label, quant].write_bytes(convert(cut, quant, calib))
@@ -101,24 +110,30 @@ def main():
         real_mask = unpooling.first_max_mask
         unpooling.first_max_mask = lambda pool_input, sharpness=None: keras.ops.ones_like(pool_input) * 0.25
         try:
-            for quant in quants:
+            for quant in quants if args.decoder == "enet" else ():
                 paths["no unpool mask", quant] = Path(tmp) / f"nomask_{quant}.tflite"
                 paths["no unpool mask", quant].write_bytes(convert(model, quant, calib, delegated_unpool=False))
         finally:
             unpooling.first_max_mask = real_mask
         keys = list(paths)
         ms = dict(zip(keys, time_interleaved([paths[k] for k in keys], args.threads, args.runs), strict=True))
-    print(f"navseg-64 at {args.size}, {args.threads} thread(s), p50 of {args.runs} interleaved runs, "
+    print(f"navseg-64 ({args.decoder} decoder) at {args.size}, {args.threads} thread(s), p50 of {args.runs} interleaved runs, "
           f"XNNPACK on Intel AMX: {amx.amx_state()}")
-    print(f"{'section':<28} {'fp32 ms':>8} {'share':>6} {'int8 ms':>8} {'share':>6} {'int8/fp32':>9}")
+    print(f"{'section':<28} {'fp32 ms':>8} {'share':>6} {'int8 ms':>8} {'share':>6} {'int8/fp32':>9} "
+          f"{'MMACs':>6} {'fp32 GFLOP/s':>12}")
     sections = section_times(ms, quants + ("enet fp32",))
     total = {q: ms[CUTS[-1][0], q] for q in quants + ("enet fp32",)}
     for label, _ in CUTS:
         step = sections[label]
         print(f"{label:<28} {step['fp32']:8.2f} {step['fp32'] / total['fp32']:6.1%} {step['int8']:8.2f} "
-              f"{step['int8'] / total['int8']:6.1%} {step['int8'] / step['fp32']:9.2f}")
+              f"{step['int8'] / total['int8']:6.1%} {step['int8'] / step['fp32']:9.2f} {macs[label] / 1e6:6.1f} "
+              f"{2 * macs[label] / step['fp32'] / 1e6:12.1f}")
     print(f"{'whole model':<28} {total['fp32']:8.2f} {'':>6} {total['int8']:8.2f} {'':>6} "
-          f"{total['int8'] / total['fp32']:9.2f}")
+          f"{total['int8'] / total['fp32']:9.2f} {sum(macs.values()) / 1e6:6.1f} "
+          f"{2 * sum(macs.values()) / total['fp32'] / 1e6:12.1f}")
+    if args.decoder != "enet":
+        report_against_enet(sections, total, None)
+        return
     for quant in quants:
         cost = total[quant] - ms["no unpool mask", quant]
         print(f"unpooling mask, {quant}: {cost:.2f} ms of {total[quant]:.2f} ({cost / total[quant]:.1%}); "
@@ -147,9 +162,9 @@ def report_against_enet(sections, total, without_mask):
     print(f"{'whole model':<28} {enet:8.2f} {'':>6} {total['fp32'] / enet:9.3f} {total['int8'] / enet:9.3f}")
     for quant, target in (("fp32", 0.45), ("int8", 0.30)):
         floor = (total[quant] - sections[OWN_SECTION][quant]) / enet
+        mask = "" if without_mask is None else f"; without its unpooling mask {without_mask[quant] / enet:.3f}"
         print(f"floor, {quant}: navseg-64 with a stage 3 that took no time would be {floor:.3f} of ENet fp32 "
-              f"(now {total[quant] / enet:.3f}; target <= {target}); without its unpooling mask "
-              f"{without_mask[quant] / enet:.3f}")
+              f"(now {total[quant] / enet:.3f}; target <= {target}){mask}")
 
 
 if __name__ == "__main__":
