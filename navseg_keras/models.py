@@ -48,8 +48,9 @@ NAVSEG_TABLE = (
 
 # A lighter decoder than the paper's (``decoder="skip"``): each stage enters with a
 # SkipUpsampleBlock (1x1 conv, nearest 2x, plus the encoder tensor, as in LinkNet) instead of
-# ENet's unpooling bottleneck, and the 16-channel stage has no standard block. At 256x128 those
-# two are memory-bound and cost about as much as navseg's whole 64x32 stage (bench/latency.py).
+# ENet's unpooling bottleneck, and the 16-channel stage has no standard block. ENet's decoder,
+# memory-bound at twice the resolution, was half of navseg-64's LiteRT time (bench/stage_latency.py,
+# docs/skip_decoder.md).
 SKIP_DECODER = (
     Stage("stage4", "skip", 2, 64),
     Stage("stage5", "skip", 0, 16),

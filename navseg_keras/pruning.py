@@ -15,8 +15,8 @@ Two kinds of channels are pruned:
   shortcuts, the next block's projection input, and the decoder block that reads the stage.
 
 Only stage 3 (the 128-channel stage of Table 1) has a prunable stream: the streams of stages 2,
-4 and 5 are tied to the decoder's max-unpooling, which writes the pooled encoder tensor's
-channels one to one. Their internal channels can still be pruned.
+4 and 5 are tied to the decoder's max-unpooling (or, with the skip decoder, its addition), which
+pairs the encoder tensor's channels one to one. Their internal channels can still be pruned.
 
 The downsampling block's shortcut (max-pool, then zero channel padding) copies stage-2 channel
 ``i`` into stream channel ``i``. After pruning, the kept stream channel ``j`` came from original
