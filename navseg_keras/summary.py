@@ -25,6 +25,7 @@ VARIANTS = (
     ("navseg128 PReLU", {"activation": "prelu"}),
     ("navseg128 internal ratio 2", {"internal_ratio": 2}),
     ("navseg64 (pruned layout)", {"width": 64}),
+    ("navseg64 skip decoder (not the paper's)", {"width": 64, "decoder": "skip"}),
 )
 
 
