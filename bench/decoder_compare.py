@@ -44,24 +44,28 @@ def main():
     for path in keras_files:
         if path.suffix != ".keras" or not path.is_file():
             raise SystemExit(f"error: --models takes .keras files; {path} is not one")
-    rows = []  # (model, file label, scores, tflite path or None)
+    # Run folders hold best.keras each: name those by their folder.
+    unique = len({p.stem for p in keras_files}) == len(keras_files)
+    rows = []  # (model, file label, scores, tflite path)
     with tempfile.TemporaryDirectory() as tmp:
-        for path in keras_files:
+        for index, path in enumerate(keras_files):
+            name = path.stem if unique else f"{path.parent.name}/{path.stem}"
             model = load_keras_model(path, compile=False)
-            fp32 = Path(tmp) / f"{path.stem}_fp32.tflite"
+            fp32 = Path(tmp) / f"{index}_{path.stem}_fp32.tflite"
             fp32.write_bytes(convert(model, "fp32"))
-            rows.append((path.stem, "fp32", evaluate_path(path, args.data, args.split)["scores"], fp32))
+            rows.append((name, "fp32", evaluate_path(path, args.data, args.split)["scores"], fp32))
             int8 = path.with_name(f"{path.stem}_int8.tflite")
             if int8.exists():
-                rows.append((path.stem, "int8", evaluate_path(int8, args.data, args.split)["scores"], int8))
+                rows.append((name, "int8", evaluate_path(int8, args.data, args.split)["scores"], int8))
         timed = profile_models([r[3] for r in rows], (args.threads,), args.runs, warmup=10, measure_memory=False)
     print(f"{args.data} {args.split}; LiteRT latency at {args.threads} thread(s), mean of {args.runs} interleaved "
           f"runs; XNNPACK on Intel AMX: {amx.amx_state()}")
-    print(f"{'model':<22} {'file':<5} {'recall':>7} {'precis.':>7} {'accur.':>7} {'grd IoU':>7} {'vs 1st':>7} "
+    width = max(22, *(len(r[0]) for r in rows))
+    print(f"{'model':<{width}} {'file':<5} {'recall':>7} {'precis.':>7} {'accur.':>7} {'grd IoU':>7} {'vs 1st':>7} "
           f"{'weights':>8} {'GMACs':>6} {'ms':>7} {'lat/1st':>7}")
     base_iou, base_ms = rows[0][2]["ground_iou"], timed[0].mean_ms
     for (name, label, s, _), t in zip(rows, timed, strict=True):
-        print(f"{name:<22} {label:<5} {s['recall']:7.4f} {s['precision']:7.4f} {s['accuracy']:7.4f} "
+        print(f"{name:<{width}} {label:<5} {s['recall']:7.4f} {s['precision']:7.4f} {s['accuracy']:7.4f} "
               f"{s['ground_iou']:7.4f} {100 * (s['ground_iou'] - base_iou):+7.2f} {t.params:8,} "
               f"{t.macs / 1e9:6.3f} {t.mean_ms:7.2f} {t.mean_ms / base_ms:7.3f}")
 
