@@ -325,6 +325,19 @@ class FactorizedBlock(layers.Layer):
                 "use_bias": self.use_bias, "shortcut_map": self.shortcut_map}
 
 
+def _check_decoder_inputs(block, x_shape, encoder_shape, verb, noun):
+    """A decoder entry block's two inputs: the encoder tensor has ``filters`` channels and twice
+    the resolution of ``x``."""
+    kind = type(block).__name__
+    if encoder_shape[-1] != block.filters:
+        raise ValueError(f"{kind} {verb} the encoder tensor, which must have filters channels. "
+                         f"Received: filters={block.filters}, {noun} with {encoder_shape[-1]} channels")
+    for axis in (1, 2):
+        if None not in (x_shape[axis], encoder_shape[axis]) and encoder_shape[axis] != 2 * x_shape[axis]:
+            raise ValueError(f"{kind} needs the {noun} at twice the input size. "
+                             f"Received: input {tuple(x_shape)}, {noun} {tuple(encoder_shape)}")
+
+
 @keras.saving.register_keras_serializable(package=_PACKAGE)
 class UpsampleBlock(layers.Layer):
     """ENet's upsampling bottleneck: doubles the resolution, guided by the encoder's max-pool.
@@ -390,15 +403,7 @@ class UpsampleBlock(layers.Layer):
 
     def build(self, input_shape):
         x_shape, pool_shape = input_shape
-        if pool_shape[-1] != self.filters:
-            raise ValueError(
-                f"UpsampleBlock unpools into the encoder tensor, which must have filters channels. "
-                f"Received: filters={self.filters}, pooled tensor with {pool_shape[-1]} channels"
-            )
-        for axis in (1, 2):
-            if None not in (x_shape[axis], pool_shape[axis]) and pool_shape[axis] != 2 * x_shape[axis]:
-                raise ValueError(f"UpsampleBlock needs the pooled tensor at twice the input size. "
-                                 f"Received: input {tuple(x_shape)}, pooled tensor {tuple(pool_shape)}")
+        _check_decoder_inputs(self, x_shape, pool_shape, "unpools into", "pooled tensor")
         self.main.build(x_shape)
         low = (*x_shape[:-1], self.filters)
         self.main_bn.build(low)
@@ -484,13 +489,7 @@ class SkipUpsampleBlock(layers.Layer):
 
     def build(self, input_shape):
         x_shape, skip_shape = input_shape
-        if skip_shape[-1] != self.filters:
-            raise ValueError(f"SkipUpsampleBlock adds the encoder tensor, which must have filters channels. "
-                             f"Received: filters={self.filters}, encoder tensor with {skip_shape[-1]} channels")
-        for axis in (1, 2):
-            if None not in (x_shape[axis], skip_shape[axis]) and skip_shape[axis] != 2 * x_shape[axis]:
-                raise ValueError(f"SkipUpsampleBlock needs the encoder tensor at twice the input size. "
-                                 f"Received: input {tuple(x_shape)}, encoder tensor {tuple(skip_shape)}")
+        _check_decoder_inputs(self, x_shape, skip_shape, "adds", "encoder tensor")
         self.main.build(x_shape)
         self.main_bn.build((*x_shape[:-1], self.filters))
         self.out_act.build(skip_shape)
