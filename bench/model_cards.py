@@ -73,9 +73,10 @@ def main():
     index = ["# Trained models", "", "| model | files | card |", "|---|---|---|"]
     for key, name, title in MODELS:
         run = runs / key
+        row = f"| {title} | `{name}.keras`, `{name}_int8.tflite` | [{name}.md]({name}.md) |"
         if args.only and key not in args.only:
             if (out / f"{name}.md").exists():
-                index.append(f"| {title} | `{name}.keras`, `{name}_int8.tflite` | [{name}.md]({name}.md) |")
+                index.append(row)
             continue
         config = (run / "config.yaml").read_text()
         size = next(line.split("input_size:")[1].strip() for line in config.splitlines() if "input_size:" in line)
@@ -83,7 +84,7 @@ def main():
         _save_unless_unchanged(load_keras_model(run / "best.keras", compile=False), out / f"{name}.keras")
         shutil.copy(run / "tflite" / "best_int8.tflite", out / f"{name}_int8.tflite")
         (out / f"{name}.md").write_text(card(name, title, run, args.command, size))
-        index.append(f"| {title} | `{name}.keras`, `{name}_int8.tflite` | [{name}.md]({name}.md) |")
+        index.append(row)
     (out / "README.md").write_text("\n".join(index) + "\n")
     total = sum(p.stat().st_size for p in out.iterdir()) / 2**20
     print(f"wrote {out}: {total:.2f} MB")

@@ -100,21 +100,24 @@ def main():
         paths, macs, previous = {}, {}, 0
         for (label, layer), enet_layer in zip(cuts, ENET_CUTS, strict=True):
             cut = keras.Model(model.input, model.get_layer(layer).output)
-            macs[label], previous = count_macs(cut) - previous, count_macs(cut)
+            up_to_here = count_macs(cut)
+            macs[label], previous = up_to_here - previous, up_to_here
             for quant in quants:
                 paths[label, quant] = Path(tmp) / f"{layer}_{quant}.tflite"
                 paths[label, quant].write_bytes(convert(cut, quant, calib))
             enet_cut = keras.Model(enet.input, enet.get_layer(enet_layer).output)
             paths[label, "enet fp32"] = Path(tmp) / f"enet_{enet_layer}_fp32.tflite"
             paths[label, "enet fp32"].write_bytes(convert(enet_cut, "fp32"))
-        real_mask = unpooling.first_max_mask
-        unpooling.first_max_mask = lambda pool_input, sharpness=None: keras.ops.ones_like(pool_input) * 0.25
-        try:
-            for quant in quants if args.decoder == "enet" else ():
-                paths["no unpool mask", quant] = Path(tmp) / f"nomask_{quant}.tflite"
-                paths["no unpool mask", quant].write_bytes(convert(model, quant, calib, delegated_unpool=False))
-        finally:
-            unpooling.first_max_mask = real_mask
+        has_mask = args.decoder == "enet"  # the skip decoder has no unpooling mask to measure
+        if has_mask:
+            real_mask = unpooling.first_max_mask
+            unpooling.first_max_mask = lambda pool_input, sharpness=None: keras.ops.ones_like(pool_input) * 0.25
+            try:
+                for quant in quants:
+                    paths["no unpool mask", quant] = Path(tmp) / f"nomask_{quant}.tflite"
+                    paths["no unpool mask", quant].write_bytes(convert(model, quant, calib, delegated_unpool=False))
+            finally:
+                unpooling.first_max_mask = real_mask
         keys = list(paths)
         ms = dict(zip(keys, time_interleaved([paths[k] for k in keys], args.threads, args.runs), strict=True))
     print(f"navseg-64 ({args.decoder} decoder) at {args.size}, {args.threads} thread(s), p50 of {args.runs} interleaved runs, "
@@ -131,14 +134,12 @@ def main():
     print(f"{'whole model':<28} {total['fp32']:8.2f} {'':>6} {total['int8']:8.2f} {'':>6} "
           f"{total['int8'] / total['fp32']:9.2f} {sum(macs.values()) / 1e6:6.1f} "
           f"{2 * sum(macs.values()) / total['fp32'] / 1e6:12.1f}")
-    if args.decoder != "enet":
-        report_against_enet(sections, total, None)
-        return
-    for quant in quants:
-        cost = total[quant] - ms["no unpool mask", quant]
+    without_mask = {q: ms["no unpool mask", q] for q in quants} if has_mask else None
+    for quant in quants if has_mask else ():
+        cost = total[quant] - without_mask[quant]
         print(f"unpooling mask, {quant}: {cost:.2f} ms of {total[quant]:.2f} ({cost / total[quant]:.1%}); "
-              f"without it {ms['no unpool mask', quant]:.2f} ms")
-    report_against_enet(sections, total, {q: ms["no unpool mask", q] for q in quants})
+              f"without it {without_mask[quant]:.2f} ms")
+    report_against_enet(sections, total, without_mask)
 
 
 def section_times(ms, kinds):

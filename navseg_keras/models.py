@@ -133,17 +133,16 @@ def build_navseg(input_shape=(256, 512, 3), num_classes=2, width=128, internal_r
     pooled_inputs = []  # the tensors each encoder downsampling max-pools, for the decoder
     for stage in NAVSEG_TABLE[:2] + DECODERS[decoder]:
         channels = width if stage.channels is None else stage.channels
+        rate = 0.0  # no dropout in the decoder
         if stage.first == "downsample":
             rate = dropout[0] if stage.name == "stage2" else dropout[1]
             pooled_inputs.append(x)
             x = FactorizedBlock(channels, ratio=internal_ratio, downsample=True, dropout_rate=rate,
                                 activation=activation, name=block_name(stage.name, 0))(x)
         elif stage.first == "skip":
-            rate = 0.0
             x = SkipUpsampleBlock(channels, activation=activation,
                                   name=block_name(stage.name, 0))([x, pooled_inputs.pop()])
         else:
-            rate = 0.0
             x = UpsampleBlock(channels, ratio=internal_ratio, activation=activation,
                               name=block_name(stage.name, 0))([x, pooled_inputs.pop()])
         for index in range(1, stage.repeats + 1):
