@@ -11,7 +11,6 @@ MAC counting), :mod:`~navseg_keras.layers.encoder`, :mod:`~navseg_keras.layers.d
 (``navseg_keras>FactorizedBlock``), not by module, so files saved before the split still load.
 """
 
-
 from navseg_keras.layers.common import (
     ACTIVATIONS,
     BN_EPSILON,

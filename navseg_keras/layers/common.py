@@ -61,6 +61,7 @@ def conv_macs(layer, input_shape):
 def _spatial_dropout(rate, name):
     return layers.SpatialDropout2D(rate, name=name) if rate > 0 else None
 
+
 def _pad_or_map_channels(x, filters, shortcut_map):
     """Zero-pads the shortcut to ``filters`` channels, or applies an explicit channel map.
 

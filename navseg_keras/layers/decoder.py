@@ -14,6 +14,7 @@ from navseg_keras.unpooling import MaxUnpooling2D, nearest_upsample2x
 ops = keras.ops
 layers = keras.layers
 
+
 def _check_decoder_inputs(block, x_shape, encoder_shape, verb, noun):
     """A decoder entry block's two inputs: the encoder tensor has ``filters`` channels and twice
     the resolution of ``x``."""
