@@ -1,0 +1,242 @@
+"""How close navseg-64's convolutions can come to the machine's matmul rate, each run on its own.
+
+    python bench/matmul_ceiling.py [--rounds 20] [--threads 2] [--size 512x256] [--decoder enet|skip]
+
+The #4 target asks navseg-64 fp32 for >= 40% of numpy's fp32 matmul GFLOP/s (2 x MACs /
+latency; bench/latency.py). This script asks what that target needs of the layers themselves.
+It exports navseg-64 (random weights) as ``navseg_keras.export`` does, lists every CONV_2D and
+DEPTHWISE_CONV_2D of the graph with its shapes, and the element-wise ops between two tensors
+(the blocks' residual adds), and exports each distinct one as a one-layer model. It times all
+of them and the whole model in one process, in rounds of 10 calls of each in a row after 30 ms
+of untimed calls (LiteRT, XNNPACK, p50), then numpy's matmuls the same way: in a row, so that a file's thread pool stays awake as it does
+between the layers of one model (called once each, a one-layer file pays the pool's wake-up on
+every invoke, as much as many of these layers take); in rounds, so that the machine's drift
+falls on all of them alike. It prints, for each layer shape:
+
+- its GFLOP/s on LiteRT, alone, with its input warm in cache, and its share of numpy's
+  1024 x 1024 matmul rate, the reference of the target;
+- for a 1x1 conv, numpy's own matmul at the same GEMM shape (pixels x in -> out channels), with
+  the same threads: the BLAS behind the reference rate, at the model's matrix sizes;
+- for an element-wise op, the GB/s it moves (two tensors read, one written).
+
+The last lines give the ceiling: all convolutions at their one-layer speed and nothing else
+(no adds, pooling, concatenation, upsampling), as a share of the matmul rate; a ceiling under
+40% would mean that no runtime could meet the target with these layer widths. Then the whole
+model, twice: ``invoke`` alone, and as ``navseg_keras.profile`` times it
+(``SegmentationRuntime.run``: input copied in, output copied out), split into the
+convolutions' one-layer time, the element-wise ops' and the rest.
+"""
+
+import argparse
+import contextlib
+import io
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+CONV_OPS = ("CONV_2D", "DEPTHWISE_CONV_2D")
+ELEMENTWISE_OPS = {"ADD": "add", "MUL": "multiply", "SUB": "subtract", "MAXIMUM": "maximum"}  # keras.ops names
+
+
+def graph_layers(path):
+    """``{(op, input shape, kernel or second input shape, output shape): count}`` of a .tflite
+    file's convolutions and of its element-wise ops between two tensors of the output's shape
+    (the residual adds; not the broadcasts against constants)."""
+    from navseg_keras.runtime import _interpreter_class
+
+    interpreter = _interpreter_class()(model_path=str(path))
+    interpreter.allocate_tensors()
+    shapes = {d["index"]: tuple(int(v) for v in d["shape"]) for d in interpreter.get_tensor_details()}
+    counts = {}
+    for op in interpreter._get_ops_details():
+        name, ins, outs = op["op_name"], list(op["inputs"]), list(op["outputs"])
+        if name in CONV_OPS or (name in ELEMENTWISE_OPS and len(ins) == 2
+                                and shapes[ins[0]] == shapes[ins[1]] == shapes[outs[0]]):
+            key = (name, shapes[ins[0]], shapes[ins[1]], shapes[outs[0]])
+            counts[key] = counts.get(key, 0) + 1
+    return counts
+
+
+def macs_of(key):
+    op, _, kernel, out = key
+    if op == "CONV_2D":  # kernel: out, kh, kw, in
+        return int(np.prod(out[1:])) * int(np.prod(kernel[1:]))
+    if op == "DEPTHWISE_CONV_2D":  # kernel: 1, kh, kw, channels
+        return int(np.prod(out[1:3])) * int(np.prod(kernel[1:]))
+    return 0
+
+
+def one_layer_model(key):
+    """The op of ``key`` alone, on batch-1 inputs of its shapes."""
+    from navseg_keras._backend import keras
+
+    op, inp, kernel, out = key
+    x = keras.Input(inp[1:], batch_size=1)
+    if op in ELEMENTWISE_OPS:
+        other = keras.Input(kernel[1:], batch_size=1)
+        return keras.Model([x, other], getattr(keras.ops, ELEMENTWISE_OPS[op])(x, other))
+    strides = (inp[1] // out[1], inp[2] // out[2])
+    if op == "CONV_2D":
+        y = keras.layers.Conv2D(out[3], kernel[1:3], strides=strides, padding="same")(x)
+    else:
+        y = keras.layers.DepthwiseConv2D(kernel[1:3], strides=strides, padding="same",
+                                         depth_multiplier=out[3] // inp[3])(x)
+    return keras.Model(x, y)
+
+
+def to_tflite(model):
+    """fp32 TFLite bytes; ``navseg_keras.export.convert`` takes models of one image input only."""
+    from navseg_keras._backend import silenced_stderr, tf
+    from navseg_keras.export import convert
+
+    if len(model.inputs) == 1:
+        return convert(model, "fp32")
+    with silenced_stderr(), contextlib.redirect_stdout(io.StringIO()):  # Keras prints its SavedModel
+        return tf.lite.TFLiteConverter.from_keras_model(model).convert()
+
+
+def time_in_rounds(fns, rounds, burst=10, settle_s=0.03):
+    """p50 seconds per call of each of ``fns``: ``rounds`` rounds, each calling every fn for
+    ``settle_s`` untimed and then ``burst`` times timed, in a row.
+
+    In a row, a file's thread pool stays awake as it does between the layers of one model. The
+    untimed calls outlast the previous file's pool, whose worker spins on its own core for a
+    while after its last call (pthreadpool spin-waits before it sleeps); timed at once, a short
+    layer shares the two cores with that spinner. In rounds, the machine's drift over the run
+    (tens of percent here) falls on every fn alike.
+    """
+    times = [[] for _ in fns]
+    for _ in range(rounds):
+        for fn, bucket in zip(fns, times, strict=True):
+            settled = time.perf_counter() + settle_s
+            while time.perf_counter() < settled:
+                fn()
+            for _ in range(burst):
+                start = time.perf_counter()
+                fn()
+                bucket.append(time.perf_counter() - start)
+    return [float(np.median(t)) for t in times]
+
+
+def interpreter_for(path, threads):
+    from navseg_keras.runtime import _interpreter_class
+
+    interpreter = _interpreter_class()(model_path=str(path), num_threads=threads)
+    interpreter.allocate_tensors()
+    rng = np.random.default_rng(0)
+    for detail in interpreter.get_input_details():
+        interpreter.set_tensor(detail["index"], rng.uniform(size=detail["shape"]).astype(detail["dtype"]))
+    return interpreter
+
+
+def is_pointwise(key):
+    return key[0] == "CONV_2D" and key[2][1:3] == (1, 1)
+
+
+def describe(key):
+    op, inp, kernel, out = key
+    if op in ELEMENTWISE_OPS:
+        return f"{op} {inp[1]}x{inp[2]}x{inp[3]}"
+    name = "1x1 conv" if is_pointwise(key) else (
+        f"{kernel[1]}x{kernel[2]} conv" if op == "CONV_2D" else f"{kernel[1]}x{kernel[2]} depthwise")
+    stride = "" if inp[1] == out[1] else f" /{inp[1] // out[1]}"
+    return f"{name}{stride} {inp[1]}x{inp[2]}x{inp[3]}->{out[3]}"
+
+
+def main():
+    from navseg_keras.cli import add_no_amx_flag, apply_no_amx_flag
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=20, help="rounds of 10 calls of each file")
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--size", default="512x256")
+    parser.add_argument("--decoder", choices=("enet", "skip"), default="enet", help="navseg's decoder")
+    add_no_amx_flag(parser)
+    args = parser.parse_args()
+    apply_no_amx_flag(args)
+    from threadpoolctl import threadpool_limits
+
+    from navseg_keras._backend import keras
+    from navseg_keras.cli import parse_size
+    from navseg_keras.export import convert
+    from navseg_keras.models import build_navseg
+    from navseg_keras.runtime import SegmentationRuntime
+
+    height, width = parse_size(args.size, "--size")
+    keras.utils.set_random_seed(0)
+    model = build_navseg((height, width, 3), width=64, decoder=args.decoder)
+    with tempfile.TemporaryDirectory() as tmp:
+        whole = Path(tmp) / "navseg64_fp32.tflite"
+        whole.write_bytes(convert(model, "fp32"))
+        counts = graph_layers(whole)
+        keys = sorted(counts, key=lambda k: (k[0] in ELEMENTWISE_OPS, -counts[k] * macs_of(k)))
+        fns = []
+        for i, key in enumerate(keys):
+            path = Path(tmp) / f"layer{i:02d}.tflite"
+            path.write_bytes(to_tflite(one_layer_model(key)))
+            fns.append(interpreter_for(path, args.threads).invoke)
+        fns.append(interpreter_for(whole, args.threads).invoke)
+        runtime = SegmentationRuntime(whole, num_threads=args.threads)
+        frame = runtime._to_input(np.random.default_rng(0).uniform(size=(1, *runtime.input_size, 3)))
+        fns.append(lambda: runtime.run(frame))
+        seconds = time_in_rounds(fns, args.rounds)
+    layer_ms = {key: t * 1000 for key, t in zip(keys, seconds, strict=False)}
+    whole_ms, run_ms = seconds[len(keys)] * 1000, seconds[len(keys) + 1] * 1000
+    # numpy at each 1x1 conv's GEMM shape, then at 1024^3 (bench/latency.py's reference rate), in
+    # rounds of their own: OpenBLAS's workers spin for about 0.1 s after each call, and would
+    # share the cores with the LiteRT files that followed them
+    gemms = [(k[1][1] * k[1][2], k[1][3], k[3][3]) for k in keys if is_pointwise(k)] + [(1024, 1024, 1024)]
+    rng = np.random.default_rng(0)
+    products = []
+    for m, k, n in gemms:
+        a, b = rng.standard_normal((m, k)).astype(np.float32), rng.standard_normal((k, n)).astype(np.float32)
+        products.append(lambda a=a, b=b: a @ b)
+    with threadpool_limits(args.threads):
+        seconds = time_in_rounds(products, args.rounds)
+    gflops = [2 * m * k * n / t / 1e9 for (m, k, n), t in zip(gemms, seconds, strict=True)]
+    numpy_at = dict(zip([k for k in keys if is_pointwise(k)], gflops, strict=False))
+    report(args, counts, keys, layer_ms, whole_ms, run_ms, numpy_at, gflops[-1])
+
+
+def report(args, counts, keys, layer_ms, whole_ms, run_ms, numpy_at, peak):
+    print(f"navseg-64 ({args.decoder} decoder) fp32 at {args.size}, {args.threads} thread(s), "
+          f"p50 of {args.rounds} rounds of 10 back-to-back calls per file; numpy 1024x1024 matmul "
+          f"{peak:.1f} GFLOP/s")
+    print(f"{'layer (input -> out channels)':<34} {'count':>5} {'MMACs':>7} {'ms each':>8} {'GFLOP/s':>8} "
+          f"{'of matmul':>9} {'numpy GEMM':>10} {'GB/s':>6}")
+    macs = {"conv": 0.0, "elementwise": 0.0}
+    ms = {"conv": 0.0, "elementwise": 0.0}
+    for key in keys:
+        op, inp, kernel, out = key
+        each, group = layer_ms[key], "elementwise" if op in ELEMENTWISE_OPS else "conv"
+        macs[group] += macs_of(key) * counts[key]
+        ms[group] += each * counts[key]
+        rate = 2 * macs_of(key) / (each / 1000) / 1e9
+        gemm = gbs = ""
+        if key in numpy_at:
+            gemm = f"{numpy_at[key]:.1f}"
+        if group == "elementwise":  # two tensors read, one written, fp32
+            gbs = f"{3 * 4 * int(np.prod(out)) / (each / 1000) / 1e9:.1f}"
+        flops = f"{rate:8.1f} {rate / peak:9.1%}" if group == "conv" else f"{'':>8} {'':>9}"
+        print(f"{describe(key):<34} {counts[key]:5d} {macs_of(key) * counts[key] / 1e6:7.1f} {each:8.3f} "
+              f"{flops} {gemm:>10} {gbs:>6}")
+    ceiling = 2 * macs["conv"] / (ms["conv"] / 1000) / 1e9
+    print(f"convolutions alone: {ms['conv']:.2f} ms for {macs['conv'] / 1e6:.1f} MMACs = {ceiling:.1f} GFLOP/s "
+          f"= {ceiling / peak:.1%} of matmul (the ceiling; target >= 40%)")
+    print(f"element-wise ops between two tensors (the residual adds) alone: {ms['elementwise']:.2f} ms")
+    for label, total in (("whole model, invoke", whole_ms), ("whole model, SegmentationRuntime.run", run_ms)):
+        achieved = 2 * macs["conv"] / (total / 1000) / 1e9
+        rest = 1 - (ms["conv"] + ms["elementwise"]) / total
+        print(f"{label}: {total:.2f} ms = {achieved:.1f} GFLOP/s = {achieved / peak:.1%} of matmul; "
+              f"convolutions {ms['conv'] / total:.1%} of it, element-wise adds {ms['elementwise'] / total:.1%}, "
+              f"the rest (pooling, concatenation, upsampling, unpooling, tensors between layers) {rest:.1%}")
+
+
+if __name__ == "__main__":
+    main()
