@@ -3,7 +3,7 @@
 ENet's decoder unpools with the positions of the encoder's max-pool. ``max_pool_with_argmax``
 needs the Flex delegate, so :class:`MaxUnpooling2D` recomputes the positions from the tensor
 that was pooled (the first maximum of each 2x2 window, as argmax picks on ties). Training uses
-EQUAL; while an export traces, ``navseg_keras.export.delegated_unpooling`` sets a sharpness on
+EQUAL; while an export traces, ``navseg_keras.export_rewrites.delegated_unpooling`` sets a sharpness on
 each layer, which swaps EQUAL + CAST (not taken by XNNPACK) for a delegated comparison, and for
 float graphs the phase-space form.
 """
@@ -40,7 +40,7 @@ def first_max_mask(pool_input, sharpness=None):
     CAST, which XNNPACK does not delegate (they split the graph in two). It is exact wherever
     every value below its window's max lies at least ``1 / k`` below it: with k = 2**64 in
     float32, and in int8 with k = 255 / (largest gap), where one quantization step is at least
-    that far (the export sets it; see ``navseg_keras.export.delegated_unpooling``).
+    that far (the export sets it; see ``navseg_keras.export_rewrites.delegated_unpooling``).
     """
     if sharpness is None:
         phases, window_max = _phases_and_window_max(pool_input)
@@ -109,7 +109,7 @@ class MaxUnpooling2D(layers.Layer):
         TensorShape([1, 4, 4, 3])
     """
 
-    # Set only while an export traces the model (navseg_keras.export.delegated_unpooling).
+    # Set only while an export traces the model (navseg_keras.export_rewrites.delegated_unpooling).
     sharpness = None
     phase_space = False
 

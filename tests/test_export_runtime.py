@@ -9,13 +9,8 @@ from ai_edge_litert.interpreter import Interpreter
 from conftest import REPO, random_navseg64
 
 from navseg_keras._backend import keras, tf
-from navseg_keras.export import (
-    ExportError,
-    builtin_op_problems,
-    convert,
-    export_model,
-    subpixel_transposed_convs,
-)
+from navseg_keras.export import ExportError, builtin_op_problems, convert, export_model
+from navseg_keras.export_rewrites import subpixel_transposed_convs
 from navseg_keras.layers import InitialBlock
 from navseg_keras.models import build_enet, build_navseg
 from navseg_keras.runtime import RuntimeModelError, SegmentationRuntime, delegation_report
