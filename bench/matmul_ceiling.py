@@ -4,14 +4,15 @@
 
 The #4 target asks navseg-64 fp32 for >= 40% of numpy's fp32 matmul GFLOP/s (2 x MACs /
 latency; bench/latency.py). This script asks what that target needs of the layers themselves.
-It exports navseg-64 (random weights) as ``navseg_keras.export`` does, lists every CONV_2D and
-DEPTHWISE_CONV_2D of the graph with its shapes, and the element-wise ops between two tensors
-(the blocks' residual adds), and exports each distinct one as a one-layer model. It times all
-of them and the whole model in one process, in rounds of 10 calls of each in a row after 30 ms
-of untimed calls (LiteRT, XNNPACK, p50), then numpy's matmuls the same way: in a row, so that a file's thread pool stays awake as it does
-between the layers of one model (called once each, a one-layer file pays the pool's wake-up on
-every invoke, as much as many of these layers take); in rounds, so that the machine's drift
-falls on all of them alike. It prints, for each layer shape:
+It exports navseg-64 (random weights) as ``navseg_keras.export`` does and lists every CONV_2D
+and DEPTHWISE_CONV_2D of the graph with its shapes, and every element-wise op between two
+tensors (the blocks' residual adds; in the paper's layout also the unpooling mask's SUB, MUL
+and MAXIMUM). It exports each distinct one as a one-layer model and times them all and the
+whole model in one process (LiteRT, XNNPACK, p50): rounds of 10 calls of each in a row after
+30 ms of untimed calls, then numpy's matmuls the same way. In a row, so that a file's thread
+pool stays awake as it does between the layers of one model: called once each, a one-layer
+file pays the pool's wake-up on every invoke, as much as many of these layers take. In
+rounds, so that the machine's drift falls on all of them alike. It prints, for each shape:
 
 - its GFLOP/s on LiteRT, alone, with its input warm in cache, and its share of numpy's
   1024 x 1024 matmul rate, the reference of the target;
@@ -47,7 +48,7 @@ ELEMENTWISE_OPS = {"ADD": "add", "MUL": "multiply", "SUB": "subtract", "MAXIMUM"
 def graph_layers(path):
     """``{(op, input shape, kernel or second input shape, output shape): count}`` of a .tflite
     file's convolutions and of its element-wise ops between two tensors of the output's shape
-    (the residual adds; not the broadcasts against constants)."""
+    (residual adds, the unpooling mask's SUB, MUL, MAXIMUM; not broadcasts against constants)."""
     from navseg_keras.runtime import _interpreter_class
 
     interpreter = _interpreter_class()(model_path=str(path))
@@ -229,13 +230,14 @@ def report(args, counts, keys, layer_ms, whole_ms, run_ms, numpy_at, peak):
     ceiling = 2 * macs["conv"] / (ms["conv"] / 1000) / 1e9
     print(f"convolutions alone: {ms['conv']:.2f} ms for {macs['conv'] / 1e6:.1f} MMACs = {ceiling:.1f} GFLOP/s "
           f"= {ceiling / peak:.1%} of matmul (the ceiling; target >= 40%)")
-    print(f"element-wise ops between two tensors (the residual adds) alone: {ms['elementwise']:.2f} ms")
+    print(f"element-wise ops between two tensors (residual adds, unpooling mask) alone: {ms['elementwise']:.2f} ms")
     for label, total in (("whole model, invoke", whole_ms), ("whole model, SegmentationRuntime.run", run_ms)):
         achieved = 2 * macs["conv"] / (total / 1000) / 1e9
         rest = 1 - (ms["conv"] + ms["elementwise"]) / total
         print(f"{label}: {total:.2f} ms = {achieved:.1f} GFLOP/s = {achieved / peak:.1%} of matmul; "
-              f"convolutions {ms['conv'] / total:.1%} of it, element-wise adds {ms['elementwise'] / total:.1%}, "
-              f"the rest (pooling, concatenation, upsampling, unpooling, tensors between layers) {rest:.1%}")
+              f"convolutions {ms['conv'] / total:.1%} of it, element-wise {ms['elementwise'] / total:.1%}, "
+              f"the rest (pooling, padding, concatenation, depth/space reshuffles, tensors between layers) "
+              f"{rest:.1%}")
 
 
 if __name__ == "__main__":
