@@ -65,12 +65,10 @@ def graph_layers(path):
 
 
 def macs_of(key):
-    op, _, kernel, out = key
-    if op == "CONV_2D":  # kernel: out, kh, kw, in
-        return int(np.prod(out[1:])) * int(np.prod(kernel[1:]))
-    if op == "DEPTHWISE_CONV_2D":  # kernel: 1, kh, kw, channels
-        return int(np.prod(out[1:3])) * int(np.prod(kernel[1:]))
-    return 0
+    from navseg_keras.profile import conv_op_macs
+
+    op, inp, kernel, out = key
+    return conv_op_macs(op, [inp, kernel], out) if op in CONV_OPS else 0
 
 
 def one_layer_model(key):

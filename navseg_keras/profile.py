@@ -43,6 +43,20 @@ class Row:
     amx: str = ""  # XNNPACK on Intel AMX: used, denied (--no-amx) or absent (navseg_keras.amx)
 
 
+CONV_OPS = ("CONV_2D", "DEPTHWISE_CONV_2D", "TRANSPOSE_CONV")
+
+
+def conv_op_macs(name, input_shapes, output_shape):
+    """Multiply-accumulates of one TFLite conv op, from its input tensors' and output's shapes."""
+    if name == "CONV_2D":  # inputs: x, kernel (out, kh, kw, in)
+        return int(np.prod(output_shape[1:])) * int(np.prod(input_shapes[1][1:]))
+    if name == "DEPTHWISE_CONV_2D":  # inputs: x, kernel (1, kh, kw, channels)
+        return int(np.prod(output_shape[1:3])) * int(np.prod(input_shapes[1][1:]))
+    if name == "TRANSPOSE_CONV":  # inputs: output shape, kernel (out, kh, kw, in), x
+        return int(np.prod(input_shapes[2][1:])) * int(np.prod(input_shapes[1][:3]))
+    raise ValueError(f"{name} is not one of {', '.join(CONV_OPS)}")
+
+
 def tflite_params_and_macs(path):
     """Stored weight values and multiply-accumulates counted from a .tflite graph's conv ops."""
     from navseg_keras.runtime import _interpreter_class, _quiet_stderr
@@ -54,17 +68,9 @@ def tflite_params_and_macs(path):
     macs, weights = 0, set()
     for op in interpreter._get_ops_details():
         name, ins, outs = op["op_name"], list(op["inputs"]), list(op["outputs"])
-        if name == "CONV_2D":
-            out, kernel = tensors[outs[0]]["shape"], tensors[ins[1]]["shape"]
-            macs += int(np.prod(out[1:])) * int(np.prod(kernel[1:]))
-        elif name == "DEPTHWISE_CONV_2D":
-            out, kernel = tensors[outs[0]]["shape"], tensors[ins[1]]["shape"]
-            macs += int(np.prod(out[1:3])) * int(np.prod(kernel[1:]))
-        elif name == "TRANSPOSE_CONV":
-            kernel, x = tensors[ins[1]]["shape"], tensors[ins[2]]["shape"]
-            macs += int(np.prod(x[1:])) * int(np.prod(kernel[:3]))
-        else:
+        if name not in CONV_OPS:
             continue
+        macs += conv_op_macs(name, [tensors[i]["shape"] if i >= 0 else None for i in ins], tensors[outs[0]]["shape"])
         weights.update(i for i in ins[1:] if i >= 0)
     params = sum(int(np.prod(tensors[i]["shape"])) for i in weights if i in tensors)
     return params, macs
