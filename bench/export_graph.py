@@ -18,13 +18,10 @@ step before and to ``plain``. ``navseg_keras.export`` writes ``phase`` for float
 """
 
 import argparse
-import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 STEPS = {  # name: (step it follows, convert() keyword arguments)
     "plain": (None, dict(subpixel=False, delegated_unpool=False, io_type="uint8")),
@@ -41,12 +38,12 @@ def main():
     parser.add_argument("--threads", default="2")
     parser.add_argument("--size", default="512x256")
     args = parser.parse_args()
-    from navseg_keras.cli import parse_size
-    from navseg_keras.data.synthetic import generate_scene
     from navseg_keras.export import convert
-    from navseg_keras.models import build_enet, build_navseg
+    from navseg_keras.lite.cli import parse_size
+    from navseg_keras.lite.runtime import delegation_report
+    from navseg_keras.lite.synthetic import generate_scene
+    from navseg_keras.model.builders import build_enet, build_navseg
     from navseg_keras.profile import format_table, profile_models
-    from navseg_keras.runtime import delegation_report
 
     height, width = parse_size(args.size, "--size")
     calib = np.stack([generate_scene(i, height, width)[0] for i in range(16)]).astype(np.float32) / 255.0

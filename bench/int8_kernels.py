@@ -19,8 +19,6 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
 # (height, width, channels): stage 5 and the initial block's resolution, stage 2 and 4's, stage 3's.
 SHAPES = ((128, 256, 16), (128, 256, 32), (128, 256, 64), (64, 128, 16), (64, 128, 64), (32, 64, 64),
           (32, 64, 128))
@@ -28,7 +26,7 @@ CHAIN = 21
 
 
 def export_chains(folder):
-    from navseg_keras._backend import keras
+    from navseg_keras.backend import keras
     from navseg_keras.export import convert
 
     keras.utils.set_random_seed(0)
@@ -46,12 +44,13 @@ def export_chains(folder):
 
 
 def time_all(folder, threads, runs):
-    from navseg_keras.runtime import _interpreter_class, _quiet_stderr
+    from navseg_keras.lite.quiet import stderr_silenced
+    from navseg_keras.lite.runtime import litert_interpreter
 
     interpreters = {}
     for path in sorted(Path(folder).glob("*.tflite")):
-        with _quiet_stderr():
-            interpreter = _interpreter_class()(model_path=str(path), num_threads=threads)
+        with stderr_silenced():
+            interpreter = litert_interpreter(path, threads)
             interpreter.allocate_tensors()
         detail = interpreter.get_input_details()[0]
         interpreter.set_tensor(detail["index"], np.zeros(detail["shape"], detail["dtype"]))
@@ -68,7 +67,7 @@ def time_all(folder, threads, runs):
 
 
 def report(median_us):
-    from navseg_keras import amx
+    from navseg_keras.lite import amx
 
     print(f"XNNPACK on Intel AMX: {amx.amx_state()}; one 1x1 convolution, relu fused, p50")
     print(f"{'H x W x C':<14} {'fp32 us':>8} {'GMAC/s':>7} {'int8 us':>8} {'GMAC/s':>7} {'int8/fp32':>9}")
@@ -81,7 +80,7 @@ def report(median_us):
 
 
 def main():
-    from navseg_keras.cli import add_no_amx_flag, apply_no_amx_flag
+    from navseg_keras.lite.cli import add_no_amx_flag, apply_no_amx_flag
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=30)
@@ -89,7 +88,7 @@ def main():
     add_no_amx_flag(parser)
     parser.add_argument("--folder", help=argparse.SUPPRESS)  # the child reuses the parent's files
     args = parser.parse_args()
-    from navseg_keras import amx
+    from navseg_keras.lite import amx
 
     apply_no_amx_flag(args)
     with tempfile.TemporaryDirectory() as tmp:

@@ -16,7 +16,7 @@ navseg-64 fp32 / ENet fp32 <= 0.45, navseg-64 int8 / ENet fp32 <= 0.30, and navs
 achieved GFLOP/s (2 x MACs / latency) against numpy's fp32 matmul GFLOP/s on the same threads.
 
 On a CPU with Intel AMX it then runs the same files again in a child process that keeps XNNPACK
-off AMX (``--no-amx``; navseg_keras.amx): XNNPACK chooses its kernels once per process, so the
+off AMX (``--no-amx``; navseg_keras.lite.amx): XNNPACK chooses its kernels once per process, so the
 two cannot share one. Each process's ratios are to its own ENet fp32 run, which AMX does not
 touch (XNNPACK uses AMX for int8 only).
 """
@@ -30,9 +30,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
 
 FP16_FILES = ("enet_fp16", "navseg64_fp16")  # run with fp16 arithmetic as well (XNNPACK FORCE_FP16)
 SKIP_FILES = ("navseg64_skip_fp32", "navseg64_skip_int8")  # the lighter decoder, not the paper's
@@ -53,9 +50,9 @@ def matmul_gflops(threads, n=1024, repeats=20):
 
 
 def build_models(folder, size):
-    from navseg_keras.data.synthetic import generate_scene
     from navseg_keras.export import convert
-    from navseg_keras.models import build_enet, build_navseg
+    from navseg_keras.lite.synthetic import generate_scene
+    from navseg_keras.model.builders import build_enet, build_navseg
 
     height, width = size
     calib = np.stack([generate_scene(i, height, width)[0] for i in range(16)]).astype(np.float32) / 255.0
@@ -71,7 +68,7 @@ def build_models(folder, size):
 
 
 def main():
-    from navseg_keras.cli import add_no_amx_flag, apply_no_amx_flag
+    from navseg_keras.lite.cli import add_no_amx_flag, apply_no_amx_flag
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=100)
@@ -80,8 +77,8 @@ def main():
     parser.add_argument("--models", help="folder with enet_fp32/navseg64_fp32/navseg64_int8 .tflite files")
     add_no_amx_flag(parser)
     args = parser.parse_args()
-    from navseg_keras import amx
-    from navseg_keras.cli import parse_size
+    from navseg_keras.lite import amx
+    from navseg_keras.lite.cli import parse_size
     from navseg_keras.profile import profile_models
 
     apply_no_amx_flag(args)
@@ -104,7 +101,7 @@ def main():
 
 
 def report(rows, threads):
-    from navseg_keras import amx
+    from navseg_keras.lite import amx
     from navseg_keras.profile import format_table
 
     print(format_table(rows))

@@ -31,15 +31,11 @@ convolutions' one-layer time, the element-wise ops' and the rest.
 import argparse
 import contextlib
 import io
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 CONV_OPS = ("CONV_2D", "DEPTHWISE_CONV_2D")
 ELEMENTWISE_OPS = {"ADD": "add", "MUL": "multiply", "SUB": "subtract", "MAXIMUM": "maximum"}  # keras.ops names
@@ -49,9 +45,9 @@ def graph_layers(path):
     """``{(op, input shape, kernel or second input shape, output shape): count}`` of a .tflite
     file's convolutions and of its element-wise ops between two tensors of the output's shape
     (residual adds, the unpooling mask's SUB, MUL, MAXIMUM; not broadcasts against constants)."""
-    from navseg_keras.runtime import _interpreter_class
+    from navseg_keras.lite.runtime import litert_interpreter
 
-    interpreter = _interpreter_class()(model_path=str(path))
+    interpreter = litert_interpreter(path)
     interpreter.allocate_tensors()
     shapes = {d["index"]: tuple(int(v) for v in d["shape"]) for d in interpreter.get_tensor_details()}
     counts = {}
@@ -73,7 +69,7 @@ def macs_of(key):
 
 def one_layer_model(key):
     """The op of ``key`` alone, on batch-1 inputs of its shapes."""
-    from navseg_keras._backend import keras
+    from navseg_keras.backend import keras
 
     op, inp, kernel, out = key
     x = keras.Input(inp[1:], batch_size=1)
@@ -91,7 +87,7 @@ def one_layer_model(key):
 
 def to_tflite(model):
     """fp32 TFLite bytes; ``navseg_keras.export.convert`` takes models of one image input only."""
-    from navseg_keras._backend import silenced_stderr, tf
+    from navseg_keras.backend import silenced_stderr, tf
     from navseg_keras.export import convert
 
     if len(model.inputs) == 1:
@@ -124,9 +120,9 @@ def time_in_rounds(fns, rounds, burst=10, settle_s=0.03):
 
 
 def interpreter_for(path, threads):
-    from navseg_keras.runtime import _interpreter_class
+    from navseg_keras.lite.runtime import litert_interpreter
 
-    interpreter = _interpreter_class()(model_path=str(path), num_threads=threads)
+    interpreter = litert_interpreter(path, threads)
     interpreter.allocate_tensors()
     rng = np.random.default_rng(0)
     for detail in interpreter.get_input_details():
@@ -149,7 +145,7 @@ def describe(key):
 
 
 def main():
-    from navseg_keras.cli import add_no_amx_flag, apply_no_amx_flag
+    from navseg_keras.lite.cli import add_no_amx_flag, apply_no_amx_flag
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=20, help="rounds of 10 calls of each file")
@@ -161,11 +157,11 @@ def main():
     apply_no_amx_flag(args)
     from threadpoolctl import threadpool_limits
 
-    from navseg_keras._backend import keras
-    from navseg_keras.cli import parse_size
+    from navseg_keras.backend import keras
     from navseg_keras.export import convert
-    from navseg_keras.models import build_navseg
-    from navseg_keras.runtime import SegmentationRuntime
+    from navseg_keras.lite.cli import parse_size
+    from navseg_keras.lite.runtime import SegmentationRuntime
+    from navseg_keras.model.builders import build_navseg
 
     height, width = parse_size(args.size, "--size")
     keras.utils.set_random_seed(0)
@@ -182,7 +178,7 @@ def main():
             fns.append(interpreter_for(path, args.threads).invoke)
         fns.append(interpreter_for(whole, args.threads).invoke)
         runtime = SegmentationRuntime(whole, num_threads=args.threads)
-        frame = runtime._to_input(np.random.default_rng(0).uniform(size=(1, *runtime.input_size, 3)))
+        frame = runtime.to_model_input(np.random.default_rng(0).uniform(size=(1, *runtime.input_size, 3)))
         fns.append(lambda: runtime.run(frame))
         seconds = time_in_rounds(fns, args.rounds)
     layer_ms = {key: t * 1000 for key, t in zip(keys, seconds, strict=False)}

@@ -21,15 +21,11 @@ ms per frame and each paced p50's ratio to the back-to-back p50.
 """
 
 import argparse
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 DEFAULT_FILES = ("navseg64_fp32", "navseg64_int8", "navseg64_skip_fp32", "navseg64_skip_int8")
 
@@ -60,12 +56,12 @@ def run_frames(runtime, frame, count, fps=None, idle=True):
 
 def measure(paths, threads, fps_list, frames, rounds):
     """``{(path, mode): [ms, ...]}``; modes: ``"back to back"``, ``(fps, "sleep")``, ``(fps, "spin")``."""
-    from navseg_keras.runtime import SegmentationRuntime
+    from navseg_keras.lite.runtime import SegmentationRuntime
 
     runtimes = {}
     for path in paths:
         runtime = SegmentationRuntime(path, num_threads=threads)
-        frame = runtime._to_input(np.random.default_rng(0).uniform(size=(1, *runtime.input_size, 3)))
+        frame = runtime.to_model_input(np.random.default_rng(0).uniform(size=(1, *runtime.input_size, 3)))
         run_frames(runtime, frame, 10)  # warm-up
         runtimes[path] = (runtime, frame)
     modes = ["back to back"] + [(fps, kind) for fps in fps_list for kind in ("sleep", "spin")]
@@ -82,7 +78,7 @@ def measure(paths, threads, fps_list, frames, rounds):
 
 
 def report(paths, threads, modes, times):
-    from navseg_keras import amx
+    from navseg_keras.lite import amx
 
     print(f"\n{threads} thread(s), XNNPACK on Intel AMX: {amx.amx_state()}; ms per frame, p50 / p90 "
           "(x paced p50 / back-to-back p50)")
@@ -100,7 +96,7 @@ def report(paths, threads, modes, times):
 
 
 def main():
-    from navseg_keras.cli import add_no_amx_flag, apply_no_amx_flag
+    from navseg_keras.lite.cli import add_no_amx_flag, apply_no_amx_flag
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--fps", default="30,15", help="camera frame rates to pace at")

@@ -27,14 +27,11 @@ its stage 5 ends at its entry block, and it has no unpooling mask to measure.
 """
 
 import argparse
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 CUTS = (("initial block", "initial"), ("stage 2 (encoder, 64 ch)", "stage2_block04"),
         ("stage 3 (encoder, 64 ch)", "stage3_block17"), ("stage 4 (decoder, 64 ch)", "stage4_block02"),
@@ -47,11 +44,11 @@ OWN_SECTION = "stage 3 (encoder, 64 ch)"  # navseg's only section unlike ENet's:
 def time_interleaved(paths, threads, runs, warmup=10):
     """p50 ms per file, interleaved. Not profile.profile_models: its SegmentationRuntime refuses
     the cuts, whose outputs are feature maps, not (1, H, W, classes) logits."""
-    from navseg_keras.runtime import _interpreter_class
+    from navseg_keras.lite.runtime import litert_interpreter
 
     interpreters = []
     for path in paths:
-        interpreter = _interpreter_class()(model_path=str(path), num_threads=threads)
+        interpreter = litert_interpreter(path, threads)
         interpreter.allocate_tensors()
         detail = interpreter.get_input_details()[0]
         interpreter.set_tensor(detail["index"], np.zeros(detail["shape"], detail["dtype"]))
@@ -68,7 +65,7 @@ def time_interleaved(paths, threads, runs, warmup=10):
 
 
 def main():
-    from navseg_keras.cli import add_no_amx_flag, apply_no_amx_flag
+    from navseg_keras.lite.cli import add_no_amx_flag, apply_no_amx_flag
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=60)
@@ -77,16 +74,16 @@ def main():
     parser.add_argument("--decoder", choices=("enet", "skip"), default="enet", help="navseg's decoder")
     add_no_amx_flag(parser)
     args = parser.parse_args()
-    from navseg_keras import amx
+    from navseg_keras.lite import amx
 
     apply_no_amx_flag(args)
-    from navseg_keras import unpooling
-    from navseg_keras._backend import keras
-    from navseg_keras.cli import parse_size
-    from navseg_keras.complexity import count_macs
-    from navseg_keras.data.synthetic import generate_scene
+    from navseg_keras.backend import keras
     from navseg_keras.export import convert
-    from navseg_keras.models import build_enet, build_navseg
+    from navseg_keras.lite.cli import parse_size
+    from navseg_keras.lite.synthetic import generate_scene
+    from navseg_keras.model.builders import build_enet, build_navseg
+    from navseg_keras.model.complexity import count_macs
+    from navseg_keras.model.layers import unpooling
 
     height, width = parse_size(args.size, "--size")
     calib = np.stack([generate_scene(i, height, width)[0] for i in range(8)]).astype(np.float32) / 255.0

@@ -17,13 +17,13 @@ import tempfile
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
 PROBE = """
 import json, sys, time
 start = time.perf_counter()
 from navseg_keras.profile import own_peak_rss_kb
-from navseg_keras.stream import load_predictor, run_stream
+from navseg_keras.lite.stream import run_stream
+from navseg_keras.predictors import load_predictor
 predictor = load_predictor(sys.argv[1], 2)
 summary = run_stream(predictor, sys.argv[2], max_frames=int(sys.argv[3]))
 print(json.dumps({"first_frame_s": round(time.perf_counter() - start - (summary["frames_processed"] - 1)
@@ -35,7 +35,7 @@ print(json.dumps({"first_frame_s": round(time.perf_counter() - start - (summary[
 
 def _default_models(folder):
     from navseg_keras.export import convert
-    from navseg_keras.models import build_navseg
+    from navseg_keras.model.builders import build_navseg
 
     model = build_navseg((256, 512, 3), width=64)
     keras_path, tflite_path = Path(folder) / "navseg64.keras", Path(folder) / "navseg64_fp32.tflite"
@@ -61,13 +61,14 @@ def main():
     args = parser.parse_args()
     if not Path(args.video).exists():
         raise SystemExit(f"video not found: {args.video}")
-    from navseg_keras.stream import format_summary, load_predictor, run_stream
+    from navseg_keras.lite.stream import format_summary, run_stream
+    from navseg_keras.predictors import load_predictor
 
     with tempfile.TemporaryDirectory() as tmp:
         tflite_path, keras_path = (Path(args.model), Path(args.keras) if args.keras else None) if args.model \
             else _default_models(tmp)
         predictor = load_predictor(tflite_path, args.threads)
-        summary = run_stream(predictor, args.video, output=Path(tmp) / "overlay.mp4")
+        summary = run_stream(predictor, args.video, output=Path(tmp) / "overlay.mkv")
         smoothed = run_stream(predictor, args.video, smooth=0.6)
         print(format_summary(summary))
         ratio = summary["end_to_end_fps"] / summary["model_only_fps"]

@@ -7,13 +7,9 @@ first steps (graph tracing) are excluded. Prints images/s per model and each mod
 """
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 def main():
@@ -22,12 +18,12 @@ def main():
     parser.add_argument("--batch", type=int, default=8)
     parser.add_argument("--steps", type=int, default=6)
     args = parser.parse_args()
-    from navseg_keras._backend import keras, tf
-    from navseg_keras.cli import parse_size
-    from navseg_keras.data.synthetic import generate_scene
-    from navseg_keras.losses import MaskedSparseCrossEntropy
-    from navseg_keras.metrics import fit_metrics
-    from navseg_keras.models import build_enet, build_navseg
+    from navseg_keras.backend import keras, tf
+    from navseg_keras.lite.cli import parse_size
+    from navseg_keras.lite.synthetic import generate_scene
+    from navseg_keras.model.builders import build_enet, build_navseg
+    from navseg_keras.training.losses import MaskedSparseCrossEntropy
+    from navseg_keras.training.metrics import fit_metrics
 
     height, width = parse_size(args.size, "--size")
     scenes = [generate_scene(i, height, width) for i in range(args.batch)]

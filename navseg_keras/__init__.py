@@ -1,6 +1,6 @@
 """navseg_keras: light real-time navigable-space segmentation (Asadi et al. 2019) in Keras 3.
 
-The public names load lazily, so that ``import navseg_keras.runtime`` (the TensorFlow-free
+The public names load lazily, so that ``import navseg_keras.lite.runtime`` (the TensorFlow-free
 embedded path) does not pull TensorFlow in through this package's ``__init__``.
 """
 
@@ -9,23 +9,30 @@ import importlib
 __version__ = "0.1.0"
 
 _EXPORTS = {
-    "InitialBlock": "navseg_keras.layers",
-    "FactorizedBlock": "navseg_keras.layers",
-    "UpsampleBlock": "navseg_keras.layers",
-    "SkipUpsampleBlock": "navseg_keras.layers",
-    "MaxUnpooling2D": "navseg_keras.unpooling",
-    "ENetBottleneck": "navseg_keras.layers",
-    "build_navseg": "navseg_keras.models",
-    "build_enet": "navseg_keras.models",
-    "build_model": "navseg_keras.models",
-    "count_macs": "navseg_keras.complexity",
-    "SegmentationRuntime": "navseg_keras.runtime",
-    "deny_amx": "navseg_keras.amx",
-    "freespace_boundary": "navseg_keras.stream",
+    "InitialBlock": "navseg_keras.model.layers",
+    "FactorizedBlock": "navseg_keras.model.layers",
+    "UpsampleBlock": "navseg_keras.model.layers",
+    "SkipUpsampleBlock": "navseg_keras.model.layers",
+    "MaxUnpooling2D": "navseg_keras.model.layers.unpooling",
+    "ENetBottleneck": "navseg_keras.model.layers",
+    "build_navseg": "navseg_keras.model.builders",
+    "build_enet": "navseg_keras.model.builders",
+    "build_model": "navseg_keras.model.builders",
+    "count_macs": "navseg_keras.model.complexity",
+    "load_keras_model": "navseg_keras.model.io",
+    "KerasPredictor": "navseg_keras.model.keras_predictor",
+    "SegmentationRuntime": "navseg_keras.lite.runtime",
+    "Predictor": "navseg_keras.lite.predictor",
+    "Prediction": "navseg_keras.lite.predictor",
+    "load_predictor": "navseg_keras.predictors",
+    "evaluate_predictor": "navseg_keras.lite.evaluation",
+    "run_stream": "navseg_keras.lite.stream",
+    "deny_amx": "navseg_keras.lite.amx",
+    "freespace_boundary": "navseg_keras.lite.freespace",
 }
 # A public name that differs from the attribute in its module (a submodule named "complexity"
 # would shadow a function of that name on the package).
-_RENAMED = {"model_complexity": ("navseg_keras.complexity", "complexity")}
+_RENAMED = {"model_complexity": ("navseg_keras.model.complexity", "complexity")}
 
 __all__ = sorted([*_EXPORTS, *_RENAMED]) + ["__version__"]
 

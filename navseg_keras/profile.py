@@ -20,8 +20,16 @@ from pathlib import Path
 
 import numpy as np
 
-from navseg_keras import amx
-from navseg_keras.cli import UserError, add_no_amx_flag, apply_no_amx_flag, run_main
+from navseg_keras.lite import amx
+from navseg_keras.lite.cli import (
+    UserError,
+    add_no_amx_flag,
+    apply_no_amx_flag,
+    check_positive,
+    check_threads,
+    run_main,
+)
+from navseg_keras.predictors import load_predictor
 
 
 @dataclass
@@ -40,7 +48,7 @@ class Row:
     peak_rss_mb: float
     latency_ratio: float = 1.0
     size_ratio: float = 1.0
-    amx: str = ""  # XNNPACK on Intel AMX: used, denied (--no-amx) or absent (navseg_keras.amx)
+    amx: str = ""  # XNNPACK on Intel AMX: used, denied (--no-amx) or absent (navseg_keras.lite.amx)
 
 
 CONV_OPS = ("CONV_2D", "DEPTHWISE_CONV_2D", "TRANSPOSE_CONV")
@@ -59,10 +67,11 @@ def conv_op_macs(name, input_shapes, output_shape):
 
 def tflite_params_and_macs(path):
     """Stored weight values and multiply-accumulates counted from a .tflite graph's conv ops."""
-    from navseg_keras.runtime import _interpreter_class, _quiet_stderr
+    from navseg_keras.lite.quiet import stderr_silenced
+    from navseg_keras.lite.runtime import litert_interpreter
 
-    with _quiet_stderr():
-        interpreter = _interpreter_class()(model_path=str(path), experimental_preserve_all_tensors=False)
+    with stderr_silenced():
+        interpreter = litert_interpreter(path)
         interpreter.allocate_tensors()
     tensors = {d["index"]: d for d in interpreter.get_tensor_details()}
     macs, weights = 0, set()
@@ -76,51 +85,31 @@ def tflite_params_and_macs(path):
     return params, macs
 
 
-class _TfliteModel:
-    def __init__(self, path, threads, fp16=False):
-        from navseg_keras.runtime import SegmentationRuntime
+class TimedModel:
+    """A predictor with a prepared input, called once per timed inference (the model alone)."""
 
-        self.runtime = SegmentationRuntime(path, num_threads=threads, fp16=fp16)
-        self.input = self.runtime._to_input(np.random.default_rng(0).uniform(size=(1, *self.runtime.input_size, 3)))
-        self.kind = "fp16 run" if fp16 else str(self.runtime.input_dtype)
-        self.params, self.macs = tflite_params_and_macs(path)
+    def __init__(self, predictor, path):
+        self.predictor = predictor
+        frame = np.random.default_rng(0).integers(0, 256, (*predictor.input_size, 3), dtype=np.uint8)
+        self.input = predictor.to_model_input(predictor.preprocess(frame))
+        self.kind = predictor.kind
+        if Path(path).suffix == ".tflite":
+            self.params, self.macs = tflite_params_and_macs(path)
+        else:
+            from navseg_keras.model.complexity import complexity
 
-    def __call__(self):
-        self.runtime.run(self.input)
-
-
-class _KerasModel:
-    def __init__(self, path, threads):
-        from navseg_keras._backend import set_tf_threads, tf
-
-        set_tf_threads(threads)
-        from navseg_keras.complexity import complexity
-        from navseg_keras.io import load_keras_model
-
-        model = load_keras_model(path, compile=False)
-        counts = complexity(model)
-        self.params, self.macs, self.kind = counts.total_params, counts.macs, "keras"
-        self.input = tf.constant(np.random.default_rng(0).uniform(size=(1, *model.input_shape[1:])), tf.float32)
-        self.fn = tf.function(lambda x: model(x, training=False))
+            counts = complexity(predictor.model)
+            self.params, self.macs = counts.total_params, counts.macs
 
     def __call__(self):
-        self.fn(self.input).numpy()
+        self.predictor.run(self.input)
 
 
 def load_for_profile(path, threads, fp16=False):
     path = Path(path)
     if not path.exists():
         raise UserError(f"model file not found: {path}")
-    if path.suffix == ".tflite":
-        from navseg_keras.runtime import RuntimeModelError
-
-        try:
-            return _TfliteModel(path, threads, fp16)
-        except RuntimeModelError as error:  # corrupt or not a segmentation model: one line
-            raise UserError(str(error)) from None
-    if path.suffix == ".keras":
-        return _KerasModel(path, threads)
-    raise UserError(f"{path}: expected a .tflite or .keras file")
+    return TimedModel(load_predictor(path, threads, fp16), path)
 
 
 def peak_rss_mb(path, threads, runs=10, fp16=False):
@@ -151,13 +140,14 @@ def own_peak_rss_kb():
 
 
 def _is_fp16_tflite(path):
-    from navseg_keras.runtime import _describing_interpreter, _quiet_stderr, has_fp16_weights
+    from navseg_keras.lite.quiet import stderr_silenced
+    from navseg_keras.lite.runtime import describing_interpreter, has_fp16_weights
 
-    if Path(path).suffix != ".tflite" or not Path(path).exists():
+    if Path(path).suffix != ".tflite" or not Path(path).is_file():
         return False
     try:
-        with _quiet_stderr():
-            return has_fp16_weights(_describing_interpreter(path))
+        with stderr_silenced():
+            return has_fp16_weights(describing_interpreter(path))
     except ValueError:  # not a model: load_for_profile reports it in one line
         return False
 
@@ -214,7 +204,11 @@ def format_table(rows):
 
 
 def plot(rows, path):
-    import matplotlib
+    """Latency and file size bars; returns False (no plot) where matplotlib is not installed."""
+    try:
+        import matplotlib
+    except ImportError:
+        return False
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -241,6 +235,7 @@ def plot(rows, path):
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    return True
 
 
 def _main(argv):
@@ -260,14 +255,23 @@ def _main(argv):
         threads = tuple(int(t) for t in args.threads.split(","))
     except ValueError:
         raise UserError(f"--threads expects numbers such as 1,2; got {args.threads!r}") from None
+    check_threads(threads)
+    check_positive(args.runs, "--runs")
+    if args.warmup < 0:
+        raise UserError(f"--warmup {args.warmup}: must be 0 or more")
     rows = profile_models(args.models, threads, args.runs, args.warmup, not args.no_memory, args.fp16)
     print(format_table(rows))
     print(f"XNNPACK on Intel AMX: {amx.amx_state()}")
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "profile.json").write_text(json.dumps([asdict(r) for r in rows], indent=2))
-    plot(rows, out / "profile.png")
-    print(f"wrote {out / 'profile.json'} and {out / 'profile.png'}; this process peaked at "
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "profile.json").write_text(json.dumps([asdict(r) for r in rows], indent=2))
+        plotted = plot(rows, out / "profile.png")
+    except OSError as error:
+        raise UserError(f"cannot write to {out} ({error.strerror}); choose another --out") from None
+    written = f"{out / 'profile.json'} and {out / 'profile.png'}" if plotted else \
+        f"{out / 'profile.json'} (no profile.png: pip install matplotlib)"
+    print(f"wrote {written}; this process peaked at "
           f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
     return 0
 

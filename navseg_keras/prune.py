@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navseg_keras.cli import UserError, run_main
+from navseg_keras.lite.cli import UserError, run_main
 
 
 def stage_table(rows):
@@ -30,8 +30,8 @@ def stage_table(rows):
 
 
 def _analyze(args):
-    from navseg_keras.io import load_keras_model
-    from navseg_keras.pruning import l1_statistics, plot_l1_distributions
+    from navseg_keras.model.io import load_keras_model
+    from navseg_keras.training.pruning import l1_statistics, plot_l1_distributions
 
     model = load_keras_model(args.model, compile=False)
     rows = l1_statistics(model)
@@ -52,9 +52,9 @@ def _analyze(args):
 
 
 def _apply(args):
-    from navseg_keras.complexity import complexity
-    from navseg_keras.io import load_keras_model
-    from navseg_keras.pruning import PruningError, apply_plan, make_plan
+    from navseg_keras.model.complexity import complexity
+    from navseg_keras.model.io import load_keras_model
+    from navseg_keras.training.pruning import PruningError, apply_plan, make_plan
 
     model = load_keras_model(args.model, compile=False)
     try:

@@ -6,13 +6,13 @@ Usage: ``python -m navseg_keras.summary [--input-size 512x256] [--json out.json]
 import argparse
 import json
 
-from navseg_keras.cli import parse_size, run_main
+from navseg_keras.lite.cli import parse_size, run_main
 
 
 def summary_rows(input_size=(256, 512)):
     """Complexity of the three compared models at ``(height, width)``."""
-    from navseg_keras.complexity import complexity
-    from navseg_keras.models import build_enet, build_navseg
+    from navseg_keras.model.builders import build_enet, build_navseg
+    from navseg_keras.model.complexity import complexity
 
     shape = (*input_size, 3)
     models = [build_navseg(shape, width=128), build_navseg(shape, width=64), build_enet(shape)]
@@ -31,8 +31,8 @@ VARIANTS = (
 
 def variant_rows(input_size=(256, 512)):
     """Complexity of navseg variants that explain the gap to the paper's parameter count."""
-    from navseg_keras.complexity import complexity
-    from navseg_keras.models import build_navseg
+    from navseg_keras.model.builders import build_navseg
+    from navseg_keras.model.complexity import complexity
 
     rows = []
     for label, kwargs in VARIANTS:

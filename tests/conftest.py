@@ -12,11 +12,34 @@ CAMVID = SHARED / "datasets" / "camvid"
 VIDEO = SHARED / "videos" / "solidWhiteRight.mp4"
 
 
+SHIPPED_INT8 = REPO / "saved_models" / "navseg_pruned_int8.tflite"
+
+
+def has_tensorflow():
+    import importlib.util
+
+    return importlib.util.find_spec("tensorflow") is not None
+
+
 @pytest.fixture(autouse=True)
 def _seed():
+    if not has_tensorflow():  # the base install (tests/lite): nothing of Keras to seed
+        return
     import keras
 
     keras.utils.set_random_seed(1234)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests under tests/lite/ run without TensorFlow: they carry the ``lite`` marker. In a base
+    install (no TensorFlow) only those can run; the others are skipped, saying why."""
+    skip = pytest.mark.skip(reason="needs TensorFlow: pip install 'navseg-keras[train]'")
+    tensorflow = has_tensorflow()
+    for item in items:
+        if "tests/lite/" in str(item.path).replace("\\", "/"):
+            item.add_marker(pytest.mark.lite)
+        elif not tensorflow:
+            item.add_marker(skip)
 
 
 def random_navseg64(size, seed=0, decoder="enet"):
@@ -25,7 +48,7 @@ def random_navseg64(size, seed=0, decoder="enet"):
     import keras
     import numpy as np
 
-    from navseg_keras.models import build_navseg
+    from navseg_keras.model.builders import build_navseg
 
     keras.utils.set_random_seed(seed)
     model = build_navseg((*size, 3), width=64, decoder=decoder)

@@ -5,7 +5,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from navseg_keras.data.synthetic import generate_scene
+from navseg_keras.lite.synthetic import generate_scene
 
 
 def write_png(path, array):

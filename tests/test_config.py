@@ -2,7 +2,13 @@
 
 import pytest
 
-from navseg_keras.config import ConfigError, load_config, parse_override, resolve_config_path, save_config
+from navseg_keras.training.config import (
+    ConfigError,
+    load_config,
+    parse_override,
+    resolve_config_path,
+    save_config,
+)
 
 
 def test_yaml_then_set_overrides(tmp_path):

@@ -6,10 +6,16 @@ import pytest
 from conftest import CAMVID, require
 from fixtures import camvid_dataset, cityscapes_dataset, folder_dataset, kitti_dataset, write_png
 
-from navseg_keras.data import labels as L
 from navseg_keras.data.pipeline import AugmentConfig, augment, eval_dataset, train_dataset
-from navseg_keras.data.sources import DatasetError, class_frequencies, find_split, read_labels, validate_split
-from navseg_keras.data.synthetic import generate_scene
+from navseg_keras.lite import labels as L
+from navseg_keras.lite.datasets import (
+    DatasetError,
+    class_frequencies,
+    find_split,
+    read_labels,
+    validate_split,
+)
+from navseg_keras.lite.synthetic import generate_scene
 
 
 def test_synthetic_scenes_are_deterministic_and_exact():

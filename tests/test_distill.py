@@ -6,13 +6,13 @@ The distilled pruning run itself is tested in test_pruning.py, with the pruning 
 import numpy as np
 import pytest
 
-from navseg_keras.cli import UserError
-from navseg_keras.config import ConfigError, load_config
-from navseg_keras.data.labels import VOID
-from navseg_keras.distill import DistillationLoss, load_teacher
-from navseg_keras.losses import MaskedSparseCrossEntropy
-from navseg_keras.metrics import SegmentationScore
-from navseg_keras.models import build_navseg
+from navseg_keras.lite.cli import UserError
+from navseg_keras.lite.labels import VOID
+from navseg_keras.model.builders import build_navseg
+from navseg_keras.training.config import ConfigError, load_config
+from navseg_keras.training.distill import DistillationLoss, load_teacher
+from navseg_keras.training.losses import MaskedSparseCrossEntropy
+from navseg_keras.training.metrics import SegmentationScore
 
 rng = np.random.default_rng(0)
 LABELS = rng.integers(0, 2, (2, 8, 16)).astype(np.float32)
@@ -77,8 +77,8 @@ def test_teacher_of_another_size_or_missing_is_refused(tmp_path):
 def test_run_folder_saved_before_the_distill_section_still_resumes(tmp_path):
     import yaml
 
-    from navseg_keras.config import save_config
-    from navseg_keras.train import _check_run_dir
+    from navseg_keras.training.run_dir import check_run_dir
+    from navseg_keras.training.config import save_config
 
     config = load_config(None, [f"train.run_dir={tmp_path}"])
     save_config(config, tmp_path / "config.yaml")
@@ -86,6 +86,6 @@ def test_run_folder_saved_before_the_distill_section_still_resumes(tmp_path):
     del old["distill"]  # as written by a version without distillation
     (tmp_path / "config.yaml").write_text(yaml.safe_dump(old))
     (tmp_path / "state.json").write_text('{"epoch": 1, "phase": "train", "best": 0.5}')
-    _check_run_dir(tmp_path, config)  # no "holds a run with another config"
+    check_run_dir(tmp_path, config)  # no "holds a run with another config"
     with pytest.raises(UserError, match="another config"):
-        _check_run_dir(tmp_path, load_config(None, [f"train.run_dir={tmp_path}", "distill.teacher=t.keras"]))
+        check_run_dir(tmp_path, load_config(None, [f"train.run_dir={tmp_path}", "distill.teacher=t.keras"]))

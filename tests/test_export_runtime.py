@@ -8,13 +8,13 @@ import pytest
 from ai_edge_litert.interpreter import Interpreter
 from conftest import REPO, random_navseg64
 
-from navseg_keras._backend import keras, tf
+from navseg_keras.backend import keras, tf
 from navseg_keras.export import ExportError, builtin_op_problems, convert, export_model
-from navseg_keras.export_rewrites import subpixel_transposed_convs
-from navseg_keras.layers import InitialBlock
-from navseg_keras.models import build_enet, build_navseg
-from navseg_keras.runtime import RuntimeModelError, SegmentationRuntime, delegation_report
-from navseg_keras.unpooling import MaxUnpooling2D
+from navseg_keras.export.rewrites import subpixel_transposed_convs
+from navseg_keras.lite.runtime import RuntimeModelError, SegmentationRuntime, delegation_report
+from navseg_keras.model.builders import build_enet, build_navseg
+from navseg_keras.model.layers import InitialBlock
+from navseg_keras.model.layers.unpooling import MaxUnpooling2D
 
 SIZE = (64, 128)
 
@@ -94,7 +94,7 @@ def test_int8_unpooling_keeps_one_position_per_window(tmp_path):
 
 
 def test_skip_decoder_exports_fully_delegated_and_int8_keeps_its_masks(tmp_path):
-    from navseg_keras.data.synthetic import generate_scene
+    from navseg_keras.lite.synthetic import generate_scene
 
     model = random_navseg64(SIZE, decoder="skip")
     images = np.stack([generate_scene(i, *SIZE)[0] for i in range(8)]).astype(np.float32) / 255.0
@@ -224,7 +224,7 @@ def test_delegation_report_counts_nodes(small_model, tmp_path):
 
 
 def test_runtime_imports_without_tensorflow():
-    code = ("import sys, navseg_keras.runtime, navseg_keras.viz; "
+    code = ("import sys, navseg_keras.lite.runtime, navseg_keras.lite.overlay; "
             "bad = [m for m in ('tensorflow', 'keras') if m in sys.modules]; "
             "print(bad); sys.exit(1 if bad else 0)")
     result = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True)

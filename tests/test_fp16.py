@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 from conftest import REPO, random_navseg64
 
-from navseg_keras.cli import UserError
-from navseg_keras.data.synthetic import generate_scene
 from navseg_keras.evaluate import evaluate_path
 from navseg_keras.export import convert
-from navseg_keras.io import load_keras_model
+from navseg_keras.lite.cli import UserError
+from navseg_keras.lite.runtime import RuntimeModelError, SegmentationRuntime, delegation_report
+from navseg_keras.lite.synthetic import generate_scene
+from navseg_keras.model.io import load_keras_model
 from navseg_keras.profile import profile_models
-from navseg_keras.runtime import RuntimeModelError, SegmentationRuntime, delegation_report
-from navseg_keras.stream import StreamError, load_predictor
+from navseg_keras.predictors import load_predictor
 
 SIZE = (64, 128)
 
@@ -39,7 +39,7 @@ def test_fp16_export_is_delegated_and_agrees_in_fp16_arithmetic(tmp_path):
     for fp16 in (False, True):
         runtime = SegmentationRuntime(path, num_threads=1, fp16=fp16)
         assert runtime.fp16 == fp16
-        agreement[fp16] = np.mean(runtime.predict_labels_float(scenes) == keras_labels)
+        agreement[fp16] = np.mean(np.stack([runtime.logits(s[None])[0].argmax(-1) for s in scenes]) == keras_labels)
     assert agreement[False] >= 0.999 and agreement[True] >= 0.998, agreement
 
 
@@ -47,7 +47,7 @@ def test_fp16_runtime_stays_free_of_tensorflow(model_and_scenes, tmp_path):
     model, scenes = model_and_scenes
     path = tmp_path / "m.tflite"
     path.write_bytes(convert(model, "fp16"))
-    code = ("import sys, numpy as np; from navseg_keras.runtime import SegmentationRuntime\n"
+    code = ("import sys, numpy as np; from navseg_keras.lite.runtime import SegmentationRuntime\n"
             f"r = SegmentationRuntime({str(path)!r}, fp16=True)\n"
             "mask = r.predict(np.zeros((50, 70, 3), np.uint8)).mask\n"
             "assert mask.shape == (50, 70), mask.shape\n"
@@ -79,5 +79,5 @@ def test_fp16_is_refused_for_keras_models(tmp_path):
     path = tmp_path / "m.keras"
     with pytest.raises(UserError, match="--fp16 runs a .tflite file"):
         evaluate_path(path, "synthetic", "val", fp16=True)
-    with pytest.raises(StreamError, match="--fp16 runs a .tflite file"):
+    with pytest.raises(UserError, match="--fp16 runs a .tflite file"):
         load_predictor(path, fp16=True)

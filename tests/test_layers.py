@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from navseg_keras._backend import keras, tf
-from navseg_keras.layers import (
+from navseg_keras.backend import keras, tf
+from navseg_keras.model.layers import (
     ENetBottleneck,
     FactorizedBlock,
     InitialBlock,
@@ -12,7 +12,7 @@ from navseg_keras.layers import (
     UpsampleBlock,
     conv_macs,
 )
-from navseg_keras.unpooling import MaxUnpooling2D, first_max_mask, unpool_in_phase_space
+from navseg_keras.model.layers.unpooling import MaxUnpooling2D, first_max_mask, unpool_in_phase_space
 
 
 def argmax_unpool_reference(updates, pool_input):

@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from navseg_keras.losses import MaskedSparseCrossEntropy, enet_class_weights
-from navseg_keras.metrics import SCORES, SegmentationScore, confusion_matrix, scores
+from navseg_keras.training.losses import MaskedSparseCrossEntropy, enet_class_weights
+from navseg_keras.lite.scores import SCORES, confusion_matrix, scores
+from navseg_keras.training.metrics import SegmentationScore
 
 
 def _random_case(seed, shape=(3, 16, 24)):

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from conftest import REPO
 
-from navseg_keras._backend import keras
-from navseg_keras.complexity import complexity
-from navseg_keras.models import build_enet, build_navseg
-from navseg_keras.runtime import SegmentationRuntime
+from navseg_keras.backend import keras
+from navseg_keras.lite.runtime import SegmentationRuntime
+from navseg_keras.model.builders import build_enet, build_navseg
+from navseg_keras.model.complexity import complexity
 
 # (layer name, output shape) for every row of the paper's Table 1 at 512x256 (H x W x C here).
 TABLE1 = [

@@ -4,9 +4,9 @@ import json
 
 import pytest
 
-from navseg_keras.complexity import complexity
 from navseg_keras.export import convert
-from navseg_keras.models import build_enet, build_navseg
+from navseg_keras.model.builders import build_enet, build_navseg
+from navseg_keras.model.complexity import complexity
 from navseg_keras.profile import format_table, main, profile_models, tflite_params_and_macs
 
 

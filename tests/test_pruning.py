@@ -8,9 +8,16 @@ import numpy as np
 import pytest
 from conftest import REPO
 
-from navseg_keras.complexity import complexity
-from navseg_keras.models import build_navseg
-from navseg_keras.pruning import PruningError, apply_plan, filter_l1, l1_statistics, make_plan, zero_removed
+from navseg_keras.model.builders import build_navseg
+from navseg_keras.model.complexity import complexity
+from navseg_keras.training.pruning import (
+    PruningError,
+    apply_plan,
+    filter_l1,
+    l1_statistics,
+    make_plan,
+    zero_removed,
+)
 
 SHAPE = (64, 128, 3)
 
@@ -76,7 +83,7 @@ def test_l1_plan_keeps_the_strongest_stream_channels():
 
 
 def test_pruned_model_saves_and_exports(tmp_path):
-    from navseg_keras._backend import keras
+    from navseg_keras.backend import keras
     from navseg_keras.export import convert
 
     model = _randomized(build_navseg(SHAPE, width=128))
@@ -108,9 +115,9 @@ def test_l1_statistics_cover_every_stage():
 
 def test_training_run_prunes_and_fine_tunes_distilling_the_model_before_pruning(tmp_path, capsys):
     """One run covers pruning inside training, distillation in fine-tuning, and resuming it."""
-    from navseg_keras.distill import DistillationLoss
-    from navseg_keras.io import load_keras_model
     from navseg_keras.train import main
+    from navseg_keras.training.distill import DistillationLoss
+    from navseg_keras.training.run_dir import load_checkpoint
 
     run = tmp_path / "run"
     sets = ["model.width=128", "data.input_size=128x64", "data.synthetic_train=8", "data.synthetic_val=4",
@@ -126,11 +133,11 @@ def test_training_run_prunes_and_fine_tunes_distilling_the_model_before_pruning(
     assert "after_finetune" in report
     metrics = json.loads((run / "metrics.json").read_text())
     assert metrics["complexity"]["total_params"] == report["after_pruning"]["complexity"]["total_params"]
-    assert isinstance(load_keras_model(run / "last.keras").loss, DistillationLoss)
+    assert isinstance(load_checkpoint(run / "last.keras").loss, DistillationLoss)
     assert json.loads((run / "state.json").read_text())["phase"] == "finetune"
     # A fresh process (evaluate, export, a resumed run) loads the distilled checkpoint too.
-    probe = ("from navseg_keras.io import load_keras_model; import sys; "
-             "print(type(load_keras_model(sys.argv[1]).loss).__name__)")
+    probe = ("from navseg_keras.training.run_dir import load_checkpoint; import sys; "
+             "print(type(load_checkpoint(sys.argv[1]).loss).__name__)")
     loaded = subprocess.run([sys.executable, "-c", probe, str(run / "last.keras")], capture_output=True, text=True,
                             cwd=REPO)
     assert loaded.stdout.strip().splitlines()[-1:] == ["DistillationLoss"], loaded.stderr[-2000:]

@@ -7,20 +7,16 @@ import numpy as np
 import pytest
 from conftest import VIDEO, require
 
-from navseg_keras.stream import (
-    StreamError,
-    flicker,
-    freespace_boundary,
-    load_predictor,
-    open_source,
-    run_stream,
-)
+from navseg_keras.lite.cli import UserError
+from navseg_keras.lite.freespace import flicker, freespace_boundary
+from navseg_keras.lite.stream import StreamError, open_source, run_stream
+from navseg_keras.predictors import load_predictor
 
 
 @pytest.fixture(scope="module")
 def tflite_model(tmp_path_factory):
     from navseg_keras.export import convert
-    from navseg_keras.models import build_navseg
+    from navseg_keras.model.builders import build_navseg
 
     path = tmp_path_factory.mktemp("model") / "tiny.tflite"
     path.write_bytes(convert(build_navseg((64, 128, 3), width=64), "fp32"))
@@ -38,7 +34,7 @@ def test_freespace_boundary_on_known_masks():
 
 
 def test_freespace_boundary_on_synthetic_scene():
-    from navseg_keras.data.synthetic import generate_scene
+    from navseg_keras.lite.synthetic import generate_scene
 
     _, mask = generate_scene(4, 64, 128)
     boundary = freespace_boundary(mask)
@@ -62,24 +58,34 @@ def test_bad_frames_are_counted_and_outputs_written(tflite_model, tmp_path):
     frames[2] = None
     frames[5] = np.zeros((0, 10, 3), np.uint8)
     frames[6] = np.zeros((72, 128), np.uint8)
-    summary = run_stream(load_predictor(tflite_model), frames, output=tmp_path / "out.mp4",
+    summary = run_stream(load_predictor(tflite_model), frames, output=tmp_path / "out.mkv",
                          masks_dir=tmp_path / "masks", freespace=tmp_path / "fs.jsonl")
     assert summary["frames_read"] == 8 and summary["bad_frames_skipped"] == 3
-    assert summary["frames_processed"] == 5 and summary["write_errors"] == 0
+    assert summary["frames_processed"] == 5 and summary["frames_written"] == 5
+    assert [name.split(":")[0] for name in summary["bad_frames"]] == ["frame 2", "frame 5", "frame 6"]
     lines = [json.loads(line) for line in (tmp_path / "fs.jsonl").read_text().splitlines()]
     assert [line["frame"] for line in lines] == [0, 1, 3, 4, 7]
     assert len(lines[0]["boundary"]) == 128
     assert len(list((tmp_path / "masks").glob("*.png"))) == 5
-    capture = cv2.VideoCapture(str(tmp_path / "out.mp4"))
+    capture = cv2.VideoCapture(str(tmp_path / "out.mkv"))
     assert int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) == 5
 
 
-def test_writer_failure_keeps_the_other_outputs(tflite_model, tmp_path):
-    frames = [np.full((64, 128, 3), 100, np.uint8)] * 4
-    summary = run_stream(load_predictor(tflite_model), frames, output=tmp_path / "missing_dir" / "out.mp4",
-                         freespace=tmp_path / "fs.jsonl")
-    assert summary["write_errors"] == 4 and summary["frames_processed"] == 4
-    assert len((tmp_path / "fs.jsonl").read_text().splitlines()) == 4
+def test_writer_failure_stops_the_stream_and_keeps_what_was_written(tflite_model, tmp_path):
+    frames = [np.full((64, 128, 3), 100, np.uint8)] * 6
+    masks = tmp_path / "masks"
+
+    def remove_masks_folder(index, *_):
+        if index == 2:  # as if the disk were unmounted mid-stream
+            for path in masks.iterdir():
+                path.unlink()
+            masks.rmdir()
+
+    with pytest.raises(StreamError, match="writing frame .* failed.*frames before it are kept") as raised:
+        run_stream(load_predictor(tflite_model), frames, masks_dir=masks, freespace=tmp_path / "fs.jsonl",
+                   on_frame=remove_masks_folder, queue_size=1)
+    assert raised.value.summary["frames_written"] >= 1
+    assert len((tmp_path / "fs.jsonl").read_text().splitlines()) >= raised.value.summary["frames_written"]
 
 
 def test_image_folder_with_a_corrupt_file(tflite_model, tmp_path):
@@ -96,7 +102,7 @@ def test_missing_sources_and_models_give_clear_errors(tflite_model, tmp_path):
     (tmp_path / "fake.mp4").write_bytes(b"not a video")
     with pytest.raises(StreamError, match="cannot open"):
         open_source(str(tmp_path / "fake.mp4"))
-    with pytest.raises(StreamError, match="not a TFLite model"):
+    with pytest.raises(UserError, match="not a TFLite model"):
         load_predictor(_fake_tflite(tmp_path))
     with pytest.raises(StreamError, match="smooth"):
         run_stream(load_predictor(tflite_model), [], smooth=1.5)
@@ -145,7 +151,7 @@ def test_soak_1000_frames_with_bad_frames_memory_stable(tflite_model):
 
 def test_shared_video_end_to_end(tflite_model, tmp_path):
     video = require(VIDEO)
-    summary = run_stream(load_predictor(tflite_model), str(video), output=tmp_path / "o.mp4", max_frames=40)
+    summary = run_stream(load_predictor(tflite_model), str(video), output=tmp_path / "o.mkv", max_frames=40)
     assert summary["frames_processed"] == 40 and summary["bad_frames_skipped"] == 0
     assert summary["end_to_end_fps"] > 0 and summary["stages"]["inference"]["mean_ms"] > 0
 

@@ -39,9 +39,9 @@ def test_training_writes_the_run_folder(tmp_path, capsys):
     assert main(_args(run, tmp_path / "cache", "train.epochs=3")) == 0
     assert _csv_epochs(run / "log.csv") == [0, 1, 2]
     assert "learning-rate schedule stretched from 8 to 12 steps" in capsys.readouterr().out
-    from navseg_keras.io import load_keras_model
+    from navseg_keras.training.run_dir import load_checkpoint
 
-    saved = load_keras_model(run / "last.keras").optimizer.get_config()["learning_rate"]
+    saved = load_checkpoint(run / "last.keras").optimizer.get_config()["learning_rate"]
     assert saved["config"]["decay_steps"] == 12
 
 
@@ -68,8 +68,8 @@ def test_resume_after_sigkill(tmp_path):
 
 
 def test_transfer_learning_reports_mismatches(tmp_path):
-    from navseg_keras.models import build_navseg
-    from navseg_keras.train import transfer_weights
+    from navseg_keras.model.builders import build_navseg
+    from navseg_keras.training.transfer import transfer_weights
 
     source = build_navseg((64, 128, 3), width=64, num_classes=3)
     source.save(tmp_path / "source.keras")
@@ -82,8 +82,8 @@ def test_transfer_learning_reports_mismatches(tmp_path):
 
 
 def test_nan_epoch_keeps_the_last_good_checkpoint(tmp_path):
-    from navseg_keras.models import build_navseg
-    from navseg_keras.train import make_run_state_callback
+    from navseg_keras.model.builders import build_navseg
+    from navseg_keras.training.run_dir import make_run_state_callback
 
     model = build_navseg((64, 128, 3), width=64)
     callback = make_run_state_callback(tmp_path, "train", None)

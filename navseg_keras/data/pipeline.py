@@ -9,8 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from navseg_keras._backend import tf
-from navseg_keras.data.labels import VOID
+from navseg_keras.backend import tf
+from navseg_keras.lite.labels import VOID
 
 AUTOTUNE = tf.data.AUTOTUNE
 

@@ -74,9 +74,9 @@ def test_nan_loss_stops_training_with_a_clear_message(tmp_path, capsys):
 
 
 def test_unsafe_keras_file_is_refused(tmp_path):
-    from navseg_keras._backend import keras
-    from navseg_keras.cli import UserError
-    from navseg_keras.io import load_keras_model
+    from navseg_keras.backend import keras
+    from navseg_keras.lite.cli import UserError
+    from navseg_keras.model.io import load_keras_model
 
     inputs = keras.Input((4, 4, 3))
     model = keras.Model(inputs, keras.layers.Lambda(lambda x: x * 2)(inputs))
@@ -86,10 +86,10 @@ def test_unsafe_keras_file_is_refused(tmp_path):
 
 
 def test_truncated_files_are_named(tmp_path):
-    from navseg_keras.cli import UserError
-    from navseg_keras.io import load_keras_model
-    from navseg_keras.models import build_navseg
-    from navseg_keras.runtime import RuntimeModelError, SegmentationRuntime
+    from navseg_keras.lite.cli import UserError
+    from navseg_keras.lite.runtime import RuntimeModelError, SegmentationRuntime
+    from navseg_keras.model.builders import build_navseg
+    from navseg_keras.model.io import load_keras_model
 
     build_navseg((64, 128, 3), width=64).save(tmp_path / "m.keras")
     data = (tmp_path / "m.keras").read_bytes()
@@ -103,8 +103,9 @@ def test_truncated_files_are_named(tmp_path):
 
 def test_corrupt_video_frames_are_counted(tmp_path):
     from navseg_keras.export import convert
-    from navseg_keras.models import build_navseg
-    from navseg_keras.stream import load_predictor, run_stream
+    from navseg_keras.model.builders import build_navseg
+    from navseg_keras.lite.stream import run_stream
+    from navseg_keras.predictors import load_predictor
 
     path = tmp_path / "m.tflite"
     path.write_bytes(convert(build_navseg((64, 128, 3), width=64), "fp32"))

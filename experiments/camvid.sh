@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# The CamVid comparison of docs/results.md, end to end: ENet, navseg-128 and navseg pruned to 64
+# by L1 and fine-tuned with ENet as its distillation teacher, the same data, size, seed and epoch
+# budget for each; fp32 and int8 exports calibrated on CamVid train; Table 2 on CamVid val;
+# Table 3 on LiteRT; the report. It also trains the pruned model once more with the lighter skip
+# decoder (model.decoder=skip, not the paper's) for its model card and docs/skip_decoder.md; the
+# report's tables keep to the paper's three.
+#   CAMVID=../shared/datasets/camvid SIZE=240x176 EPOCHS=30 PRUNE_AT=10 bash experiments/camvid.sh
+# Interrupted? Run it again: every training run resumes from its last finished epoch. A larger
+# EPOCHS extends finished runs (set EXTENDED_FROM to the earlier EPOCHS so the report says so).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+CAMVID=${CAMVID:-../shared/datasets/camvid}
+SIZE=${SIZE:-240x176}
+EPOCHS=${EPOCHS:-30}
+PRUNE_AT=${PRUNE_AT:-10}
+PY=${PY:-.venv/bin/python}
+OUT=${OUT:-runs/camvid_$SIZE}
+REPORT=${REPORT:-docs/results.md}  # another size: REPORT=docs/results_512x256.md IMG_PREFIX=camvid_512x256 CARDS=0
+IMG_PREFIX=${IMG_PREFIX:-camvid}
+CARDS=${CARDS:-1}  # 1: copy the models and their cards into saved_models/
+EXTENDED_FROM=${EXTENDED_FROM:-}  # the EPOCHS of an earlier call these runs were extended from (for the report)
+common=(--set "data.dataset=camvid:$CAMVID" --set "data.input_size=$SIZE" --set "train.epochs=$EPOCHS"
+        --set train.seed=0)
+
+# ENet first: the pruned model learns from it as well as from the labels (navseg_keras.training.distill).
+$PY -m navseg_keras.train --config camvid_enet "${common[@]}" --set "train.run_dir=$OUT/enet"
+$PY -m navseg_keras.train --config camvid_navseg "${common[@]}" --set "train.run_dir=$OUT/navseg128"
+$PY -m navseg_keras.train --config camvid_navseg_prune "${common[@]}" --set "prune.epoch=$PRUNE_AT" \
+    --set "distill.teacher=$OUT/enet/best.keras" --set "train.run_dir=$OUT/navseg_pruned"
+$PY -m navseg_keras.train --config camvid_navseg_prune "${common[@]}" --set "prune.epoch=$PRUNE_AT" \
+    --set model.decoder=skip --set "distill.teacher=$OUT/enet/best.keras" --set "train.run_dir=$OUT/navseg_skip_pruned"
+
+for run in navseg128 navseg_pruned navseg_skip_pruned enet; do
+  $PY -m navseg_keras.export --model "$OUT/$run/best.keras" --out "$OUT/$run/tflite" --quant fp32,int8 \
+      --calib-data "camvid:$CAMVID" --calib-n 200 --verify-data "camvid:$CAMVID" --verify-split val --verify-n 101
+  for model in "$OUT/$run/best.keras" "$OUT/$run/tflite/best_int8.tflite"; do
+    $PY -m navseg_keras.evaluate --model "$model" --data "camvid:$CAMVID" --split val \
+        --out "$OUT/$run/eval_$(basename "$model" | tr . _)"
+  done
+done
+$PY -m navseg_keras.prune analyze --model "$OUT/navseg_pruned/before_prune.keras" --out "$OUT/navseg_pruned"
+$PY -m navseg_keras.profile --models "$OUT/enet/tflite/best_fp32.tflite" "$OUT/enet/tflite/best_int8.tflite" \
+    "$OUT/navseg128/tflite/best_fp32.tflite" "$OUT/navseg128/tflite/best_int8.tflite" \
+    "$OUT/navseg_pruned/tflite/best_fp32.tflite" "$OUT/navseg_pruned/tflite/best_int8.tflite" \
+    --threads 1,2 --runs 100 --out "$OUT/profile"
+# XNNPACK's int8 AMX kernels are slow on narrow layers; on an AMX CPU profile once more without them
+# (another process: XNNPACK picks its kernels once per process).
+if $PY -c "from navseg_keras.lite.amx import has_amx; raise SystemExit(0 if has_amx() else 1)"; then
+  $PY -m navseg_keras.profile --no-amx --models "$OUT/enet/tflite/best_fp32.tflite" \
+      "$OUT/navseg128/tflite/best_int8.tflite" "$OUT/navseg_pruned/tflite/best_int8.tflite" \
+      --threads 1,2 --runs 100 --out "$OUT/profile_no_amx"
+fi
+command="CAMVID=$CAMVID SIZE=$SIZE EPOCHS=$EPOCHS PRUNE_AT=$PRUNE_AT bash experiments/camvid.sh"
+if [ "$REPORT" != docs/results.md ]; then command="REPORT=$REPORT IMG_PREFIX=$IMG_PREFIX CARDS=$CARDS $command"; fi
+if [ -n "$EXTENDED_FROM" ]; then command="EXTENDED_FROM=$EXTENDED_FROM $command"; fi
+if [ "$OUT" != "runs/camvid_$SIZE" ]; then command="OUT=$OUT $command"; fi  # another run folder is part of it
+$PY experiments/camvid_report.py --runs "$OUT" --command "$command" --out "$REPORT" --img-prefix "$IMG_PREFIX" \
+    --extended-from "${EXTENDED_FROM:-0}"
+if [ "$CARDS" = 1 ]; then $PY experiments/model_cards.py --runs "$OUT" --command "$command"; fi

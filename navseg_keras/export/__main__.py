@@ -1,0 +1,56 @@
+"""Export a ``.keras`` model to TFLite (fp32, fp16, dynamic-range, full int8), verified.
+
+``python -m navseg_keras.export --model M.keras --out DIR --quant fp32,fp16,int8
+[--calib-data camvid:PATH --calib-n 200] [--verify-data camvid:PATH --verify-split val]
+[--io-type uint8|int8|float] [--format tflite,onnx]`` writes one ``.tflite`` per quantization
+and ``export_report.json`` and ``.md`` beside them: builtin-op check, XNNPACK delegation, and
+the agreement of every file with the Keras model on validation images (argmax pixel agreement,
+ground IoU of each). int8 needs ``--calib-data``: frames like those the model was trained on.
+"""
+
+import argparse
+
+from navseg_keras.export.convert import IO_TYPES, QUANTIZATIONS, ExportError
+from navseg_keras.export.exporter import export_model, format_markdown
+from navseg_keras.lite.cli import check_positive, run_main
+
+
+def _main(argv):
+    parser = argparse.ArgumentParser(prog="python -m navseg_keras.export", description=__doc__.splitlines()[0])
+    parser.add_argument("--model", required=True, help=".keras model")
+    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--quant", default="fp32,int8", help=f"comma-separated: {', '.join(QUANTIZATIONS)}")
+    parser.add_argument("--calib-data", help="dataset spec for int8 calibration (its train split), e.g. camvid:PATH; "
+                                             "required for int8, no default")
+    parser.add_argument("--calib-n", type=int, default=200)
+    parser.add_argument("--verify-data", help="dataset spec for verification (default: the calibration data, "
+                                              "else the synthetic scenes)")
+    parser.add_argument("--verify-split", default="val")
+    parser.add_argument("--verify-n", type=int, default=50)
+    parser.add_argument("--io-type", default="int8", choices=IO_TYPES,
+                        help="int8 model input/output type (int8: XNNPACK takes the whole graph and the runtime "
+                             "feeds uint8 frames by flipping the top bit; uint8 adds two undelegated QUANTIZE ops)")
+    parser.add_argument("--format", default="tflite", help="comma-separated: tflite, onnx (ONNX for TensorRT)")
+    args = parser.parse_args(argv)
+    formats = tuple(f.strip() for f in args.format.split(","))
+    for f in formats:
+        if f not in ("tflite", "onnx"):
+            raise ExportError(f"--format {f}: unknown; use tflite and/or onnx")
+    for option, value in (("--calib-n", args.calib_n), ("--verify-n", args.verify_n)):
+        check_positive(value, option)
+    quants = [q.strip() for q in args.quant.split(",") if q.strip()]
+    for q in quants:
+        if q not in QUANTIZATIONS:
+            raise ExportError(f"--quant {q}: unknown; use {', '.join(QUANTIZATIONS)}")
+    report = export_model(args.model, args.out, quants, args.calib_data, args.calib_n, args.verify_data,
+                          args.verify_split, args.verify_n, args.io_type, formats)
+    print(format_markdown(report))
+    return 0
+
+
+def main(argv=None) -> int:
+    return run_main(_main, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

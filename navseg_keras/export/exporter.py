@@ -1,0 +1,87 @@
+"""Exporting a ``.keras`` file to every asked format, each verified, with a report beside them."""
+
+import json
+from pathlib import Path
+
+from navseg_keras.export.convert import ExportError, convert
+from navseg_keras.export.onnx import export_onnx, verify_onnx
+from navseg_keras.export.verify import load_images, verify
+
+
+def export_model(model_path, out_dir, quants=("fp32", "int8"), calib_spec=None, calib_n=200,
+                 verify_spec=None, verify_split="val", verify_n=50, io_type="int8", formats=("tflite",)):
+    """Exports and verifies every quantization; returns the report dict.
+
+    int8 needs ``calib_spec``, a dataset like the model's training data (the calibration sets the
+    int8 ranges: frames of another kind give a model that is wrong on the real ones). Verification
+    uses ``verify_spec``, else the calibration data, else the synthetic scenes.
+    """
+    from navseg_keras.lite.runtime import delegation_report
+    from navseg_keras.model.io import load_keras_model
+
+    if "int8" in quants and not calib_spec:
+        raise ExportError("int8 export needs --calib-data: frames like those the model was trained on, e.g. "
+                          "camvid:PATH (--calib-data synthetic for a model trained on the built-in scenes)")
+    model = load_keras_model(model_path, compile=False)
+    size = tuple(model.input_shape[1:3])
+    out_dir = Path(out_dir)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / ".write_test").write_bytes(b"")
+        (out_dir / ".write_test").unlink()
+    except OSError as error:
+        raise ExportError(f"--out {out_dir}: cannot write there ({error.strerror}); choose a writable folder") from None
+    calib = None
+    if "int8" in quants:
+        calib, _ = load_images(calib_spec, "train", size, calib_n)
+    verify_spec = verify_spec or calib_spec or "synthetic"
+    verify_images, verify_labels = load_images(verify_spec, verify_split, size, verify_n)
+    report = {"model": str(model_path), "input_size": f"{size[1]}x{size[0]}", "calibration":
+              {"data": calib_spec, "images": 0 if calib is None else int(len(calib))},
+              "verification": {"data": verify_spec, "split": verify_split}, "files": {}}
+    if "onnx" in formats:
+        path = export_onnx(model, out_dir / f"{Path(model_path).stem}.onnx")
+        entry = {"path": str(path), "size_kb": round(path.stat().st_size / 1024, 1)}
+        entry.update(verify_onnx(path, model, verify_images, verify_labels))
+        report["onnx"] = entry
+        print(f"    onnx: {path} {entry['size_kb']} KiB, agreement {entry['pixel_agreement']:.5f}")
+    for quant in (quants if "tflite" in formats else ()):
+        data = convert(model, quant, calib, io_type)
+        path = out_dir / f"{Path(model_path).stem}_{quant}.tflite"
+        path.write_bytes(data)
+        entry = {"path": str(path), "size_kb": round(len(data) / 1024, 1), "builtin_ops_only": True,
+                 "xnnpack": delegation_report(path)}
+        entry.update(verify(path, model, verify_images, verify_labels))
+        report["files"][quant] = entry
+        print(f"{quant:>8}: {path} {entry['size_kb']} KiB, agreement {entry['pixel_agreement']:.5f}, "
+              f"XNNPACK takes {entry['xnnpack']['delegated']}/{entry['xnnpack']['nodes']} nodes")
+        if quant == "fp16":  # what it was made for: fp16 arithmetic on the target
+            entry["fp16_run"] = verify(path, model, verify_images, verify_labels, fp16=True)
+            print(f"{'':>8}  run with fp16 arithmetic: agreement {entry['fp16_run']['pixel_agreement']:.5f}")
+    (out_dir / "export_report.json").write_text(json.dumps(report, indent=2))
+    (out_dir / "export_report.md").write_text(format_markdown(report))
+    return report
+
+
+def format_markdown(report):
+    lines = [f"# Export of {report['model']}", "",
+             f"Input {report['input_size']}; calibration: {report['calibration']['images']} images of "
+             f"`{report['calibration']['data']}`; verification: `{report['verification']['data']}` "
+             f"split {report['verification']['split']}.", "",
+             "| quant | size KiB | pixel agreement | ground IoU keras | ground IoU tflite | XNNPACK nodes | not delegated |",
+             "|---|---|---|---|---|---|---|"]
+    for quant, e in report["files"].items():
+        x = e["xnnpack"]
+        iou_k = "n/a" if e["ground_iou_keras"] is None else f"{e['ground_iou_keras']:.4f}"
+        iou_t = "n/a" if e["ground_iou_tflite"] is None else f"{e['ground_iou_tflite']:.4f}"
+        lines.append(f"| {quant} | {e['size_kb']} | {e['pixel_agreement']:.5f} | {iou_k} | {iou_t} | "
+                     f"{x['delegated']}/{x['nodes']} | {', '.join(x['not_delegated_ops']) or 'none'} |")
+        if "fp16_run" in e:
+            r = e["fp16_run"]
+            iou_r = "n/a" if r["ground_iou_tflite"] is None else f"{r['ground_iou_tflite']:.4f}"
+            lines.append(f"| {quant}, run with fp16 arithmetic | | {r['pixel_agreement']:.5f} | {iou_k} | {iou_r} | | |")
+    if "onnx" in report:
+        e = report["onnx"]
+        lines += ["", f"ONNX (onnxruntime): {e['size_kb']} KiB, pixel agreement {e['pixel_agreement']:.5f}, "
+                  f"ground IoU keras {e['ground_iou_keras']:.4f}, onnx {e['ground_iou_onnx']:.4f}."]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,71 @@
+"""Helpers shared by the command-line entry points: one-line errors, size parsing, option checks, --no-amx."""
+
+import os
+import sys
+
+
+class UserError(Exception):
+    """A mistake in the user's input: shown as one line, without a traceback."""
+
+
+def parse_size(text, option="--input-size"):
+    """Parses ``WIDTHxHEIGHT`` (e.g. ``512x256``) into ``(height, width)``."""
+    if not isinstance(text, str):
+        # YAML reads 0x40 as the hexadecimal number 64, and 512x256 stays a string.
+        raise UserError(f"{option} expects WIDTHxHEIGHT such as 512x256; got the number {text!r} "
+                        "(YAML reads 0x.. as hexadecimal: quote the value, e.g. '512x256')")
+    try:
+        width, height = (int(part) for part in text.lower().split("x"))
+    except ValueError:
+        raise UserError(f"{option} expects WIDTHxHEIGHT such as 512x256; got {text!r}") from None
+    if width <= 0 or height <= 0 or width % 8 or height % 8:
+        raise UserError(f"{option} {text}: width and height must be positive multiples of 8")
+    return height, width
+
+
+def add_no_amx_flag(parser):
+    parser.add_argument("--no-amx", action="store_true",
+                        help="keep XNNPACK off Intel AMX: faster int8 for these narrow models (navseg_keras.lite.amx)")
+
+
+def apply_no_amx_flag(args):
+    """Acts on ``--no-amx`` before any model is loaded; children inherit it through the environment."""
+    if not args.no_amx:
+        return
+    from navseg_keras.lite import amx
+
+    os.environ[amx.ENV_VAR] = "1"
+    try:
+        amx.deny_amx()
+    except amx.AmxError as error:
+        raise UserError(str(error)) from None
+
+
+def run_main(body, argv):
+    """Runs ``body(argv)``, turning :class:`UserError` and Ctrl-C into a message and exit code."""
+    try:
+        return body(argv)
+    except UserError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+def add_threads_flag(parser, default=2):
+    parser.add_argument("--threads", type=int, default=default, help="CPU threads for the model (LiteRT/XNNPACK)")
+
+
+def check_threads(threads, option="--threads"):
+    """Refuses thread counts below 1 (LiteRT would treat them as 'choose for me')."""
+    for count in (threads if isinstance(threads, (tuple, list)) else (threads,)):
+        if count < 1:
+            raise UserError(f"{option} {count}: give at least 1 thread")
+
+
+def check_positive(value, option):
+    """Refuses counts below 1 for an option such as --runs, naming it."""
+    if value < 1:
+        raise UserError(f"{option} {value}: must be at least 1")
+    return value

@@ -1,0 +1,52 @@
+"""The paper's Table 2 for any predictor on a dataset split, TensorFlow-free.
+
+Each image is read as the camera would give it (uint8 RGB, OpenCV), run through the predictor's
+one preprocessing, and scored at its label's own resolution (the ground probability resized to
+the label, then thresholded), as MMSegmentation and the CamVid literature score. With
+``resolution="input"`` the labels are instead resized (nearest) to the model's input size.
+"""
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from navseg_keras.lite.datasets import read_labels
+from navseg_keras.lite.predictor import resize_to
+from navseg_keras.lite.scores import confusion_matrix, ground_iou, summarize
+
+RESOLUTIONS = {"label": "each label's own resolution", "input": "the model's input size"}
+
+
+def read_rgb(path):
+    """An image file as uint8 RGB (validated splits hold only readable 3-channel images)."""
+    return cv2.cvtColor(cv2.imread(str(path), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+
+
+def evaluate_predictor(predictor, split, resolution="label", overlays_dir=None, transform=None):
+    """Table 2 scores of ``predictor`` on a validated split; returns the report dict.
+
+    ``transform(image_rgb, labels, index)`` may return a changed ``(image, labels)`` pair before
+    prediction (the robustness benchmark corrupts frames through it).
+    """
+    if resolution not in RESOLUTIONS:
+        raise ValueError(f"resolution must be one of {', '.join(RESOLUTIONS)}, got {resolution!r}")
+    cm, per_image = np.zeros((2, 2), np.int64), []
+    for index, (image_path, mask_path) in enumerate(split.pairs):
+        image, labels = read_rgb(image_path), read_labels(mask_path, split)
+        if transform is not None:
+            image, labels = transform(image, labels, index)
+        if resolution == "input":
+            labels = resize_to(labels, predictor.input_size, cv2.INTER_NEAREST)
+        predicted = predictor.predict(image, output_size=labels.shape).mask
+        image_cm = confusion_matrix(labels, predicted)
+        cm += image_cm
+        per_image.append(ground_iou(image_cm))
+        if overlays_dir is not None:
+            from navseg_keras.lite.overlay import save_overlay
+
+            shown = resize_to(image, labels.shape)
+            save_overlay(Path(overlays_dir) / f"{index:05d}.png", shown, predicted, labels)
+    report = summarize(cm, per_image)
+    report["resolution"] = RESOLUTIONS[resolution]
+    return report

@@ -1,0 +1,249 @@
+"""Run an exported ``.tflite`` model with LiteRT, numpy and OpenCV only (no TensorFlow).
+
+This is the embedded path: it starts in a fraction of a second and needs only the
+``ai-edge-litert`` wheel. Importing this module never imports TensorFlow or Keras.
+
+Example:
+    >>> runtime = SegmentationRuntime("navseg_int8.tflite", num_threads=2)
+    >>> result = runtime.predict(frame_rgb)          # any size, uint8 RGB
+    >>> result.mask.shape == frame_rgb.shape[:2]     # 1 = ground, at the frame's size
+    True
+"""
+
+from pathlib import Path
+
+import numpy as np
+
+from navseg_keras.lite import amx
+from navseg_keras.lite.predictor import Predictor
+from navseg_keras.lite.quiet import stderr_silenced
+
+TFLITE_MAGIC = b"TFL3"
+# XNNPACK delegate flags (tflite/delegates/xnnpack/xnnpack_delegate.h): signed and unsigned
+# int8 operators, and float operators computed in fp16.
+XNNPACK_FLAGS_FP16 = 0x1 | 0x2 | 0x4
+
+
+class RuntimeModelError(Exception):
+    """A .tflite file that is missing, corrupt or not a segmentation model of the expected shape."""
+
+
+def litert_interpreter(path, num_threads=1, **options):
+    """A LiteRT ``Interpreter`` for ``path`` (tensors not yet allocated), honouring NAVSEG_NO_AMX."""
+    from ai_edge_litert.interpreter import Interpreter
+
+    amx.before_first_interpreter()  # NAVSEG_NO_AMX=1 must act before XNNPACK picks its kernels
+    return Interpreter(model_path=str(path), num_threads=num_threads, **options)
+
+
+def check_tflite_file(path):
+    """Raises :class:`RuntimeModelError` unless ``path`` looks like a TFLite flatbuffer."""
+    path = Path(path)
+    if not path.exists():
+        raise RuntimeModelError(f"model file not found: {path}")
+    if path.is_dir():
+        raise RuntimeModelError(f"{path} is a folder; give the .tflite file inside it")
+    with open(path, "rb") as handle:
+        head = handle.read(8)
+    if len(head) < 8 or head[4:8] != TFLITE_MAGIC:
+        raise RuntimeModelError(f"{path} is not a TFLite model (no TFL3 identifier; truncated, corrupt or "
+                                "another format)")
+    return path
+
+
+class SegmentationRuntime(Predictor):
+    """A ``.tflite`` segmentation model with its pre- and post-processing.
+
+    Args:
+        model_path: the ``.tflite`` file; input ``(1, H, W, 3)`` float32 in [0, 1], uint8 or
+            int8 (quantized); output ``(1, H, W, classes)`` logits, float or quantized.
+        num_threads: CPU threads for LiteRT/XNNPACK.
+        fp16: compute the float operators in fp16 (XNNPACK's FORCE_FP16, through LiteRT's
+            CompiledModel): faster on CPUs with fp16 arithmetic (AVX512-FP16, ARMv8.2-A and
+            later). Use an fp16 export (``--quant fp16``): its unpooling sharpness fits fp16's
+            range, where the fp32 export's 2**64 overflows.
+
+    Raises:
+        RuntimeModelError: for a missing, corrupt or wrongly shaped model, naming the file, or
+            ``fp16=True`` on a LiteRT without CompiledModel.
+    """
+
+    def __init__(self, model_path, num_threads=2, fp16=False):
+        self.path = check_tflite_file(model_path)
+        self.fp16 = bool(fp16)
+        self._compiled = None
+        try:
+            with stderr_silenced():
+                if self.fp16:  # the interpreter only describes the model; CompiledModel runs it
+                    self.interpreter = describing_interpreter(self.path)
+                else:
+                    self.interpreter = litert_interpreter(self.path, num_threads)
+                    self.interpreter.allocate_tensors()
+        except (ValueError, RuntimeError) as error:
+            raise RuntimeModelError(f"{self.path} could not be loaded by LiteRT: "
+                                    f"{str(error).splitlines()[0]}") from None
+        inputs, outputs = self.interpreter.get_input_details(), self.interpreter.get_output_details()
+        if len(inputs) != 1 or len(outputs) != 1:
+            raise RuntimeModelError(f"{self.path}: expected one input and one output, found "
+                                    f"{len(inputs)} and {len(outputs)}")
+        self.input, self.output = inputs[0], outputs[0]
+        shape = tuple(self.input["shape"])
+        if len(shape) != 4 or shape[0] != 1 or shape[3] != 3:
+            raise RuntimeModelError(f"{self.path}: input shape {shape} is not (1, H, W, 3)")
+        out_shape = tuple(self.output["shape"])
+        if len(out_shape) != 4 or out_shape[1:3] != shape[1:3] or out_shape[3] < 2:
+            raise RuntimeModelError(f"{self.path}: output shape {out_shape} is not (1, {shape[1]}, {shape[2]}, classes)")
+        self.input_size = (int(shape[1]), int(shape[2]))
+        self.num_classes = int(out_shape[3])
+        self.kind = "fp16 run" if self.fp16 else str(self.input_dtype)
+        self._passthrough = self._uint8_passthrough()
+        if self.fp16:
+            _check_fp16_support()
+            if not has_fp16_weights(self.interpreter):
+                # An fp32 export's unpooling scale (2**64) is inf in half precision: wrong masks, silently.
+                raise RuntimeModelError(f"{self.path}: fp16 arithmetic needs an fp16 export (python -m "
+                                        "navseg_keras.export --quant fp16); this file has no fp16 weights")
+            with stderr_silenced():
+                self._compiled = _fp16_compiled_model(self.path, num_threads)
+            self._buffers = (self._compiled.create_input_buffers(0), self._compiled.create_output_buffers(0))
+
+    def run(self, model_input):
+        """Runs the model on a batch already in its input dtype; returns the raw output tensor."""
+        if self._compiled is None:
+            self.interpreter.set_tensor(self.input["index"], model_input)
+            self.interpreter.invoke()
+            return self.interpreter.get_tensor(self.output["index"])
+        inputs, outputs = self._buffers
+        inputs[0].write(model_input)
+        self._compiled.run_by_index(0, inputs, outputs)
+        shape = self.output["shape"]
+        return outputs[0].read(int(np.prod(shape)), self.output["dtype"]).reshape(shape)
+
+    @property
+    def input_dtype(self):
+        return np.dtype(self.input["dtype"])
+
+    def _uint8_passthrough(self):
+        """How a uint8 frame maps onto the input with no arithmetic: "same", "xor" or None.
+
+        An input quantized with scale 1/255 takes the frame's bytes as they are (uint8, zero
+        point 0) or with the top bit flipped (int8, zero point -128: ``(v ^ 0x80) as int8 ==
+        v - 128``). The export calibrates the input to exactly [0, 1] for this.
+        """
+        dtype = self.input_dtype
+        if dtype == np.float32:
+            return None
+        scale, zero_point = self.input["quantization"]
+        if abs(scale * 255.0 - 1.0) > 1e-6:
+            return None
+        if dtype == np.uint8 and zero_point == 0:
+            return "same"
+        if dtype == np.int8 and zero_point == -128:
+            return "xor"
+        return None
+
+    def to_model_input(self, images):
+        """A ``(1, H, W, 3)`` batch, uint8 [0, 255] or float [0, 1], to the model's input type."""
+        images = np.asarray(images)
+        if images.dtype == np.uint8:
+            passthrough = self._passthrough
+            if passthrough == "same":
+                return images
+            if passthrough == "xor":
+                return (images ^ np.uint8(0x80)).view(np.int8)
+            images = images.astype(np.float32) / 255.0
+        dtype = self.input_dtype
+        if dtype == np.float32:
+            return images.astype(np.float32)
+        scale, zero_point = self.input["quantization"]
+        info = np.iinfo(dtype)
+        return np.clip(np.round(images / scale + zero_point), info.min, info.max).astype(dtype)
+
+    def dequantize(self, raw):
+        """The output tensor as float32 logits."""
+        if np.dtype(self.output["dtype"]) == np.float32:
+            return raw
+        scale, zero_point = self.output["quantization"]
+        return (raw.astype(np.float32) - zero_point) * scale
+
+
+def describing_interpreter(path):
+    """An interpreter that reads the model's tensors without building XNNPACK (nothing runs on it)."""
+    from ai_edge_litert.interpreter import OpResolverType
+
+    return litert_interpreter(path, experimental_op_resolver_type=OpResolverType.BUILTIN_WITHOUT_DEFAULT_DELEGATES)
+
+
+def has_fp16_weights(interpreter):
+    """Whether a LiteRT interpreter's model stores float16 tensors (an fp16 export does)."""
+    return any(np.dtype(d["dtype"]) == np.float16 for d in interpreter.get_tensor_details())
+
+
+def _check_fp16_support():
+    try:
+        import ai_edge_litert.compiled_model  # noqa: F401
+        import ai_edge_litert.options  # noqa: F401
+    except ImportError:
+        raise RuntimeModelError(f"fp16 arithmetic runs through LiteRT's CompiledModel with CPU options, which this "
+                                f"ai-edge-litert ({litert_version()}) lacks: pip install 'ai-edge-litert>=2.3'") from None
+
+
+def _fp16_compiled_model(path, num_threads):
+    from ai_edge_litert.compiled_model import CompiledModel
+    from ai_edge_litert.options import CpuOptions, Options
+
+    options = Options(cpu_options=CpuOptions(num_threads=num_threads, xnnpack_flags=XNNPACK_FLAGS_FP16))
+    return CompiledModel.from_file(str(path), options=options)
+
+
+def litert_version():
+    """The installed ai-edge-litert version, for messages."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("ai-edge-litert")
+    except PackageNotFoundError:
+        return "unknown version"
+
+
+def ops_in_model(interpreter):
+    return [op["op_name"] for op in interpreter._get_ops_details()]
+
+
+def delegation_report(model_path, num_threads=1):
+    """How much of the graph XNNPACK takes: ``{"nodes", "delegated", "not_delegated", "partitions"}``.
+
+    LiteRT lists the original nodes followed by one DELEGATE node per partition. A node runs
+    outside the delegate when one of its outputs is materialized for a consumer that is not in
+    the same partition: a DELEGATE input, a graph output, or a non-delegated node.
+    """
+    with stderr_silenced():
+        interpreter = litert_interpreter(check_tflite_file(model_path), num_threads)
+        interpreter.allocate_tensors()
+    details = interpreter._get_ops_details()
+    delegates = [op for op in details if op["op_name"] == "DELEGATE"]
+    nodes = [op for op in details if op["op_name"] != "DELEGATE"]
+    delegate_inputs = {int(t) for op in delegates for t in op["inputs"]}
+    delegate_outputs = {int(t) for op in delegates for t in op["outputs"]}
+    graph_outputs = {int(d["index"]) for d in interpreter.get_output_details()}
+    consumers = {}
+    for op in nodes:
+        for t in op["inputs"]:
+            consumers.setdefault(int(t), []).append(op["index"])
+    outside = set()
+    changed = True
+    while changed:
+        changed = False
+        for op in nodes:
+            if op["index"] in outside:
+                continue
+            for t in map(int, op["outputs"]):
+                if t in delegate_outputs:
+                    continue
+                if t in delegate_inputs or t in graph_outputs or any(c in outside for c in consumers.get(t, [])):
+                    outside.add(op["index"])
+                    changed = True
+                    break
+    kinds = sorted({op["op_name"] for op in nodes if op["index"] in outside})
+    return {"nodes": len(nodes), "delegated": len(nodes) - len(outside), "not_delegated": len(outside),
+            "not_delegated_ops": kinds, "partitions": len(delegates)}

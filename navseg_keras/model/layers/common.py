@@ -1,0 +1,82 @@
+"""What every block shares: activations, batch norm, argument checks, MAC counting, shortcuts."""
+
+from navseg_keras.backend import keras
+
+ops = keras.ops
+layers = keras.layers
+
+SERIALIZATION_PACKAGE = "navseg_keras"
+# Keras's momentum is the weight of the old statistic: Torch's ENet momentum 0.1 means 0.9 here.
+BN_MOMENTUM = 0.9
+BN_EPSILON = 1e-3
+ACTIVATIONS = ("relu", "prelu", "relu6", "elu", "swish", "hard_swish")
+
+
+def check_positive_int(name, value):
+    if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+        raise ValueError(f"Expected a strictly positive integer. Received: {name}={value!r}")
+
+
+def check_rate(name, value):
+    if not isinstance(value, (int, float)) or not 0.0 <= value < 1.0:
+        raise ValueError(f"Expected a rate in [0, 1). Received: {name}={value!r}")
+
+
+def check_activation(value):
+    if value not in ACTIVATIONS:
+        raise ValueError(f"Expected one of {ACTIVATIONS}. Received: activation={value!r}")
+
+
+def make_activation(kind, name):
+    """Returns the activation layer for ``kind``; PReLU has one slope per channel, as in ENet."""
+    check_activation(kind)
+    if kind == "relu":
+        return layers.ReLU(name=name)
+    if kind == "prelu":
+        return layers.PReLU(
+            shared_axes=[1, 2], alpha_initializer=keras.initializers.Constant(0.25), name=name
+        )
+    return layers.Activation(kind, name=name)
+
+
+def batch_norm(name):
+    return layers.BatchNormalization(momentum=BN_MOMENTUM, epsilon=BN_EPSILON, name=name)
+
+
+def conv_macs(layer, input_shape):
+    """Multiply-accumulates of one convolution layer and its output shape (batch excluded)."""
+    output_shape = layer.compute_output_shape((1, *input_shape[-3:]))[1:]
+    kh, kw = layer.kernel_size
+    if isinstance(layer, layers.DepthwiseConv2D):
+        macs = output_shape[0] * output_shape[1] * kh * kw * input_shape[-1] * layer.depth_multiplier
+    elif isinstance(layer, layers.Conv2DTranspose):
+        macs = input_shape[-3] * input_shape[-2] * kh * kw * input_shape[-1] * layer.filters
+    elif isinstance(layer, layers.Conv2D):
+        macs = output_shape[0] * output_shape[1] * kh * kw * input_shape[-1] * layer.filters
+    else:
+        raise TypeError(f"conv_macs takes a convolution layer. Received: {type(layer).__name__}")
+    return int(macs), tuple(output_shape)
+
+
+def spatial_dropout(rate, name):
+    return layers.SpatialDropout2D(rate, name=name) if rate > 0 else None
+
+
+def pad_or_map_channels(x, filters, shortcut_map):
+    """Zero-pads the shortcut to ``filters`` channels, or applies an explicit channel map.
+
+    ``shortcut_map[j]`` is the input channel copied to output channel ``j`` (-1: zeros). Pruning
+    writes one when the kept stream channels are not the first input channels; the map is a
+    constant 0/1 1x1 convolution, exact in float and int8 and delegated by XNNPACK.
+    """
+    in_channels = x.shape[-1]
+    if shortcut_map is None:
+        if filters == in_channels:
+            return x
+        return ops.pad(x, [[0, 0], [0, 0], [0, 0], [0, filters - in_channels]])
+    matrix = [[0.0] * filters for _ in range(in_channels)]
+    for out_channel, in_channel in enumerate(shortcut_map):
+        if in_channel >= 0:
+            matrix[in_channel][out_channel] = 1.0
+    kernel = ops.reshape(ops.convert_to_tensor(matrix, dtype=x.dtype), (1, 1, in_channels, filters))
+    return ops.conv(x, kernel, strides=1, padding="valid")

@@ -1,0 +1,32 @@
+"""Opens a model file as a predictor: ``.tflite`` on LiteRT (no TensorFlow), ``.keras`` on Keras.
+
+Shared by the evaluate, profile and stream commands, so each takes both formats the same way.
+"""
+
+from pathlib import Path
+
+from navseg_keras.lite.cli import UserError
+from navseg_keras.lite.runtime import RuntimeModelError, SegmentationRuntime
+
+MODEL_SUFFIXES = (".tflite", ".keras")
+
+
+def load_predictor(path, threads=2, fp16=False):
+    """A :class:`~navseg_keras.lite.predictor.Predictor` for ``path``; raises :class:`UserError` naming
+    the file when it cannot be opened."""
+    path = Path(path)
+    if path.suffix not in MODEL_SUFFIXES:
+        raise UserError(f"--model {path}: expected a .tflite or .keras file")
+    if fp16 and path.suffix != ".tflite":
+        raise UserError(f"--fp16 runs a .tflite file with fp16 arithmetic; {path} is not one")
+    if path.suffix == ".tflite":
+        try:
+            return SegmentationRuntime(path, num_threads=threads, fp16=fp16)
+        except RuntimeModelError as error:
+            raise UserError(str(error)) from None
+    try:
+        from navseg_keras.model.keras_predictor import KerasPredictor
+    except ImportError as error:
+        raise UserError(f"{path}: .keras models need TensorFlow and Keras ({error.name} is not installed): "
+                        "pip install 'navseg-keras[train]', or export the model to .tflite") from None
+    return KerasPredictor(path, threads)

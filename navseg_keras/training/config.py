@@ -1,0 +1,261 @@
+"""Run configuration: typed dataclasses with defaults, YAML overrides, ``--set a.b=c`` last.
+
+Unknown keys are errors that name the key and the closest valid one. The resolved config is
+written into the run directory, so every run can be reproduced from its folder.
+"""
+
+import dataclasses
+import difflib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from navseg_keras.lite.cli import UserError, parse_size
+
+
+class ConfigError(UserError):
+    """A config file or override that does not fit the schema."""
+
+
+@dataclass
+class ModelConfig:
+    name: str = "navseg"  # a key of navseg_keras.model.builders.MODEL_BUILDERS
+    width: int = 128
+    internal_ratio: int = 4
+    activation: str = "relu"
+    dilated: bool = True  # navseg only
+    decoder: str = "enet"  # navseg only: a key of builders.DECODERS (enet: Table 1; skip: lighter)
+
+
+@dataclass
+class AugmentSettings:
+    enabled: bool = True
+    scale_min: float = 1.0
+    scale_max: float = 1.5
+    flip: bool = True
+    brightness: float = 0.2
+    contrast: float = 0.25
+    saturation: float = 0.25
+
+
+@dataclass
+class DataConfig:
+    dataset: str = "synthetic"  # KIND:PATH, see navseg_keras.lite.datasets
+    train_split: str = "train"
+    val_split: str = "val"
+    input_size: str = "512x256"  # WIDTHxHEIGHT, multiples of 8
+    ground_ids: list | None = None  # override the dataset's grouping
+    void_ids: list | None = None
+    skip_bad: bool = False
+    synthetic_train: int = 300
+    synthetic_val: int = 60
+    class_weights: str | list = "none"  # none | enet | [w_not_ground, w_ground]
+    augment: AugmentSettings = field(default_factory=AugmentSettings)
+
+
+@dataclass
+class PruneConfig:
+    enabled: bool = False
+    epoch: int = 0  # prune after this many epochs of training (0: prune the initial model)
+    fraction: float = 0.5
+    stages: list = field(default_factory=lambda: ["stage3"])
+    method: str = "l1"  # l1 | random (the ablation's control)
+
+
+@dataclass
+class DistillConfig:
+    teacher: str | None = None  # a .keras teacher, or before_prune (the run's own model, fine-tuning only)
+    alpha: float = 0.5  # weight of the teacher's soft targets against the labels
+    temperature: float = 2.0
+
+
+@dataclass
+class TrainConfig:
+    epochs: int = 30
+    batch_size: int = 8
+    learning_rate: float = 1e-3
+    lr_schedule: str = "cosine"  # constant | cosine | poly
+    weight_decay: float = 0.0
+    seed: int = 0
+    run_dir: str = "runs/quickstart"
+    init_from: str | None = None  # .keras model for transfer learning (weights by layer name)
+    tensorboard: bool = True
+    distribution: str = "none"  # none | mirrored | multi_worker (TF_CONFIG; navseg_keras.training.distributed)
+
+
+@dataclass
+class Config:
+    model: ModelConfig = field(default_factory=ModelConfig)
+    data: DataConfig = field(default_factory=DataConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    prune: PruneConfig = field(default_factory=PruneConfig)
+    distill: DistillConfig = field(default_factory=DistillConfig)
+
+
+def _fields(cls):
+    return {f.name: f for f in dataclasses.fields(cls)}
+
+
+def _unknown_key(key, where, valid):
+    close = difflib.get_close_matches(key, valid, n=1)
+    hint = f"; did you mean {where}{close[0]!r}?" if close else f"; valid keys: {', '.join(sorted(valid))}"
+    return ConfigError(f"unknown config key {where}{key!r}{hint}")
+
+
+def _merge(obj, values, where=""):
+    """Applies a nested dict of overrides onto a dataclass instance, strictly."""
+    if not isinstance(values, dict):
+        raise ConfigError(f"config section {where or 'root'} must be a mapping, got {values!r}")
+    fields = _fields(type(obj))
+    for key, value in values.items():
+        if key not in fields:
+            raise _unknown_key(key, where, list(fields))
+        current = getattr(obj, key)
+        if dataclasses.is_dataclass(current):
+            _merge(current, value, f"{where}{key}.")
+        else:
+            setattr(obj, key, _coerce(current, value, f"{where}{key}"))
+    return obj
+
+
+def _coerce(current, value, key):
+    """Checks an override against the default's type (ints may stand for floats)."""
+    if current is None or value is None:
+        return value
+    if isinstance(current, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"config key {key} expects true or false, got {value!r}")
+        return value
+    if isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if isinstance(current, float) and isinstance(value, str):
+        try:  # YAML 1.1 reads 1e-3 (no dot) as a string
+            return float(value)
+        except ValueError:
+            pass
+    if isinstance(current, (int, float)) and not isinstance(value, type(current)):
+        raise ConfigError(f"config key {key} expects a {type(current).__name__}, got {value!r}")
+    return value
+
+
+def parse_override(text):
+    """``a.b=c`` into a nested dict, with ``c`` read as YAML (numbers, lists, booleans)."""
+    key, sep, raw = text.partition("=")
+    if not sep or not key:
+        raise ConfigError(f"--set expects key=value such as train.epochs=5, got {text!r}")
+    value = yaml.safe_load(raw) if raw else ""
+    nested = value
+    for part in reversed(key.split(".")):
+        nested = {part: nested}
+    return nested
+
+
+def packaged_configs():
+    """The folder of the shipped configs: the repository's configs/, installed as navseg_keras.configs."""
+    from importlib.resources import files
+
+    try:
+        return Path(str(files("navseg_keras.configs")))
+    except ModuleNotFoundError:  # a checkout on sys.path without an install
+        return Path(__file__).resolve().parents[2] / "configs"
+
+
+def resolve_config_path(name_or_path):
+    """A config file path, or the name of a packaged config (``quickstart``, ``camvid_navseg``)."""
+    path = Path(name_or_path)
+    if path.is_file():
+        return path
+    packaged = packaged_configs() / f"{path.stem}.yaml"
+    if path.parent == Path(".") and packaged.exists():
+        return packaged
+    known = ", ".join(sorted(p.stem for p in packaged_configs().glob("*.yaml")))
+    raise ConfigError(f"config file not found: {name_or_path} (packaged configs: {known})")
+
+
+def load_config(path=None, overrides=()):
+    """Defaults, then the YAML file at ``path``, then each ``a.b=c`` override."""
+    config = Config()
+    if path is not None:
+        path = Path(path)
+        if not path.exists():
+            raise ConfigError(f"config file not found: {path}")
+        try:
+            values = yaml.safe_load(path.read_text())
+        except yaml.YAMLError as error:
+            raise ConfigError(f"{path}: not valid YAML ({error})") from None
+        if values is None:
+            raise ConfigError(f"{path} is empty; give at least one section (model, data, train, prune, "
+                              "distill), or leave --config out to train the quickstart")
+        _merge(config, values)
+    for text in overrides:
+        _merge(config, parse_override(text))
+    validate(config)
+    return config
+
+
+def validate(config):
+    from navseg_keras.lite.datasets import parse_spec
+    from navseg_keras.model.builders import DECODERS, MODEL_BUILDERS
+
+    if config.model.name not in MODEL_BUILDERS:
+        raise ConfigError(f"model.name must be one of {', '.join(MODEL_BUILDERS)}, got {config.model.name!r}")
+    if config.model.decoder not in DECODERS:
+        raise ConfigError(f"model.decoder must be one of {', '.join(DECODERS)}, got {config.model.decoder!r}")
+    if config.model.name == "enet" and config.model.decoder != "enet":
+        raise ConfigError(f"model.decoder={config.model.decoder} is a navseg option; ENet keeps its own decoder")
+    parse_size(config.data.input_size, "data.input_size")
+    parse_spec(config.data.dataset)
+    if config.train.epochs <= 0 or config.train.batch_size <= 0:
+        raise ConfigError("train.epochs and train.batch_size must be positive")
+    if config.train.lr_schedule not in ("constant", "cosine", "poly"):
+        raise ConfigError(f"train.lr_schedule must be constant, cosine or poly, got {config.train.lr_schedule!r}")
+    weights = config.data.class_weights
+    if not (weights in ("none", "enet") or (isinstance(weights, list) and len(weights) == 2)):
+        raise ConfigError(f"data.class_weights must be none, enet or two numbers, got {weights!r}")
+    if config.prune.enabled and not 0 < config.prune.fraction < 1:
+        raise ConfigError(f"prune.fraction must be in (0, 1), got {config.prune.fraction}")
+    if config.prune.enabled and config.prune.epoch >= config.train.epochs:
+        raise ConfigError(f"prune.epoch ({config.prune.epoch}) must be below train.epochs "
+                          f"({config.train.epochs}) to leave epochs for fine-tuning")
+    if config.train.distribution not in ("none", "mirrored", "multi_worker"):
+        raise ConfigError(f"train.distribution must be none, mirrored or multi_worker, "
+                          f"got {config.train.distribution!r}")
+    if config.train.distribution == "multi_worker" and config.prune.enabled:
+        raise ConfigError("prune.enabled does not combine with train.distribution=multi_worker; train on "
+                          "several machines, then prune and fine-tune with none or mirrored")
+    d = config.distill
+    if d.teacher and config.train.distribution == "multi_worker":
+        raise ConfigError("distill.teacher does not combine with train.distribution=multi_worker; distill "
+                          "with none or mirrored")
+    if d.teacher == "before_prune" and not config.prune.enabled:
+        raise ConfigError("distill.teacher=before_prune needs prune.enabled=true (it distills the model "
+                          "before pruning into the pruned one); give a .keras teacher instead")
+    if d.teacher and not (0 <= d.alpha <= 1 and d.temperature > 0):
+        raise ConfigError(f"distill.alpha must be in [0, 1] and distill.temperature > 0, got "
+                          f"{d.alpha} and {d.temperature}")
+
+
+def from_dict(values):
+    """A config from a saved ``config.yaml`` dict; sections it lacks (older runs) take defaults."""
+    return _merge(Config(), values)
+
+
+def to_dict(config):
+    return dataclasses.asdict(config)
+
+
+# Keys that may change between calls on one run folder: extending the epochs, moving the folder.
+RESUMABLE_CHANGES = (("train", "epochs"), ("train", "init_from"), ("train", "run_dir"))
+
+
+def comparable(config):
+    """The config as a dict without the keys a resumed run may change (``RESUMABLE_CHANGES``)."""
+    values = to_dict(config)
+    for section, key in RESUMABLE_CHANGES:
+        values[section].pop(key, None)
+    return values
+
+
+def save_config(config, path):
+    Path(path).write_text(yaml.safe_dump(to_dict(config), sort_keys=False))

@@ -1,0 +1,176 @@
+"""Training a segmentation model: the fit loop, resume, the prune phase and the final scores.
+
+With no arguments the command (``python -m navseg_keras.train``) trains the quickstart: navseg on
+the built-in synthetic scenes. The run directory receives ``config.yaml`` (resolved),
+``last.keras`` (every epoch, with the optimizer state), ``best.keras`` (best validation ground
+IoU), ``log.csv``, ``metrics.json`` and TensorBoard logs. Killing the run and repeating the same
+command resumes from the last finished epoch. With ``prune.enabled`` the run trains, prunes at
+``prune.epoch`` and fine-tunes.
+"""
+
+import contextlib
+import json
+import sys
+import time
+from pathlib import Path
+
+from navseg_keras.lite.cli import UserError
+from navseg_keras.training.config import save_config, to_dict
+from navseg_keras.training.run_dir import (
+    RunLock,
+    check_run_dir,
+    load_checkpoint,
+    make_run_state_callback,
+    read_state,
+    trim_csv,
+    write_json,
+)
+
+
+def fit_phase(model, config, data, run_dir, first_epoch, last_epoch, phase, best_so_far, extra_callbacks=()):
+    """Fits epochs ``first_epoch .. last_epoch - 1``; returns the RunState callback."""
+    from navseg_keras.backend import keras
+    from navseg_keras.data.pipeline import AugmentConfig, eval_dataset, train_dataset
+    from navseg_keras.training.distill import load_teacher, with_teacher_logits
+
+    t = config.train
+    augment = AugmentConfig(**to_dict(config)["data"]["augment"])
+    train_ds, steps = train_dataset(data.train, data.size, t.batch_size, t.seed, last_epoch, first_epoch,
+                                    augment)
+    teacher = load_teacher(config, run_dir, phase, model)
+    if teacher is not None:
+        train_ds = with_teacher_logits(train_ds, teacher)
+    val_ds = eval_dataset(data.val, data.size, t.batch_size)
+    state = make_run_state_callback(run_dir, phase, best_so_far)
+    csv_path = Path(run_dir) / "log.csv"
+    trim_csv(csv_path, first_epoch)
+    callbacks = [*extra_callbacks, state, keras.callbacks.CSVLogger(str(csv_path), append=True),
+                 keras.callbacks.TerminateOnNaN()]
+    if t.tensorboard:
+        callbacks.append(keras.callbacks.TensorBoard(str(Path(run_dir) / "tensorboard"), write_graph=False,
+                                                     profile_batch=0))
+    # shuffle=False: train_dataset already draws each epoch's order (resumably); Keras would only
+    # warn that it ignores shuffle=True for a tf.data.Dataset.
+    model.fit(train_ds, steps_per_epoch=steps, epochs=last_epoch, initial_epoch=first_epoch,
+              validation_data=val_ds, callbacks=callbacks, shuffle=False,
+              verbose=1 if sys.stdout.isatty() else 2)
+    return state
+
+
+def make_strategy(kind):
+    """The tf.distribute strategy for ``train.distribution`` (None for a single device)."""
+    if kind == "none":
+        return None
+    from navseg_keras.backend import tf
+
+    return tf.distribute.MirroredStrategy()
+
+
+def train(config):
+    """Runs (or resumes) the training described by ``config``; returns the final metrics dict.
+
+    With ``train.distribution: mirrored`` the model and optimizer are built in a
+    MirroredStrategy's scope (every GPU of the machine); ``train.batch_size`` is the global
+    batch, split evenly over the replicas.
+    """
+    from navseg_keras.backend import keras
+
+    if config.train.distribution == "multi_worker":
+        from navseg_keras.training.distributed import train_multi_worker
+
+        return train_multi_worker(config)[0]
+    keras.utils.set_random_seed(config.train.seed)  # weight init and dropout, as the data order
+    strategy = make_strategy(config.train.distribution)
+    run_dir = Path(config.train.run_dir)
+    check_run_dir(run_dir, config)
+    with RunLock(run_dir), strategy.scope() if strategy is not None else contextlib.nullcontext():
+        return _train(config, run_dir)
+
+
+def _train(config, run_dir):
+    from navseg_keras.model.builders import build_from_config
+    from navseg_keras.training.inputs import prepare_data
+    from navseg_keras.training.optim import compile_model, fit_schedule_to_phase
+    from navseg_keras.training.transfer import transfer_weights
+
+    data = prepare_data(config)
+    print(f"data: {config.data.dataset} train {len(data.train.pairs)} / val {len(data.val.pairs)} pairs "
+          f"at {data.size[1]}x{data.size[0]}")
+    save_config(config, run_dir / "config.yaml")
+    steps = len(data.train.pairs) // config.train.batch_size
+    state = read_state(run_dir)
+    prune = config.prune
+    prune_at = prune.epoch if prune.enabled else None
+    started = time.time()
+    if state is not None:
+        model = load_checkpoint(run_dir / "last.keras")
+        first_epoch, phase, best = state["epoch"], state["phase"], state["best"]
+        print(f"resuming {run_dir} after epoch {first_epoch} ({phase})")
+        phase_epochs = (prune_at or config.train.epochs) if phase == "train" else config.train.epochs - prune_at
+        fit_schedule_to_phase(model, config, phase_epochs * steps)
+    else:
+        model = build_from_config(config.model, data.size)
+        first_epoch, phase, best = 0, "train", None
+        if config.train.init_from:
+            copied, mismatched, missing = transfer_weights(model, config.train.init_from)
+            print(f"init from {config.train.init_from}: {len(copied)} layers copied; "
+                  f"shape mismatch: {mismatched or 'none'}; not in source: {missing or 'none'}")
+        end = prune_at if prune_at else config.train.epochs
+        compile_model(model, config, data.class_weights, end * steps, distill=_distills(config, "train"))
+    if prune_at is not None and phase == "train" and first_epoch <= prune_at:
+        if first_epoch < prune_at:
+            result = fit_phase(model, config, data, run_dir, first_epoch, prune_at, "train", best)
+            if result.nan_epoch is not None:
+                return _nan_exit(run_dir, result)
+            best = result.best
+        from navseg_keras.training.pruning import prune_and_report
+
+        model = prune_and_report(model, config, data, run_dir)
+        compile_model(model, config, data.class_weights, (config.train.epochs - prune_at) * steps,
+                      distill=_distills(config, "finetune"))
+        first_epoch, phase, best = prune_at, "finetune", None
+    if first_epoch < config.train.epochs:
+        result = fit_phase(model, config, data, run_dir, first_epoch, config.train.epochs, phase, best)
+        if result.nan_epoch is not None:
+            return _nan_exit(run_dir, result)
+    else:
+        print(f"{run_dir} already finished {first_epoch} epochs; nothing to train")
+    metrics = final_metrics(run_dir, data, config, time.time() - started)
+    print("val " + "  ".join(f"{k} {v:.4f}" for k, v in metrics["val"].items()))
+    return metrics
+
+
+def _distills(config, phase):
+    from navseg_keras.training.distill import BEFORE_PRUNE
+
+    teacher = config.distill.teacher
+    return bool(teacher) and (teacher != BEFORE_PRUNE or phase == "finetune")
+
+
+def _nan_exit(run_dir, state):
+    last = Path(run_dir) / "last.keras"
+    kept = (f"{last} still holds the last good epoch (lower train.learning_rate and rerun to resume from it)"
+            if last.exists() else "no epoch had finished, so there is no checkpoint (lower train.learning_rate)")
+    raise UserError(f"loss became NaN or infinite in epoch {state.nan_epoch + 1}; training stopped; {kept}")
+
+
+def final_metrics(run_dir, data, config, seconds):
+    """Evaluates best.keras on the validation split and writes metrics.json."""
+    from navseg_keras.model.complexity import complexity
+    from navseg_keras.model.io import load_keras_model
+    from navseg_keras.training.validation import evaluate_keras
+
+    best = load_keras_model(Path(run_dir) / "best.keras")
+    report = evaluate_keras(best, data.val, config.train.batch_size)
+    state = read_state(run_dir) or {}
+    payload = {"model": config.model.name, "dataset": config.data.dataset, "split": data.val.name,
+               "epochs": state.get("epoch"), "train_seconds_this_call": round(seconds, 1),
+               "val": report["scores"], "complexity": complexity(best).as_dict()}
+    write_json(Path(run_dir) / "metrics.json", payload)
+    prune_report = Path(run_dir) / "prune_report.json"
+    if prune_report.exists():
+        pruned = json.loads(prune_report.read_text())
+        pruned["after_finetune"] = {"complexity": payload["complexity"], "val": payload["val"],
+                                    "file_kb": round((Path(run_dir) / "best.keras").stat().st_size / 1024, 1)}
+        write_json(prune_report, pruned)
+    return payload

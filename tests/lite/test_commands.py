@@ -1,0 +1,126 @@
+"""evaluate, profile and stream on a .tflite file, as a board runs them: no TensorFlow, clear errors."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import cv2
+import numpy as np
+import pytest
+from conftest import REPO, SHIPPED_INT8
+
+from navseg_keras.lite.datasets import find_split, validate_split
+from navseg_keras.lite.evaluation import evaluate_predictor
+from navseg_keras.lite.runtime import SegmentationRuntime
+from navseg_keras.lite.stream import StreamError, open_source, run_stream
+
+
+@pytest.fixture(scope="module")
+def synthetic(tmp_path_factory):
+    """A folder dataset of 4 synthetic scenes at 320x240, another size than the model's 240x176."""
+    root = tmp_path_factory.mktemp("synthetic")
+    split = find_split(f"synthetic:{root}", "val", synthetic_count=4, synthetic_size=(240, 320))
+    return f"folder:{os.path.dirname(os.path.dirname(split.pairs[0][0]))}"
+
+
+def _one_line_error(result, *fragments):
+    assert result.returncode == 2, result.stdout + result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), result.stderr
+    for fragment in fragments:
+        assert fragment in lines[0], lines[0]
+
+
+def _command(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", *args], cwd=REPO, capture_output=True, text=True, timeout=timeout)
+
+
+def test_evaluate_scores_at_the_labels_resolution_by_default(synthetic):
+    split = validate_split(find_split(synthetic, "val"))
+    runtime = SegmentationRuntime(SHIPPED_INT8, num_threads=1)
+    at_labels = evaluate_predictor(runtime, split)
+    at_input = evaluate_predictor(runtime, split, resolution="input")
+    total = np.asarray(at_labels["confusion_matrix"]).sum()
+    assert total == 4 * 240 * 320 and np.asarray(at_input["confusion_matrix"]).sum() == 4 * 176 * 240
+    assert at_labels["resolution"] == "each label's own resolution"
+    assert 0.0 <= at_labels["scores"]["ground_iou"] <= 1.0
+
+
+def test_evaluate_command_without_tensorflow(synthetic, tmp_path):
+    result = _command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--data", synthetic, "--split", "val",
+                      "--out", str(tmp_path / "eval"), "--threads", "1")
+    assert result.returncode == 0, result.stderr
+    report = json.loads((tmp_path / "eval" / "report.json").read_text())
+    assert report["images"] == 4 and "label's own resolution" in (tmp_path / "eval" / "report.md").read_text()
+
+
+def test_evaluate_command_refuses_broken_models_and_options(synthetic, tmp_path):
+    random_bytes = tmp_path / "random.tflite"
+    random_bytes.write_bytes(np.random.default_rng(1).bytes(2048))
+    _one_line_error(_command("navseg_keras.evaluate", "--model", str(random_bytes), "--data", synthetic),
+                    "random.tflite is not a TFLite model")
+    cut = tmp_path / "cut.tflite"
+    cut.write_bytes(SHIPPED_INT8.read_bytes()[:4000])
+    _one_line_error(_command("navseg_keras.evaluate", "--model", str(cut), "--data", synthetic),
+                    "cut.tflite could not be loaded by LiteRT")
+    _one_line_error(_command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--data", synthetic,
+                             "--threads", "0"), "--threads 0")
+
+
+def test_profile_command_refuses_zero_runs_and_runs_without_tensorflow(tmp_path):
+    _one_line_error(_command("navseg_keras.profile", "--models", str(SHIPPED_INT8), "--runs", "0"), "--runs 0")
+    result = _command("navseg_keras.profile", "--models", str(SHIPPED_INT8), "--runs", "3", "--warmup", "1",
+                      "--threads", "1", "--no-memory", "--out", str(tmp_path / "p"))
+    assert result.returncode == 0, result.stderr
+    assert json.loads((tmp_path / "p" / "profile.json").read_text())[0]["kind"] == "int8"
+
+
+def test_stream_refuses_a_missing_camera_and_unwritable_outputs(tmp_path):
+    with pytest.raises(StreamError, match="no camera with index 7"):
+        open_source("7")
+    _one_line_error(_command("navseg_keras.stream", "--model", str(SHIPPED_INT8), "--source", "7"), "camera")
+    frames = [np.zeros((48, 64, 3), np.uint8)]
+    runtime = SegmentationRuntime(SHIPPED_INT8, num_threads=1)
+    with pytest.raises(StreamError, match="does not exist"):
+        run_stream(runtime, frames, output=tmp_path / "no" / "such" / "dir" / "o.mkv")
+    with pytest.raises(StreamError, match=r"o\.mp4: write Matroska \(.*o\.mkv\)"):
+        run_stream(runtime, frames, output=tmp_path / "o.mp4")
+    with pytest.raises(StreamError, match="--freespace .*not writable|does not exist"):
+        run_stream(runtime, frames, freespace="/proc/x/fs.jsonl")
+
+
+def test_bad_frames_of_a_folder_are_named(tmp_path):
+    for i in range(3):
+        cv2.imwrite(str(tmp_path / f"{i}.png"), np.full((48, 64, 3), 60 * i, np.uint8))
+    (tmp_path / "1.png").write_bytes(b"\x89PNG broken")
+    summary = run_stream(SegmentationRuntime(SHIPPED_INT8, num_threads=1), str(tmp_path))
+    assert summary["frames_processed"] == 2 and summary["bad_frames"] == [f"{tmp_path / '1.png'}: unreadable image"]
+
+
+def test_a_killed_stream_leaves_a_playable_video(tmp_path):
+    """SIGKILL mid-stream: the Matroska overlay still decodes, up to what the encoder had flushed."""
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    rng = np.random.default_rng(0)
+    for i in range(400):
+        cv2.imwrite(str(frames / f"{i:04d}.png"), rng.integers(0, 255, (176, 240, 3), dtype=np.uint8))
+    video, lines = tmp_path / "overlay.mkv", tmp_path / "fs.jsonl"
+    process = subprocess.Popen([sys.executable, "-m", "navseg_keras.stream", "--model", str(SHIPPED_INT8),
+                                "--source", str(frames), "--output", str(video), "--freespace", str(lines),
+                                "--threads", "1"], cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                               env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    deadline = time.time() + 120
+    while time.time() < deadline and (not video.exists() or video.stat().st_size < 600_000):
+        time.sleep(0.05)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    written = len(lines.read_text().splitlines())
+    assert 0 < written < 400, "the stream finished before it was killed; give it more frames"
+    capture = cv2.VideoCapture(str(video))
+    decoded = 0
+    while capture.read()[0]:
+        decoded += 1
+    assert decoded > 0 and decoded <= written

@@ -1,0 +1,129 @@
+"""The package's layout rules: a TensorFlow-free half, no import cycles, no private names across
+modules, every package installed. Read from the source (ast), so it runs without TensorFlow."""
+
+import ast
+import subprocess
+import sys
+
+from collections import defaultdict
+from pathlib import Path
+
+import pytest
+from conftest import REPO
+
+PACKAGE = REPO / "navseg_keras"
+# What a board runs: importing these must not import TensorFlow or Keras.
+TF_FREE_ENTRY_POINTS = ("navseg_keras", "navseg_keras.lite.runtime", "navseg_keras.lite.stream",
+                        "navseg_keras.lite.evaluation", "navseg_keras.lite.datasets", "navseg_keras.lite.overlay",
+                        "navseg_keras.predictors", "navseg_keras.evaluate", "navseg_keras.profile",
+                        "navseg_keras.stream")
+
+
+def _modules():
+    for path in sorted(PACKAGE.rglob("*.py")):
+        name = ".".join(path.relative_to(REPO).with_suffix("").parts).removesuffix(".__init__")
+        yield name, path, ast.parse(path.read_text())
+
+
+def _imports(tree, top_level_only=False):
+    """``(module, names)`` of every ``navseg_keras`` import; module-scope ones only if asked."""
+    nodes = tree.body if top_level_only else ast.walk(tree)
+    for node in nodes:
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("navseg_keras"):
+            yield node.module, [alias.name for alias in node.names]
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name.startswith("navseg_keras"):
+                    yield alias.name, []
+
+
+def _room(module):
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else "navseg_keras"
+
+
+def _cycle(graph):
+    """One cycle of ``graph`` (node -> set of nodes) as a list, or None."""
+    state, stack = {}, []
+
+    def visit(node):
+        state[node] = "open"
+        stack.append(node)
+        for nxt in sorted(graph.get(node, ())):
+            if state.get(nxt) == "open":
+                return stack[stack.index(nxt):] + [nxt]
+            if nxt not in state and (found := visit(nxt)):
+                return found
+        state[node] = "done"
+        stack.pop()
+        return None
+
+    for node in sorted(graph):
+        if node not in state and (found := visit(node)):
+            return found
+    return None
+
+
+def test_lite_imports_nothing_outside_itself_nor_tensorflow():
+    offenders = []
+    for name, path, tree in _modules():
+        if not name.startswith("navseg_keras.lite"):
+            continue
+        for node in ast.walk(tree):
+            targets = []
+            if isinstance(node, ast.ImportFrom) and node.module:
+                targets = [node.module]
+            elif isinstance(node, ast.Import):
+                targets = [alias.name for alias in node.names]
+            for target in targets:
+                root = target.split(".")[0]
+                if root in ("tensorflow", "keras", "tf_keras") or (
+                        root == "navseg_keras" and not target.startswith("navseg_keras.lite")):
+                    offenders.append(f"{path.relative_to(REPO)}: imports {target}")
+    assert not offenders, offenders
+
+
+def test_entry_points_of_the_base_install_do_not_import_tensorflow():
+    code = (f"import importlib, sys; [importlib.import_module(m) for m in {TF_FREE_ENTRY_POINTS!r}]; "
+            "bad = [m for m in ('tensorflow', 'keras') if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)")
+    result = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_no_import_cycles_between_rooms_or_modules():
+    rooms, modules = defaultdict(set), defaultdict(set)
+    for name, _, tree in _modules():
+        for target, _names in _imports(tree):
+            if _room(target) != _room(name):
+                rooms[_room(name)].add(_room(target))
+        for target, _names in _imports(tree, top_level_only=True):
+            if target != name:
+                modules[name].add(target)
+    assert _cycle(rooms) is None, f"rooms import each other in a cycle: {_cycle(rooms)}"
+    assert _cycle(modules) is None, f"modules import each other in a cycle: {_cycle(modules)}"
+
+
+def test_no_private_name_is_used_outside_its_module():
+    offenders = []
+    sources = [(f"{p.relative_to(REPO)}", ast.parse(p.read_text())) for p in
+               [*PACKAGE.rglob("*.py"), *(REPO / "bench").glob("*.py"), *(REPO / "experiments").glob("*.py")]]
+    for where, tree in sources:
+        for target, names in _imports(tree):
+            offenders += [f"{where}: {target}.{n}" for n in names if n.startswith("_") and n != "__version__"]
+            if any(part.startswith("_") and part != "__main__" for part in target.split(".")):
+                offenders.append(f"{where}: {target}")
+    assert not offenders, offenders
+
+
+def test_scripts_do_not_edit_sys_path():
+    scripts = [*(REPO / "bench").glob("*.py"), *(REPO / "experiments").glob("*.py")]
+    assert scripts
+    assert not [str(p.relative_to(REPO)) for p in scripts if "sys.path" in p.read_text()]
+
+
+def test_every_package_is_installed():
+    tomllib = pytest.importorskip("tomllib", reason="tomllib is in the standard library from Python 3.11")
+    listed = set(tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {".".join(p.parent.relative_to(REPO).parts) for p in PACKAGE.rglob("__init__.py")}
+    assert found | {"navseg_keras.configs"} == listed
+    assert sorted((REPO / "configs").glob("*.yaml"))
