@@ -9,7 +9,7 @@ $(BIN)/python:
 	$(PY) -m venv $(VENV)
 
 demo: $(BIN)/python
-	$(BIN)/pip install -q -e . && $(BIN)/python -m navseg_keras.train
+	$(BIN)/pip install -q -e ".[train]" && $(BIN)/python -m navseg_keras.train
 
 test: $(BIN)/python
 	$(BIN)/pip install -q -e ".[dev]" && $(BIN)/python -m pytest
@@ -18,7 +18,7 @@ test-all: $(BIN)/python
 	$(BIN)/python -m pytest -m ""
 
 lint:
-	$(BIN)/ruff check navseg_keras tests bench
+	$(BIN)/ruff check navseg_keras tests bench experiments
 
 bench:
 	$(BIN)/python bench/latency.py

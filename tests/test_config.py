@@ -36,7 +36,7 @@ def test_type_errors_and_bad_values():
         load_config(None, ["train.epochs=many"])
     with pytest.raises(ConfigError, match="lr_schedule"):
         load_config(None, ["train.lr_schedule=step"])
-    with pytest.raises(ConfigError, match="model.decoder must be enet or skip"):
+    with pytest.raises(ConfigError, match="model.decoder must be one of enet, skip"):
         load_config(None, ["model.decoder=unet"])
     with pytest.raises(ConfigError, match="ENet keeps its own decoder"):
         load_config(None, ["model.name=enet", "model.decoder=skip"])

@@ -1,6 +1,7 @@
 """Video-stream inference: free-space boundary, bad frames, outputs, soak, the shared video."""
 
 import json
+import shutil
 
 import cv2
 import numpy as np
@@ -76,10 +77,8 @@ def test_writer_failure_stops_the_stream_and_keeps_what_was_written(tflite_model
     masks = tmp_path / "masks"
 
     def remove_masks_folder(index, *_):
-        if index == 2:  # as if the disk were unmounted mid-stream
-            for path in masks.iterdir():
-                path.unlink()
-            masks.rmdir()
+        while index == 2 and masks.is_dir():  # as if the disk were unmounted mid-stream
+            shutil.rmtree(masks, ignore_errors=True)
 
     with pytest.raises(StreamError, match="writing frame .* failed.*frames before it are kept") as raised:
         run_stream(load_predictor(tflite_model), frames, masks_dir=masks, freespace=tmp_path / "fs.jsonl",

@@ -204,8 +204,11 @@ def validate(config):
         raise ConfigError(f"model.decoder must be one of {', '.join(DECODERS)}, got {config.model.decoder!r}")
     if config.model.name == "enet" and config.model.decoder != "enet":
         raise ConfigError(f"model.decoder={config.model.decoder} is a navseg option; ENet keeps its own decoder")
-    parse_size(config.data.input_size, "data.input_size")
-    parse_spec(config.data.dataset)
+    try:
+        parse_size(config.data.input_size, "data.input_size")
+        parse_spec(config.data.dataset)
+    except UserError as error:
+        raise ConfigError(str(error)) from None
     if config.train.epochs <= 0 or config.train.batch_size <= 0:
         raise ConfigError("train.epochs and train.batch_size must be positive")
     if config.train.lr_schedule not in ("constant", "cosine", "poly"):
