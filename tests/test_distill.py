@@ -77,8 +77,8 @@ def test_teacher_of_another_size_or_missing_is_refused(tmp_path):
 def test_run_folder_saved_before_the_distill_section_still_resumes(tmp_path):
     import yaml
 
-    from navseg_keras.training.run_dir import check_run_dir
     from navseg_keras.training.config import save_config
+    from navseg_keras.training.run_dir import check_run_dir
 
     config = load_config(None, [f"train.run_dir={tmp_path}"])
     save_config(config, tmp_path / "config.yaml")

@@ -13,8 +13,8 @@ from navseg_keras.lite.cli import UserError
 from navseg_keras.lite.runtime import RuntimeModelError, SegmentationRuntime, delegation_report
 from navseg_keras.lite.synthetic import generate_scene
 from navseg_keras.model.io import load_keras_model
-from navseg_keras.profile import profile_models
 from navseg_keras.predictors import load_predictor
+from navseg_keras.profile import profile_models
 
 SIZE = (64, 128)
 

@@ -124,3 +124,39 @@ def test_a_killed_stream_leaves_a_playable_video(tmp_path):
     while capture.read()[0]:
         decoded += 1
     assert decoded > 0 and decoded <= written
+
+
+def test_ctrl_c_ends_with_the_summary_and_every_processed_frame_written(tmp_path):
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    for i in range(2000):
+        cv2.imwrite(str(frames / f"{i:04d}.png"), np.full((64, 96, 3), i % 255, np.uint8))
+    lines = tmp_path / "fs.jsonl"
+    process = subprocess.Popen([sys.executable, "-m", "navseg_keras.stream", "--model", str(SHIPPED_INT8),
+                                "--source", str(frames), "--freespace", str(lines), "--threads", "1",
+                                "--summary-json", str(tmp_path / "summary.json")],
+                               cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and (not lines.exists() or len(lines.read_text().splitlines()) < 20):
+        time.sleep(0.05)
+    process.send_signal(signal.SIGINT)
+    out, _ = process.communicate(timeout=60)
+    assert process.returncode == 130
+    processed = int(out.split("processed ")[1].split(",")[0])
+    assert 20 <= processed < 2000 and processed == len(lines.read_text().splitlines())
+
+
+def test_bad_masks_are_named_by_the_mask_and_evaluate_names_its_own_option(tmp_path):
+    root = tmp_path / "camvid"
+    (root / "val").mkdir(parents=True)
+    (root / "valannot").mkdir()
+    for i, value in enumerate((3, 20)):  # 20 is no CamVid label
+        cv2.imwrite(str(root / "val" / f"f{i}.png"), np.zeros((36, 48, 3), np.uint8))
+        cv2.imwrite(str(root / "valannot" / f"f{i}.png"), np.full((36, 48), value, np.uint8))
+    result = _command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--data", f"camvid:{root}")
+    _one_line_error(result, f"{root / 'valannot' / 'f1.png'}: label values [20] outside the mapping",
+                    "set --skip-bad to skip")
+    result = _command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--data", f"camvid:{root}",
+                      "--skip-bad", "--out", str(tmp_path / "eval"))
+    assert result.returncode == 0, result.stderr
+    assert json.loads((tmp_path / "eval" / "report.json").read_text())["skipped_pairs"] == 1

@@ -4,9 +4,7 @@ modules, every package installed. Read from the source (ast), so it runs without
 import ast
 import subprocess
 import sys
-
 from collections import defaultdict
-from pathlib import Path
 
 import pytest
 from conftest import REPO

@@ -103,8 +103,8 @@ def test_truncated_files_are_named(tmp_path):
 
 def test_corrupt_video_frames_are_counted(tmp_path):
     from navseg_keras.export import convert
-    from navseg_keras.model.builders import build_navseg
     from navseg_keras.lite.stream import run_stream
+    from navseg_keras.model.builders import build_navseg
     from navseg_keras.predictors import load_predictor
 
     path = tmp_path / "m.tflite"
