@@ -1,0 +1,28 @@
+"""docs/reliability.md is checked against the tests: every test it names exists, and every bad-input
+test is named there."""
+
+import ast
+import re
+
+from conftest import REPO
+
+DOC = REPO / "docs" / "reliability.md"
+
+
+def _defined(path):
+    tree = ast.parse(path.read_text())
+    return {node.name for node in tree.body if isinstance(node, (ast.FunctionDef, ast.ClassDef))}
+
+
+def test_every_test_named_in_the_reliability_table_exists():
+    references = re.findall(r"`((?:tests|navseg_keras)/[\w/]+\.py)::(\w+)`", DOC.read_text())
+    assert len(references) > 30
+    missing = [f"{path}::{name}" for path, name in references if name not in _defined(REPO / path)]
+    assert not missing, missing
+
+
+def test_every_bad_input_test_is_in_the_table():
+    path = "tests/reliability/test_bad_input.py"
+    text = DOC.read_text()
+    unnamed = sorted(name for name in _defined(REPO / path) if name.startswith("test_") and f"{path}::{name}" not in text)
+    assert not unnamed, unnamed
