@@ -275,7 +275,7 @@ Latencies are measured interleaved in one process after warm-up; peak RSS is eac
 in a fresh process. "weights" counts stored values after batch-norm folding. "no AMX" rows come
 from a second profile process run with `--no-amx` (on CPUs with Intel AMX only): XNNPACK's int8
 AMX kernels are 64 output channels wide, and these networks' high-resolution layers have 4 to 16
-(docs/latency.md, "Why int8 was not faster here"); their ratio is to that process's ENet fp32.
+(docs/latency.md, "Why int8 needs `--no-amx` here"); their ratio is to that process's ENet fp32.
 
 ![latency and size](img/{prefix}_profile.png)
 
