@@ -3,7 +3,7 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: demo test test-all lint bench
+.PHONY: demo test test-all test-arm64 lint bench
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -13,6 +13,10 @@ demo: $(BIN)/python
 
 test: $(BIN)/python
 	$(BIN)/pip install -q -e ".[dev]" && $(BIN)/python -m pytest
+
+# Opt-in: tests/lite in an arm64 Debian root under qemu-user (root; qemu-user-static, binfmt-support, debootstrap).
+test-arm64:
+	bash .ci/test_arm64.sh
 
 test-all: $(BIN)/python
 	$(BIN)/python -m pytest -m ""

@@ -237,3 +237,21 @@ def test_onnx_export_matches_keras(small_model, tmp_path):
                           formats=("onnx",))
     assert report["onnx"]["pixel_agreement"] >= 0.9999
     assert (tmp_path / "small.onnx").exists() and report["files"] == {}
+
+
+def test_one_predictor_interface_for_keras_and_tflite(small_model, tmp_path):
+    """The .keras and the fp32 .tflite file of one model, opened by load_predictor, give the same
+    masks through the same preprocessing, at a frame size other than the model's."""
+    from navseg_keras.lite.predictor import Predictor
+    from navseg_keras.lite.synthetic import generate_scene
+    from navseg_keras.predictors import load_predictor
+
+    path = tmp_path / "m.tflite"
+    path.write_bytes(convert(keras.saving.load_model(small_model), "fp32"))
+    keras_predictor, tflite_predictor = load_predictor(small_model), load_predictor(path)
+    assert isinstance(keras_predictor, Predictor) and keras_predictor.kind == "keras"
+    for seed in range(3):
+        frame, _ = generate_scene(seed, 90, 150)
+        a, b = keras_predictor.predict(frame), tflite_predictor.predict(frame)
+        assert a.mask.shape == (90, 150)
+        assert np.abs(a.ground_probability - b.ground_probability).max() < 1e-3

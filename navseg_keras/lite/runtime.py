@@ -43,12 +43,50 @@ def check_tflite_file(path):
         raise RuntimeModelError(f"model file not found: {path}")
     if path.is_dir():
         raise RuntimeModelError(f"{path} is a folder; give the .tflite file inside it")
-    with open(path, "rb") as handle:
-        head = handle.read(8)
-    if len(head) < 8 or head[4:8] != TFLITE_MAGIC:
+    data = path.read_bytes()
+    if len(data) < 8 or data[4:8] != TFLITE_MAGIC:
         raise RuntimeModelError(f"{path} is not a TFLite model (no TFL3 identifier; truncated, corrupt or "
                                 "another format)")
+    if not _flatbuffer_is_whole(data):
+        raise RuntimeModelError(f"{path} could not be loaded by LiteRT: the file is truncated or corrupt "
+                                "(its tables point past its end); export it again")
     return path
+
+
+def _flatbuffer_is_whole(data):
+    """Whether every table, vector and buffer the model's flatbuffer points to lies inside the file.
+
+    Older LiteRT releases (1.x) crash the process on a truncated file instead of raising; reading
+    the tables from Python raises instead, so a bad file becomes an error message.
+    """
+    from ai_edge_litert import schema_py_generated as schema
+
+    try:
+        model = schema.Model.GetRootAsModel(data, 0)
+        for index in range(model.BuffersLength()):
+            buffer = model.Buffers(index)
+            if buffer.DataLength():
+                buffer.Data(buffer.DataLength() - 1)
+            if buffer.Offset() > 1 and buffer.Offset() + buffer.Size() > len(data):
+                return False
+        for index in range(model.OperatorCodesLength()):
+            model.OperatorCodes(index).BuiltinCode()
+        for graph_index in range(model.SubgraphsLength()):
+            graph = model.Subgraphs(graph_index)
+            for index in range(graph.TensorsLength()):
+                tensor = graph.Tensors(index)
+                tensor.ShapeAsNumpy()
+                if tensor.Buffer() >= model.BuffersLength():
+                    return False
+            for index in range(graph.OperatorsLength()):
+                operator = graph.Operators(index)
+                operator.InputsAsNumpy()
+                operator.OutputsAsNumpy()
+            graph.InputsAsNumpy()
+            graph.OutputsAsNumpy()
+    except Exception:  # flatbuffers raises struct.error, IndexError or ValueError past the end
+        return False
+    return True
 
 
 class SegmentationRuntime(Predictor):

@@ -13,8 +13,8 @@ PACKAGE = REPO / "navseg_keras"
 # What a board runs: importing these must not import TensorFlow or Keras.
 TF_FREE_ENTRY_POINTS = ("navseg_keras", "navseg_keras.lite.runtime", "navseg_keras.lite.stream",
                         "navseg_keras.lite.evaluation", "navseg_keras.lite.datasets", "navseg_keras.lite.overlay",
-                        "navseg_keras.predictors", "navseg_keras.evaluate", "navseg_keras.profile",
-                        "navseg_keras.stream")
+                        "navseg_keras.lite.robustness", "navseg_keras.predictors", "navseg_keras.evaluate",
+                        "navseg_keras.profile", "navseg_keras.stream", "navseg_keras.robustness")
 
 
 def _modules():

@@ -1,0 +1,106 @@
+"""The corruption benchmark: ground IoU of models under ImageNet-C's and a site robot's corruptions.
+
+``python -m navseg_keras.robustness --model A.tflite [--model B.keras ...] --data camvid:PATH
+--split val [--corruptions all|robot|imagenet-c|NAME,...] [--severities 1-5] [--images N]
+[--baseline NAME] [--out DIR]`` scores every model clean and under every corruption and
+severity, at each label's own resolution, and writes ``robustness.md``, ``robustness.json`` and
+``robustness.png`` (a heat map). ``--baseline`` names the model whose errors normalise the
+corruption error (mCE; by default a model whose file name contains ``enet``, if any).
+"""
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from navseg_keras.lite.cli import (
+    UserError,
+    add_no_amx_flag,
+    add_threads_flag,
+    apply_no_amx_flag,
+    check_positive,
+    check_threads,
+    run_main,
+)
+from navseg_keras.lite.corruptions import CorruptionError, resolve_corruptions, resolve_severities
+from navseg_keras.lite.robustness import format_markdown, plot_heatmap, run_benchmark, summarize
+from navseg_keras.predictors import load_predictor
+
+
+def _names(paths):
+    """Short unique names for the models: file stems, with the parent folder where stems repeat."""
+    stems = [Path(p).stem for p in paths]
+    return [f"{Path(p).parent.name}/{Path(p).stem}" if stems.count(Path(p).stem) > 1 else Path(p).stem for p in paths]
+
+
+def _main(argv):
+    parser = argparse.ArgumentParser(prog="python -m navseg_keras.robustness", description=__doc__.splitlines()[0])
+    parser.add_argument("--model", action="append", required=True, help=".tflite or .keras; repeat for several")
+    parser.add_argument("--data", required=True, help="dataset spec KIND:PATH, e.g. camvid:../shared/datasets/camvid")
+    parser.add_argument("--split", default="val")
+    parser.add_argument("--corruptions", default="all", help="names and groups: all, imagenet-c, imagenet-c-extra, robot")
+    parser.add_argument("--severities", default="1-5", help="e.g. 1-5 or 1,3,5")
+    parser.add_argument("--images", type=int, help="score the first N pairs only (evenly spaced)")
+    parser.add_argument("--baseline", help="model name for mCE (default: the one named like enet, if any)")
+    parser.add_argument("--seed", type=int, default=0, help="seeds every corruption, per image")
+    parser.add_argument("--out", default="robustness_out")
+    add_threads_flag(parser)
+    add_no_amx_flag(parser)
+    args = parser.parse_args(argv)
+    check_threads(args.threads)
+    try:
+        corruptions = resolve_corruptions(args.corruptions)
+        severities = resolve_severities(args.severities)
+    except CorruptionError as error:
+        raise UserError(str(error)) from None
+    apply_no_amx_flag(args)
+    from navseg_keras.lite.datasets import find_split, validate_split
+
+    split = validate_split(find_split(args.data, args.split), skip_hint="fixing the dataset")
+    if args.images is not None:
+        check_positive(args.images, "--images")
+        picks = np.linspace(0, len(split.pairs) - 1, min(args.images, len(split.pairs))).round().astype(int)
+        split.pairs = [split.pairs[i] for i in picks]
+    names = _names(args.model)
+    predictors = {name: load_predictor(path, args.threads) for name, path in zip(names, args.model, strict=True)}
+    baseline = args.baseline or next((n for n in names if "enet" in n.lower()), None)
+    if baseline is not None and baseline not in predictors:
+        raise UserError(f"--baseline {baseline}: not one of the models ({', '.join(names)})")
+    started = time.time()
+
+    def progress(done, total):
+        print(f"\r{done}/{total} corruption x severity cells, {time.time() - started:.0f} s", end="",
+              file=sys.stderr, flush=True)
+
+    results = summarize(run_benchmark(predictors, split, corruptions, severities, args.seed, progress), baseline)
+    print(file=sys.stderr)
+    command = "python -m navseg_keras.robustness " + " ".join(argv if argv is not None else sys.argv[1:])
+    header = (f"Printed by `{command}`: {len(split.pairs)} images of `{args.data}` split {args.split}, scored at "
+              f"each label's own resolution; mCE against {baseline or 'no baseline'}.")
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        payload = {"command": command, "data": args.data, "split": args.split, "images": len(split.pairs),
+                   "severities": severities, "baseline": baseline, "models": dict(zip(names, args.model, strict=True)),
+                   "results": results}
+        (out / "robustness.json").write_text(json.dumps(payload, indent=2))
+        markdown = format_markdown(results, severities, header)
+        (out / "robustness.md").write_text(markdown)
+        plotted = plot_heatmap(results, severities, out / "robustness.png")
+    except OSError as error:
+        raise UserError(f"cannot write to {out} ({error.strerror}); choose another --out") from None
+    print(markdown)
+    print(f"wrote {out / 'robustness.md'}, {out / 'robustness.json'}"
+          + (f" and {out / 'robustness.png'}" if plotted else " (no heat map: pip install matplotlib)"))
+    return 0
+
+
+def main(argv=None) -> int:
+    return run_main(_main, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
