@@ -61,7 +61,7 @@ def run_benchmark(predictors, split, corruptions, severities, seed=0, progress=N
 def summarize(results, baseline=None, groups=(("1-3", (1, 2, 3)), ("1-5", (1, 2, 3, 4, 5)))):
     """Adds to each model's results: the corrupted mIoU over all and per severity range, relative
     robustness, seen / unseen means, and CE / mCE against ``baseline`` (a model name) if given."""
-    for name, result in results.items():
+    for result in results.values():
         per = result["corruptions"]
         values = [cell["ground_iou"] for by_severity in per.values() for cell in by_severity.values()]
         clean = result["clean"]["ground_iou"]
