@@ -15,11 +15,14 @@ if [ ! -x "$root/usr/bin/python3" ]; then
   chroot "$root" /debootstrap/debootstrap --second-stage
 fi
 cp /etc/resolv.conf "$root/etc/resolv.conf"
+# The host's certificate bundle, so that a TLS proxy the host trusts is trusted inside the root too.
+cp /etc/ssl/certs/ca-certificates.crt "$root/etc/ssl/certs/host-ca-certificates.crt"
 rm -rf "$root/navseg" && mkdir -p "$root/navseg"
 git ls-files -z | tar --null -T - -cf - | tar -xf - -C "$root/navseg"   # the working tree's tracked files
 mountpoint -q "$root/proc" || mount -t proc proc "$root/proc"
 trap 'umount "$root/proc" 2>/dev/null || true' EXIT
-chroot "$root" /usr/bin/env -i PATH=/usr/bin:/bin HOME=/root /bin/bash -c '
+chroot "$root" /usr/bin/env -i PATH=/usr/bin:/bin HOME=/root PIP_CERT=/etc/ssl/certs/host-ca-certificates.crt \
+    SSL_CERT_FILE=/etc/ssl/certs/host-ca-certificates.crt /bin/bash -c '
   set -e; cd /navseg; uname -m
   [ -x /venv/bin/python ] || python3 -m venv /venv
   /venv/bin/pip install -q . pytest pytest-xdist
