@@ -38,8 +38,8 @@ def _names(paths):
 
 def _main(argv):
     parser = argparse.ArgumentParser(prog="python -m navseg_keras.robustness", description=__doc__.splitlines()[0])
-    parser.add_argument("--model", action="append", required=True, help=".tflite or .keras; repeat for several")
-    parser.add_argument("--data", required=True, help="dataset spec KIND:PATH, e.g. camvid:../shared/datasets/camvid")
+    parser.add_argument("--model", action="append", help=".tflite or .keras; repeat for several")
+    parser.add_argument("--data", help="dataset spec KIND:PATH, e.g. camvid:../shared/datasets/camvid")
     parser.add_argument("--split", default="val")
     parser.add_argument("--corruptions", default="all", help="names and groups: all, imagenet-c, imagenet-c-extra, robot")
     parser.add_argument("--severities", default="1-5", help="e.g. 1-5 or 1,3,5")
@@ -47,9 +47,15 @@ def _main(argv):
     parser.add_argument("--baseline", help="model name for mCE (default: the one named like enet, if any)")
     parser.add_argument("--seed", type=int, default=0, help="seeds every corruption, per image")
     parser.add_argument("--out", default="robustness_out")
+    parser.add_argument("--from-json", metavar="JSON", help="write the reports again from an earlier robustness.json "
+                                                            "(no model is run; --model and --data are not needed)")
     add_threads_flag(parser)
     add_no_amx_flag(parser)
     args = parser.parse_args(argv)
+    if args.from_json:
+        return _rewrite(Path(args.from_json), Path(args.out))
+    if not args.model or not args.data:
+        raise UserError("--model and --data are required (or --from-json to rewrite earlier reports)")
     check_threads(args.threads)
     try:
         corruptions = resolve_corruptions(args.corruptions)
@@ -80,22 +86,40 @@ def _main(argv):
     command = "python -m navseg_keras.robustness " + " ".join(argv if argv is not None else sys.argv[1:])
     header = (f"Printed by `{command}`: {len(split.pairs)} images of `{args.data}` split {args.split}, scored at "
               f"each label's own resolution; mCE against {baseline or 'no baseline'}.")
-    out = Path(args.out)
+    payload = {"command": command, "header": header, "data": args.data, "split": args.split,
+               "images": len(split.pairs), "severities": severities, "baseline": baseline,
+               "models": dict(zip(names, args.model, strict=True)), "results": results}
+    return _write(payload, Path(args.out))
+
+
+def _write(payload, out):
     try:
         out.mkdir(parents=True, exist_ok=True)
-        payload = {"command": command, "data": args.data, "split": args.split, "images": len(split.pairs),
-                   "severities": severities, "baseline": baseline, "models": dict(zip(names, args.model, strict=True)),
-                   "results": results}
         (out / "robustness.json").write_text(json.dumps(payload, indent=2))
-        markdown = format_markdown(results, severities, header)
+        markdown = format_markdown(payload["results"], payload["severities"], payload["header"])
         (out / "robustness.md").write_text(markdown)
-        plotted = plot_heatmap(results, severities, out / "robustness.png")
+        plotted = plot_heatmap(payload["results"], payload["severities"], out / "robustness.png")
     except OSError as error:
         raise UserError(f"cannot write to {out} ({error.strerror}); choose another --out") from None
     print(markdown)
     print(f"wrote {out / 'robustness.md'}, {out / 'robustness.json'}"
           + (f" and {out / 'robustness.png'}" if plotted else " (no heat map: pip install matplotlib)"))
     return 0
+
+
+def _rewrite(path, out):
+    """The reports of an earlier run, written again (after a change to the report's format)."""
+    try:
+        payload = json.loads(path.read_text())
+        severities = [int(s) for s in payload["severities"]]
+        results = {name: {"clean": r["clean"], "corruptions": {c: {int(s): cell for s, cell in by.items()}
+                                                              for c, by in r["corruptions"].items()}}
+                   for name, r in payload["results"].items()}
+    except (OSError, ValueError, KeyError) as error:
+        raise UserError(f"--from-json {path}: not a robustness.json written by this command ({error})") from None
+    payload.update(severities=severities, results=summarize(results, payload.get("baseline")))
+    payload.setdefault("header", f"Printed by `{payload['command']}`.")
+    return _write(payload, out)
 
 
 def main(argv=None) -> int:

@@ -105,6 +105,14 @@ def format_markdown(results, severities, header=""):
         lines.append(f"| {name} | {cell(result['clean']['ground_iou'])} | {cell(s['corrupted_miou'])} | "
                      f"{cell(s.get('corrupted_miou_severity_1-3'))} | {cell(s['relative_robustness'], 3)} | "
                      f"{cell(s.get('seen_miou'))} | {cell(s.get('unseen_miou'))} | {cell(s.get('mce'), 3)} |")
+    lines += ["", "Mean ground IoU over the severities, per corruption (the best model in bold):", "",
+              "| corruption | " + " | ".join(results) + " |", "|---|" + "---|" * len(results)]
+    for corruption in next(iter(results.values()))["corruptions"]:
+        means = [float(np.mean([result["corruptions"][corruption][s]["ground_iou"] for s in severities]))
+                 for result in results.values()]
+        unseen = " (unseen)" if corruption in UNSEEN else ""
+        lines.append(f"| {corruption}{unseen} | " + " | ".join(f"**{m:.4f}**" if m == max(means) else f"{m:.4f}"
+                                                             for m in means) + " |")
     for name, result in results.items():
         lines += ["", f"### {name}", "",
                   "| corruption | " + " | ".join(f"sev {s}" for s in severities) + " | mean | worst-image p10 at sev 3 | CE |",
