@@ -1,9 +1,12 @@
-"""Training images per second of navseg-128, navseg-64 and ENet in one run, with ratios.
+"""Training images per second of navseg-128, navseg-64 and ENet in one run, with ratios; and
+navseg-128 through the tf.data pipeline with the training augmentation off and on.
 
-    python bench/train_speed.py [--size 512x256] [--batch 8] [--steps 6]
+    python bench/train_speed.py [--size 512x256] [--batch 8] [--steps 6] [--rounds 2]
 
-Synthetic scenes, Adam, the masked cross-entropy and the Table 2 metrics, as in train.py; the
-first steps (graph tracing) are excluded. Prints images/s per model and each model's ratio to ENet.
+Synthetic scenes, Adam, the masked cross-entropy and the Table 2 metrics, as in training; the
+first steps (graph tracing) are excluded. Prints images/s per model and each model's ratio to ENet;
+then the pipeline's images/s without and with augmentation (``data.augment``), alternated over
+``rounds``, and their ratio.
 """
 
 import argparse
@@ -17,6 +20,8 @@ def main():
     parser.add_argument("--size", default="512x256")
     parser.add_argument("--batch", type=int, default=8)
     parser.add_argument("--steps", type=int, default=6)
+    parser.add_argument("--rounds", type=int, default=2, help="alternations of augmentation off and on")
+    parser.add_argument("--skip-models", action="store_true", help="only the augmentation comparison")
     args = parser.parse_args()
     from navseg_keras.backend import keras, tf
     from navseg_keras.lite.cli import parse_size
@@ -31,9 +36,10 @@ def main():
     masks = np.stack([s[1] for s in scenes])
     data = tf.data.Dataset.from_tensors((images, masks)).repeat()
     results = {}
-    for name, build in (("navseg128", lambda: build_navseg((height, width, 3), width=128)),
-                        ("navseg64", lambda: build_navseg((height, width, 3), width=64)),
-                        ("enet", lambda: build_enet((height, width, 3)))):
+    for name, build in () if args.skip_models else (
+            ("navseg128", lambda: build_navseg((height, width, 3), width=128)),
+            ("navseg64", lambda: build_navseg((height, width, 3), width=64)),
+            ("enet", lambda: build_enet((height, width, 3)))):
         model = build()
         model.compile(keras.optimizers.Adam(1e-3), MaskedSparseCrossEntropy(), metrics=fit_metrics(),
                       jit_compile=False)
@@ -44,6 +50,43 @@ def main():
     for name, rate in results.items():
         print(f"{name:<10} {rate:7.2f} images/s at {width}x{height}, batch {args.batch}; "
               f"x{rate / results['enet']:.2f} ENet's rate")
+    augmentation_rates(height, width, args)
+
+
+def augmentation_rates(height, width, args):
+    """navseg-128 fit on the tf.data stream of a synthetic split, augmentation off and on, alternated."""
+    import tempfile
+
+    from navseg_keras.backend import keras
+    from navseg_keras.data.augment import AugmentConfig
+    from navseg_keras.data.pipeline import train_dataset
+    from navseg_keras.lite.datasets import find_split, validate_split
+    from navseg_keras.model.builders import build_navseg
+    from navseg_keras.training.losses import MaskedSparseCrossEntropy
+    from navseg_keras.training.metrics import fit_metrics
+
+    count = args.batch * (args.steps + 2)
+    with tempfile.TemporaryDirectory() as cache:
+        split = validate_split(find_split(f"synthetic:{cache}", "train", synthetic_count=count,
+                                          synthetic_size=(height, width)))
+        model = build_navseg((height, width, 3), width=128)
+        model.compile(keras.optimizers.Adam(1e-3), MaskedSparseCrossEntropy(), metrics=fit_metrics(),
+                      jit_compile=False)
+        settings = {"off": AugmentConfig(enabled=False), "on": AugmentConfig()}
+        streams = {key: train_dataset(split, (height, width), args.batch, 0, 1000, 0, config)[0].repeat()
+                   for key, config in settings.items()}
+        for stream in streams.values():
+            model.fit(stream, steps_per_epoch=2, epochs=1, verbose=0)  # trace, and fill the prefetch
+        seconds = {key: 0.0 for key in streams}
+        for _ in range(args.rounds):
+            for key, stream in streams.items():
+                start = time.perf_counter()
+                model.fit(stream, steps_per_epoch=args.steps, epochs=1, verbose=0)
+                seconds[key] += time.perf_counter() - start
+    images = args.rounds * args.steps * args.batch
+    off, on = images / seconds["off"], images / seconds["on"]
+    print(f"navseg128 through tf.data at {width}x{height}, batch {args.batch}, {args.rounds} alternations: "
+          f"augmentation off {off:.2f} images/s, on {on:.2f} images/s; on / off = {on / off:.3f}")
 
 
 if __name__ == "__main__":

@@ -6,7 +6,8 @@ import pytest
 from conftest import CAMVID, require
 from fixtures import camvid_dataset, cityscapes_dataset, folder_dataset, kitti_dataset, write_png
 
-from navseg_keras.data.pipeline import AugmentConfig, augment, eval_dataset, train_dataset
+from navseg_keras.data.augment import AugmentConfig, augment
+from navseg_keras.data.pipeline import eval_dataset, train_dataset
 from navseg_keras.lite import labels as L
 from navseg_keras.lite.datasets import (
     DatasetError,
@@ -15,6 +16,7 @@ from navseg_keras.lite.datasets import (
     read_labels,
     validate_split,
 )
+from navseg_keras.lite.labels import VOID
 from navseg_keras.lite.synthetic import generate_scene
 
 
@@ -150,14 +152,48 @@ def test_training_stream_is_deterministic_and_resumable(tmp_path):
     assert not np.array_equal(next(iter(other.as_numpy_iterator()))[0], a[0][0])
 
 
-def test_augmentation_moves_image_and_mask_together():
+GEOMETRY_ONLY = dict(brightness=0, contrast=0, saturation=0, colour_temperature=0, dark_probability=0,
+                     noise_probability=0, blur_probability=0, jpeg_probability=0)
+
+
+@pytest.mark.parametrize("warp", [0.0, 1.0])
+def test_augmentation_moves_image_and_mask_together(warp):
     _, mask = generate_scene(3, 64, 128)
     image = np.repeat(mask[..., None].astype(np.float32), 3, axis=-1)  # the image shows the mask
-    config = AugmentConfig(scale_min=1.2, scale_max=1.5, brightness=0, contrast=0, saturation=0)
+    config = AugmentConfig(scale_min=1.2, scale_max=1.5, warp_probability=warp, roll_degrees=10, pitch=0.15,
+                           **GEOMETRY_ONLY)
+    voided = 0
     for seed in range(5):
         out_image, out_labels = augment(image, mask, np.array([seed, 1], np.int64), config)
-        agree = np.mean((out_image.numpy()[..., 0] > 0.5) == (out_labels.numpy() == 1))
-        assert agree > 0.99
+        out_image, out_labels = out_image.numpy(), out_labels.numpy()
+        known = out_labels != VOID
+        agree = np.mean((out_image[..., 0][known] > 0.5) == (out_labels[known] == 1))
+        assert agree > 0.98, (seed, agree)
+        voided += (~known).sum()
+    # A warp brings in pixels from outside the frame: void in the labels, never ground or not ground.
+    assert (voided > 0) == (warp > 0)
+
+
+def test_augmentation_is_a_function_of_the_seed_and_darkens_some_frames():
+    image, mask = generate_scene(4, 64, 128)
+    image = image.astype(np.float32) / 255.0
+    config = AugmentConfig(dark_probability=1.0, noise_probability=1.0, blur_probability=1.0, jpeg_probability=1.0)
+    a = augment(image, mask, np.array([7, 3], np.int64), config)
+    b = augment(image, mask, np.array([7, 3], np.int64), config)
+    c = augment(image, mask, np.array([7, 4], np.int64), config)
+    assert np.array_equal(a[0].numpy(), b[0].numpy()) and np.array_equal(a[1].numpy(), b[1].numpy())
+    assert not np.array_equal(a[0].numpy(), c[0].numpy())
+    assert a[0].numpy().mean() < image.mean()  # dark_probability=1: every frame darkened
+    assert a[0].shape == image.shape and 0.0 <= a[0].numpy().min() and a[0].numpy().max() <= 1.0
+
+
+def test_augmentation_settings_out_of_range_are_named():
+    from navseg_keras.training.config import ConfigError, load_config
+
+    with pytest.raises(ConfigError, match=r"data.augment.dark_probability must be in \[0, 1\], got 1.5"):
+        load_config(None, ["data.augment.dark_probability=1.5"])
+    with pytest.raises(ConfigError, match="unknown config key data.augment.'nois_std'; did you mean"):
+        load_config(None, ["data.augment.nois_std=0.1"])
 
 
 def test_eval_pipeline_resizes_image_and_mask(tmp_path):

@@ -1,31 +1,18 @@
-"""tf.data input pipelines: decode, resize to the model size, augment, batch, prefetch.
+"""tf.data input pipelines: decode, resize to the model size, augment (:mod:`navseg_keras.data.augment`),
+batch, prefetch.
 
 Training order and augmentation are functions of ``(seed, epoch, position)`` only: each epoch
 draws its own permutation and every element its own stateless random seed. A resumed run
 therefore sees exactly the batches an uninterrupted run would have seen from that epoch on.
 """
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from navseg_keras.backend import tf
+from navseg_keras.data.augment import AugmentConfig, augment
 from navseg_keras.lite.labels import VOID
 
 AUTOTUNE = tf.data.AUTOTUNE
-
-
-@dataclass(frozen=True)
-class AugmentConfig:
-    """Augmentation applied identically to image and mask (colour jitter to the image only)."""
-
-    enabled: bool = True
-    scale_min: float = 1.0  # random zoom-in, then a random crop back to the model size
-    scale_max: float = 1.5
-    flip: bool = True
-    brightness: float = 0.2
-    contrast: float = 0.25
-    saturation: float = 0.25
 
 
 def _decode_labels(mask_bytes, mask_format, lut):
@@ -55,44 +42,19 @@ def make_loader(split, size):
     return load
 
 
-def augment(image, labels, seed, config):
-    """Random scale + crop, horizontal flip, colour jitter; ``seed`` is a stateless [2] seed."""
-    height, width = image.shape[0], image.shape[1]
-    seeds = tf.random.experimental.stateless_split(seed, 6)
-    if config.scale_max > config.scale_min or config.scale_min != 1.0:
-        scale = tf.random.stateless_uniform((), seeds[0], config.scale_min, config.scale_max)
-        new_size = tf.cast(tf.math.ceil(tf.constant([height, width], tf.float32) * scale), tf.int32)
-        big_image = tf.image.resize(image, new_size, method="bilinear")
-        big_labels = tf.image.resize(labels[..., None], new_size, method="nearest")
-        stacked = tf.concat([big_image, tf.cast(big_labels, tf.float32)], axis=-1)
-        stacked = tf.image.stateless_random_crop(stacked, (height, width, 4), seeds[1])
-        image, labels = stacked[..., :3], tf.cast(stacked[..., 3], tf.uint8)
-    if config.flip:
-        flip = tf.random.stateless_uniform((), seeds[2]) < 0.5
-        image = tf.where(flip, image[:, ::-1], image)
-        labels = tf.where(flip, labels[:, ::-1], labels)
-    if config.brightness:
-        image = tf.image.stateless_random_brightness(image, config.brightness, seeds[3])
-    if config.contrast:
-        image = tf.image.stateless_random_contrast(image, 1 - config.contrast, 1 + config.contrast, seeds[4])
-    if config.saturation:
-        image = tf.image.stateless_random_saturation(image, 1 - config.saturation, 1 + config.saturation,
-                                                     seeds[5])
-    return tf.clip_by_value(image, 0.0, 1.0), labels
-
-
 def epoch_order(count, seed, first_epoch, epochs):
     """Indices of the elements for epochs ``first_epoch .. epochs - 1``, one permutation each."""
     return np.concatenate([np.random.default_rng([seed, epoch]).permutation(count)
                            for epoch in range(first_epoch, epochs)]).astype(np.int64)
 
 
-def train_dataset(split, size, batch_size, seed, epochs, first_epoch=0, augment_config=AugmentConfig()):
+def train_dataset(split, size, batch_size, seed, epochs, first_epoch=0, augment_config=None):
     """The training stream for epochs ``first_epoch .. epochs - 1`` (use with steps_per_epoch).
 
     Each epoch holds ``len(pairs) // batch_size`` full batches (the remainder is dropped, so
     every step has the same batch size and the stream is the same whatever the resume point).
     """
+    augment_config = AugmentConfig() if augment_config is None else augment_config
     count = len(split.pairs)
     steps = count // batch_size
     if steps == 0:

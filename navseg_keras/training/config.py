@@ -11,6 +11,7 @@ from pathlib import Path
 
 import yaml
 
+from navseg_keras.data.augment import AugmentConfig
 from navseg_keras.lite.cli import UserError, parse_size
 
 
@@ -29,17 +30,6 @@ class ModelConfig:
 
 
 @dataclass
-class AugmentSettings:
-    enabled: bool = True
-    scale_min: float = 1.0
-    scale_max: float = 1.5
-    flip: bool = True
-    brightness: float = 0.2
-    contrast: float = 0.25
-    saturation: float = 0.25
-
-
-@dataclass
 class DataConfig:
     dataset: str = "synthetic"  # KIND:PATH, see navseg_keras.lite.datasets
     train_split: str = "train"
@@ -51,7 +41,7 @@ class DataConfig:
     synthetic_train: int = 300
     synthetic_val: int = 60
     class_weights: str | list = "none"  # none | enet | [w_not_ground, w_ground]
-    augment: AugmentSettings = field(default_factory=AugmentSettings)
+    augment: AugmentConfig = field(default_factory=AugmentConfig)  # navseg_keras.data.augment
 
 
 @dataclass
@@ -207,7 +197,8 @@ def validate(config):
     try:
         parse_size(config.data.input_size, "data.input_size")
         parse_spec(config.data.dataset)
-    except UserError as error:
+        config.data.augment.check()
+    except (UserError, ValueError) as error:
         raise ConfigError(str(error)) from None
     if config.train.epochs <= 0 or config.train.batch_size <= 0:
         raise ConfigError("train.epochs and train.batch_size must be positive")

@@ -67,10 +67,10 @@ def train_multi_worker(config):
 def _train_loop(config, strategy, run_dir, task_id, chief):
     """The multi-worker loop proper, run while the chief holds the run directory's lock."""
     from navseg_keras.backend import tf
-    from navseg_keras.data.pipeline import AugmentConfig, train_dataset
+    from navseg_keras.data.pipeline import train_dataset
     from navseg_keras.model.builders import build_from_config
     from navseg_keras.model.io import load_keras_model
-    from navseg_keras.training.config import save_config, to_dict
+    from navseg_keras.training.config import save_config
     from navseg_keras.training.inputs import prepare_data
     from navseg_keras.training.optim import compile_model, fit_schedule_to_phase
     from navseg_keras.training.run_dir import MONITOR, load_checkpoint, read_state, save_atomic, write_json
@@ -124,7 +124,7 @@ def _train_loop(config, strategy, run_dir, task_id, chief):
 
     started = time.time()
     if first_epoch < t.epochs:
-        augment = AugmentConfig(**to_dict(config)["data"]["augment"])
+        augment = config.data.augment
         stream, _ = train_dataset(data.train, data.size, t.batch_size, t.seed, t.epochs, first_epoch, augment)
         options = tf.data.Options()
         options.experimental_distribute.auto_shard_policy = tf.data.experimental.AutoShardPolicy.DATA

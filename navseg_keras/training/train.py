@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 from navseg_keras.lite.cli import UserError
-from navseg_keras.training.config import save_config, to_dict
+from navseg_keras.training.config import save_config
 from navseg_keras.training.run_dir import (
     RunLock,
     check_run_dir,
@@ -30,11 +30,11 @@ from navseg_keras.training.run_dir import (
 def fit_phase(model, config, data, run_dir, first_epoch, last_epoch, phase, best_so_far, extra_callbacks=()):
     """Fits epochs ``first_epoch .. last_epoch - 1``; returns the RunState callback."""
     from navseg_keras.backend import keras
-    from navseg_keras.data.pipeline import AugmentConfig, eval_dataset, train_dataset
+    from navseg_keras.data.pipeline import eval_dataset, train_dataset
     from navseg_keras.training.distill import load_teacher, with_teacher_logits
 
     t = config.train
-    augment = AugmentConfig(**to_dict(config)["data"]["augment"])
+    augment = config.data.augment
     train_ds, steps = train_dataset(data.train, data.size, t.batch_size, t.seed, last_epoch, first_epoch,
                                     augment)
     teacher = load_teacher(config, run_dir, phase, model)

@@ -1,0 +1,176 @@
+"""Training augmentation for the conditions a site robot meets, on tf.image, stateless and seeded.
+
+Geometric (applied to image and labels alike): random scale and crop, horizontal flip, a small
+camera roll and a pitch / height change (one projective warp; pixels brought in from outside
+the frame are void in the labels). Photometric (image only): brightness, contrast, saturation,
+colour temperature, a low-light draw (gain and gamma down to night), sensor noise, blur and JPEG
+compression. Fog, snow, frost, elastic, pixelate, spatter and zoom / glass blur are left out on
+purpose: the robustness benchmark reports them as unseen (``navseg_keras.lite.corruptions.UNSEEN``).
+
+Every draw comes from the element's stateless seed, so an epoch's batches are a function of
+``(seed, epoch, position)`` and a resumed run sees the batches an uninterrupted one would.
+"""
+
+import math
+from dataclasses import dataclass
+
+from navseg_keras.backend import tf
+from navseg_keras.lite.labels import VOID
+
+
+@dataclass
+class AugmentConfig:
+    """The ``data.augment`` config section; each key turns one augmentation up, down or off (0)."""
+
+    enabled: bool = True
+    scale_min: float = 1.0  # random zoom-in, then a random crop back to the model size
+    scale_max: float = 1.5
+    flip: bool = True
+    brightness: float = 0.2
+    contrast: float = 0.25
+    saturation: float = 0.25
+    colour_temperature: float = 0.12  # red and blue gains moved by up to this much in opposite directions
+    dark_probability: float = 0.25  # share of frames darkened as at dusk or night
+    dark_gain_min: float = 0.15  # the darkest exposure gain of such a frame
+    dark_gamma_max: float = 2.4  # and its strongest gamma
+    noise_probability: float = 0.4
+    noise_std: float = 0.08  # the largest sensor-noise sigma, on [0, 1] pixel values
+    blur_probability: float = 0.2
+    blur_sigma: float = 1.5  # the largest Gaussian blur sigma, in pixels at the model size
+    jpeg_probability: float = 0.2
+    jpeg_quality_min: int = 40
+    warp_probability: float = 0.5
+    roll_degrees: float = 5.0  # camera roll either way
+    pitch: float = 0.08  # horizon moved up or down by up to this fraction of the height
+
+    def check(self):
+        """Raises ValueError naming the first key out of its range."""
+        ranges = {"dark_probability": (0, 1), "noise_probability": (0, 1), "blur_probability": (0, 1),
+                  "jpeg_probability": (0, 1), "warp_probability": (0, 1), "dark_gain_min": (0.01, 1),
+                  "colour_temperature": (0, 0.5), "noise_std": (0, 0.5), "pitch": (0, 0.4), "roll_degrees": (0, 45),
+                  "blur_sigma": (0, 5), "brightness": (0, 1), "contrast": (0, 1), "saturation": (0, 1)}
+        for key, (low, high) in ranges.items():
+            value = getattr(self, key)
+            if not low <= value <= high:
+                raise ValueError(f"data.augment.{key} must be in [{low}, {high}], got {value}")
+        if not 1.0 <= self.dark_gamma_max <= 4.0:
+            raise ValueError(f"data.augment.dark_gamma_max must be in [1, 4], got {self.dark_gamma_max}")
+        if not 1 <= self.jpeg_quality_min <= 100:
+            raise ValueError(f"data.augment.jpeg_quality_min must be in [1, 100], got {self.jpeg_quality_min}")
+        if not 0 < self.scale_min <= self.scale_max:
+            raise ValueError(f"data.augment.scale_min must be positive and at most scale_max, got "
+                             f"{self.scale_min} and {self.scale_max}")
+
+
+def _uniform(seed, low, high):
+    return tf.random.stateless_uniform((), seed, low, high)
+
+
+def _happens(seed, probability):
+    return tf.random.stateless_uniform((), seed) < probability
+
+
+def _warp_matrix(height, width, angle, shift):
+    """The output -> input projective map of a roll by ``angle`` (radians) and a pitch moving the
+    horizon by ``shift`` pixels, as ImageProjectiveTransformV3's 8 parameters."""
+    h, w = float(height), float(width)
+    spread = 0.5 * shift * w / h
+    # The pitch: the frame's corners go to [(-spread, shift), (w + spread, shift), (w, h), (0, h)].
+    # Its inverse maps those back; solved as the 8 unknowns of a homography.
+    src = [(-spread, shift), (w + spread, shift), (w, h), (0.0, h)]
+    dst = [(0.0, 0.0), (w, 0.0), (w, h), (0.0, h)]
+    rows, rhs = [], []
+    for (x, y), (u, v) in zip(src, dst, strict=True):
+        rows.append(tf.stack([x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y]))
+        rows.append(tf.stack([0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y]))
+        rhs += [u, v]
+    zero = tf.zeros_like(shift)
+    rows = [tf.cast(r + zero, tf.float32) for r in rows]
+    solution = tf.linalg.solve(tf.stack(rows), tf.reshape(tf.stack([tf.cast(r + zero, tf.float32) for r in rhs]),
+                                                          (8, 1)))
+    pitch_inverse = tf.reshape(tf.concat([solution[:, 0], [1.0]], 0), (3, 3))
+    cos, sin = tf.cos(angle), tf.sin(angle)
+    cx, cy = w / 2, h / 2
+    # The roll's inverse about the centre: input = R^-1 (output - c) + c.
+    roll_inverse = tf.stack([[cos, sin, cx - cos * cx - sin * cy],
+                             [-sin, cos, cy + sin * cx - cos * cy],
+                             [0.0, 0.0, 1.0]])
+    matrix = tf.matmul(pitch_inverse, roll_inverse)
+    matrix = matrix / matrix[2, 2]
+    return tf.reshape(matrix, (9,))[:8]
+
+
+def _warp(image, labels, transform):
+    height, width = image.shape[0], image.shape[1]
+    transforms = transform[None]
+    image = tf.raw_ops.ImageProjectiveTransformV3(
+        images=image[None], transforms=transforms, output_shape=[height, width], fill_value=0.0,
+        interpolation="BILINEAR", fill_mode="CONSTANT")[0]
+    labels = tf.raw_ops.ImageProjectiveTransformV3(
+        images=tf.cast(labels, tf.float32)[None, ..., None], transforms=transforms, output_shape=[height, width],
+        fill_value=float(VOID), interpolation="NEAREST", fill_mode="CONSTANT")[0, ..., 0]
+    return image, tf.cast(labels, tf.uint8)
+
+
+def _gaussian_blur(image, sigma, radius=3):
+    taps = tf.range(-radius, radius + 1, dtype=tf.float32)
+    kernel = tf.exp(-0.5 * tf.square(taps / sigma))
+    kernel = kernel / tf.reduce_sum(kernel)
+    channels = image.shape[-1]
+    horizontal = tf.tile(tf.reshape(kernel, (1, -1, 1, 1)), (1, 1, channels, 1))
+    vertical = tf.tile(tf.reshape(kernel, (-1, 1, 1, 1)), (1, 1, channels, 1))
+    out = tf.nn.depthwise_conv2d(image[None], horizontal, (1, 1, 1, 1), "SAME")
+    return tf.nn.depthwise_conv2d(out, vertical, (1, 1, 1, 1), "SAME")[0]
+
+
+def augment(image, labels, seed, config):
+    """Augments one ``(image float32 [0, 1] HxWx3, labels uint8 HxW)`` pair; ``seed`` is a stateless [2] seed."""
+    height, width = image.shape[0], image.shape[1]
+    seeds = tf.random.experimental.stateless_split(seed, 24)
+    if config.scale_max > config.scale_min or config.scale_min != 1.0:
+        scale = _uniform(seeds[0], config.scale_min, config.scale_max)
+        new_size = tf.cast(tf.math.ceil(tf.constant([height, width], tf.float32) * scale), tf.int32)
+        big_image = tf.image.resize(image, new_size, method="bilinear")
+        big_labels = tf.image.resize(labels[..., None], new_size, method="nearest")
+        stacked = tf.concat([big_image, tf.cast(big_labels, tf.float32)], axis=-1)
+        stacked = tf.image.stateless_random_crop(stacked, (height, width, 4), seeds[1])
+        image, labels = stacked[..., :3], tf.cast(stacked[..., 3], tf.uint8)
+    if config.flip:
+        flip = _happens(seeds[2], 0.5)
+        image = tf.where(flip, image[:, ::-1], image)
+        labels = tf.where(flip, labels[:, ::-1], labels)
+    if config.warp_probability and (config.roll_degrees or config.pitch):
+        angle = _uniform(seeds[3], -config.roll_degrees, config.roll_degrees) * (math.pi / 180)
+        shift = _uniform(seeds[4], -config.pitch, config.pitch) * height
+        image, labels = tf.cond(_happens(seeds[5], config.warp_probability),
+                                lambda: _warp(image, labels, _warp_matrix(height, width, angle, shift)),
+                                lambda: (image, labels))
+    if config.brightness:
+        image = tf.image.stateless_random_brightness(image, config.brightness, seeds[6])
+    if config.contrast:
+        image = tf.image.stateless_random_contrast(image, 1 - config.contrast, 1 + config.contrast, seeds[7])
+    if config.saturation:
+        image = tf.image.stateless_random_saturation(image, 1 - config.saturation, 1 + config.saturation, seeds[8])
+    image = tf.clip_by_value(image, 0.0, 1.0)
+    if config.colour_temperature:
+        t = _uniform(seeds[9], -config.colour_temperature, config.colour_temperature)
+        image = tf.clip_by_value(image * tf.stack([1 + t, 1.0, 1 - t]), 0.0, 1.0)
+    if config.dark_probability:
+        gain = _uniform(seeds[10], config.dark_gain_min, 0.7)
+        gamma = _uniform(seeds[11], 1.2, config.dark_gamma_max)
+        image = tf.where(_happens(seeds[12], config.dark_probability), gain * tf.pow(image, gamma), image)
+    if config.blur_probability and config.blur_sigma:
+        sigma = _uniform(seeds[13], 0.3, config.blur_sigma)
+        image = tf.cond(_happens(seeds[14], config.blur_probability), lambda: _gaussian_blur(image, sigma),
+                        lambda: image)
+    if config.noise_probability and config.noise_std:
+        sigma = _uniform(seeds[15], 0.0, config.noise_std)
+        noise = tf.random.stateless_normal(tf.shape(image), seeds[16]) * sigma
+        image = tf.where(_happens(seeds[17], config.noise_probability), image + noise, image)
+    image = tf.clip_by_value(image, 0.0, 1.0)
+    if config.jpeg_probability:
+        image = tf.cond(_happens(seeds[18], config.jpeg_probability),
+                        lambda: tf.image.stateless_random_jpeg_quality(image, config.jpeg_quality_min, 95, seeds[19]),
+                        lambda: image)
+        image.set_shape((height, width, 3))
+    return image, labels
