@@ -5,8 +5,9 @@ navseg-128 through the tf.data pipeline with the training augmentation off and o
 
 Synthetic scenes, Adam, the masked cross-entropy and the Table 2 metrics, as in training; the
 first steps (graph tracing) are excluded. Prints images/s per model and each model's ratio to ENet;
-then the pipeline's images/s without and with augmentation (``data.augment``), alternated over
-``rounds``, and their ratio.
+then the pipeline's images/s without augmentation, with the paper's (scale and crop, flip, colour
+jitter) and with all of ``data.augment`` (the default), alternated over ``rounds`` in changing
+order, the median of each and their ratios.
 """
 
 import argparse
@@ -72,21 +73,28 @@ def augmentation_rates(height, width, args):
         model = build_navseg((height, width, 3), width=128)
         model.compile(keras.optimizers.Adam(1e-3), MaskedSparseCrossEntropy(), metrics=fit_metrics(),
                       jit_compile=False)
-        settings = {"off": AugmentConfig(enabled=False), "on": AugmentConfig()}
+        # "paper": the journal version's augmentation alone (scale and crop, flip, colour jitter).
+        paper_only = dict(colour_temperature=0, dark_probability=0, noise_probability=0, blur_probability=0,
+                          jpeg_probability=0, warp_probability=0)
+        settings = {"off": AugmentConfig(enabled=False), "paper": AugmentConfig(**paper_only), "on": AugmentConfig()}
         streams = {key: train_dataset(split, (height, width), args.batch, 0, 1000, 0, config)[0].repeat()
                    for key, config in settings.items()}
         for stream in streams.values():
             model.fit(stream, steps_per_epoch=2, epochs=1, verbose=0)  # trace, and fill the prefetch
-        seconds = {key: 0.0 for key in streams}
-        for _ in range(args.rounds):
-            for key, stream in streams.items():
+        rates = {key: [] for key in streams}
+        order = list(streams)
+        for round_index in range(args.rounds):
+            # Every other round in reverse order, so no setting always runs first or last.
+            for key in order if round_index % 2 == 0 else order[::-1]:
                 start = time.perf_counter()
-                model.fit(stream, steps_per_epoch=args.steps, epochs=1, verbose=0)
-                seconds[key] += time.perf_counter() - start
-    images = args.rounds * args.steps * args.batch
-    off, on = images / seconds["off"], images / seconds["on"]
-    print(f"navseg128 through tf.data at {width}x{height}, batch {args.batch}, {args.rounds} alternations: "
-          f"augmentation off {off:.2f} images/s, on {on:.2f} images/s; on / off = {on / off:.3f}")
+                model.fit(streams[key], steps_per_epoch=args.steps, epochs=1, verbose=0)
+                rates[key].append(args.steps * args.batch / (time.perf_counter() - start))
+    rate = {key: float(np.median(values)) for key, values in rates.items()}
+    print("per round, images/s: " + "; ".join(f"{key} " + " ".join(f"{v:.2f}" for v in values)
+                                            for key, values in rates.items()))
+    print(f"navseg128 through tf.data at {width}x{height}, batch {args.batch}, median of {args.rounds} rounds: "
+          f"augmentation off {rate['off']:.2f} images/s, the paper's only {rate['paper']:.2f}, all (the default) "
+          f"{rate['on']:.2f}; all / off = {rate['on'] / rate['off']:.3f}, all / paper's = {rate['on'] / rate['paper']:.3f}")
 
 
 if __name__ == "__main__":

@@ -128,13 +128,18 @@ def augment(image, labels, seed, config):
     height, width = image.shape[0], image.shape[1]
     seeds = tf.random.experimental.stateless_split(seed, 24)
     if config.scale_max > config.scale_min or config.scale_min != 1.0:
+        # Zoom in by ``scale``: crop a window 1 / scale of the frame, then resize it to the frame
+        # (cheaper than resizing the whole frame up and cropping, and the same view).
         scale = _uniform(seeds[0], config.scale_min, config.scale_max)
-        new_size = tf.cast(tf.math.ceil(tf.constant([height, width], tf.float32) * scale), tf.int32)
-        big_image = tf.image.resize(image, new_size, method="bilinear")
-        big_labels = tf.image.resize(labels[..., None], new_size, method="nearest")
-        stacked = tf.concat([big_image, tf.cast(big_labels, tf.float32)], axis=-1)
-        stacked = tf.image.stateless_random_crop(stacked, (height, width, 4), seeds[1])
-        image, labels = stacked[..., :3], tf.cast(stacked[..., 3], tf.uint8)
+        window = tf.cast(tf.math.floor(tf.constant([height, width], tf.float32) / scale), tf.int32)
+        offset = tf.cast(tf.random.stateless_uniform((2,), seeds[1]) * tf.cast(
+            tf.constant([height, width]) - window + 1, tf.float32), tf.int32)
+        image = tf.image.resize(image[offset[0]:offset[0] + window[0], offset[1]:offset[1] + window[1]],
+                                (height, width), method="bilinear")
+        labels = tf.image.resize(labels[offset[0]:offset[0] + window[0], offset[1]:offset[1] + window[1], None],
+                                 (height, width), method="nearest")[..., 0]
+        image.set_shape((height, width, 3))
+        labels.set_shape((height, width))
     if config.flip:
         flip = _happens(seeds[2], 0.5)
         image = tf.where(flip, image[:, ::-1], image)
@@ -158,15 +163,17 @@ def augment(image, labels, seed, config):
     if config.dark_probability:
         gain = _uniform(seeds[10], config.dark_gain_min, 0.7)
         gamma = _uniform(seeds[11], 1.2, config.dark_gamma_max)
-        image = tf.where(_happens(seeds[12], config.dark_probability), gain * tf.pow(image, gamma), image)
+        image = tf.cond(_happens(seeds[12], config.dark_probability), lambda: gain * tf.pow(image, gamma),
+                        lambda: image)  # tf.cond, not tf.where: frames it skips cost nothing
     if config.blur_probability and config.blur_sigma:
         sigma = _uniform(seeds[13], 0.3, config.blur_sigma)
         image = tf.cond(_happens(seeds[14], config.blur_probability), lambda: _gaussian_blur(image, sigma),
                         lambda: image)
     if config.noise_probability and config.noise_std:
         sigma = _uniform(seeds[15], 0.0, config.noise_std)
-        noise = tf.random.stateless_normal(tf.shape(image), seeds[16]) * sigma
-        image = tf.where(_happens(seeds[17], config.noise_probability), image + noise, image)
+        image = tf.cond(_happens(seeds[17], config.noise_probability),
+                        lambda: image + tf.random.stateless_normal(tf.shape(image), seeds[16]) * sigma,
+                        lambda: image)
     image = tf.clip_by_value(image, 0.0, 1.0)
     if config.jpeg_probability:
         image = tf.cond(_happens(seeds[18], config.jpeg_probability),
