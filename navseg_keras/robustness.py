@@ -46,6 +46,7 @@ def _main(argv):
     parser.add_argument("--images", type=int, help="score the first N pairs only (evenly spaced)")
     parser.add_argument("--baseline", help="model name for mCE (default: the one named like enet, if any)")
     parser.add_argument("--seed", type=int, default=0, help="seeds every corruption, per image")
+    parser.add_argument("--skip-bad", action="store_true", help="skip bad image/mask pairs instead of stopping")
     parser.add_argument("--out", default="robustness_out")
     parser.add_argument("--from-json", metavar="JSON", help="write the reports again from an earlier robustness.json "
                                                             "(no model is run; --model and --data are not needed)")
@@ -65,7 +66,7 @@ def _main(argv):
     apply_no_amx_flag(args)
     from navseg_keras.lite.datasets import find_split, validate_split
 
-    split = validate_split(find_split(args.data, args.split), skip_hint="fixing the dataset")
+    split = validate_split(find_split(args.data, args.split), skip_bad=args.skip_bad, skip_hint="--skip-bad")
     if args.images is not None:
         check_positive(args.images, "--images")
         picks = np.linspace(0, len(split.pairs) - 1, min(args.images, len(split.pairs))).round().astype(int)
