@@ -2,7 +2,7 @@
 
     python bench/matmul_ceiling.py [--rounds 20] [--threads 2] [--size 512x256] [--decoder enet|skip]
 
-The #4 target asks navseg-64 fp32 for >= 40% of numpy's fp32 matmul GFLOP/s (2 x MACs /
+The matmul-share target asks navseg-64 fp32 for >= 40% of numpy's fp32 matmul GFLOP/s (2 x MACs /
 latency; bench/latency.py). This script asks what that target needs of the layers themselves.
 It exports navseg-64 (random weights) as ``navseg_keras.export`` does and lists every CONV_2D
 and DEPTHWISE_CONV_2D of the graph with its shapes, and every element-wise op between two

@@ -6,7 +6,7 @@ Cuts navseg-64 (random weights; latency does not depend on their values) after t
 block and after each stage, exports every cut in fp32 and int8 as ``navseg_keras.export``
 does, times all of them interleaved in one process (LiteRT, XNNPACK) and prints each stage's
 share: the difference between consecutive cuts, with its MACs and the fp32 GFLOP/s they give
-(2 x MACs / time, the measure of the #4 matmul-share target). A cut's output is copied out of the
+(2 x MACs / time, the measure of the matmul-share target). A cut's output is copied out of the
 interpreter, so differences carry a little noise of that size. One more pair, ``no unpool
 mask``, is the whole model with the unpooling mask replaced by a constant: not a valid model,
 a measure of what the mask costs.
@@ -14,7 +14,7 @@ a measure of what the mask costs.
 ENet is cut at the matching points (its stage 1 is navseg's stage 2 at 128x64x64, its stages 2
 and 3 at 64x32x128 are navseg's stage 3, the decoders have the same layout) and its fp32 cuts
 are timed in the same interleaved loop. The second table sets the sections side by side against
-ENet fp32, the yardstick of the #4 latency targets, and the last lines print the floor: the
+ENet fp32, the yardstick of the latency targets, and the last lines print the floor: the
 ratio navseg-64 would reach if its stage 3, the one section where the two differ in width,
 took no time at all. A target below that floor cannot be met by a faster stage 3; only by
 making the sections the two networks share cheaper, which speeds ENet up by as many
