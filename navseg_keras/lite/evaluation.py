@@ -23,19 +23,13 @@ def read_rgb(path):
     return cv2.cvtColor(cv2.imread(str(path), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
 
 
-def evaluate_predictor(predictor, split, resolution="label", overlays_dir=None, transform=None):
-    """Table 2 scores of ``predictor`` on a validated split; returns the report dict.
-
-    ``transform(image_rgb, labels, index)`` may return a changed ``(image, labels)`` pair before
-    prediction (the robustness benchmark corrupts frames through it).
-    """
+def evaluate_predictor(predictor, split, resolution="label", overlays_dir=None):
+    """Table 2 scores of ``predictor`` on a validated split; returns the report dict."""
     if resolution not in RESOLUTIONS:
         raise ValueError(f"resolution must be one of {', '.join(RESOLUTIONS)}, got {resolution!r}")
     cm, per_image = np.zeros((2, 2), np.int64), []
     for index, (image_path, mask_path) in enumerate(split.pairs):
         image, labels = read_rgb(image_path), read_labels(mask_path, split)
-        if transform is not None:
-            image, labels = transform(image, labels, index)
         if resolution == "input":
             labels = resize_to(labels, predictor.input_size, cv2.INTER_NEAREST)
         predicted = predictor.predict(image, output_size=labels.shape).mask

@@ -82,7 +82,9 @@ class Predictor:
 
     def preprocess(self, frame_rgb, scale=None):
         """An RGB frame of any size to a ``(1, H, W, 3)`` uint8 batch at the model size."""
-        frame = check_frame(frame_rgb, scale)
+        return self._batch(check_frame(frame_rgb, scale))
+
+    def _batch(self, frame):
         return np.ascontiguousarray(resize_to(frame, self.input_size))[None]
 
     def logits(self, batch):
@@ -99,8 +101,8 @@ class Predictor:
                 ``(height, width)``, e.g. a label's size; the probability is resized, then thresholded.
             scale: the factor that maps a non-uint8 frame onto [0, 255].
         """
-        frame = check_frame(frame_rgb, scale)
-        probability = ground_probability(self.logits(self.preprocess(frame))[0])
+        frame = check_frame(frame_rgb, scale)  # checked once, here
+        probability = ground_probability(self.logits(self._batch(frame))[0])
         if output_size == "frame":
             output_size = frame.shape[:2]
         elif output_size == "model":
