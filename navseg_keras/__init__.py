@@ -29,6 +29,7 @@ _EXPORTS = {
     "run_stream": "navseg_keras.lite.stream",
     "deny_amx": "navseg_keras.lite.amx",
     "freespace_boundary": "navseg_keras.lite.freespace",
+    "L1FilterPruning": "navseg_keras.training.prune_callback",
 }
 # A public name that differs from the attribute in its module (a submodule named "complexity"
 # would shadow a function of that name on the package).

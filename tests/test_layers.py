@@ -192,3 +192,46 @@ def test_equation4_depthwise_separable_cost_ratio():
     ratio = separable / conv_macs(standard, shape)[0]
     assert ratio == pytest.approx(1 / 64 + 1 / 9, rel=1e-12)
     assert ratio == pytest.approx(0.1267, abs=1e-4)
+
+
+def test_fused_batch_norm_trains_as_keras_batch_norm():
+    """Same outputs, gradients and moving statistics as Keras's layer; inference takes Keras's path."""
+    from navseg_keras.model.layers.common import BN_EPSILON, BN_MOMENTUM, FusedBatchNormalization
+
+    x = tf.random.stateless_normal((4, 6, 10, 5), seed=(1, 2)) * 3.0 + 1.5
+    fused = FusedBatchNormalization(momentum=BN_MOMENTUM, epsilon=BN_EPSILON)
+    plain = keras.layers.BatchNormalization(momentum=BN_MOMENTUM, epsilon=BN_EPSILON)
+    for layer in (fused, plain):
+        layer.build(x.shape)
+        layer.gamma.assign(tf.linspace(0.5, 1.5, 5))
+        layer.beta.assign(tf.linspace(-1.0, 1.0, 5))
+    results = []
+    for layer in (fused, plain):
+        with tf.GradientTape() as tape:
+            tape.watch(x)
+            y = layer(x, training=True)
+            loss = tf.reduce_sum(y * tf.sin(y))
+        results.append((y, *tape.gradient(loss, [x, layer.gamma, layer.beta]), layer.moving_mean,
+                        layer.moving_variance))
+    for got, want in zip(*results, strict=True):
+        np.testing.assert_allclose(np.asarray(got), np.asarray(want), rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(fused(x, training=False), plain(x, training=False), rtol=1e-5, atol=1e-5)
+
+
+def test_pointwise_conv_trains_and_infers_as_conv2d():
+    from navseg_keras.model.layers.common import PointwiseConv2D
+
+    x = tf.random.stateless_normal((2, 5, 7, 6), seed=(3, 4))
+    pointwise, conv = PointwiseConv2D(4), keras.layers.Conv2D(4, 1)
+    pointwise.build(x.shape)
+    conv.build(x.shape)
+    conv.set_weights(pointwise.get_weights())
+    for training in (True, False):
+        grads = []
+        for layer in (pointwise, conv):
+            with tf.GradientTape() as tape:
+                y = layer(x, training=training)
+                loss = tf.reduce_sum(y ** 2)
+            grads.append((y, *tape.gradient(loss, layer.trainable_variables)))
+        for got, want in zip(*grads, strict=True):
+            np.testing.assert_allclose(np.asarray(got), np.asarray(want), rtol=1e-5, atol=1e-5)

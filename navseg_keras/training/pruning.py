@@ -195,46 +195,57 @@ def apply_plan(model, plan):
     return pruned
 
 
-def zero_removed(model, plan):
-    """A copy of ``model`` whose removed filters, their batch-norm terms and the input channels
-    that read removed maps are zero: what the pruned model computes, at the original width."""
-    clone = keras.Model.from_config(model.get_config())
-    clone.set_weights(model.get_weights())
+def removal_masks(model, plan):
+    """``(variable, 0/1 mask)`` pairs of ``model`` that zero what ``plan`` removes: the removed
+    filters, their biases and batch-norm scale and shift, and the input channels that read
+    removed maps. With them applied the model computes what the pruned model computes."""
+    masks = []
 
-    def zero(layer, axis, drop, bias=False):
-        weights = layer.get_weights()
-        index = [slice(None)] * weights[0].ndim
+    def mask(variable, axis, drop):
+        values = np.ones(variable.shape, np.float32)
+        index = [slice(None)] * len(variable.shape)
         index[axis] = drop
-        weights[0][tuple(index)] = 0.0
-        if bias and len(weights) > 1:
-            weights[1][drop] = 0.0
-        layer.set_weights(weights)
+        values[tuple(index)] = 0.0
+        masks.append((variable, values))
 
-    def zero_bn(layer, drop):
-        weights = layer.get_weights()
-        weights[0][drop] = 0.0  # gamma
-        weights[1][drop] = 0.0  # beta
-        layer.set_weights(weights)
+    def conv(layer, axis, drop, bias=False):
+        mask(layer.kernel, axis, drop)
+        if bias and layer.use_bias:
+            mask(layer.bias, 0, drop)
+
+    def batch_norm(layer, drop):
+        mask(layer.gamma, 0, drop)
+        mask(layer.beta, 0, drop)
 
     for name, keep in plan.internal_keep.items():
-        block = clone.get_layer(name)
+        block = model.get_layer(name)
         drop = np.setdiff1d(np.arange(block.internal), keep)
-        zero(block.project, 3, drop, bias=True)
-        zero_bn(block.project_bn, drop)
-        zero(block.dw, 2, drop, bias=True)
-        zero_bn(block.dw_bn, drop)
-        zero(block.expand, 2, drop)
+        conv(block.project, 3, drop, bias=True)
+        batch_norm(block.project_bn, drop)
+        conv(block.dw, 2, drop, bias=True)
+        batch_norm(block.dw_bn, drop)
+        conv(block.expand, 2, drop)
     for stage, keep in plan.stream_keep.items():
-        blocks = [clone.get_layer(b.name) for b in _factorized(model, stage)]
+        blocks = _factorized(model, stage)
         drop = np.setdiff1d(np.arange(blocks[0].filters), keep)
         for block in blocks:
-            zero(block.expand, 3, drop, bias=True)
-            zero_bn(block.expand_bn, drop)
+            conv(block.expand, 3, drop, bias=True)
+            batch_norm(block.expand_bn, drop)
             if not block.downsample:
-                zero(block.project, 2, drop)
-        reader = clone.get_layer(f"stage{int(stage[-1]) + 1}_block00")
+                conv(block.project, 2, drop)
+        reader = model.get_layer(f"stage{int(stage[-1]) + 1}_block00")
         for attribute in _stream_readers(reader):
-            zero(getattr(reader, attribute), 2, drop)
+            conv(getattr(reader, attribute), 2, drop)
+    return masks
+
+
+def zero_removed(model, plan):
+    """A copy of ``model`` with :func:`removal_masks` applied: what the pruned model computes, at
+    the original width."""
+    clone = keras.Model.from_config(model.get_config())
+    clone.set_weights(model.get_weights())
+    for variable, values in removal_masks(clone, plan):
+        variable.assign(np.asarray(variable) * values)
     return clone
 
 

@@ -1,6 +1,6 @@
 """What every block shares: activations, batch norm, argument checks, MAC counting, shortcuts."""
 
-from navseg_keras.backend import keras
+from navseg_keras.backend import keras, tf
 
 ops = keras.ops
 layers = keras.layers
@@ -39,8 +39,64 @@ def make_activation(kind, name):
     return layers.Activation(kind, name=name)
 
 
+class FusedBatchNormalization(layers.BatchNormalization):
+    """Keras's BatchNormalization, whose training steps run TensorFlow's fused kernel.
+
+    Keras 3 normalizes with separate moment and normalization ops; TensorFlow's FusedBatchNormV3
+    does the forward and backward pass in one kernel each, which makes a whole navseg training
+    step faster on CPU (bench/train_speed.py --variants). Inference, and what the fused kernel
+    does not cover (masks, renorm, no scale or centre, anything but 4-D float32 with channels
+    last), take Keras's own path, so evaluation and exports are unchanged. Block layers create
+    their sublayers in ``__init__``, so saved models record the blocks, not this class: models
+    saved before it load as they were.
+    """
+
+    def _fusable(self, inputs, mask):
+        return (mask is None and not self.renorm and self.scale and self.center and len(inputs.shape) == 4
+                and self.axis in (-1, 3) and inputs.dtype == tf.float32)
+
+    def call(self, inputs, training=None, mask=None):
+        if not (training and self.trainable and self._fusable(inputs, mask)):
+            return super().call(inputs, training=training, mask=mask)
+        empty = tf.constant([], tf.float32)
+        outputs, mean, variance, *_ = tf.raw_ops.FusedBatchNormV3(
+            x=inputs, scale=self.gamma, offset=self.beta, mean=empty, variance=empty, epsilon=self.epsilon,
+            is_training=True, data_format="NHWC")
+        # The kernel returns the Bessel-corrected variance; Keras keeps the population variance.
+        count = tf.cast(tf.reduce_prod(tf.shape(inputs)[:3]), tf.float32)
+        variance = variance * (count - 1.0) / count
+        self.moving_mean.assign(self.moving_mean * self.momentum + mean * (1.0 - self.momentum))
+        self.moving_variance.assign(self.moving_variance * self.momentum + variance * (1.0 - self.momentum))
+        return outputs
+
+
+class PointwiseConv2D(layers.Conv2D):
+    """A 1x1 stride-1 Conv2D whose training steps run as one matrix product.
+
+    The same weights and result as ``Conv2D(filters, 1)``; TensorFlow's CPU backward pass of a
+    1x1 convolution is slower than that of the equal matrix product (bench/train_speed.py
+    --variants). Inference keeps the convolution, so the TFLite export still holds CONV_2D.
+    """
+
+    def __init__(self, filters, **kwargs):
+        kwargs.pop("kernel_size", None)
+        super().__init__(filters, 1, **kwargs)
+
+    def call(self, inputs, training=None):
+        if not training or self.groups != 1 or tuple(self.strides) != (1, 1) or self.data_format != "channels_last":
+            return super().call(inputs)
+        outputs = tf.tensordot(inputs, self.kernel[0, 0], axes=[[3], [0]])
+        if self.use_bias:
+            outputs = outputs + self.bias
+        return outputs if self.activation is None else self.activation(outputs)
+
+
 def batch_norm(name):
-    return layers.BatchNormalization(momentum=BN_MOMENTUM, epsilon=BN_EPSILON, name=name)
+    return FusedBatchNormalization(momentum=BN_MOMENTUM, epsilon=BN_EPSILON, name=name)
+
+
+def pointwise_conv(filters, name, use_bias=True):
+    return PointwiseConv2D(filters, use_bias=use_bias, name=name)
 
 
 def conv_macs(layer, input_shape):

@@ -8,6 +8,7 @@ from navseg_keras.model.layers.common import (
     check_positive_int,
     conv_macs,
     make_activation,
+    pointwise_conv,
 )
 from navseg_keras.model.layers.unpooling import MaxUnpooling2D, nearest_upsample2x
 
@@ -76,17 +77,17 @@ class UpsampleBlock(layers.Layer):
         internal = internal_channels or max(1, filters // ratio)
         self.internal = internal
         n = self.name
-        self.main = layers.Conv2D(filters, 1, use_bias=False, name=f"{n}_main")
+        self.main = pointwise_conv(filters, f"{n}_main", use_bias=False)
         self.main_bn = batch_norm(f"{n}_main_bn")
         self.unpool = MaxUnpooling2D(name=f"{n}_unpool")
-        self.project = layers.Conv2D(internal, 1, use_bias=False, name=f"{n}_project")
+        self.project = pointwise_conv(internal, f"{n}_project", use_bias=False)
         self.project_bn = batch_norm(f"{n}_project_bn")
         self.project_act = make_activation(activation, f"{n}_project_act")
         self.up = layers.Conv2DTranspose(internal, 3, strides=2, padding="same", use_bias=use_bias,
                                          name=f"{n}_up")
         self.up_bn = batch_norm(f"{n}_up_bn")
         self.up_act = make_activation(activation, f"{n}_up_act")
-        self.expand = layers.Conv2D(filters, 1, use_bias=False, name=f"{n}_expand")
+        self.expand = pointwise_conv(filters, f"{n}_expand", use_bias=False)
         self.expand_bn = batch_norm(f"{n}_expand_bn")
         self.add = layers.Add(name=f"{n}_add")
         self.out_act = make_activation(activation, f"{n}_act")
@@ -172,7 +173,7 @@ class SkipUpsampleBlock(layers.Layer):
         self.filters = filters
         self.activation = activation
         n = self.name
-        self.main = layers.Conv2D(filters, 1, use_bias=False, name=f"{n}_main")
+        self.main = pointwise_conv(filters, f"{n}_main", use_bias=False)
         self.main_bn = batch_norm(f"{n}_main_bn")
         self.add = layers.Add(name=f"{n}_add")
         self.out_act = make_activation(activation, f"{n}_act")

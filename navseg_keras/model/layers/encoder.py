@@ -10,6 +10,7 @@ from navseg_keras.model.layers.common import (
     conv_macs,
     make_activation,
     pad_or_map_channels,
+    pointwise_conv,
     spatial_dropout,
 )
 
@@ -176,7 +177,7 @@ class FactorizedBlock(layers.Layer):
         internal = internal_channels or max(1, filters // ratio)
         self.internal = internal
         n = self.name
-        self.project = layers.Conv2D(internal, 1, use_bias=use_bias, name=f"{n}_project")
+        self.project = pointwise_conv(internal, f"{n}_project", use_bias=use_bias)
         self.project_bn = batch_norm(f"{n}_project_bn")
         self.project_act = make_activation(activation, f"{n}_project_act")
         self.dw = layers.DepthwiseConv2D(
@@ -185,7 +186,7 @@ class FactorizedBlock(layers.Layer):
         )
         self.dw_bn = batch_norm(f"{n}_dw_bn")
         self.dw_act = make_activation(activation, f"{n}_dw_act")
-        self.expand = layers.Conv2D(filters, 1, use_bias=use_bias, name=f"{n}_expand")
+        self.expand = pointwise_conv(filters, f"{n}_expand", use_bias=use_bias)
         self.expand_bn = batch_norm(f"{n}_expand_bn")
         self.dropout = spatial_dropout(dropout_rate, f"{n}_dropout")
         self.pool = layers.MaxPooling2D(2, name=f"{n}_pool") if downsample else None

@@ -10,6 +10,7 @@ from navseg_keras.model.layers.common import (
     conv_macs,
     make_activation,
     pad_or_map_channels,
+    pointwise_conv,
     spatial_dropout,
 )
 
@@ -79,8 +80,8 @@ class ENetBottleneck(layers.Layer):
         self.internal = internal
         n = self.name
         down = kind == "downsample"
-        self.project = layers.Conv2D(internal, 2 if down else 1, strides=2 if down else 1,
-                                     use_bias=False, name=f"{n}_project")
+        self.project = (layers.Conv2D(internal, 2, strides=2, use_bias=False, name=f"{n}_project") if down
+                        else pointwise_conv(internal, f"{n}_project", use_bias=False))
         self.project_bn = batch_norm(f"{n}_project_bn")
         self.project_act = make_activation(activation, f"{n}_project_act")
         if kind == "asymmetric":
@@ -95,7 +96,7 @@ class ENetBottleneck(layers.Layer):
                                          name=f"{n}_conv")]
         self.middle_bn = batch_norm(f"{n}_conv_bn")
         self.middle_act = make_activation(activation, f"{n}_conv_act")
-        self.expand = layers.Conv2D(filters, 1, use_bias=False, name=f"{n}_expand")
+        self.expand = pointwise_conv(filters, f"{n}_expand", use_bias=False)
         self.expand_bn = batch_norm(f"{n}_expand_bn")
         self.dropout = spatial_dropout(dropout_rate, f"{n}_dropout")
         self.pool = layers.MaxPooling2D(2, name=f"{n}_pool") if down else None
