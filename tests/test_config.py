@@ -50,3 +50,22 @@ def test_packaged_configs_resolve_and_load():
         load_config(resolve_config_path(name))
     with pytest.raises(ConfigError, match="packaged configs"):
         resolve_config_path("nope")
+
+
+def test_train_limit_takes_a_seeded_nested_subset(tmp_path):
+    from navseg_keras.training.inputs import prepare_data
+
+    def train_pairs(limit, seed=0):
+        config = load_config(None, [f"data.dataset=synthetic:{tmp_path}", "data.synthetic_train=30",
+                                    "data.synthetic_val=4", "data.input_size=64x32", f"data.train_limit={limit}",
+                                    f"train.seed={seed}"])
+        return prepare_data(config).train.pairs
+
+    everything, ten, twenty = train_pairs(0), train_pairs(10), train_pairs(20)
+    assert len(everything) == 30 and len(ten) == 10 and len(twenty) == 20
+    assert set(ten) < set(twenty) < set(everything)
+    assert train_pairs(10) == ten and train_pairs(10, seed=1) != ten
+    with pytest.raises(ConfigError, match="data.train_limit=31 exceeds the 30 pairs of split 'train'"):
+        train_pairs(31)
+    with pytest.raises(ConfigError, match="data.train_limit must be 0"):
+        load_config(None, ["data.train_limit=-2"])

@@ -40,6 +40,7 @@ class DataConfig:
     skip_bad: bool = False
     synthetic_train: int = 300
     synthetic_val: int = 60
+    train_limit: int = 0  # train on a seeded subset of this many pairs (train.seed); 0: all of them
     class_weights: str | list = "none"  # none | enet | [w_not_ground, w_ground]
     augment: AugmentConfig = field(default_factory=AugmentConfig)  # navseg_keras.data.augment
 
@@ -200,6 +201,8 @@ def validate(config):
         config.data.augment.check()
     except (UserError, ValueError) as error:
         raise ConfigError(str(error)) from None
+    if config.data.train_limit < 0:
+        raise ConfigError(f"data.train_limit must be 0 (all pairs) or a positive count, got {config.data.train_limit}")
     if config.train.epochs <= 0 or config.train.batch_size <= 0:
         raise ConfigError("train.epochs and train.batch_size must be positive")
     if config.train.lr_schedule not in ("constant", "cosine", "poly"):

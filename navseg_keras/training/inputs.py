@@ -13,6 +13,22 @@ class Data:
     class_weights: list | None
 
 
+def limited(split, count, seed):
+    """A seeded subset of ``count`` pairs of ``split``, in file order: the few-label setting."""
+    import dataclasses
+
+    import numpy as np
+
+    from navseg_keras.training.config import ConfigError
+
+    if count > len(split.pairs):
+        raise ConfigError(f"data.train_limit={count} exceeds the {len(split.pairs)} pairs of split {split.name!r}; "
+                          "lower it, or use 0 for all of them")
+    # One permutation per seed, cut at ``count``: the subsets of one seed are nested (10 in 25 in 50).
+    chosen = np.sort(np.random.default_rng([seed, 1]).permutation(len(split.pairs))[:count])
+    return dataclasses.replace(split, pairs=[split.pairs[i] for i in chosen])
+
+
 def prepare_data(config):
     """Finds and validates the train and val splits; computes class weights if asked."""
     from navseg_keras.lite.datasets import class_frequencies, find_split, validate_split
@@ -28,6 +44,8 @@ def prepare_data(config):
         if split.skipped:
             print(f"skipped {len(split.skipped)} bad pair(s) in {split_name}, first: {split.skipped[0][1]}")
         splits.append(split)
+    if d.train_limit:
+        splits[0] = limited(splits[0], d.train_limit, config.train.seed)
     weights = None
     if d.class_weights == "enet":
         frequencies = class_frequencies(splits[0], size)
