@@ -11,6 +11,8 @@ NOTEBOOKS = sorted((REPO / "notebooks").glob("*.ipynb"))
 
 def _overrides(name, tmp_path):
     lines = [f"RUN_DIR = {str(tmp_path / 'run')!r}", f"OUT = {str(tmp_path / 'out')!r}"]
+    if name.startswith("03"):  # its defaults are the paper's size and a real schedule
+        lines.append("INPUT_SIZE, EPOCHS, PRUNE_AT, N_TRAIN, N_VAL = '128x64', 3, 2, 24, 8")
     if name.startswith("05"):
         lines.append(f"VIDEO = {str(VIDEO)!r}")  # absent for users: the notebook makes a video
         lines.append("MAX_FRAMES = 20")
