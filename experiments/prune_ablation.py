@@ -1,7 +1,7 @@
 """Pruning ablation on CamVid: L1 selection, random selection, and width-64 from scratch.
 
     python experiments/prune_ablation.py [--camvid ../shared/datasets/camvid] [--size 240x176]
-                                   [--epochs 30] [--prune-at 20] [--out runs/prune_ablation]
+                                   [--epochs 30] [--prune-at 20] [--seeds 0,1,2] [--out runs/prune_ablation]
                                    [--teacher runs/camvid_240x176/enet/best.keras]
 
 Same data, size, seed, optimizer settings and epoch budget for every arm:
@@ -15,6 +15,12 @@ Same data, size, seed, optimizer settings and epoch budget for every arm:
 - with ``--teacher M.keras`` (e.g. experiments/camvid.sh's ENet), L1 + distillation from that model;
 - scratch: navseg-64 (the pruned layout) trained from scratch for all ``--epochs``.
 
+With several seeds every arm runs once per seed (data order, augmentation, initial weights and
+the random arm's choice) under ``OUT/seed{N}``, and the summary gives each arm's mean and sample
+standard deviation. Each seed also prints how many stream channels the L1 and random plans share
+and a digest of every arm's final weights, so two arms that end with equal scores can be told
+apart from one model scored twice.
+
 Each arm is an ordinary ``navseg_keras.train`` run (configs/camvid_navseg_prune.yaml), so the whole
 script resumes when repeated. Prints, and writes to ``OUT/ablation.json``, the validation scores
 of each arm right after pruning and at the end, with the difference to L1.
@@ -26,6 +32,8 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+
+import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = "camvid_navseg_prune"
@@ -56,12 +64,57 @@ def main():
     parser.add_argument("--epochs", type=int, default=30)
     parser.add_argument("--prune-at", type=int, default=20)
     parser.add_argument("--out", default="runs/prune_ablation")
+    parser.add_argument("--seeds", default="0", help="comma-separated seeds; each seed runs every arm")
     parser.add_argument("--teacher", help="a .keras model of the same input size: adds an arm distilled from it")
     args = parser.parse_args()
     if not 0 < args.prune_at < args.epochs:
         parser.error(f"--prune-at must be between 1 and --epochs - 1, got {args.prune_at}")
+    seeds = [int(x) for x in args.seeds.split(",")]
     out = Path(args.out)
-    common = [f"data.dataset=camvid:{args.camvid}", f"data.input_size={args.size}", "train.seed=0"]
+    per_seed = {seed: run_seed(args, seed, out / f"seed{seed}" if len(seeds) > 1 or seed else out) for seed in seeds}
+    names = list(per_seed[seeds[0]])
+    summary = {"command": "python experiments/prune_ablation.py " + " ".join(sys.argv[1:]), "size": args.size,
+               "epochs": args.epochs, "prune_at": args.prune_at, "seeds": seeds,
+               "per_seed": {str(k): v for k, v in per_seed.items()}, "arms": {}}
+    for name in names:
+        finals = np.array([per_seed[s][name]["final"]["ground_iou"] for s in seeds])
+        accuracy = np.array([per_seed[s][name]["final"]["accuracy"] for s in seeds])
+        summary["arms"][name] = {"ground_iou_mean": float(finals.mean()), "ground_iou_std": float(finals.std(ddof=1))
+                                 if len(seeds) > 1 else None, "accuracy_mean": float(accuracy.mean()),
+                                 "params": per_seed[seeds[0]][name]["params"]}
+    (out / "ablation.json").write_text(json.dumps(summary, indent=2) + "\n")
+    l1 = summary["arms"]["L1 pruning + fine-tune"]["ground_iou_mean"]
+    name_width = max(len(name) for name in names)
+    print(f"val ground IoU over seeds {args.seeds} (mean, sample std), {args.epochs} epochs at {args.size}:")
+    for name, arm in summary["arms"].items():
+        std = f" +- {arm['ground_iou_std']:.4f}" if arm["ground_iou_std"] is not None else ""
+        print(f"{name:<{name_width}} {arm['params']:>7,} params  {arm['ground_iou_mean']:.4f}{std} "
+              f"({(arm['ground_iou_mean'] - l1) * 100:+.2f} points vs L1), accuracy {arm['accuracy_mean']:.4f}")
+    print(f"wrote {out / 'ablation.json'}")
+
+
+def weights_digest(path):
+    """A short hash of the weight values in a .keras file: two arms whose final models differ have
+    different digests (the values, not the HDF5 bytes, which are not reproducible)."""
+    import hashlib
+    import io
+    import zipfile
+
+    import h5py
+
+    digest = hashlib.sha256()
+    with zipfile.ZipFile(path) as archive, h5py.File(io.BytesIO(archive.read("model.weights.h5")), "r") as weights:
+        names = []
+        weights.visititems(lambda name, item: names.append(name) if isinstance(item, h5py.Dataset) else None)
+        for name in sorted(names):
+            digest.update(name.encode())
+            digest.update(np.ascontiguousarray(weights[name][()]).tobytes())
+    return digest.hexdigest()[:12]
+
+
+def run_seed(args, seed, out):
+    """Every arm for one seed; returns {arm name: scores, params, the final model's digest}."""
+    common = [f"data.dataset=camvid:{args.camvid}", f"data.input_size={args.size}", f"train.seed={seed}"]
     # Without pruning the schedule spans --prune-at epochs, as in a pruning run's first phase.
     train(out / "base", [*common, f"train.epochs={args.prune_at}", "prune.enabled=false"])
     arms = {}
@@ -70,6 +123,7 @@ def main():
     if args.teacher:
         pruning_arms += ((f"L1 pruning + distillation from {Path(args.teacher).parent.name}", "l1_distill_teacher",
                           [f"distill.teacher={args.teacher}"]),)
+    plans = {}
     for name, folder, extra in pruning_arms:
         run_dir = out / folder
         branch(out / "base", run_dir)
@@ -77,24 +131,19 @@ def main():
         metrics = train(run_dir, [*common, f"train.epochs={args.epochs}", f"prune.epoch={args.prune_at}",
                                   f"prune.method={method}", *extra])
         report = json.loads((run_dir / "prune_report.json").read_text())
+        plans[folder] = set(report["plan"]["stream_keep"]["stage3"])
         arms[name] = {"right_after_pruning": report["after_pruning"]["val"], "final": metrics["val"],
-                      "params": metrics["complexity"]["total_params"]}
+                      "params": metrics["complexity"]["total_params"],
+                      "final_model_digest": weights_digest(run_dir / "best.keras")}
     scratch = train(out / "scratch64", [*common, f"train.epochs={args.epochs}", "prune.enabled=false",
                                         "model.width=64"])
     arms["width 64 from scratch"] = {"right_after_pruning": None, "final": scratch["val"],
-                                     "params": scratch["complexity"]["total_params"]}
-    l1 = arms["L1 pruning + fine-tune"]["final"]["ground_iou"]
-    summary = {"command": "python experiments/prune_ablation.py " + " ".join(sys.argv[1:]), "size": args.size,
-               "epochs": args.epochs, "prune_at": args.prune_at, "seed": 0, "arms": arms}
-    (out / "ablation.json").write_text(json.dumps(summary, indent=2) + "\n")
-    name_width = max(len(name) for name in arms)
-    for name, arm in arms.items():
-        iou = arm["final"]["ground_iou"]
-        after = arm["right_after_pruning"]
-        after_text = f"right after pruning {after['ground_iou']:.4f}, " if after else ""
-        print(f"{name:<{name_width}} {arm['params']:>7,} params  {after_text}val ground IoU {iou:.4f} "
-              f"({(iou - l1) * 100:+.2f} points vs L1), accuracy {arm['final']['accuracy']:.4f}")
-    print(f"wrote {out / 'ablation.json'}")
+                                     "params": scratch["complexity"]["total_params"],
+                                     "final_model_digest": weights_digest(out / "scratch64" / "best.keras")}
+    shared = len(plans["l1"] & plans["random"])
+    print(f"seed {seed}: L1 and random keep {shared} of {len(plans['l1'])} stage-3 stream channels in common; "
+          "final model digests " + ", ".join(f"{k} {v['final_model_digest']}" for k, v in arms.items()))
+    return arms
 
 
 if __name__ == "__main__":
