@@ -152,6 +152,25 @@ def test_training_stream_is_deterministic_and_resumable(tmp_path):
     assert not np.array_equal(next(iter(other.as_numpy_iterator()))[0], a[0][0])
 
 
+def test_epoch_order_is_a_permutation_and_long_epochs_cycle_every_pair():
+    from navseg_keras.data.pipeline import epoch_order
+
+    one_pass = epoch_order(5, seed=0, first_epoch=0, epochs=2)
+    assert [sorted(epoch) for epoch in one_pass.reshape(2, 5)] == [list(range(5))] * 2
+    long = epoch_order(5, seed=0, first_epoch=0, epochs=2, length=12).reshape(2, 12)
+    np.testing.assert_array_equal(long[:, :5], one_pass.reshape(2, 5))  # one pass is where a long epoch starts
+    for epoch in long:
+        assert sorted(epoch[:10]) == sorted(list(range(5)) * 2)  # every pair once per pass
+    resumed = epoch_order(5, seed=0, first_epoch=1, epochs=2, length=12)
+    np.testing.assert_array_equal(resumed, long[1])
+
+
+def test_steps_per_epoch_fixes_the_epoch_length(tmp_path):
+    split = _split(tmp_path)
+    stream, steps = train_dataset(split, (64, 128), 2, seed=3, epochs=2, steps_per_epoch=5)
+    assert steps == 5 and len(list(stream.as_numpy_iterator())) == 10
+
+
 GEOMETRY_ONLY = dict(brightness=0, contrast=0, saturation=0, colour_temperature=0, dark_probability=0,
                      noise_probability=0, blur_probability=0, jpeg_probability=0)
 

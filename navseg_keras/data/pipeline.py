@@ -42,25 +42,41 @@ def make_loader(split, size):
     return load
 
 
-def epoch_order(count, seed, first_epoch, epochs):
-    """Indices of the elements for epochs ``first_epoch .. epochs - 1``, one permutation each."""
-    return np.concatenate([np.random.default_rng([seed, epoch]).permutation(count)
-                           for epoch in range(first_epoch, epochs)]).astype(np.int64)
+def epoch_steps(count, batch_size, steps_per_epoch=0):
+    """Steps in one epoch: one pass over ``count`` pairs in full batches, or ``steps_per_epoch``."""
+    return steps_per_epoch or count // batch_size
 
 
-def train_dataset(split, size, batch_size, seed, epochs, first_epoch=0, augment_config=None):
+def epoch_order(count, seed, first_epoch, epochs, length=None):
+    """Indices of the elements for epochs ``first_epoch .. epochs - 1``, ``length`` per epoch.
+
+    Each epoch is a permutation of the ``count`` elements, drawn from its own generator; an epoch
+    longer than ``count`` (a few labelled frames with ``train.steps_per_epoch``) continues with
+    further permutations from the same generator.
+    """
+    length = count if length is None else length
+    epochs_order = []
+    for epoch in range(first_epoch, epochs):
+        rng = np.random.default_rng([seed, epoch])
+        passes = [rng.permutation(count) for _ in range(-(-length // count))]
+        epochs_order.append(np.concatenate(passes)[:length])
+    return np.concatenate(epochs_order).astype(np.int64)
+
+
+def train_dataset(split, size, batch_size, seed, epochs, first_epoch=0, augment_config=None, steps_per_epoch=0):
     """The training stream for epochs ``first_epoch .. epochs - 1`` (use with steps_per_epoch).
 
     Each epoch holds ``len(pairs) // batch_size`` full batches (the remainder is dropped, so
-    every step has the same batch size and the stream is the same whatever the resume point).
+    every step has the same batch size and the stream is the same whatever the resume point),
+    or ``steps_per_epoch`` batches when that is set.
     """
     augment_config = AugmentConfig() if augment_config is None else augment_config
     count = len(split.pairs)
-    steps = count // batch_size
+    steps = epoch_steps(count, batch_size, steps_per_epoch)
     if steps == 0:
-        raise ValueError(f"batch_size={batch_size} exceeds the {count} training pairs of split {split.name!r}")
-    order = epoch_order(count, seed, first_epoch, epochs).reshape(epochs - first_epoch, count)
-    order = order[:, : steps * batch_size].reshape(-1)
+        raise ValueError(f"batch_size={batch_size} exceeds the {count} training pairs of split {split.name!r}; "
+                         "lower train.batch_size or set train.steps_per_epoch")
+    order = epoch_order(count, seed, first_epoch, epochs, steps * batch_size)
     positions = np.arange(first_epoch * steps * batch_size, epochs * steps * batch_size, dtype=np.int64)
     image_paths = tf.constant([p[0] for p in split.pairs])
     mask_paths = tf.constant([p[1] for p in split.pairs])

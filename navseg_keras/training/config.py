@@ -65,6 +65,7 @@ class DistillConfig:
 class TrainConfig:
     epochs: int = 30
     batch_size: int = 8
+    steps_per_epoch: int = 0  # 0: one pass over the training pairs; else this many batches (few-label runs)
     learning_rate: float = 1e-3
     lr_schedule: str = "cosine"  # constant | cosine | poly
     weight_decay: float = 0.0
@@ -203,6 +204,8 @@ def validate(config):
         raise ConfigError(str(error)) from None
     if config.data.train_limit < 0:
         raise ConfigError(f"data.train_limit must be 0 (all pairs) or a positive count, got {config.data.train_limit}")
+    if config.train.steps_per_epoch < 0:
+        raise ConfigError(f"train.steps_per_epoch must be 0 (one pass) or positive, got {config.train.steps_per_epoch}")
     if config.train.epochs <= 0 or config.train.batch_size <= 0:
         raise ConfigError("train.epochs and train.batch_size must be positive")
     if config.train.lr_schedule not in ("constant", "cosine", "poly"):

@@ -67,7 +67,7 @@ def train_multi_worker(config):
 def _train_loop(config, strategy, run_dir, task_id, chief):
     """The multi-worker loop proper, run while the chief holds the run directory's lock."""
     from navseg_keras.backend import tf
-    from navseg_keras.data.pipeline import train_dataset
+    from navseg_keras.data.pipeline import epoch_steps, train_dataset
     from navseg_keras.model.builders import build_from_config
     from navseg_keras.model.io import load_keras_model
     from navseg_keras.training.config import save_config
@@ -80,7 +80,7 @@ def _train_loop(config, strategy, run_dir, task_id, chief):
     out_dir = run_dir if chief else scratch
     t = config.train
     data = prepare_data(config)
-    steps = len(data.train.pairs) // t.batch_size
+    steps = epoch_steps(len(data.train.pairs), t.batch_size, t.steps_per_epoch)
     if chief:
         save_config(config, run_dir / "config.yaml")
         print(f"multi_worker: {strategy.num_replicas_in_sync} replicas; data {config.data.dataset} "
@@ -125,7 +125,8 @@ def _train_loop(config, strategy, run_dir, task_id, chief):
     started = time.time()
     if first_epoch < t.epochs:
         augment = config.data.augment
-        stream, _ = train_dataset(data.train, data.size, t.batch_size, t.seed, t.epochs, first_epoch, augment)
+        stream, _ = train_dataset(data.train, data.size, t.batch_size, t.seed, t.epochs, first_epoch, augment,
+                                  t.steps_per_epoch)
         options = tf.data.Options()
         options.experimental_distribute.auto_shard_policy = tf.data.experimental.AutoShardPolicy.DATA
         iterator = iter(strategy.experimental_distribute_dataset(stream.with_options(options)))

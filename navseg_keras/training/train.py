@@ -36,7 +36,7 @@ def fit_phase(model, config, data, run_dir, first_epoch, last_epoch, phase, best
     t = config.train
     augment = config.data.augment
     train_ds, steps = train_dataset(data.train, data.size, t.batch_size, t.seed, last_epoch, first_epoch,
-                                    augment)
+                                    augment, t.steps_per_epoch)
     teacher = load_teacher(config, run_dir, phase, model)
     if teacher is not None:
         train_ds = with_teacher_logits(train_ds, teacher)
@@ -88,6 +88,7 @@ def train(config):
 
 
 def _train(config, run_dir):
+    from navseg_keras.data.pipeline import epoch_steps
     from navseg_keras.model.builders import build_from_config
     from navseg_keras.training.inputs import prepare_data
     from navseg_keras.training.optim import compile_model, fit_schedule_to_phase
@@ -97,7 +98,7 @@ def _train(config, run_dir):
     print(f"data: {config.data.dataset} train {len(data.train.pairs)} / val {len(data.val.pairs)} pairs "
           f"at {data.size[1]}x{data.size[0]}")
     save_config(config, run_dir / "config.yaml")
-    steps = len(data.train.pairs) // config.train.batch_size
+    steps = epoch_steps(len(data.train.pairs), config.train.batch_size, config.train.steps_per_epoch)
     state = read_state(run_dir)
     prune = config.prune
     prune_at = prune.epoch if prune.enabled else None
