@@ -25,11 +25,12 @@ common=(--set "data.dataset=camvid:$CAMVID" --set "data.input_size=$SIZE" --set 
 
 # ENet first: the pruned model learns from it as well as from the labels (navseg_keras.training.distill).
 $PY -m navseg_keras.train --config camvid_enet "${common[@]}" --set "train.run_dir=$OUT/enet"
-$PY -m navseg_keras.train --config camvid_navseg "${common[@]}" --set "train.run_dir=$OUT/navseg128"
 $PY -m navseg_keras.train --config camvid_navseg_prune "${common[@]}" --set "prune.epoch=$PRUNE_AT" \
     --set "distill.teacher=$OUT/enet/best.keras" --set "train.run_dir=$OUT/navseg_pruned"
 $PY -m navseg_keras.train --config camvid_navseg_prune "${common[@]}" --set "prune.epoch=$PRUNE_AT" \
     --set model.decoder=skip --set "distill.teacher=$OUT/enet/best.keras" --set "train.run_dir=$OUT/navseg_skip_pruned"
+# navseg-128 unpruned last: the shipped default is the pruned model.
+$PY -m navseg_keras.train --config camvid_navseg "${common[@]}" --set "train.run_dir=$OUT/navseg128"
 
 for run in navseg128 navseg_pruned navseg_skip_pruned enet; do
   $PY -m navseg_keras.export --model "$OUT/$run/best.keras" --out "$OUT/$run/tflite" --quant fp32,int8 \
