@@ -69,3 +69,10 @@ def test_train_limit_takes_a_seeded_nested_subset(tmp_path):
         train_pairs(31)
     with pytest.raises(ConfigError, match="data.train_limit must be 0"):
         load_config(None, ["data.train_limit=-2"])
+
+
+def test_init_from_and_finetune_from_exclude_each_other():
+    with pytest.raises(ConfigError, match="not both"):
+        load_config(None, ["train.init_from=a.keras", "train.finetune_from=b.keras"])
+    with pytest.raises(ConfigError, match="train.finetune_from does not combine with prune.enabled"):
+        load_config(None, ["train.finetune_from=b.keras", "prune.enabled=true", "prune.epoch=1"])

@@ -81,6 +81,32 @@ def test_transfer_learning_reports_mismatches(tmp_path):
                                   source.get_layer("stage3_block05").get_weights()[0])
 
 
+def test_finetune_from_keeps_a_pruned_layout_at_another_size(tmp_path, capsys):
+    """A pruned model's channel map is layout, not weights: init_from into model.* would lose it."""
+    from navseg_keras.model.builders import build_navseg
+    from navseg_keras.model.io import load_keras_model
+    from navseg_keras.training.pruning import apply_plan, make_plan
+    from navseg_keras.training.transfer import model_at_size
+
+    wide = build_navseg((64, 128, 3), width=128)
+    plan = make_plan(wide, method="random", seed=1)  # kept stream channels are not 0..63: a channel map
+    pruned = apply_plan(wide, plan)
+    assert pruned.get_layer("stage3_block00").shortcut_map is not None
+    pruned.save(tmp_path / "pruned.keras")
+    resized = model_at_size(tmp_path / "pruned.keras", (32, 64))
+    assert resized.input_shape == (None, 32, 64, 3)
+    assert resized.get_layer("stage3_block00").shortcut_map == pruned.get_layer("stage3_block00").shortcut_map
+    for got, want in zip(resized.get_weights(), pruned.get_weights(), strict=True):
+        np.testing.assert_array_equal(got, want)
+    run = tmp_path / "run"
+    assert main(_args(run, tmp_path / "cache", "data.input_size=64x32", f"train.finetune_from={tmp_path / 'pruned.keras'}",
+                      "model.width=128")) == 0
+    assert "fine-tuning" in capsys.readouterr().out
+    tuned = load_keras_model(run / "best.keras")
+    assert tuned.count_params() == pruned.count_params()
+    assert tuned.get_layer("stage3_block00").shortcut_map == pruned.get_layer("stage3_block00").shortcut_map
+
+
 def test_nan_epoch_keeps_the_last_good_checkpoint(tmp_path):
     from navseg_keras.model.builders import build_navseg
     from navseg_keras.training.run_dir import make_run_state_callback

@@ -72,6 +72,7 @@ class TrainConfig:
     seed: int = 0
     run_dir: str = "runs/quickstart"
     init_from: str | None = None  # .keras model for transfer learning (weights by layer name)
+    finetune_from: str | None = None  # .keras model to fine-tune as it is (its layout and weights; model.* unused)
     tensorboard: bool = True
     distribution: str = "none"  # none | mirrored | multi_worker (TF_CONFIG; navseg_keras.training.distributed)
 
@@ -204,6 +205,11 @@ def validate(config):
         raise ConfigError(str(error)) from None
     if config.data.train_limit < 0:
         raise ConfigError(f"data.train_limit must be 0 (all pairs) or a positive count, got {config.data.train_limit}")
+    if config.train.init_from and config.train.finetune_from:
+        raise ConfigError("give train.init_from (weights into the model.* layout) or train.finetune_from (the "
+                          "model as it is), not both")
+    if config.train.finetune_from and config.prune.enabled:
+        raise ConfigError("train.finetune_from does not combine with prune.enabled; prune in a run of its own")
     if config.train.steps_per_epoch < 0:
         raise ConfigError(f"train.steps_per_epoch must be 0 (one pass) or positive, got {config.train.steps_per_epoch}")
     if config.train.epochs <= 0 or config.train.batch_size <= 0:
@@ -246,7 +252,7 @@ def to_dict(config):
 
 
 # Keys that may change between calls on one run folder: extending the epochs, moving the folder.
-RESUMABLE_CHANGES = (("train", "epochs"), ("train", "init_from"), ("train", "run_dir"))
+RESUMABLE_CHANGES = (("train", "epochs"), ("train", "init_from"), ("train", "finetune_from"), ("train", "run_dir"))
 
 
 def comparable(config):

@@ -92,7 +92,7 @@ def _train(config, run_dir):
     from navseg_keras.model.builders import build_from_config
     from navseg_keras.training.inputs import prepare_data
     from navseg_keras.training.optim import compile_model, fit_schedule_to_phase
-    from navseg_keras.training.transfer import transfer_weights
+    from navseg_keras.training.transfer import model_at_size, transfer_weights
 
     data = prepare_data(config)
     print(f"data: {config.data.dataset} train {len(data.train.pairs)} / val {len(data.val.pairs)} pairs "
@@ -110,7 +110,12 @@ def _train(config, run_dir):
         phase_epochs = (prune_at or config.train.epochs) if phase == "train" else config.train.epochs - prune_at
         fit_schedule_to_phase(model, config, phase_epochs * steps)
     else:
-        model = build_from_config(config.model, data.size)
+        if config.train.finetune_from:
+            model = model_at_size(config.train.finetune_from, data.size)
+            print(f"fine-tuning {config.train.finetune_from} ({model.name}, {model.count_params():,} parameters) "
+                  f"at {data.size[1]}x{data.size[0]}")
+        else:
+            model = build_from_config(config.model, data.size)
         first_epoch, phase, best = 0, "train", None
         if config.train.init_from:
             copied, mismatched, missing = transfer_weights(model, config.train.init_from)

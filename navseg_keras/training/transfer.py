@@ -27,3 +27,35 @@ def transfer_weights(target, source_path):
         layer.set_weights(other.get_weights())
         copied.append(layer.name)
     return copied, mismatched, missing
+
+
+def model_at_size(source_path, size):
+    """The model of a ``.keras`` file, layout and weights, rebuilt for inputs of ``size`` (h, w).
+
+    The network is fully convolutional, so its weights fit any input size that is a multiple of
+    8; this is how a shipped model (a pruned one included, whose layout ``model.*`` cannot
+    describe) is fine-tuned on a new site at that site's resolution.
+    """
+    from navseg_keras.backend import keras
+    from navseg_keras.lite.cli import UserError
+    from navseg_keras.model.builders import check_input_shape
+    from navseg_keras.model.io import load_keras_model
+
+    source = load_keras_model(source_path)
+    channels = source.input_shape[-1]
+    try:
+        check_input_shape((*size, channels))
+    except ValueError as error:
+        raise UserError(f"train.finetune_from={source_path}: {error}") from None
+    if tuple(source.input_shape[1:3]) == tuple(size):
+        return source
+    config = source.get_config()
+    inputs = [layer for layer in config["layers"] if layer["class_name"] == "InputLayer"]
+    if len(inputs) != 1:
+        raise UserError(f"train.finetune_from={source_path}: expected one input layer, found {len(inputs)}")
+    inputs[0]["config"]["batch_shape"] = [None, *size, channels]
+    for layer in config["layers"]:
+        layer.pop("build_config", None)  # rebuilt from the new input size
+    model = keras.Model.from_config(config)
+    model.set_weights(source.get_weights())
+    return model
