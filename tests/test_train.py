@@ -86,7 +86,7 @@ def test_finetune_from_keeps_a_pruned_layout_at_another_size(tmp_path, capsys):
     from navseg_keras.model.builders import build_navseg
     from navseg_keras.model.io import load_keras_model
     from navseg_keras.training.pruning import apply_plan, make_plan
-    from navseg_keras.training.transfer import model_at_size
+    from navseg_keras.training.transfer import model_at_size, transfer_weights
 
     wide = build_navseg((64, 128, 3), width=128)
     plan = make_plan(wide, method="random", seed=1)  # kept stream channels are not 0..63: a channel map
@@ -98,6 +98,9 @@ def test_finetune_from_keeps_a_pruned_layout_at_another_size(tmp_path, capsys):
     assert resized.get_layer("stage3_block00").shortcut_map == pruned.get_layer("stage3_block00").shortcut_map
     for got, want in zip(resized.get_weights(), pruned.get_weights(), strict=True):
         np.testing.assert_array_equal(got, want)
+    target = build_navseg((64, 128, 3), width=64)
+    _, mismatched, _ = transfer_weights(target, tmp_path / "pruned.keras")
+    assert "stage3_block00" in mismatched  # init_from names what it cannot carry over
     run = tmp_path / "run"
     assert main(_args(run, tmp_path / "cache", "data.input_size=64x32", f"train.finetune_from={tmp_path / 'pruned.keras'}",
                       "model.width=128")) == 0

@@ -5,8 +5,9 @@ def transfer_weights(target, source_path):
     """Copies weights from a ``.keras`` model into ``target`` layer by layer, matched by name.
 
     Returns ``(copied, mismatched, missing)`` lists of layer names: mismatched layers exist in
-    both but their weight shapes differ (e.g. another number of classes); missing ones are absent
-    from the source.
+    both but their weight shapes differ (e.g. another number of classes) or, for a pruned source,
+    their channel map does; missing ones are absent from the source. To fine-tune a pruned model
+    as it is, use ``train.finetune_from`` (:func:`model_at_size`).
     """
     from navseg_keras.model.io import load_keras_model
 
@@ -21,7 +22,9 @@ def transfer_weights(target, source_path):
             missing.append(layer.name)
             continue
         shapes = [tuple(w.shape) for w in layer.weights]
-        if shapes != [tuple(w.shape) for w in other.weights]:
+        # A pruned block's channel map is layout, not weights: copying around it changes the function.
+        other_map = getattr(other, "shortcut_map", None)
+        if shapes != [tuple(w.shape) for w in other.weights] or other_map != getattr(layer, "shortcut_map", None):
             mismatched.append(layer.name)
             continue
         layer.set_weights(other.get_weights())
