@@ -11,11 +11,19 @@ NOTEBOOKS = sorted((REPO / "notebooks").glob("*.ipynb"))
 
 def _overrides(name, tmp_path):
     lines = [f"RUN_DIR = {str(tmp_path / 'run')!r}", f"OUT = {str(tmp_path / 'out')!r}"]
+    shipped = REPO / "saved_models"
+    if name.startswith("02"):
+        lines.append(f"MODEL = {str(shipped / 'navseg_pruned.keras')!r}")
+        lines.append("INPUT_SIZE, EPOCHS, STEPS_PER_EPOCH, N_LABELLED = '128x64', 2, 2, 4")
+    if name.startswith("04"):
+        lines.append(f"MODEL = {str(shipped / 'navseg_pruned.keras')!r}")
+        lines.append("CALIB_DATA, CALIB_N, VERIFY_N, RUNS = 'synthetic', 8, 8, 5")
     if name.startswith("03"):  # its defaults are the paper's size and a real schedule
         lines.append("INPUT_SIZE, EPOCHS, PRUNE_AT, N_TRAIN, N_VAL = '128x64', 3, 2, 24, 8")
     if name.startswith("05"):
         lines.append(f"VIDEO = {str(VIDEO)!r}")  # absent for users: the notebook makes a video
         lines.append("MAX_FRAMES = 20")
+        lines.append(f"MODEL = {str(shipped / 'navseg_pruned_int8.tflite')!r}")
     return "\n".join(lines)
 
 
