@@ -12,22 +12,23 @@ import argparse
 import json
 from pathlib import Path
 
-from navseg_keras.lite.cli import UserError, add_threads_flag, check_threads, run_main
+from navseg_keras.lite.cli import UserError, add_backend_flag, add_threads_flag, check_threads, run_main
 from navseg_keras.lite.evaluation import RESOLUTIONS, evaluate_predictor
 from navseg_keras.predictors import load_predictor
 
 
 def evaluate_path(model_path, spec, split_name, resolution="label", overlays_dir=None, skip_bad=False,
-                  ground_ids=None, void_ids=None, fp16=False, threads=2):
+                  ground_ids=None, void_ids=None, fp16=False, threads=2, backend="litert"):
     """Evaluates a ``.keras`` or ``.tflite`` file on ``spec``'s split; returns the report."""
     from navseg_keras.lite.datasets import find_split, validate_split
 
-    predictor = load_predictor(model_path, threads, fp16)
+    predictor = load_predictor(model_path, threads, fp16, backend)
     split = validate_split(find_split(spec, split_name, ground_ids, void_ids), skip_bad=skip_bad,
                            skip_hint="--skip-bad")
     report = evaluate_predictor(predictor, split, resolution, overlays_dir)
     report.update({"model": str(model_path), "data": spec, "split": split_name,
-                   "skipped_pairs": len(split.skipped), "fp16_arithmetic": bool(fp16)})
+                   "skipped_pairs": len(split.skipped), "fp16_arithmetic": bool(fp16),
+                   "runtime": predictor.kind})
     return report
 
 
@@ -61,11 +62,12 @@ def _main(argv):
     parser.add_argument("--skip-bad", action="store_true", help="skip bad image/mask pairs instead of stopping")
     parser.add_argument("--fp16", action="store_true", help="run the .tflite file with fp16 arithmetic (XNNPACK)")
     add_threads_flag(parser)
+    add_backend_flag(parser)
     args = parser.parse_args(argv)
     check_threads(args.threads)
     out = Path(args.out) if args.out else Path(args.model).parent / f"eval_{Path(args.model).stem}_{args.split}"
     report = evaluate_path(args.model, args.data, args.split, args.resolution, args.save_overlays, args.skip_bad,
-                           fp16=args.fp16, threads=args.threads)
+                           fp16=args.fp16, threads=args.threads, backend=args.backend)
     try:
         out.mkdir(parents=True, exist_ok=True)
         (out / "report.json").write_text(json.dumps(report, indent=2))

@@ -1,4 +1,4 @@
-"""Opens a model file as a predictor: ``.tflite`` on LiteRT (no TensorFlow), ``.keras`` on Keras.
+"""Opens a model file as a predictor: ``.tflite`` on LiteRT or OpenVINO (no TensorFlow), ``.keras`` on Keras.
 
 Shared by the evaluate, profile and stream commands, so each takes both formats the same way.
 """
@@ -11,7 +11,7 @@ from navseg_keras.lite.runtime import RuntimeModelError, SegmentationRuntime
 MODEL_SUFFIXES = (".tflite", ".keras")
 
 
-def load_predictor(path, threads=2, fp16=False):
+def load_predictor(path, threads=2, fp16=False, backend="litert"):
     """A :class:`~navseg_keras.lite.predictor.Predictor` for ``path``; raises :class:`UserError` naming
     the file when it cannot be opened."""
     path = Path(path)
@@ -19,9 +19,11 @@ def load_predictor(path, threads=2, fp16=False):
         raise UserError(f"--model {path}: expected a .tflite or .keras file")
     if fp16 and path.suffix != ".tflite":
         raise UserError(f"--fp16 runs a .tflite file with fp16 arithmetic; {path} is not one")
+    if backend != "litert" and path.suffix != ".tflite":
+        raise UserError(f"--backend {backend} runs .tflite files; {path} runs on Keras (export it first)")
     if path.suffix == ".tflite":
         try:
-            return SegmentationRuntime(path, num_threads=threads, fp16=fp16)
+            return SegmentationRuntime(path, num_threads=threads, fp16=fp16, backend=backend)
         except RuntimeModelError as error:
             raise UserError(str(error)) from None
     try:

@@ -10,6 +10,7 @@ batch-norm folding (every convolution gains a bias), for a ``.keras`` file Keras
 """
 
 import argparse
+import contextlib
 import json
 import resource
 import subprocess
@@ -49,6 +50,7 @@ class Row:
     latency_ratio: float = 1.0
     size_ratio: float = 1.0
     amx: str = ""  # XNNPACK on Intel AMX: used, denied (--no-amx) or absent (navseg_keras.lite.amx)
+    busy_cores: int = 0  # cores other processes kept busy while timing (--load)
 
 
 CONV_OPS = ("CONV_2D", "DEPTHWISE_CONV_2D", "TRANSPOSE_CONV")
@@ -105,18 +107,18 @@ class TimedModel:
         self.predictor.run(self.input)
 
 
-def load_for_profile(path, threads, fp16=False):
+def load_for_profile(path, threads, fp16=False, backend="litert"):
     path = Path(path)
     if not path.exists():
         raise UserError(f"model file not found: {path}")
-    return TimedModel(load_predictor(path, threads, fp16), path)
+    return TimedModel(load_predictor(path, threads, fp16, backend), path)
 
 
-def peak_rss_mb(path, threads, runs=10, fp16=False):
+def peak_rss_mb(path, threads, runs=10, fp16=False, backend="litert"):
     """Peak resident memory of a fresh process that loads the model and runs it ``runs`` times."""
     code = ("from navseg_keras.profile import load_for_profile, own_peak_rss_kb; "
-            f"m = load_for_profile({str(path)!r}, {threads}, {bool(fp16)}); [m() for _ in range({runs})]; "
-            "print(own_peak_rss_kb())")
+            f"m = load_for_profile({str(path)!r}, {threads}, {bool(fp16)}, {backend!r}); "
+            f"[m() for _ in range({runs})]; print(own_peak_rss_kb())")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     if result.returncode != 0:
         return float("nan")
@@ -152,18 +154,22 @@ def _is_fp16_tflite(path):
         return False
 
 
-def profile_models(paths, threads=(1, 2), runs=200, warmup=20, measure_memory=True, fp16=False):
+def profile_models(paths, threads=(1, 2), runs=200, warmup=20, measure_memory=True, fp16=False,
+                   backends=("litert",)):
     """Profiles every model at every thread count, interleaved; returns a list of :class:`Row`.
 
     ``fp16`` adds, after the given models, each fp16 export (``True``) or each of the files it
-    lists once more, run with fp16 arithmetic (kind ``fp16 run``), in the same rounds.
+    lists once more, run with fp16 arithmetic (kind ``fp16 run``), in the same rounds. Every
+    backend after the first adds each ``.tflite`` file once more on that runtime (kind ``int8 on
+    openvino``...), in the same rounds; each row's ratios are to the first row of its backend.
     """
     if fp16 is True:
         fp16 = [p for p in paths if _is_fp16_tflite(p)]
-    entries = [(p, False) for p in paths] + [(p, True) for p in (fp16 or ())]
+    entries = [(p, False, backends[0]) for p in paths] + [(p, True, "litert") for p in (fp16 or ())]
+    entries += [(p, False, b) for b in backends[1:] for p in paths if Path(p).suffix == ".tflite"]
     rows = []
     for thread_count in threads:
-        models = [load_for_profile(p, thread_count, half) for p, half in entries]
+        models = [load_for_profile(p, thread_count, half, backend) for p, half, backend in entries]
         for model in models:
             for _ in range(warmup):
                 model()
@@ -173,7 +179,7 @@ def profile_models(paths, threads=(1, 2), runs=200, warmup=20, measure_memory=Tr
                 start = time.perf_counter()
                 model()
                 bucket.append((time.perf_counter() - start) * 1000.0)
-        for (path, half), model, bucket in zip(entries, models, times, strict=True):
+        for (path, half, backend), model, bucket in zip(entries, models, times, strict=True):
             t = np.asarray(bucket)
             rows.append(Row(
                 model=str(path), kind=model.kind, threads=thread_count, params=int(model.params),
@@ -181,23 +187,25 @@ def profile_models(paths, threads=(1, 2), runs=200, warmup=20, measure_memory=Tr
                 mean_ms=round(float(t.mean()), 3), p50_ms=round(float(np.percentile(t, 50)), 3),
                 p90_ms=round(float(np.percentile(t, 90)), 3), p99_ms=round(float(np.percentile(t, 99)), 3),
                 fps=round(1000.0 / float(t.mean()), 2),
-                peak_rss_mb=round(peak_rss_mb(path, thread_count, fp16=half), 1) if measure_memory else float("nan"),
+                peak_rss_mb=(round(peak_rss_mb(path, thread_count, fp16=half, backend=backend), 1)
+                             if measure_memory else float("nan")),
                 amx=amx.amx_state(),
             ))
-        first = rows[-len(entries)]
-        for row in rows[-len(entries):]:
+        group = rows[-len(entries):]
+        for (_, _, backend), row in zip(entries, group, strict=True):
+            first = next(r for (_, _, b), r in zip(entries, group, strict=True) if b == backend)
             row.latency_ratio = round(row.mean_ms / first.mean_ms, 3)
             row.size_ratio = round(row.size_kb / first.size_kb, 3)
     return rows
 
 
 def format_table(rows):
-    header = (f"{'model':<34} {'kind':<8} {'thr':>3} {'weights':>9} {'GMACs':>6} {'size KB':>8} {'mean ms':>8} "
+    header = (f"{'model':<34} {'kind':<16} {'thr':>3} {'weights':>9} {'GMACs':>6} {'size KB':>8} {'mean ms':>8} "
               f"{'p50':>7} {'p90':>7} {'p99':>7} {'fps':>7} {'RSS MB':>7} {'lat/1st':>7} {'size/1st':>8}")
     lines = [header, "-" * len(header)]
     for r in rows:
         name = r.model if len(r.model) <= 34 else "..." + r.model[-31:]
-        lines.append(f"{name:<34} {r.kind:<8} {r.threads:>3} {r.params:>9,} {r.macs / 1e9:>6.3f} {r.size_kb:>8.1f} "
+        lines.append(f"{name:<34} {r.kind:<16} {r.threads:>3} {r.params:>9,} {r.macs / 1e9:>6.3f} {r.size_kb:>8.1f} "
                      f"{r.mean_ms:>8.2f} {r.p50_ms:>7.2f} {r.p90_ms:>7.2f} {r.p99_ms:>7.2f} {r.fps:>7.1f} "
                      f"{r.peak_rss_mb:>7.1f} {r.latency_ratio:>7.3f} {r.size_ratio:>8.3f}")
     return "\n".join(lines)
@@ -215,7 +223,8 @@ def plot(rows, path):
 
     threads = sorted({r.threads for r in rows})
     def label(r):
-        return Path(r.model).name + (" (fp16 run)" if r.kind == "fp16 run" else "")
+        suffix = " (fp16 run)" if r.kind == "fp16 run" else (" (openvino)" if "openvino" in r.kind else "")
+        return Path(r.model).name + suffix
 
     names = list(dict.fromkeys(label(r) for r in rows))
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
@@ -238,6 +247,40 @@ def plot(rows, path):
     return True
 
 
+def _spin():
+    while True:
+        pass
+
+
+@contextlib.contextmanager
+def busy_cores(count):
+    """``count`` processes that keep a core each busy, as a robot's SLAM or control would."""
+    import multiprocessing
+
+    workers = [multiprocessing.get_context("spawn").Process(target=_spin, daemon=True) for _ in range(count)]
+    for worker in workers:
+        worker.start()
+    try:
+        yield
+    finally:
+        for worker in workers:
+            worker.terminate()
+            worker.join()
+
+
+def parse_backends(text):
+    """``litert,openvino`` or ``installed`` (every runtime importable here) into a tuple."""
+    from navseg_keras.lite.runtime import BACKENDS, openvino_version
+
+    if text == "installed":
+        return ("litert",) + (("openvino",) if openvino_version() else ())
+    backends = tuple(b.strip() for b in text.split(","))
+    for backend in backends:
+        if backend not in BACKENDS:
+            raise UserError(f"--backends {text}: unknown backend {backend!r}; use {', '.join(BACKENDS)} or installed")
+    return backends
+
+
 def _main(argv):
     parser = argparse.ArgumentParser(prog="python -m navseg_keras.profile", description=__doc__.splitlines()[0])
     parser.add_argument("--models", nargs="+", required=True, help=".tflite and/or .keras files")
@@ -248,6 +291,11 @@ def _main(argv):
     parser.add_argument("--out", default="profile_out", help="folder for profile.json and profile.png")
     parser.add_argument("--fp16", action="store_true",
                         help="also run each fp16 export with fp16 arithmetic (XNNPACK), as extra rows")
+    parser.add_argument("--backends", default="litert",
+                        help="comma-separated runtimes for .tflite files (litert, openvino) or 'installed'; "
+                             "the rows of each follow the first's, in the same rounds")
+    parser.add_argument("--load", type=int, default=0, metavar="N",
+                        help="keep N cores busy with spinning processes while timing (a loaded board)")
     add_no_amx_flag(parser)
     args = parser.parse_args(argv)
     apply_no_amx_flag(args)
@@ -259,8 +307,16 @@ def _main(argv):
     check_positive(args.runs, "--runs")
     if args.warmup < 0:
         raise UserError(f"--warmup {args.warmup}: must be 0 or more")
-    rows = profile_models(args.models, threads, args.runs, args.warmup, not args.no_memory, args.fp16)
+    if args.load < 0:
+        raise UserError(f"--load {args.load}: give the number of cores to keep busy, 0 or more")
+    backends = parse_backends(args.backends)
+    with busy_cores(args.load):
+        rows = profile_models(args.models, threads, args.runs, args.warmup, not args.no_memory, args.fp16, backends)
+    for row in rows:
+        row.busy_cores = args.load
     print(format_table(rows))
+    if args.load:
+        print(f"timed with {args.load} core(s) kept busy by other processes")
     print(f"XNNPACK on Intel AMX: {amx.amx_state()}")
     out = Path(args.out)
     try:

@@ -18,6 +18,7 @@ import numpy as np
 
 from navseg_keras.lite.cli import (
     UserError,
+    add_backend_flag,
     add_no_amx_flag,
     add_threads_flag,
     apply_no_amx_flag,
@@ -51,6 +52,7 @@ def _main(argv):
     parser.add_argument("--from-json", metavar="JSON", help="write the reports again from an earlier robustness.json "
                                                             "(no model is run; --model and --data are not needed)")
     add_threads_flag(parser)
+    add_backend_flag(parser)
     add_no_amx_flag(parser)
     args = parser.parse_args(argv)
     if args.from_json:
@@ -72,7 +74,8 @@ def _main(argv):
         picks = np.linspace(0, len(split.pairs) - 1, min(args.images, len(split.pairs))).round().astype(int)
         split.pairs = [split.pairs[i] for i in picks]
     names = _names(args.model)
-    predictors = {name: load_predictor(path, args.threads) for name, path in zip(names, args.model, strict=True)}
+    predictors = {name: load_predictor(path, args.threads, backend=args.backend)
+                  for name, path in zip(names, args.model, strict=True)}
     baseline = args.baseline or next((n for n in names if "enet" in n.lower()), None)
     if baseline is not None and baseline not in predictors:
         raise UserError(f"--baseline {baseline}: not one of the models ({', '.join(names)})")

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from navseg_keras.lite.cli import (
     UserError,
+    add_backend_flag,
     add_no_amx_flag,
     add_threads_flag,
     apply_no_amx_flag,
@@ -37,6 +38,7 @@ def main(argv=None) -> int:
     parser.add_argument("--realtime", action="store_true", help="drop frames rather than fall behind")
     parser.add_argument("--smooth", type=float, help="EMA factor ALPHA in [0, 1) for the ground probability")
     add_threads_flag(parser)
+    add_backend_flag(parser)
     parser.add_argument("--max-frames", type=int)
     parser.add_argument("--summary-json", help="also write the summary here")
     parser.add_argument("--fp16", action="store_true",
@@ -46,7 +48,7 @@ def main(argv=None) -> int:
     try:
         check_threads(args.threads)
         apply_no_amx_flag(args)
-        predictor = load_predictor(args.model, args.threads, args.fp16)
+        predictor = load_predictor(args.model, args.threads, args.fp16, args.backend)
         summary = run_stream(predictor, args.source, args.output, args.masks, args.freespace, args.smooth,
                              args.realtime, args.show, args.max_frames)
     except (StreamError, UserError) as error:

@@ -16,7 +16,7 @@ def export_model(model_path, out_dir, quants=("fp32", "int8"), calib_spec=None, 
     int8 ranges: frames of another kind give a model that is wrong on the real ones). Verification
     uses ``verify_spec``, else the calibration data, else the synthetic scenes.
     """
-    from navseg_keras.lite.runtime import delegation_report
+    from navseg_keras.lite.runtime import delegation_report, openvino_version
     from navseg_keras.model.io import load_keras_model
 
     if "int8" in quants and not calib_spec:
@@ -55,6 +55,10 @@ def export_model(model_path, out_dir, quants=("fp32", "int8"), calib_spec=None, 
         report["files"][quant] = entry
         print(f"{quant:>8}: {path} {entry['size_kb']} KiB, agreement {entry['pixel_agreement']:.5f}, "
               f"XNNPACK takes {entry['xnnpack']['delegated']}/{entry['xnnpack']['nodes']} nodes")
+        if openvino_version():  # the same file on the other runtime a board may use
+            entry["openvino_run"] = verify(path, model, verify_images, verify_labels, backend="openvino")
+            print(f"{'':>8}  on OpenVINO {openvino_version()}: agreement "
+                  f"{entry['openvino_run']['pixel_agreement']:.5f}")
         if quant == "fp16":  # what it was made for: fp16 arithmetic on the target
             entry["fp16_run"] = verify(path, model, verify_images, verify_labels, fp16=True)
             print(f"{'':>8}  run with fp16 arithmetic: agreement {entry['fp16_run']['pixel_agreement']:.5f}")
@@ -76,10 +80,11 @@ def format_markdown(report):
         iou_t = "n/a" if e["ground_iou_tflite"] is None else f"{e['ground_iou_tflite']:.4f}"
         lines.append(f"| {quant} | {e['size_kb']} | {e['pixel_agreement']:.5f} | {iou_k} | {iou_t} | "
                      f"{x['delegated']}/{x['nodes']} | {', '.join(x['not_delegated_ops']) or 'none'} |")
-        if "fp16_run" in e:
-            r = e["fp16_run"]
-            iou_r = "n/a" if r["ground_iou_tflite"] is None else f"{r['ground_iou_tflite']:.4f}"
-            lines.append(f"| {quant}, run with fp16 arithmetic | | {r['pixel_agreement']:.5f} | {iou_k} | {iou_r} | | |")
+        for key, what in (("openvino_run", "run on OpenVINO"), ("fp16_run", "run with fp16 arithmetic")):
+            if key in e:
+                r = e[key]
+                iou_r = "n/a" if r["ground_iou_tflite"] is None else f"{r['ground_iou_tflite']:.4f}"
+                lines.append(f"| {quant}, {what} | | {r['pixel_agreement']:.5f} | {iou_k} | {iou_r} | | |")
     if "onnx" in report:
         e = report["onnx"]
         lines += ["", f"ONNX (onnxruntime): {e['size_kb']} KiB, pixel agreement {e['pixel_agreement']:.5f}, "

@@ -20,13 +20,14 @@ def load_images(spec, split_name, size, count, seed=0):
     return np.stack(images), np.stack(labels)
 
 
-def verify(tflite_path, model, images, labels, num_threads=2, fp16=False):
+def verify(tflite_path, model, images, labels, num_threads=2, fp16=False, backend="litert"):
     """Agreement of a .tflite file with the Keras model on ``images`` (argmax pixels, IoU);
-    ``fp16`` runs the file with fp16 arithmetic (``SegmentationRuntime(fp16=True)``)."""
+    ``fp16`` runs the file with fp16 arithmetic (``SegmentationRuntime(fp16=True)``), ``backend``
+    on another runtime (``openvino``)."""
     from navseg_keras.lite.runtime import SegmentationRuntime
     from navseg_keras.lite.scores import confusion_matrix, scores
 
-    runtime = SegmentationRuntime(tflite_path, num_threads=num_threads, fp16=fp16)
+    runtime = SegmentationRuntime(tflite_path, num_threads=num_threads, fp16=fp16, backend=backend)
     keras_labels = np.concatenate([np.asarray(model(images[i:i + 8], training=False)).argmax(-1)
                                    for i in range(0, len(images), 8)])
     tflite_labels = np.stack([runtime.logits(image[None])[0].argmax(-1) for image in images])

@@ -57,6 +57,14 @@ def add_threads_flag(parser, default=2):
     parser.add_argument("--threads", type=int, default=default, help="CPU threads for the model (LiteRT/XNNPACK)")
 
 
+def add_backend_flag(parser):
+    from navseg_keras.lite.runtime import BACKENDS
+
+    parser.add_argument("--backend", default=BACKENDS[0], choices=BACKENDS,
+                        help="runtime for .tflite files: litert (default) or openvino (pip install "
+                             "'navseg-keras[openvino]')")
+
+
 def check_threads(threads, option="--threads"):
     """Refuses thread counts below 1 (LiteRT would treat them as 'choose for me')."""
     for count in (threads if isinstance(threads, (tuple, list)) else (threads,)):

@@ -1,7 +1,8 @@
-"""Run an exported ``.tflite`` model with LiteRT, numpy and OpenCV only (no TensorFlow).
+"""Run an exported ``.tflite`` model with LiteRT or OpenVINO, numpy and OpenCV only (no TensorFlow).
 
 This is the embedded path: it starts in a fraction of a second and needs only the
-``ai-edge-litert`` wheel. Importing this module never imports TensorFlow or Keras.
+``ai-edge-litert`` wheel (OpenVINO, which reads the same ``.tflite`` files, is the optional
+``[openvino]`` extra). Importing this module never imports TensorFlow or Keras.
 
 Example:
     >>> runtime = SegmentationRuntime("navseg_int8.tflite", num_threads=2)
@@ -22,6 +23,10 @@ TFLITE_MAGIC = b"TFL3"
 # XNNPACK delegate flags (tflite/delegates/xnnpack/xnnpack_delegate.h): signed and unsigned
 # int8 operators, and float operators computed in fp16.
 XNNPACK_FLAGS_FP16 = 0x1 | 0x2 | 0x4
+
+
+# The runtimes that run a .tflite file; the first is the default.
+BACKENDS = ("litert", "openvino")
 
 
 class RuntimeModelError(Exception):
@@ -95,24 +100,33 @@ class SegmentationRuntime(Predictor):
     Args:
         model_path: the ``.tflite`` file; input ``(1, H, W, 3)`` float32 in [0, 1], uint8 or
             int8 (quantized); output ``(1, H, W, classes)`` logits, float or quantized.
-        num_threads: CPU threads for LiteRT/XNNPACK.
+        num_threads: CPU threads for the runtime.
+        backend: ``litert`` (LiteRT with XNNPACK) or ``openvino`` (OpenVINO's CPU plugin, which
+            reads the same file; ``pip install 'navseg-keras[openvino]'``). Both take the same
+            input tensor and give the same output tensor, so pre- and post-processing are shared.
         fp16: compute the float operators in fp16 (XNNPACK's FORCE_FP16, through LiteRT's
             CompiledModel): faster on CPUs with fp16 arithmetic (AVX512-FP16, ARMv8.2-A and
             later). Use an fp16 export (``--quant fp16``): its unpooling sharpness fits fp16's
             range, where the fp32 export's 2**64 overflows.
 
     Raises:
-        RuntimeModelError: for a missing, corrupt or wrongly shaped model, naming the file, or
-            ``fp16=True`` on a LiteRT without CompiledModel.
+        RuntimeModelError: for a missing, corrupt or wrongly shaped model, naming the file,
+            ``fp16=True`` on a LiteRT without CompiledModel, or an unknown or missing backend.
     """
 
-    def __init__(self, model_path, num_threads=2, fp16=False):
+    def __init__(self, model_path, num_threads=2, fp16=False, backend="litert"):
+        if backend not in BACKENDS:
+            raise RuntimeModelError(f"unknown backend {backend!r}; use one of {', '.join(BACKENDS)}")
+        if fp16 and backend != "litert":
+            raise RuntimeModelError(f"fp16 arithmetic is a LiteRT option; backend {backend} runs the file as it is")
         self.path = check_tflite_file(model_path)
         self.fp16 = bool(fp16)
+        self.backend = backend
         self._compiled = None
+        self._request = None
         try:
             with stderr_silenced():
-                if self.fp16:  # the interpreter only describes the model; CompiledModel runs it
+                if self.fp16 or backend != "litert":  # the interpreter only describes the model
                     self.interpreter = describing_interpreter(self.path)
                 else:
                     self.interpreter = litert_interpreter(self.path, num_threads)
@@ -134,6 +148,9 @@ class SegmentationRuntime(Predictor):
         self.input_size = (int(shape[1]), int(shape[2]))
         self.num_classes = int(out_shape[3])
         self.kind = "fp16 run" if self.fp16 else str(self.input_dtype)
+        if backend != "litert":
+            self.kind += f" on {backend}"
+            self._request = openvino_request(self.path, num_threads)
         self._passthrough = self._uint8_passthrough()
         if self.fp16:
             _check_fp16_support()
@@ -147,6 +164,9 @@ class SegmentationRuntime(Predictor):
 
     def run(self, model_input):
         """Runs the model on a batch already in its input dtype; returns the raw output tensor."""
+        if self._request is not None:
+            self._request.infer([model_input])
+            return self._request.get_output_tensor(0).data.copy()  # the request reuses its buffer
         if self._compiled is None:
             self.interpreter.set_tensor(self.input["index"], model_input)
             self.interpreter.invoke()
@@ -203,6 +223,32 @@ class SegmentationRuntime(Predictor):
             return raw
         scale, zero_point = self.output["quantization"]
         return (raw.astype(np.float32) - zero_point) * scale
+
+
+def openvino_request(path, num_threads):
+    """An OpenVINO CPU infer request for a ``.tflite`` file, tuned for one frame at a time."""
+    try:
+        import openvino
+    except ImportError:
+        raise RuntimeModelError("backend openvino needs OpenVINO: pip install 'navseg-keras[openvino]' "
+                                "(or pip install openvino)") from None
+    core = openvino.Core()
+    try:
+        with stderr_silenced():
+            compiled = core.compile_model(core.read_model(str(path)), "CPU", {
+                "INFERENCE_NUM_THREADS": int(num_threads), "PERFORMANCE_HINT": "LATENCY"})
+    except RuntimeError as error:
+        raise RuntimeModelError(f"{path} could not be loaded by OpenVINO: {str(error).splitlines()[0]}") from None
+    return compiled.create_infer_request()
+
+
+def openvino_version():
+    """The installed OpenVINO's version, or None."""
+    try:
+        import openvino
+    except ImportError:
+        return None
+    return openvino.__version__.split("-")[0]
 
 
 def describing_interpreter(path):

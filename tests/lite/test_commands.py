@@ -78,6 +78,23 @@ def test_profile_command_refuses_zero_runs_and_runs_without_tensorflow(tmp_path)
     assert json.loads((tmp_path / "p" / "profile.json").read_text())[0]["kind"] == "int8"
 
 
+def test_profile_times_every_installed_backend_under_load(tmp_path):
+    _one_line_error(_command("navseg_keras.profile", "--models", str(SHIPPED_INT8), "--backends", "tvm"),
+                    "unknown backend 'tvm'")
+    _one_line_error(_command("navseg_keras.profile", "--models", str(SHIPPED_INT8), "--load", "-1"), "--load -1")
+    result = _command("navseg_keras.profile", "--models", str(SHIPPED_INT8), "--runs", "2", "--warmup", "1",
+                      "--threads", "1", "--no-memory", "--backends", "installed", "--load", "1",
+                      "--out", str(tmp_path / "p"))
+    assert result.returncode == 0, result.stderr
+    rows = json.loads((tmp_path / "p" / "profile.json").read_text())
+    assert rows[0]["kind"] == "int8" and all(r["busy_cores"] == 1 for r in rows)
+    try:
+        import openvino  # noqa: F401
+        assert [r["kind"] for r in rows] == ["int8", "int8 on openvino"]
+    except ImportError:
+        assert len(rows) == 1
+
+
 def test_stream_refuses_a_missing_camera_and_unwritable_outputs(tmp_path):
     with pytest.raises(StreamError, match="no camera with index 7"):
         open_source("7")
