@@ -1,6 +1,7 @@
 """ENet fp32 against navseg-64 fp32 and int8 on LiteRT, side by side, and the machine's matmul rate.
 
     python bench/latency.py [--runs 100] [--threads 1,2] [--size 512x256] [--models DIR] [--no-amx]
+                            [--save-models DIR]
 
 Without --models it builds the files with random weights (latency does not depend on the
 weights' values) and calibrates int8 on synthetic scenes; with --models it takes
@@ -49,7 +50,9 @@ def matmul_gflops(threads, n=1024, repeats=20):
     return 2 * n ** 3 / seconds / 1e9
 
 
-def build_models(folder, size):
+def build_models(folder, size, enet_int8=False):
+    """Random-weight exports at ``size``; returns the files this script times (ENet int8 is only
+    written, with ``enet_int8``: XNNPACK does not delegate its int8 PReLU, so it is no target)."""
     from navseg_keras.export import convert
     from navseg_keras.lite.synthetic import generate_scene
     from navseg_keras.model.builders import build_enet, build_navseg
@@ -64,6 +67,8 @@ def build_models(folder, size):
              "navseg64_skip_int8": convert(skip, "int8", calib)}
     for name, data in paths.items():
         (Path(folder) / f"{name}.tflite").write_bytes(data)
+    if enet_int8:
+        (Path(folder) / "enet_int8.tflite").write_bytes(convert(enet, "int8", calib))
     return [Path(folder) / f"{name}.tflite" for name in paths]
 
 
@@ -75,6 +80,8 @@ def main():
     parser.add_argument("--threads", default="1,2")
     parser.add_argument("--size", default="512x256")
     parser.add_argument("--models", help="folder with enet_fp32/navseg64_fp32/navseg64_int8 .tflite files")
+    parser.add_argument("--save-models", metavar="DIR", help="build the files into DIR and keep them (with "
+                        "enet_int8.tflite) for navseg-profile and bench/corun.py")
     add_no_amx_flag(parser)
     args = parser.parse_args()
     from navseg_keras.lite import amx
@@ -90,7 +97,9 @@ def main():
             paths += [p for p in (Path(args.models) / f"{n}.tflite" for n in FP16_FILES + SKIP_FILES)
                       if p.exists()]
         else:
-            paths = build_models(tmp, parse_size(args.size, "--size"))
+            folder = args.save_models or tmp
+            Path(folder).mkdir(parents=True, exist_ok=True)
+            paths = build_models(folder, parse_size(args.size, "--size"), enet_int8=bool(args.save_models))
         rows = profile_models(paths, threads, args.runs, warmup=10,
                               fp16=[p for p in paths if Path(p).stem in FP16_FILES])
         report(rows, threads)
