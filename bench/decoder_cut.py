@@ -1,0 +1,86 @@
+"""How much of navseg-64's time the decoder's last, highest-resolution stages cost: logits at 1/1,
+1/2 and 1/4 of the input, ENet fp32 beside, on LiteRT in one process.
+
+    python bench/decoder_cut.py [--size 512x256] [--threads 2,1] [--runs 40] [--decoders enet,skip]
+
+A cut model ends at stage 5 (1/2) or stage 4 (1/4) with a 1x1 convolution to the classes, so the
+runtime would upsample the logits to the frame (which it resizes to anyway). Random weights:
+latency does not depend on their values. Prints each file's median and its ratio to ENet fp32 on
+the same threads; the gap between a cut and the full model is what the dropped stages cost.
+"""
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def build(folder, size, decoders):
+    from navseg_keras.backend import keras
+    from navseg_keras.export import convert
+    from navseg_keras.lite.synthetic import generate_scene
+    from navseg_keras.model.builders import build_enet, build_navseg
+
+    height, width = size
+    calib = np.stack([generate_scene(i, height, width)[0] for i in range(16)]).astype(np.float32) / 255.0
+    files = {"enet fp32": convert(build_enet((height, width, 3)), "fp32")}
+    for decoder in decoders:
+        model = build_navseg((height, width, 3), width=64, decoder=decoder)
+        names = [layer.name for layer in model.layers]
+        ends = {"1/1": model, **{cut: keras.Model(model.input, keras.layers.Conv2D(2, 1, name="logits")(
+            model.get_layer([n for n in names if n.startswith(stage)][-1]).output))
+            for cut, stage in (("1/2", "stage5"), ("1/4", "stage4"))}}
+        for cut, variant in ends.items():
+            for quant in ("fp32", "int8"):
+                files[f"navseg64 {decoder} decoder, logits at {cut}, {quant}"] = convert(
+                    variant, quant, calib if quant == "int8" else None)
+    paths = {}
+    for index, (name, data) in enumerate(files.items()):
+        paths[name] = Path(folder) / f"{index:02d}.tflite"
+        paths[name].write_bytes(data)
+    return paths
+
+
+def time_files(paths, threads, runs):
+    from navseg_keras.lite.runtime import litert_interpreter
+
+    interpreters = {}
+    for name, path in paths.items():
+        interpreter = litert_interpreter(path, threads)
+        interpreter.allocate_tensors()
+        detail = interpreter.get_input_details()[0]
+        interpreter.set_tensor(detail["index"], np.zeros(detail["shape"], detail["dtype"]))
+        for _ in range(5):
+            interpreter.invoke()
+        interpreters[name] = interpreter
+    times = {name: [] for name in paths}
+    for _ in range(runs):  # interleaved, so a slow spell of the machine hits every file alike
+        for name, interpreter in interpreters.items():
+            start = time.perf_counter()
+            interpreter.invoke()
+            times[name].append((time.perf_counter() - start) * 1000.0)
+    return {name: float(np.median(values)) for name, values in times.items()}
+
+
+def main():
+    from navseg_keras.lite.cli import parse_size
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--size", default="512x256")
+    parser.add_argument("--threads", default="2,1")
+    parser.add_argument("--runs", type=int, default=40)
+    parser.add_argument("--decoders", default="enet,skip")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as folder:
+        paths = build(folder, parse_size(args.size, "--size"), args.decoders.split(","))
+        for threads in (int(t) for t in args.threads.split(",")):
+            medians = time_files(paths, threads, args.runs)
+            print(f"{threads} thread(s), median of {args.runs} interleaved runs:")
+            for name, ms in medians.items():
+                print(f"  {name:<44} {ms:7.2f} ms  x{ms / medians['enet fp32']:.3f} ENet fp32")
+
+
+if __name__ == "__main__":
+    main()
