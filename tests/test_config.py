@@ -38,7 +38,9 @@ def test_type_errors_and_bad_values():
         load_config(None, ["train.lr_schedule=step"])
     with pytest.raises(ConfigError, match="model.decoder must be one of enet, skip"):
         load_config(None, ["model.decoder=unet"])
-    with pytest.raises(ConfigError, match="ENet keeps its own decoder"):
+    with pytest.raises(ConfigError, match="prune.enabled prunes navseg's factorized stages"):
+        load_config(None, ["model.name=fast_scnn", "prune.enabled=true", "prune.epoch=1"])
+    with pytest.raises(ConfigError, match="enet keeps its own decoder"):
         load_config(None, ["model.name=enet", "model.decoder=skip"])
     with pytest.raises(ConfigError, match="key=value"):
         parse_override("train.epochs")

@@ -128,3 +128,13 @@ def test_shipped_models_load_safely_and_match_their_int8_files(name, params):
     image = np.random.default_rng(0).uniform(size=(1, *runtime.input_size, 3)).astype(np.float32)
     agreement = np.mean(np.argmax(runtime.logits(image), -1) == np.argmax(model(image, training=False), -1))
     assert agreement >= 0.97, agreement
+
+
+@pytest.mark.parametrize("name", ["fast_scnn", "lraspp_mobilenetv3_small"])
+def test_peers_give_logits_at_the_input_size_and_refuse_odd_sizes(name):
+    from navseg_keras.model.builders import MODEL_BUILDERS
+
+    model = MODEL_BUILDERS[name]((64, 128, 3))
+    assert model.output_shape == (None, 64, 128, 2)
+    with pytest.raises(ValueError, match="multiples of"):
+        MODEL_BUILDERS[name]((72, 128, 3))

@@ -14,6 +14,7 @@ from navseg_keras.model.layers import (
     SkipUpsampleBlock,
     UpsampleBlock,
 )
+from navseg_keras.model.peers import build_fast_scnn, build_lraspp_mobilenetv3_small
 
 layers = keras.layers
 
@@ -208,8 +209,11 @@ def build_enet(input_shape=(256, 512, 3), num_classes=2, width=128, internal_rat
     return keras.Model(inputs, logits, name=name or "enet")
 
 
-# The model registry: every name a config's model.name may take, listed once.
-MODEL_BUILDERS = {"navseg": build_navseg, "enet": build_enet}
+# The model registry: every name a config's model.name may take, listed once. The peers
+# (navseg_keras.model.peers) take only the input shape and the number of classes.
+MODEL_BUILDERS = {"navseg": build_navseg, "enet": build_enet, "fast_scnn": build_fast_scnn,
+                  "lraspp_mobilenetv3_small": build_lraspp_mobilenetv3_small}
+PEERS = ("fast_scnn", "lraspp_mobilenetv3_small")
 
 
 def build_model(name, **kwargs):
@@ -223,6 +227,8 @@ def build_from_config(model_config, size):
     """The model a config's ``model`` section describes, at ``size`` (height, width)."""
     m = model_config
     shape = (*size, 3)
+    if m.name in PEERS:
+        return MODEL_BUILDERS[m.name](shape)
     if m.name == "enet":
         return build_enet(shape, width=m.width, internal_ratio=m.internal_ratio)
     return build_navseg(shape, width=m.width, internal_ratio=m.internal_ratio, activation=m.activation,

@@ -195,8 +195,11 @@ def validate(config):
         raise ConfigError(f"model.name must be one of {', '.join(MODEL_BUILDERS)}, got {config.model.name!r}")
     if config.model.decoder not in DECODERS:
         raise ConfigError(f"model.decoder must be one of {', '.join(DECODERS)}, got {config.model.decoder!r}")
-    if config.model.name == "enet" and config.model.decoder != "enet":
-        raise ConfigError(f"model.decoder={config.model.decoder} is a navseg option; ENet keeps its own decoder")
+    if config.model.name != "navseg" and config.model.decoder != "enet":
+        raise ConfigError(f"model.decoder={config.model.decoder} is a navseg option; {config.model.name} keeps "
+                          "its own decoder")
+    if config.prune.enabled and config.model.name != "navseg":
+        raise ConfigError(f"prune.enabled prunes navseg's factorized stages; model.name={config.model.name} has none")
     try:
         parse_size(config.data.input_size, "data.input_size")
         parse_spec(config.data.dataset)
