@@ -3,10 +3,11 @@
 Shared by the evaluate, profile and stream commands, so each takes both formats the same way.
 """
 
+import sys
 from pathlib import Path
 
 from navseg_keras.lite.cli import UserError
-from navseg_keras.lite.runtime import RuntimeModelError, SegmentationRuntime
+from navseg_keras.lite.runtime import RuntimeModelError, SegmentationRuntime, fastest_runtime
 
 MODEL_SUFFIXES = (".tflite", ".keras")
 
@@ -19,11 +20,17 @@ def load_predictor(path, threads=2, fp16=False, backend="litert"):
         raise UserError(f"--model {path}: expected a .tflite or .keras file")
     if fp16 and path.suffix != ".tflite":
         raise UserError(f"--fp16 runs a .tflite file with fp16 arithmetic; {path} is not one")
-    if backend != "litert" and path.suffix != ".tflite":
+    if backend not in ("litert", "auto") and path.suffix != ".tflite":
         raise UserError(f"--backend {backend} runs .tflite files; {path} runs on Keras (export it first)")
     if path.suffix == ".tflite":
         try:
-            return SegmentationRuntime(path, num_threads=threads, fp16=fp16, backend=backend)
+            if backend == "auto" and not fp16:
+                runtime, medians = fastest_runtime(path, threads)
+                print(f"--backend auto: {runtime.backend} (" + ", ".join(f"{b} {ms:.2f} ms" for b, ms in medians.items())
+                      + f" per frame on {threads} thread(s))", file=sys.stderr)
+                return runtime
+            return SegmentationRuntime(path, num_threads=threads, fp16=fp16,
+                                       backend="litert" if backend == "auto" else backend)
         except RuntimeModelError as error:
             raise UserError(str(error)) from None
     try:

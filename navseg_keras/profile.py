@@ -270,10 +270,10 @@ def busy_cores(count):
 
 def parse_backends(text):
     """``litert,openvino`` or ``installed`` (every runtime importable here) into a tuple."""
-    from navseg_keras.lite.runtime import BACKENDS, openvino_version
+    from navseg_keras.lite.runtime import BACKENDS, installed_backends
 
     if text == "installed":
-        return ("litert",) + (("openvino",) if openvino_version() else ())
+        return installed_backends()
     backends = tuple(b.strip() for b in text.split(","))
     for backend in backends:
         if backend not in BACKENDS:

@@ -56,7 +56,9 @@ def main(argv=None) -> int:
             print(format_summary(error.summary))
         print(f"error: {error}", file=sys.stderr)
         return 2
+    summary["runtime"] = predictor.kind
     print(format_summary(summary))
+    print(f"model {args.model} ({predictor.kind})")
     if args.summary_json:
         Path(args.summary_json).write_text(json.dumps(summary, indent=2))
     return 130 if summary["interrupted"] else 0

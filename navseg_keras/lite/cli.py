@@ -60,9 +60,10 @@ def add_threads_flag(parser, default=2):
 def add_backend_flag(parser):
     from navseg_keras.lite.runtime import BACKENDS
 
-    parser.add_argument("--backend", default=BACKENDS[0], choices=BACKENDS,
-                        help="runtime for .tflite files: litert (default) or openvino (pip install "
-                             "'navseg-keras[openvino]')")
+    parser.add_argument("--backend", default=BACKENDS[0], choices=(*BACKENDS, "auto"),
+                        help="runtime for .tflite files: litert (default), openvino (pip install "
+                             "'navseg-keras[openvino]'), or auto: the installed one that runs the file "
+                             "fastest here, timed on a few frames at start")
 
 
 def check_threads(threads, option="--threads"):

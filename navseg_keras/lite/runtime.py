@@ -11,6 +11,7 @@ Example:
     True
 """
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -240,6 +241,28 @@ def openvino_request(path, num_threads):
     except RuntimeError as error:
         raise RuntimeModelError(f"{path} could not be loaded by OpenVINO: {str(error).splitlines()[0]}") from None
     return compiled.create_infer_request()
+
+
+def installed_backends():
+    """The runtimes this machine can run a .tflite file on, LiteRT first."""
+    return ("litert",) + (("openvino",) if openvino_version() else ())
+
+
+def fastest_runtime(model_path, num_threads=2, trials=15):
+    """The installed backend that runs ``model_path`` fastest here: each one's median of ``trials``
+    interleaved runs on one frame. Returns ``(runtime, {backend: median ms})``."""
+    runtimes = {backend: SegmentationRuntime(model_path, num_threads, backend=backend)
+                for backend in installed_backends()}
+    times = {backend: [] for backend in runtimes}
+    for trial in range(trials + 2):
+        for backend, runtime in runtimes.items():
+            model_input = runtime.to_model_input(np.zeros((1, *runtime.input_size, 3), np.uint8))
+            start = time.perf_counter()
+            runtime.run(model_input)
+            if trial >= 2:  # the first runs warm caches and allocate
+                times[backend].append((time.perf_counter() - start) * 1000.0)
+    medians = {backend: float(np.median(values)) for backend, values in times.items()}
+    return runtimes[min(medians, key=medians.get)], medians
 
 
 def openvino_version():

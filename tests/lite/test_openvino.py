@@ -33,3 +33,14 @@ def test_openvino_runs_the_shipped_int8_file_like_litert():
         agreement.append(np.mean(a.mask == b.mask))
     # Both run the file's int8 arithmetic; they round requantizations differently.
     assert min(agreement) > 0.97, agreement
+
+
+def test_auto_backend_picks_an_installed_runtime_and_says_which(capsys):
+    from navseg_keras.lite.runtime import fastest_runtime, installed_backends
+    from navseg_keras.predictors import load_predictor
+
+    runtime, medians = fastest_runtime(SHIPPED_INT8, num_threads=1, trials=3)
+    assert set(medians) == set(installed_backends()) and runtime.backend == min(medians, key=medians.get)
+    chosen = load_predictor(SHIPPED_INT8, threads=1, backend="auto")
+    assert chosen.backend in installed_backends()
+    assert "--backend auto:" in capsys.readouterr().err
