@@ -8,7 +8,8 @@ front end built from OpenCV only, in its own process on one OpenCV thread: ORB f
 per frame) on the grey frame, brute-force Hamming matching with the ratio test against the
 previous frame, the essential matrix with RANSAC and the relative pose (``cv2.recoverPose``).
 The segmenter is a ``SegmentationRuntime`` on the same video's frames, in another process, with
-``--threads`` threads (LiteRT, or ``--backend openvino``). Both loop over the video for
+``--threads`` threads, on the installed runtime that runs the file fastest alone (``--backend
+auto``, the default; the kind column names it) or on the one ``--backend`` names. Both loop over the video for
 ``--seconds``.
 
 For every model and thread count it measures the stand-in alone (once), the segmenter alone,
@@ -96,9 +97,12 @@ def slam_worker(video, seconds, start, results):
 
 def segmenter_worker(model, threads, backend, video, seconds, start, results):
     """The segmenter over the video's frames; reports latency percentiles and peak memory."""
-    from navseg_keras.lite.runtime import SegmentationRuntime
+    from navseg_keras.lite.runtime import SegmentationRuntime, fastest_runtime
 
-    runtime = SegmentationRuntime(model, num_threads=threads, backend=backend)
+    if backend == "auto":  # timed alone, before the barrier
+        runtime = fastest_runtime(model, threads)[0]
+    else:
+        runtime = SegmentationRuntime(model, num_threads=threads, backend=backend)
     batches = [runtime.preprocess(f) for f in frames(video)]
     for batch in batches[:5]:
         runtime.logits(batch)
@@ -134,7 +138,8 @@ def main():
                                                         for name in ("enet", "navseg_pruned", "navseg_skip_pruned")])
     parser.add_argument("--threads", default="1,2")
     parser.add_argument("--seconds", type=float, default=20.0)
-    parser.add_argument("--backend", default="litert")
+    parser.add_argument("--backend", default="auto", help="litert, openvino, or auto (the faster one installed "
+                        "for each file and thread count; the kind column says which ran)")
     parser.add_argument("--out", default="runs/corun")
     args = parser.parse_args()
     if not Path(args.video).exists():
