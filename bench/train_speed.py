@@ -1,4 +1,6 @@
-"""Training images per second of navseg-128, navseg-64 and ENet in one run, with ratios; and
+"""Training images per second of navseg-128, navseg-128 masked by L1FilterPruning (the callback's
+fine-tuning), navseg-64 (the training command's structural fine-tuning) and ENet in one run,
+with ratios; and
 navseg-128 through the tf.data pipeline with the training augmentation off and on.
 
     python bench/train_speed.py [--size 512x256] [--batch 8] [--steps 6] [--rounds 2]
@@ -49,20 +51,25 @@ def main():
     images = np.stack([s[0] for s in scenes]).astype(np.float32) / 255.0
     masks = np.stack([s[1] for s in scenes])
     data = tf.data.Dataset.from_tensors((images, masks)).repeat()
+    from navseg_keras.training.prune_callback import L1FilterPruning
+
     results = {}
     for name, build in () if args.skip_models else (
             ("navseg128", lambda: build_navseg((height, width, 3), width=128)),
+            # navseg-128 with stage 3 halved by the callback: the masked fine-tuning of a plain model.fit
+            ("navseg128 masked", lambda: build_navseg((height, width, 3), width=128)),
             ("navseg64", lambda: build_navseg((height, width, 3), width=64)),
             ("enet", lambda: build_enet((height, width, 3)))):
         model = build()
         model.compile(keras.optimizers.Adam(1e-3), MaskedSparseCrossEntropy(), metrics=fit_metrics(),
                       jit_compile=False)
-        model.fit(data, steps_per_epoch=2, epochs=1, verbose=0)  # trace and warm up
+        callbacks = [L1FilterPruning(at_epoch=0)] if name == "navseg128 masked" else []
+        model.fit(data, steps_per_epoch=2, epochs=1, verbose=0, callbacks=callbacks)  # trace and warm up
         start = time.perf_counter()
         model.fit(data, steps_per_epoch=args.steps, epochs=1, verbose=0)
         results[name] = args.steps * args.batch / (time.perf_counter() - start)
     for name, rate in results.items():
-        print(f"{name:<10} {rate:7.2f} images/s at {width}x{height}, batch {args.batch}; "
+        print(f"{name:<17} {rate:7.2f} images/s at {width}x{height}, batch {args.batch}; "
               f"x{rate / results['enet']:.2f} ENet's rate")
     augmentation_rates(height, width, args)
 
