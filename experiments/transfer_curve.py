@@ -139,8 +139,10 @@ REPORT = """# Transfer learning with few labels
 The paper's first contribution is transfer learning for sites with few labelled frames. This page
 measures it: navseg-128 trained on N labelled CamVid frames, from scratch and initialised from a
 model trained on the built-in synthetic construction-site scenes (`train.init_from`), with the
-same budget for every run ({steps} optimizer steps over {epochs} epochs, batch 8, at {size}; the
-source trained {source_epochs} epochs). Val ground IoU on all 101 CamVid val frames, at the model
+same budget for every run ({steps} optimizer steps over {epochs} epochs at {size}; the source
+trained {source_epochs} epochs on 320 scenes). Every run uses configs/quickstart.yaml's settings
+(Adam at 0.005 with a cosine schedule, batch 8, the paper's augmentation) with only the data, size,
+budget and initialisation changed. Val ground IoU on all 101 CamVid val frames, at the model
 size, mean ± standard deviation over seeds {seeds} (the seed picks the frames, the initial
 weights, the order and the augmentation).
 
