@@ -11,10 +11,10 @@ the same threads; the gap between a cut and the full model is what the dropped s
 
 import argparse
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
+from int8_kernels import time_all  # bench/ is the script's folder, so on sys.path
 
 
 def build(folder, size, decoders):
@@ -36,32 +36,11 @@ def build(folder, size, decoders):
             for quant in ("fp32", "int8"):
                 files[f"navseg64 {decoder} decoder, logits at {cut}, {quant}"] = convert(
                     variant, quant, calib if quant == "int8" else None)
-    paths = {}
+    stems = {}
     for index, (name, data) in enumerate(files.items()):
-        paths[name] = Path(folder) / f"{index:02d}.tflite"
-        paths[name].write_bytes(data)
-    return paths
-
-
-def time_files(paths, threads, runs):
-    from navseg_keras.lite.runtime import litert_interpreter
-
-    interpreters = {}
-    for name, path in paths.items():
-        interpreter = litert_interpreter(path, threads)
-        interpreter.allocate_tensors()
-        detail = interpreter.get_input_details()[0]
-        interpreter.set_tensor(detail["index"], np.zeros(detail["shape"], detail["dtype"]))
-        for _ in range(5):
-            interpreter.invoke()
-        interpreters[name] = interpreter
-    times = {name: [] for name in paths}
-    for _ in range(runs):  # interleaved, so a slow spell of the machine hits every file alike
-        for name, interpreter in interpreters.items():
-            start = time.perf_counter()
-            interpreter.invoke()
-            times[name].append((time.perf_counter() - start) * 1000.0)
-    return {name: float(np.median(values)) for name, values in times.items()}
+        stems[name] = f"{index:02d}"
+        (Path(folder) / f"{stems[name]}.tflite").write_bytes(data)
+    return stems
 
 
 def main():
@@ -74,9 +53,10 @@ def main():
     parser.add_argument("--decoders", default="enet,skip")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as folder:
-        paths = build(folder, parse_size(args.size, "--size"), args.decoders.split(","))
+        stems = build(folder, parse_size(args.size, "--size"), args.decoders.split(","))
         for threads in (int(t) for t in args.threads.split(",")):
-            medians = time_files(paths, threads, args.runs)
+            median_us = time_all(folder, threads, args.runs)  # interleaved, as bench/int8_kernels.py times
+            medians = {name: median_us[stem] / 1000.0 for name, stem in stems.items()}
             print(f"{threads} thread(s), median of {args.runs} interleaved runs:")
             for name, ms in medians.items():
                 print(f"  {name:<44} {ms:7.2f} ms  x{ms / medians['enet fp32']:.3f} ENet fp32")

@@ -45,6 +45,7 @@ def export_model(model_path, out_dir, quants=("fp32", "int8"), calib_spec=None, 
         entry.update(verify_onnx(path, model, verify_images, verify_labels))
         report["onnx"] = entry
         print(f"    onnx: {path} {entry['size_kb']} KiB, agreement {entry['pixel_agreement']:.5f}")
+    openvino = openvino_version()
     for quant in (quants if "tflite" in formats else ()):
         data = convert(model, quant, calib, io_type)
         path = out_dir / f"{Path(model_path).stem}_{quant}.tflite"
@@ -55,9 +56,9 @@ def export_model(model_path, out_dir, quants=("fp32", "int8"), calib_spec=None, 
         report["files"][quant] = entry
         print(f"{quant:>8}: {path} {entry['size_kb']} KiB, agreement {entry['pixel_agreement']:.5f}, "
               f"XNNPACK takes {entry['xnnpack']['delegated']}/{entry['xnnpack']['nodes']} nodes")
-        if openvino_version():  # the same file on the other runtime a board may use
+        if openvino:  # the same file on the other runtime a board may use
             entry["openvino_run"] = verify(path, model, verify_images, verify_labels, backend="openvino")
-            print(f"{'':>8}  on OpenVINO {openvino_version()}: agreement "
+            print(f"{'':>8}  on OpenVINO {openvino}: agreement "
                   f"{entry['openvino_run']['pixel_agreement']:.5f}")
         if quant == "fp16":  # what it was made for: fp16 arithmetic on the target
             entry["fp16_run"] = verify(path, model, verify_images, verify_labels, fp16=True)

@@ -253,12 +253,13 @@ def fastest_runtime(model_path, num_threads=2, trials=15):
     interleaved runs on one frame. Returns ``(runtime, {backend: median ms})``."""
     runtimes = {backend: SegmentationRuntime(model_path, num_threads, backend=backend)
                 for backend in installed_backends()}
+    inputs = {backend: runtime.to_model_input(np.zeros((1, *runtime.input_size, 3), np.uint8))
+              for backend, runtime in runtimes.items()}
     times = {backend: [] for backend in runtimes}
     for trial in range(trials + 2):
         for backend, runtime in runtimes.items():
-            model_input = runtime.to_model_input(np.zeros((1, *runtime.input_size, 3), np.uint8))
             start = time.perf_counter()
-            runtime.run(model_input)
+            runtime.run(inputs[backend])
             if trial >= 2:  # the first runs warm caches and allocate
                 times[backend].append((time.perf_counter() - start) * 1000.0)
     medians = {backend: float(np.median(values)) for backend, values in times.items()}

@@ -23,6 +23,7 @@ import numpy as np
 
 from navseg_keras.backend import keras
 from navseg_keras.training.pruning import (
+    METHODS,
     PruningError,
     apply_plan,
     l1_statistics,
@@ -31,8 +32,6 @@ from navseg_keras.training.pruning import (
     removal_masks,
     stage_blocks,
 )
-
-METHODS = ("l1", "random")
 
 
 class ZeroMask(keras.constraints.Constraint):
@@ -125,9 +124,4 @@ class L1FilterPruning(keras.callbacks.Callback):
         if self.plan is None:
             raise PruningError(f"L1FilterPruning: nothing pruned yet (at_epoch={self.at_epoch}); call compact() "
                                "after a fit that reached that epoch")
-        return compact(self.model, self.plan)
-
-
-def compact(model, plan):
-    """``apply_plan`` under the name tensorflow-model-optimization users look for (``strip_pruning``)."""
-    return apply_plan(model, plan)
+        return apply_plan(self.model, self.plan)

@@ -34,6 +34,7 @@ from navseg_keras.backend import keras
 from navseg_keras.model.layers import FactorizedBlock, SkipUpsampleBlock, UpsampleBlock
 
 STREAM_STAGES = ("stage3",)
+METHODS = ("l1", "random")  # random: the ablation's control
 
 
 class PruningError(ValueError):
@@ -79,7 +80,7 @@ def _keep(scores, fraction, method, rng):
     elif method == "random":
         order = rng.permutation(count)
     else:
-        raise PruningError(f"unknown pruning method {method!r}; use l1 or random")
+        raise PruningError(f"unknown pruning method {method!r}; use {' or '.join(METHODS)}")
     return np.sort(order[:kept])
 
 
