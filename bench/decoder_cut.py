@@ -14,7 +14,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from int8_kernels import time_all  # bench/ is the script's folder, so on sys.path
+from int8_kernels import time_all  # a sibling: Python puts the script's folder first on the path
 
 
 def build(folder, size, decoders):
