@@ -1,4 +1,5 @@
-"""Opens a model file as a predictor: ``.tflite`` on LiteRT or OpenVINO (no TensorFlow), ``.keras`` on Keras.
+"""Opens a model file as a predictor: ``.tflite`` on LiteRT or OpenVINO and OpenVINO IR ``.xml`` on OpenVINO
+(no TensorFlow), ``.keras`` on Keras.
 
 Shared by the evaluate, profile and stream commands, so each takes both formats the same way.
 """
@@ -7,9 +8,14 @@ import sys
 from pathlib import Path
 
 from navseg_keras.lite.cli import UserError
-from navseg_keras.lite.runtime import RuntimeModelError, SegmentationRuntime, fastest_runtime
+from navseg_keras.lite.runtime import (
+    OPENVINO_IR_SUFFIX,
+    RuntimeModelError,
+    SegmentationRuntime,
+    fastest_runtime,
+)
 
-MODEL_SUFFIXES = (".tflite", ".keras")
+MODEL_SUFFIXES = (".tflite", OPENVINO_IR_SUFFIX, ".keras")
 
 
 def load_predictor(path, threads=2, fp16=False, backend="litert"):
@@ -17,9 +23,14 @@ def load_predictor(path, threads=2, fp16=False, backend="litert"):
     the file when it cannot be opened."""
     path = Path(path)
     if path.suffix not in MODEL_SUFFIXES:
-        raise UserError(f"--model {path}: expected a .tflite or .keras file")
+        raise UserError(f"--model {path}: expected a .tflite, OpenVINO .xml or .keras file")
     if fp16 and path.suffix != ".tflite":
         raise UserError(f"--fp16 runs a .tflite file with fp16 arithmetic; {path} is not one")
+    if path.suffix == OPENVINO_IR_SUFFIX:  # --backend chooses the runtime of .tflite files; an IR has one
+        try:
+            return SegmentationRuntime(path, num_threads=threads, backend="openvino")
+        except RuntimeModelError as error:
+            raise UserError(str(error)) from None
     if backend not in ("litert", "auto") and path.suffix != ".tflite":
         raise UserError(f"--backend {backend} runs .tflite files; {path} runs on Keras (export it first)")
     if path.suffix == ".tflite":

@@ -30,6 +30,7 @@ from navseg_keras.lite.cli import (
     check_threads,
     run_main,
 )
+from navseg_keras.lite.runtime import OPENVINO_IR_SUFFIX, model_file_kb
 from navseg_keras.predictors import load_predictor
 
 
@@ -67,6 +68,21 @@ def conv_op_macs(name, input_shapes, output_shape):
     raise ValueError(f"{name} is not one of {', '.join(CONV_OPS)}")
 
 
+def _bias_values(conv):
+    """The size of the constant an IR adds to a convolution's output (its bias, a separate Add)."""
+    for target in conv.output(0).get_target_inputs():
+        add = target.get_node()
+        if add.get_type_name() != "Add":
+            continue
+        for port in add.inputs():
+            source = port.get_source_output().get_node()
+            while source.get_type_name() in ("Convert", "FakeQuantize"):  # a compressed or quantized constant
+                source = source.input(0).get_source_output().get_node()
+            if source.get_type_name() == "Constant":
+                return int(np.prod(list(source.get_output_shape(0))))
+    return 0
+
+
 def tflite_params_and_macs(path):
     """Stored weight values and multiply-accumulates counted from a .tflite graph's conv ops."""
     from navseg_keras.lite.quiet import stderr_silenced
@@ -87,6 +103,26 @@ def tflite_params_and_macs(path):
     return params, macs
 
 
+def openvino_params_and_macs(path):
+    """Weight values (kernels and biases) and multiply-accumulates counted from an OpenVINO IR's
+    convolutions, as :func:`tflite_params_and_macs` counts them from a .tflite graph."""
+    import openvino
+
+    macs = params = 0
+    for node in openvino.Core().read_model(str(path)).get_ordered_ops():
+        kind = node.get_type_name()
+        if kind not in ("Convolution", "GroupConvolution", "ConvolutionBackpropData"):
+            continue
+        kernel = list(node.input(1).get_shape())  # (out, in, kh, kw); grouped: (groups, out/g, in/g, kh, kw)
+        output = list(node.output(0).get_shape())  # (1, C, H, W)
+        params += int(np.prod(kernel)) + _bias_values(node)
+        if kind == "ConvolutionBackpropData":  # every input pixel meets the whole (in, out, kh, kw) kernel
+            macs += int(np.prod(list(node.input(0).get_shape())[2:])) * int(np.prod(kernel))
+        else:  # every output value sums (in / groups) * kh * kw products
+            macs += int(np.prod(output[1:])) * int(np.prod(kernel[-3:]))
+    return params, macs
+
+
 class TimedModel:
     """A predictor with a prepared input, called once per timed inference (the model alone)."""
 
@@ -97,6 +133,8 @@ class TimedModel:
         self.kind = predictor.kind
         if Path(path).suffix == ".tflite":
             self.params, self.macs = tflite_params_and_macs(path)
+        elif Path(path).suffix == OPENVINO_IR_SUFFIX:
+            self.params, self.macs = openvino_params_and_macs(path)
         else:
             from navseg_keras.model.complexity import complexity
 
@@ -161,12 +199,15 @@ def profile_models(paths, threads=(1, 2), runs=200, warmup=20, measure_memory=Tr
     ``fp16`` adds, after the given models, each fp16 export (``True``) or each of the files it
     lists once more, run with fp16 arithmetic (kind ``fp16 run``), in the same rounds. Every
     backend after the first adds each ``.tflite`` file once more on that runtime (kind ``int8 on
-    openvino``...), in the same rounds; each row's ratios are to the first row of its backend.
+    openvino``...), in the same rounds; OpenVINO IR files come last, on OpenVINO. Each row's ratios
+    are to the first row of its backend.
     """
     if fp16 is True:
         fp16 = [p for p in paths if _is_fp16_tflite(p)]
-    entries = [(p, False, backends[0]) for p in paths] + [(p, True, "litert") for p in (fp16 or ())]
+    ir = [p for p in paths if Path(p).suffix == OPENVINO_IR_SUFFIX]  # runs on OpenVINO whatever backends says
+    entries = [(p, False, backends[0]) for p in paths if p not in ir] + [(p, True, "litert") for p in (fp16 or ())]
     entries += [(p, False, b) for b in backends[1:] for p in paths if Path(p).suffix == ".tflite"]
+    entries += [(p, False, "openvino") for p in ir]
     rows = []
     for thread_count in threads:
         models = [load_for_profile(p, thread_count, half, backend) for p, half, backend in entries]
@@ -183,7 +224,7 @@ def profile_models(paths, threads=(1, 2), runs=200, warmup=20, measure_memory=Tr
             t = np.asarray(bucket)
             rows.append(Row(
                 model=str(path), kind=model.kind, threads=thread_count, params=int(model.params),
-                macs=int(model.macs), size_kb=round(Path(path).stat().st_size / 1024, 1),
+                macs=int(model.macs), size_kb=model_file_kb(path),
                 mean_ms=round(float(t.mean()), 3), p50_ms=round(float(np.percentile(t, 50)), 3),
                 p90_ms=round(float(np.percentile(t, 90)), 3), p99_ms=round(float(np.percentile(t, 99)), 3),
                 fps=round(1000.0 / float(t.mean()), 2),
@@ -283,7 +324,7 @@ def parse_backends(text):
 
 def _main(argv):
     parser = argparse.ArgumentParser(prog="python -m navseg_keras.profile", description=__doc__.splitlines()[0])
-    parser.add_argument("--models", nargs="+", required=True, help=".tflite and/or .keras files")
+    parser.add_argument("--models", nargs="+", required=True, help=".tflite, OpenVINO .xml and/or .keras files")
     parser.add_argument("--threads", default="1,2", help="comma-separated thread counts")
     parser.add_argument("--runs", type=int, default=200)
     parser.add_argument("--warmup", type=int, default=20)

@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 from ai_edge_litert.interpreter import Interpreter
-from conftest import REPO, random_navseg64
+from conftest import CAMVID, REPO, random_navseg64, require
 
 from navseg_keras.backend import keras, tf
 from navseg_keras.export import ExportError, builtin_op_problems, convert, export_model
@@ -255,3 +255,38 @@ def test_one_predictor_interface_for_keras_and_tflite(small_model, tmp_path):
         a, b = keras_predictor.predict(frame), tflite_predictor.predict(frame)
         assert a.mask.shape == (90, 150)
         assert np.abs(a.ground_probability - b.ground_probability).max() < 1e-3
+
+
+def test_openvino_int8_by_nncf_is_verified_and_profiled(small_model, tmp_path):
+    pytest.importorskip("nncf", reason="NNCF quantizes for OpenVINO: pip install nncf")
+    from navseg_keras.profile import profile_models
+
+    report = export_model(small_model, tmp_path, ("fp32",), calib_spec=f"synthetic:{tmp_path / 'syn'}",
+                          calib_n=8, verify_n=6, formats=("tflite", "openvino"))
+    entry = report["openvino_int8"]
+    assert entry["path"].endswith("small_openvino_int8.xml") and entry["images"] == 6
+    import openvino
+
+    ops = [op.get_type_name() for op in openvino.Core().read_model(entry["path"]).get_ordered_ops()]
+    assert ops.count("FakeQuantize") > 20, "NNCF left the graph in float"
+    # Random weights leave many nearly tied logits for int8 rounding to flip (the TFLite int8
+    # file of this model agrees on 0.895, NNCF's on 0.738); the trained model's check is below.
+    assert entry["pixel_agreement"] > 0.6, entry
+    assert "int8 by NNCF, OpenVINO IR" in (tmp_path / "export_report.md").read_text()
+    fp32, ir = profile_models([report["files"]["fp32"]["path"], entry["path"]], threads=(1,), runs=2, warmup=1,
+                              measure_memory=False)
+    assert ir.kind == "OpenVINO IR" and (ir.macs, ir.params) == (fp32.macs, fp32.params)
+
+
+def test_openvino_export_needs_calibration_frames(small_model, tmp_path):
+    with pytest.raises(ExportError, match="--format openvino quantizes with NNCF and needs --calib-data"):
+        export_model(small_model, tmp_path, (), formats=("openvino",))
+
+
+def test_openvino_int8_of_the_shipped_model_keeps_its_masks(tmp_path):
+    """NNCF's int8 of the trained model, calibrated on CamVid train, agrees with Keras on CamVid val."""
+    pytest.importorskip("nncf", reason="NNCF quantizes for OpenVINO: pip install nncf")
+    camvid = f"camvid:{require(CAMVID)}"
+    report = export_model(REPO / "saved_models" / "navseg_pruned.keras", tmp_path, (), calib_spec=camvid,
+                          calib_n=24, verify_spec=camvid, verify_n=8, formats=("openvino",))
+    assert report["openvino_int8"]["pixel_agreement"] >= 0.99, report["openvino_int8"]

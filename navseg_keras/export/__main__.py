@@ -2,15 +2,16 @@
 
 ``python -m navseg_keras.export --model M.keras --out DIR --quant fp32,fp16,int8
 [--calib-data camvid:PATH --calib-n 200] [--verify-data camvid:PATH --verify-split val]
-[--io-type uint8|int8|float] [--format tflite,onnx]`` writes one ``.tflite`` per quantization
-and ``export_report.json`` and ``.md`` beside them: builtin-op check, XNNPACK delegation, and
-the agreement of every file with the Keras model on validation images (argmax pixel agreement,
-ground IoU of each). int8 needs ``--calib-data``: frames like those the model was trained on.
+[--io-type uint8|int8|float] [--format tflite,onnx,openvino]`` writes one ``.tflite`` per
+quantization and ``export_report.json`` and ``.md`` beside them: builtin-op check, XNNPACK
+delegation, and the agreement of every file with the Keras model on validation images (argmax
+pixel agreement, ground IoU of each). int8 needs ``--calib-data``: frames like those the model was
+trained on, as does ``--format openvino`` (OpenVINO's own int8 by NNCF, an IR ``.xml`` + ``.bin``).
 """
 
 import argparse
 
-from navseg_keras.export.convert import IO_TYPES, QUANTIZATIONS, ExportError
+from navseg_keras.export.convert import FORMATS, IO_TYPES, QUANTIZATIONS, ExportError
 from navseg_keras.export.exporter import export_model, format_markdown
 from navseg_keras.lite.cli import check_positive, run_main
 
@@ -30,12 +31,13 @@ def _main(argv):
     parser.add_argument("--io-type", default="int8", choices=IO_TYPES,
                         help="int8 model input/output type (int8: XNNPACK takes the whole graph and the runtime "
                              "feeds uint8 frames by flipping the top bit; uint8 adds two undelegated QUANTIZE ops)")
-    parser.add_argument("--format", default="tflite", help="comma-separated: tflite, onnx (ONNX for TensorRT)")
+    parser.add_argument("--format", default="tflite", help="comma-separated: tflite, onnx (ONNX for TensorRT), "
+                                                           "openvino (int8 by NNCF, an OpenVINO IR; needs --calib-data)")
     args = parser.parse_args(argv)
     formats = tuple(f.strip() for f in args.format.split(","))
     for f in formats:
-        if f not in ("tflite", "onnx"):
-            raise ExportError(f"--format {f}: unknown; use tflite and/or onnx")
+        if f not in FORMATS:
+            raise ExportError(f"--format {f}: unknown; use {', '.join(FORMATS)}")
     for option, value in (("--calib-n", args.calib_n), ("--verify-n", args.verify_n)):
         check_positive(value, option)
     quants = [q.strip() for q in args.quant.split(",") if q.strip()]

@@ -10,6 +10,8 @@ from navseg_keras.lite.cli import UserError
 
 QUANTIZATIONS = ("fp32", "fp16", "dynamic", "int8")
 IO_TYPES = ("uint8", "int8", "float")
+# The export's output formats: TFLite files, ONNX (for TensorRT), OpenVINO IR (NNCF's int8).
+FORMATS = ("tflite", "onnx", "openvino")
 
 
 class ExportError(UserError):

@@ -1,10 +1,12 @@
 """Exporting a ``.keras`` file to every asked format, each verified, with a report beside them."""
 
 import json
+import tempfile
 from pathlib import Path
 
 from navseg_keras.export.convert import ExportError, convert
 from navseg_keras.export.onnx import export_onnx, verify_onnx
+from navseg_keras.export.openvino import quantize_with_nncf
 from navseg_keras.export.verify import load_images, verify
 
 
@@ -22,6 +24,9 @@ def export_model(model_path, out_dir, quants=("fp32", "int8"), calib_spec=None, 
     if "int8" in quants and not calib_spec:
         raise ExportError("int8 export needs --calib-data: frames like those the model was trained on, e.g. "
                           "camvid:PATH (--calib-data synthetic for a model trained on the built-in scenes)")
+    if "openvino" in formats and not calib_spec:
+        raise ExportError("--format openvino quantizes with NNCF and needs --calib-data: frames like those the "
+                          "model was trained on, e.g. camvid:PATH")
     model = load_keras_model(model_path, compile=False)
     size = tuple(model.input_shape[1:3])
     out_dir = Path(out_dir)
@@ -32,7 +37,7 @@ def export_model(model_path, out_dir, quants=("fp32", "int8"), calib_spec=None, 
     except OSError as error:
         raise ExportError(f"--out {out_dir}: cannot write there ({error.strerror}); choose a writable folder") from None
     calib = None
-    if "int8" in quants:
+    if "int8" in quants or "openvino" in formats:
         calib, _ = load_images(calib_spec, "train", size, calib_n)
     verify_spec = verify_spec or calib_spec or "synthetic"
     verify_images, verify_labels = load_images(verify_spec, verify_split, size, verify_n)
@@ -63,9 +68,29 @@ def export_model(model_path, out_dir, quants=("fp32", "int8"), calib_spec=None, 
         if quant == "fp16":  # what it was made for: fp16 arithmetic on the target
             entry["fp16_run"] = verify(path, model, verify_images, verify_labels, fp16=True)
             print(f"{'':>8}  run with fp16 arithmetic: agreement {entry['fp16_run']['pixel_agreement']:.5f}")
+    if "openvino" in formats:
+        report["openvino_int8"] = _export_openvino_int8(model, model_path, out_dir, report, calib,
+                                                        verify_images, verify_labels)
     (out_dir / "export_report.json").write_text(json.dumps(report, indent=2))
     (out_dir / "export_report.md").write_text(format_markdown(report))
     return report
+
+
+def _export_openvino_int8(model, model_path, out_dir, report, calib, verify_images, verify_labels):
+    """NNCF's int8 of the fp32 export (the one just written, else a temporary one), verified on OpenVINO."""
+    from navseg_keras.lite.runtime import model_file_kb
+
+    path = out_dir / f"{Path(model_path).stem}_openvino_int8.xml"
+    with tempfile.TemporaryDirectory() as tmp:
+        fp32 = report["files"].get("fp32", {}).get("path")
+        if fp32 is None:
+            fp32 = Path(tmp) / "fp32.tflite"
+            fp32.write_bytes(convert(model, "fp32"))
+        quantize_with_nncf(fp32, calib, path)
+    entry = {"path": str(path), "size_kb": model_file_kb(path)}
+    entry.update(verify(path, model, verify_images, verify_labels, backend="openvino"))
+    print(f"openvino int8 (NNCF): {path} {entry['size_kb']} KiB, agreement {entry['pixel_agreement']:.5f}")
+    return entry
 
 
 def format_markdown(report):
@@ -86,6 +111,11 @@ def format_markdown(report):
                 r = e[key]
                 iou_r = "n/a" if r["ground_iou_tflite"] is None else f"{r['ground_iou_tflite']:.4f}"
                 lines.append(f"| {quant}, {what} | | {r['pixel_agreement']:.5f} | {iou_k} | {iou_r} | | |")
+    if "openvino_int8" in report:
+        e = report["openvino_int8"]
+        iou_k = "n/a" if e["ground_iou_keras"] is None else f"{e['ground_iou_keras']:.4f}"
+        iou_t = "n/a" if e["ground_iou_tflite"] is None else f"{e['ground_iou_tflite']:.4f}"
+        lines.append(f"| int8 by NNCF, OpenVINO IR | {e['size_kb']} | {e['pixel_agreement']:.5f} | {iou_k} | {iou_t} | | |")
     if "onnx" in report:
         e = report["onnx"]
         lines += ["", f"ONNX (onnxruntime): {e['size_kb']} KiB, pixel agreement {e['pixel_agreement']:.5f}, "

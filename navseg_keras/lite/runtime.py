@@ -2,7 +2,8 @@
 
 This is the embedded path: it starts in a fraction of a second and needs only the
 ``ai-edge-litert`` wheel (OpenVINO, which reads the same ``.tflite`` files, is the optional
-``[openvino]`` extra). Importing this module never imports TensorFlow or Keras.
+``[openvino]`` extra; it also runs the OpenVINO IR ``.xml`` files that ``export --format
+openvino`` quantizes with NNCF). Importing this module never imports TensorFlow or Keras.
 
 Example:
     >>> runtime = SegmentationRuntime("navseg_int8.tflite", num_threads=2)
@@ -28,6 +29,8 @@ XNNPACK_FLAGS_FP16 = 0x1 | 0x2 | 0x4
 
 # The runtimes that run a .tflite file; the first is the default.
 BACKENDS = ("litert", "openvino")
+# OpenVINO's own model format (graph .xml, weights .bin beside it): runs on backend openvino only.
+OPENVINO_IR_SUFFIX = ".xml"
 
 
 class RuntimeModelError(Exception):
@@ -57,6 +60,26 @@ def check_tflite_file(path):
         raise RuntimeModelError(f"{path} could not be loaded by LiteRT: the file is truncated or corrupt "
                                 "(its tables point past its end); export it again")
     return path
+
+
+def check_openvino_ir(path):
+    """Raises :class:`RuntimeModelError` unless ``path`` is an OpenVINO IR ``.xml`` with its ``.bin``."""
+    path = Path(path)
+    if not path.is_file():
+        raise RuntimeModelError(f"model file not found: {path}")
+    if not path.with_suffix(".bin").is_file():
+        raise RuntimeModelError(f"{path}: its weights {path.with_suffix('.bin').name} are missing; an OpenVINO "
+                                "IR is the .xml and the .bin beside it, copy both")
+    return path
+
+
+def model_file_kb(path):
+    """A model's size on disk in KiB; an OpenVINO IR counts its .xml and its .bin."""
+    path = Path(path)
+    size = path.stat().st_size
+    if path.suffix == OPENVINO_IR_SUFFIX:
+        size += path.with_suffix(".bin").stat().st_size
+    return round(size / 1024, 1)
 
 
 def _flatbuffer_is_whole(data):
@@ -100,11 +123,13 @@ class SegmentationRuntime(Predictor):
 
     Args:
         model_path: the ``.tflite`` file; input ``(1, H, W, 3)`` float32 in [0, 1], uint8 or
-            int8 (quantized); output ``(1, H, W, classes)`` logits, float or quantized.
+            int8 (quantized); output ``(1, H, W, classes)`` logits, float or quantized. Or an
+            OpenVINO IR ``.xml`` (float32 input and output), which runs on OpenVINO.
         num_threads: CPU threads for the runtime.
         backend: ``litert`` (LiteRT with XNNPACK) or ``openvino`` (OpenVINO's CPU plugin, which
             reads the same file; ``pip install 'navseg-keras[openvino]'``). Both take the same
             input tensor and give the same output tensor, so pre- and post-processing are shared.
+            None: ``litert`` for a ``.tflite`` file, ``openvino`` for an ``.xml``.
         fp16: compute the float operators in fp16 (XNNPACK's FORCE_FP16, through LiteRT's
             CompiledModel): faster on CPUs with fp16 arithmetic (AVX512-FP16, ARMv8.2-A and
             later). Use an fp16 export (``--quant fp16``): its unpooling sharpness fits fp16's
@@ -115,16 +140,36 @@ class SegmentationRuntime(Predictor):
             ``fp16=True`` on a LiteRT without CompiledModel, or an unknown or missing backend.
     """
 
-    def __init__(self, model_path, num_threads=2, fp16=False, backend="litert"):
+    def __init__(self, model_path, num_threads=2, fp16=False, backend=None):
+        is_ir = Path(model_path).suffix == OPENVINO_IR_SUFFIX
+        if backend is None:
+            backend = "openvino" if is_ir else BACKENDS[0]
         if backend not in BACKENDS:
             raise RuntimeModelError(f"unknown backend {backend!r}; use one of {', '.join(BACKENDS)}")
         if fp16 and backend != "litert":
             raise RuntimeModelError(f"fp16 arithmetic is a LiteRT option; backend {backend} runs the file as it is")
-        self.path = check_tflite_file(model_path)
+        if is_ir and backend != "openvino":
+            raise RuntimeModelError(f"{model_path} is an OpenVINO IR: it runs on backend openvino, not {backend}")
         self.fp16 = bool(fp16)
         self.backend = backend
         self._compiled = None
         self._request = None
+        if is_ir:
+            self.path = check_openvino_ir(model_path)
+            self.interpreter = None
+            compiled = openvino_compiled(self.path, num_threads)
+            self._request = compiled.create_infer_request()
+            self.input, self.output = (_openvino_details(port) for port in (compiled.inputs[0], compiled.outputs[0]))
+            self._check_shapes(len(compiled.inputs), len(compiled.outputs))
+            for what, tensor in (("input", self.input), ("output", self.output)):
+                if np.dtype(tensor["dtype"]) != np.float32:  # an IR keeps no quantization parameters to map them
+                    raise RuntimeModelError(f"{self.path}: its {what} is {np.dtype(tensor['dtype'])}; an OpenVINO IR "
+                                            "must take float32 frames in [0, 1] and give float32 logits, as "
+                                            "export --format openvino writes (run an int8 .tflite file as it is)")
+            self.kind = "OpenVINO IR"
+            self._passthrough = None
+            return
+        self.path = check_tflite_file(model_path)
         try:
             with stderr_silenced():
                 if self.fp16 or backend != "litert":  # the interpreter only describes the model
@@ -136,22 +181,12 @@ class SegmentationRuntime(Predictor):
             raise RuntimeModelError(f"{self.path} could not be loaded by LiteRT: "
                                     f"{str(error).splitlines()[0]}") from None
         inputs, outputs = self.interpreter.get_input_details(), self.interpreter.get_output_details()
-        if len(inputs) != 1 or len(outputs) != 1:
-            raise RuntimeModelError(f"{self.path}: expected one input and one output, found "
-                                    f"{len(inputs)} and {len(outputs)}")
         self.input, self.output = inputs[0], outputs[0]
-        shape = tuple(self.input["shape"])
-        if len(shape) != 4 or shape[0] != 1 or shape[3] != 3:
-            raise RuntimeModelError(f"{self.path}: input shape {shape} is not (1, H, W, 3)")
-        out_shape = tuple(self.output["shape"])
-        if len(out_shape) != 4 or out_shape[1:3] != shape[1:3] or out_shape[3] < 2:
-            raise RuntimeModelError(f"{self.path}: output shape {out_shape} is not (1, {shape[1]}, {shape[2]}, classes)")
-        self.input_size = (int(shape[1]), int(shape[2]))
-        self.num_classes = int(out_shape[3])
+        self._check_shapes(len(inputs), len(outputs))
         self.kind = "fp16 run" if self.fp16 else str(self.input_dtype)
         if backend != "litert":
             self.kind += f" on {backend}"
-            self._request = openvino_request(self.path, num_threads)
+            self._request = openvino_compiled(self.path, num_threads).create_infer_request()
         self._passthrough = self._uint8_passthrough()
         if self.fp16:
             _check_fp16_support()
@@ -162,6 +197,20 @@ class SegmentationRuntime(Predictor):
             with stderr_silenced():
                 self._compiled = _fp16_compiled_model(self.path, num_threads)
             self._buffers = (self._compiled.create_input_buffers(0), self._compiled.create_output_buffers(0))
+
+    def _check_shapes(self, n_inputs, n_outputs):
+        """Sets ``input_size`` and ``num_classes``; refuses a model that is not ``(1, H, W, 3)`` to logits."""
+        if n_inputs != 1 or n_outputs != 1:
+            raise RuntimeModelError(f"{self.path}: expected one input and one output, found "
+                                    f"{n_inputs} and {n_outputs}")
+        shape = tuple(self.input["shape"])
+        if len(shape) != 4 or shape[0] != 1 or shape[3] != 3:
+            raise RuntimeModelError(f"{self.path}: input shape {shape} is not (1, H, W, 3)")
+        out_shape = tuple(self.output["shape"])
+        if len(out_shape) != 4 or out_shape[1:3] != shape[1:3] or out_shape[3] < 2:
+            raise RuntimeModelError(f"{self.path}: output shape {out_shape} is not (1, {shape[1]}, {shape[2]}, classes)")
+        self.input_size = (int(shape[1]), int(shape[2]))
+        self.num_classes = int(out_shape[3])
 
     def run(self, model_input):
         """Runs the model on a batch already in its input dtype; returns the raw output tensor."""
@@ -226,8 +275,8 @@ class SegmentationRuntime(Predictor):
         return (raw.astype(np.float32) - zero_point) * scale
 
 
-def openvino_request(path, num_threads):
-    """An OpenVINO CPU infer request for a ``.tflite`` file, tuned for one frame at a time."""
+def openvino_compiled(path, num_threads):
+    """A ``.tflite`` file or an OpenVINO IR compiled for OpenVINO's CPU plugin, tuned for one frame at a time."""
     try:
         import openvino
     except ImportError:
@@ -240,7 +289,17 @@ def openvino_request(path, num_threads):
                 "INFERENCE_NUM_THREADS": int(num_threads), "PERFORMANCE_HINT": "LATENCY"})
     except RuntimeError as error:
         raise RuntimeModelError(f"{path} could not be loaded by OpenVINO: {str(error).splitlines()[0]}") from None
-    return compiled.create_infer_request()
+    return compiled
+
+
+def _openvino_details(port):
+    """An OpenVINO model input or output described as LiteRT describes tensors (shape, dtype,
+    quantization); an IR's tensors are float, so its quantization is LiteRT's "none"."""
+    if port.get_partial_shape().is_dynamic:
+        raise RuntimeModelError(f"OpenVINO model tensor {port.get_any_name()} has a dynamic shape "
+                                f"{port.get_partial_shape()}; export it with a fixed (1, H, W, 3) input")
+    return {"shape": np.array(list(port.get_shape()), np.int64), "dtype": port.get_element_type().to_dtype().type,
+            "quantization": (0.0, 0)}
 
 
 def installed_backends():
@@ -250,9 +309,9 @@ def installed_backends():
 
 def fastest_runtime(model_path, num_threads=2, trials=15):
     """The installed backend that runs ``model_path`` fastest here: each one's median of ``trials``
-    interleaved runs on one frame. Returns ``(runtime, {backend: median ms})``."""
-    runtimes = {backend: SegmentationRuntime(model_path, num_threads, backend=backend)
-                for backend in installed_backends()}
+    interleaved runs on one frame (an OpenVINO IR has one). Returns ``(runtime, {backend: median ms})``."""
+    backends = ("openvino",) if Path(model_path).suffix == OPENVINO_IR_SUFFIX else installed_backends()
+    runtimes = {backend: SegmentationRuntime(model_path, num_threads, backend=backend) for backend in backends}
     inputs = {backend: runtime.to_model_input(np.zeros((1, *runtime.input_size, 3), np.uint8))
               for backend, runtime in runtimes.items()}
     times = {backend: [] for backend in runtimes}
