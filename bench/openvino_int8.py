@@ -1,0 +1,85 @@
+"""Three int8 paths on OpenVINO and LiteRT, side by side: NNCF's IR against the TFLite int8 file.
+
+    python bench/openvino_int8.py [--models DIR] [--size 512x256] [--threads 2] [--runs 100] [--load 0]
+
+For ENet, navseg-64 and navseg-64 with the skip decoder, one process times interleaved: the fp32
+and the TFLite int8 ``.tflite`` files on LiteRT and on OpenVINO, and NNCF's int8 IR of the fp32
+file (``navseg_keras.export.openvino.quantize_with_nncf``, the path of ``export --format
+openvino``) on OpenVINO. Without ``--models`` it builds the files with random weights
+(bench/latency.py's ``build_models``: latency does not depend on the weights' values) and
+calibrates both int8 paths on the same synthetic scenes; with ``--models`` it takes
+``{enet,navseg64,navseg64_skip}_{fp32,int8}.tflite`` from DIR. ``--load N`` keeps N cores busy
+meanwhile, as a robot's SLAM would. Prints the profile table, each int8 path's time over its own
+runtime's fp32, and each path's navseg / ENet ratio.
+"""
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/latency.py, a sibling script
+
+MODELS = ("enet", "navseg64", "navseg64_skip")
+
+
+def nncf_irs(folder, out, size, count=16):
+    """NNCF's int8 IR of each fp32 file in ``folder``, written to ``out``, calibrated on the
+    synthetic scenes the TFLite int8 files of ``build_models`` are calibrated on."""
+    from navseg_keras.export.openvino import quantize_with_nncf
+    from navseg_keras.lite.synthetic import generate_scene
+
+    height, width = size
+    calib = np.stack([generate_scene(i, height, width)[0] for i in range(count)]).astype(np.float32) / 255.0
+    return {name: quantize_with_nncf(Path(folder) / f"{name}_fp32.tflite", calib,
+                                     Path(out) / f"{name}_nncf_int8.xml") for name in MODELS}
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--models", help="folder with {enet,navseg64,navseg64_skip}_{fp32,int8}.tflite")
+    parser.add_argument("--size", default="512x256")
+    parser.add_argument("--threads", default="2")
+    parser.add_argument("--runs", type=int, default=100)
+    parser.add_argument("--load", type=int, default=0, metavar="N", help="cores kept busy while timing")
+    args = parser.parse_args()
+    from latency import build_models
+
+    from navseg_keras.lite.cli import parse_size
+    from navseg_keras.profile import busy_cores, format_table, profile_models
+
+    threads = tuple(int(t) for t in args.threads.split(","))
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(args.models or tmp)
+        if not args.models:
+            build_models(folder, parse_size(args.size, "--size"), enet_int8=True)
+        tflite = [folder / f"{name}_{quant}.tflite" for quant in ("fp32", "int8") for name in MODELS]
+        irs = nncf_irs(folder, tmp, parse_size(args.size, "--size"))
+        with busy_cores(args.load):
+            rows = profile_models([*tflite, *irs.values()], threads, args.runs, warmup=10, measure_memory=False,
+                                  backends=("litert", "openvino"))
+    print(format_table(rows))
+    print(f"\n{args.load} core(s) kept busy while timing")
+    for t in threads:
+        by = {}
+        for r in (r for r in rows if r.threads == t):
+            stem = Path(r.model).stem
+            runtime = "openvino" if "openvino" in r.kind or r.kind == "OpenVINO IR" else "litert"
+            by[(stem, runtime)] = r.mean_ms
+        paths = {"LiteRT fp32": ("fp32", "litert"), "LiteRT int8 (TFLite)": ("int8", "litert"),
+                 "OpenVINO fp32": ("fp32", "openvino"), "OpenVINO int8 (TFLite file)": ("int8", "openvino"),
+                 "OpenVINO int8 (NNCF IR)": ("nncf_int8", "openvino")}
+        print(f"\n{t} thread(s), mean ms | x own runtime's fp32 | / ENet on the same path")
+        for label, (quant, runtime) in paths.items():
+            cells = []
+            for name in MODELS:
+                ms = by[(f"{name}_{quant}", runtime)]
+                cells.append(f"{name} {ms:6.2f} ms x{ms / by[(f'{name}_fp32', runtime)]:.2f} "
+                             f"/ENet {ms / by[(f'enet_{quant}', runtime)]:.3f}")
+            print(f"  {label:<28} " + " | ".join(cells))
+
+
+if __name__ == "__main__":
+    main()
