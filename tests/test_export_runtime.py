@@ -290,3 +290,22 @@ def test_openvino_int8_of_the_shipped_model_keeps_its_masks(tmp_path):
     report = export_model(REPO / "saved_models" / "navseg_pruned.keras", tmp_path, (), calib_spec=camvid,
                           calib_n=24, verify_spec=camvid, verify_n=8, formats=("openvino",))
     assert report["openvino_int8"]["pixel_agreement"] >= 0.99, report["openvino_int8"]
+
+
+def test_twinlitenet_plus_exports_fp32_whole_to_xnnpack_and_int8_with_its_image_pyramid(tmp_path):
+    """The peer's fp32 file is one XNNPACK partition; its int8 file converts (an AVERAGE_POOL_2D
+    pyramid made the int8 quantizer fail on conflicting scales) and keeps the fp32 masks."""
+    from navseg_keras.model.peers import build_twinlitenet_plus
+
+    model = build_twinlitenet_plus((64, 128, 3), size="nano")
+    calib = np.random.default_rng(0).uniform(size=(8, 64, 128, 3)).astype(np.float32)
+    fp32, int8 = tmp_path / "fp32.tflite", tmp_path / "int8.tflite"
+    fp32.write_bytes(convert(model, "fp32"))
+    int8.write_bytes(convert(model, "int8", calib))
+    report = delegation_report(fp32)
+    assert (report["not_delegated"], report["partitions"]) == (0, 1), report
+    # XNNPACK has no int8 PReLU, BATCH_MATMUL or SOFTMAX: those stay on LiteRT's kernels.
+    assert {"PRELU", "BATCH_MATMUL", "SOFTMAX"} <= set(delegation_report(int8)["not_delegated_ops"])
+    keras_logits = np.asarray(model(calib[:2], training=False))
+    tflite_logits = SegmentationRuntime(fp32).logits(calib[:1])
+    np.testing.assert_allclose(tflite_logits[0], keras_logits[0], atol=1e-3)

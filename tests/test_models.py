@@ -130,11 +130,30 @@ def test_shipped_models_load_safely_and_match_their_int8_files(name, params):
     assert agreement >= 0.97, agreement
 
 
-@pytest.mark.parametrize("name", ["fast_scnn", "lraspp_mobilenetv3_small"])
+@pytest.mark.parametrize("name", ["fast_scnn", "lraspp_mobilenetv3_small", "twinlitenet_plus_nano"])
 def test_peers_give_logits_at_the_input_size_and_refuse_odd_sizes(name):
     from navseg_keras.model.builders import MODEL_BUILDERS
 
     model = MODEL_BUILDERS[name]((64, 128, 3))
     assert model.output_shape == (None, 64, 128, 2)
     with pytest.raises(ValueError, match="multiples of"):
-        MODEL_BUILDERS[name]((72, 128, 3))
+        MODEL_BUILDERS[name]((36, 128, 3))
+
+
+def test_twinlitenet_plus_sizes_match_the_published_counts_and_save(tmp_path):
+    """Nano and Small at the authors' 0.03 M and 0.12 M parameters (their count holds a second,
+    lane-line head of the same decoder; one head here), and the model saves and reloads."""
+    from navseg_keras.model.peers import build_twinlitenet_plus
+
+    assert 30_000 < build_twinlitenet_plus((256, 512, 3), size="nano").count_params() < 35_000
+    small = build_twinlitenet_plus((176, 240, 3), size="small")  # 30x22 at 1/8: 2x2 attention bins
+    assert 115_000 < small.count_params() < 125_000
+    with pytest.raises(ValueError, match="TwinLiteNet\\+ size 'huge': use one of nano, small"):
+        build_twinlitenet_plus(size="huge")
+    from navseg_keras.model.io import load_keras_model
+
+    nano = build_twinlitenet_plus((64, 128, 3), size="nano")
+    path = tmp_path / "nano.keras"
+    nano.save(path)
+    image = np.random.default_rng(0).uniform(size=(1, 64, 128, 3)).astype(np.float32)
+    np.testing.assert_allclose(load_keras_model(path, compile=False)(image), nano(image), atol=1e-5)

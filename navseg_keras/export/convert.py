@@ -110,7 +110,7 @@ def convert(model, quant, calibration_images=None, io_type="int8", subpixel=True
         ops = sorted(set(re.findall(r"'tf\.(\w+)' op is neither", message)))
         named = f" (ops: {', '.join(ops)})" if ops else ""
         raise ExportError(f"model {model.name} cannot be converted to builtin TFLite ops{named}; replace them "
-                          f"(LiteRT ships no Flex delegate): {message.splitlines()[0][:200]}") from None
+                          f"(LiteRT ships no Flex delegate): {(message.splitlines() or [type(error).__name__])[0][:200]}") from None
     problems = builtin_op_problems(data)
     if problems:
         raise ExportError(f"model {model.name} converts only with non-builtin ops: {', '.join(problems)}; "

@@ -14,7 +14,12 @@ from navseg_keras.model.layers import (
     SkipUpsampleBlock,
     UpsampleBlock,
 )
-from navseg_keras.model.peers import build_fast_scnn, build_lraspp_mobilenetv3_small
+from navseg_keras.model.peers import (
+    build_fast_scnn,
+    build_lraspp_mobilenetv3_small,
+    build_twinlitenet_plus_nano,
+    build_twinlitenet_plus_small,
+)
 
 layers = keras.layers
 
@@ -212,8 +217,10 @@ def build_enet(input_shape=(256, 512, 3), num_classes=2, width=128, internal_rat
 # The model registry: every name a config's model.name may take, listed once. The peers
 # (navseg_keras.model.peers) take only the input shape and the number of classes.
 MODEL_BUILDERS = {"navseg": build_navseg, "enet": build_enet, "fast_scnn": build_fast_scnn,
-                  "lraspp_mobilenetv3_small": build_lraspp_mobilenetv3_small}
-PEERS = ("fast_scnn", "lraspp_mobilenetv3_small")
+                  "lraspp_mobilenetv3_small": build_lraspp_mobilenetv3_small,
+                  "twinlitenet_plus_nano": build_twinlitenet_plus_nano,
+                  "twinlitenet_plus_small": build_twinlitenet_plus_small}
+PEERS = ("fast_scnn", "lraspp_mobilenetv3_small", "twinlitenet_plus_nano", "twinlitenet_plus_small")
 
 
 def build_model(name, **kwargs):
