@@ -2,6 +2,11 @@
 1/2 and 1/4 of the input, ENet fp32 beside, on LiteRT in one process.
 
     python bench/decoder_cut.py [--size 512x256] [--threads 2,1] [--runs 40] [--decoders enet,skip]
+                                [--encoders table1,shallow]
+
+``--encoders`` builds each decoder on each encoder of ``navseg_keras.model.builders.ENCODERS``
+(``shallow``: stage 2's standard blocks moved to stage 3), so encoder and decoder cuts are timed
+in the same rounds.
 
 A cut model ends at stage 5 (1/2) or stage 4 (1/4) with a 1x1 convolution to the classes, so the
 runtime would upsample the logits to the frame (which it resizes to anyway). Random weights:
@@ -17,7 +22,7 @@ import numpy as np
 from int8_kernels import time_all  # a sibling: Python puts the script's folder first on the path
 
 
-def build(folder, size, decoders):
+def build(folder, size, decoders, encoders=("table1",)):
     from navseg_keras.backend import keras
     from navseg_keras.export import convert
     from navseg_keras.lite.synthetic import generate_scene
@@ -26,15 +31,16 @@ def build(folder, size, decoders):
     height, width = size
     calib = np.stack([generate_scene(i, height, width)[0] for i in range(16)]).astype(np.float32) / 255.0
     files = {"enet fp32": convert(build_enet((height, width, 3)), "fp32")}
-    for decoder in decoders:
-        model = build_navseg((height, width, 3), width=64, decoder=decoder)
+    for encoder, decoder in ((e, d) for e in encoders for d in decoders):
+        model = build_navseg((height, width, 3), width=64, decoder=decoder, encoder=encoder)
+        label = f"{decoder} decoder" if encoder == "table1" else f"{encoder}+{decoder}"
         names = [layer.name for layer in model.layers]
         ends = {"1/1": model, **{cut: keras.Model(model.input, keras.layers.Conv2D(2, 1, name="logits")(
             model.get_layer([n for n in names if n.startswith(stage)][-1]).output))
             for cut, stage in (("1/2", "stage5"), ("1/4", "stage4"))}}
         for cut, variant in ends.items():
             for quant in ("fp32", "int8"):
-                files[f"navseg64 {decoder} decoder, logits at {cut}, {quant}"] = convert(
+                files[f"navseg64 {label}, logits at {cut}, {quant}"] = convert(
                     variant, quant, calib if quant == "int8" else None)
     stems = {}
     for index, (name, data) in enumerate(files.items()):
@@ -51,9 +57,10 @@ def main():
     parser.add_argument("--threads", default="2,1")
     parser.add_argument("--runs", type=int, default=40)
     parser.add_argument("--decoders", default="enet,skip")
+    parser.add_argument("--encoders", default="table1")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as folder:
-        stems = build(folder, parse_size(args.size, "--size"), args.decoders.split(","))
+        stems = build(folder, parse_size(args.size, "--size"), args.decoders.split(","), args.encoders.split(","))
         for threads in (int(t) for t in args.threads.split(",")):
             median_us = time_all(folder, threads, args.runs)  # interleaved, as bench/int8_kernels.py times
             medians = {name: median_us[stem] / 1000.0 for name, stem in stems.items()}

@@ -42,6 +42,10 @@ def test_type_errors_and_bad_values():
         load_config(None, ["model.name=fast_scnn", "prune.enabled=true", "prune.epoch=1"])
     with pytest.raises(ConfigError, match="enet keeps its own decoder"):
         load_config(None, ["model.name=enet", "model.decoder=skip"])
+    with pytest.raises(ConfigError, match="model.encoder must be one of table1, shallow"):
+        load_config(None, ["model.encoder=deep"])
+    with pytest.raises(ConfigError, match="fast_scnn keeps its own encoder"):
+        load_config(None, ["model.name=fast_scnn", "model.encoder=shallow"])
     with pytest.raises(ConfigError, match="key=value"):
         parse_override("train.epochs")
 

@@ -107,6 +107,19 @@ def test_skip_decoder_layout():
     assert encoder == [n.name for n in paper.layers if n.name.startswith(("initial", "stage2", "stage3"))]
 
 
+def test_shallow_encoder_moves_stage2_blocks_to_stage3():
+    paper, shallow = (build_navseg((256, 512, 3), width=64, decoder="skip", encoder=e) for e in ("table1", "shallow"))
+    assert shallow.name == "navseg64_shallow_skip" and shallow.output_shape == paper.output_shape
+    stage = {m: [layer.name for layer in m.layers if layer.name.startswith(("stage2", "stage3"))] for m in (paper, shallow)}
+    assert [n for n in stage[shallow] if n.startswith("stage2")] == ["stage2_block00"]
+    assert len(stage[shallow]) == len(stage[paper])  # the same depth: 4 blocks from 1/4 to 1/8
+    assert [shallow.get_layer(f"stage3_block{i}").dilation_rate for i in range(18, 22)] == [2, 4, 8, 1]  # the cycle runs on
+    # At width 64 stage 2 and 3 blocks are alike, so the weights are too.
+    assert complexity(shallow).total_params == complexity(paper).total_params
+    with pytest.raises(ValueError, match="Expected encoder in"):
+        build_navseg((64, 128, 3), encoder="deep")
+
+
 def test_bad_builder_arguments():
     with pytest.raises(ValueError, match="decoder='unet'"):
         build_navseg(decoder="unet")

@@ -63,6 +63,16 @@ SKIP_DECODER = (
 )
 DECODERS = {"enet": NAVSEG_TABLE[2:], "skip": SKIP_DECODER}
 
+# A lighter encoder than the paper's (``encoder="shallow"``): stage 2 keeps only its downsampling
+# block, and its four standard blocks move to stage 3, at a quarter of the pixels, where a block
+# costs a fifth as much (bench/stage_latency.py: stage 2 at 1/4 was 37% of navseg-64 skip's LiteRT
+# time). The same depth, so a receptive field as large.
+SHALLOW_ENCODER = (
+    Stage("stage2", "downsample", 0, 64),
+    Stage("stage3", "downsample", 21, None, dilations=(1, 2, 4, 8)),
+)
+ENCODERS = {"table1": NAVSEG_TABLE[:2], "shallow": SHALLOW_ENCODER}
+
 # ENet (Paszke et al. 2016): stage 1 downsample + 4; stages 2 and 3 the sequence below (stage 3
 # without the downsample); decoder upsample + 2, upsample + 1.
 ENET_STAGE23 = (
@@ -101,7 +111,7 @@ def block_name(stage, index):
 
 
 def build_navseg(input_shape=(256, 512, 3), num_classes=2, width=128, internal_ratio=4,
-                 activation="relu", dilated=True, dropout=(0.01, 0.1), decoder="enet", name=None):
+                 activation="relu", dilated=True, dropout=(0.01, 0.1), decoder="enet", encoder="table1", name=None):
     """Builds the paper's light segmentation network (Table 1), returning logits.
 
     Args:
@@ -114,7 +124,10 @@ def build_navseg(input_shape=(256, 512, 3), num_classes=2, width=128, internal_r
         dropout: spatial dropout for stage 2 and for stage 3 (ENet's 0.01 / 0.1).
         decoder: ``enet`` (Table 1: ENet's unpooling decoder) or ``skip`` (``SKIP_DECODER``:
             nearest upsampling plus the encoder tensor; lighter, not the paper's).
-        name: model name; default ``navseg{width}``, ``navseg{width}_skip`` for the skip decoder.
+        encoder: ``table1`` (the paper's) or ``shallow`` (``SHALLOW_ENCODER``: stage 2's four
+            standard blocks moved to stage 3; not the paper's).
+        name: model name; default ``navseg{width}``, with ``_skip`` for the skip decoder and
+            ``_shallow`` for the shallow encoder.
 
     Returns:
         A functional ``keras.Model`` mapping ``(batch, H, W, C)`` images in [0, 1] to
@@ -134,10 +147,12 @@ def build_navseg(input_shape=(256, 512, 3), num_classes=2, width=128, internal_r
                          f"(the downsampling shortcut pads, it cannot narrow). Received: width={width}")
     if decoder not in DECODERS:
         raise ValueError(f"Expected decoder in {sorted(DECODERS)}. Received: decoder={decoder!r}")
+    if encoder not in ENCODERS:
+        raise ValueError(f"Expected encoder in {sorted(ENCODERS)}. Received: encoder={encoder!r}")
     inputs = keras.Input(input_shape, name="image")
     x = InitialBlock(INITIAL_CHANNELS, activation=activation, use_bias=False, name="initial")(inputs)
     pooled_inputs = []  # the tensors each encoder downsampling max-pools, for the decoder
-    for stage in NAVSEG_TABLE[:2] + DECODERS[decoder]:
+    for stage in ENCODERS[encoder] + DECODERS[decoder]:
         channels = width if stage.channels is None else stage.channels
         rate = 0.0  # no dropout in the decoder
         if stage.first == "downsample":
@@ -157,7 +172,7 @@ def build_navseg(input_shape=(256, 512, 3), num_classes=2, width=128, internal_r
                                 dropout_rate=rate, activation=activation,
                                 name=block_name(stage.name, index))(x)
     logits = layers.Conv2DTranspose(num_classes, 2, strides=2, name="fullconv")(x)
-    suffix = "" if decoder == "enet" else f"_{decoder}"
+    suffix = ("" if encoder == "table1" else f"_{encoder}") + ("" if decoder == "enet" else f"_{decoder}")
     return keras.Model(inputs, logits, name=name or f"navseg{width}{suffix}")
 
 
@@ -239,4 +254,4 @@ def build_from_config(model_config, size):
     if m.name == "enet":
         return build_enet(shape, width=m.width, internal_ratio=m.internal_ratio)
     return build_navseg(shape, width=m.width, internal_ratio=m.internal_ratio, activation=m.activation,
-                        dilated=m.dilated, decoder=m.decoder)
+                        dilated=m.dilated, decoder=m.decoder, encoder=m.encoder)

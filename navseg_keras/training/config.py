@@ -27,6 +27,7 @@ class ModelConfig:
     activation: str = "relu"
     dilated: bool = True  # navseg only
     decoder: str = "enet"  # navseg only: a key of builders.DECODERS (enet: Table 1; skip: lighter)
+    encoder: str = "table1"  # navseg only: a key of builders.ENCODERS (table1: the paper's; shallow: lighter)
 
 
 @dataclass
@@ -189,15 +190,18 @@ def load_config(path=None, overrides=()):
 
 def validate(config):
     from navseg_keras.lite.datasets import parse_spec
-    from navseg_keras.model.builders import DECODERS, MODEL_BUILDERS
+    from navseg_keras.model.builders import DECODERS, ENCODERS, MODEL_BUILDERS
 
     if config.model.name not in MODEL_BUILDERS:
         raise ConfigError(f"model.name must be one of {', '.join(MODEL_BUILDERS)}, got {config.model.name!r}")
     if config.model.decoder not in DECODERS:
         raise ConfigError(f"model.decoder must be one of {', '.join(DECODERS)}, got {config.model.decoder!r}")
-    if config.model.name != "navseg" and config.model.decoder != "enet":
-        raise ConfigError(f"model.decoder={config.model.decoder} is a navseg option; {config.model.name} keeps "
-                          "its own decoder")
+    if config.model.encoder not in ENCODERS:
+        raise ConfigError(f"model.encoder must be one of {', '.join(ENCODERS)}, got {config.model.encoder!r}")
+    for key, default in (("decoder", "enet"), ("encoder", "table1")):
+        if config.model.name != "navseg" and getattr(config.model, key) != default:
+            raise ConfigError(f"model.{key}={getattr(config.model, key)} is a navseg option; {config.model.name} "
+                              f"keeps its own {key}")
     if config.prune.enabled and config.model.name != "navseg":
         raise ConfigError(f"prune.enabled prunes navseg's factorized stages; model.name={config.model.name} has none")
     try:
