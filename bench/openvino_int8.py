@@ -14,13 +14,10 @@ runtime's fp32, and each path's navseg / ENet ratio.
 """
 
 import argparse
-import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/latency.py, a sibling script
 
 MODELS = ("enet", "navseg64", "navseg64_skip")
 
@@ -45,7 +42,7 @@ def main():
     parser.add_argument("--runs", type=int, default=100)
     parser.add_argument("--load", type=int, default=0, metavar="N", help="cores kept busy while timing")
     args = parser.parse_args()
-    from latency import build_models
+    from latency import build_models  # a sibling script: Python puts the script's folder first on the path
 
     from navseg_keras.lite.cli import parse_size
     from navseg_keras.profile import busy_cores, format_table, profile_models
