@@ -1,6 +1,7 @@
 """Three int8 paths on OpenVINO and LiteRT, side by side: NNCF's IR against the TFLite int8 file.
 
     python bench/openvino_int8.py [--models DIR] [--size 512x256] [--threads 2] [--runs 100] [--load 0]
+                                  [--kernels]
 
 For ENet, navseg-64 and navseg-64 with the skip decoder, one process times interleaved: the fp32
 and the TFLite int8 ``.tflite`` files on LiteRT and on OpenVINO, and NNCF's int8 IR of the fp32
@@ -10,7 +11,9 @@ openvino``) on OpenVINO. Without ``--models`` it builds the files with random we
 calibrates both int8 paths on the same synthetic scenes; with ``--models`` it takes
 ``{enet,navseg64,navseg64_skip}_{fp32,int8}.tflite`` from DIR. ``--load N`` keeps N cores busy
 meanwhile, as a robot's SLAM would. Prints the profile table, each int8 path's time over its own
-runtime's fp32, and each path's navseg / ENet ratio.
+runtime's fp32, and each path's navseg / ENet ratio. ``--kernels`` then prints, for each file on
+OpenVINO, the CPU plugin's own per-node timings summed by node type and kernel (``PERF_COUNT``):
+which ops run in int8 and with which instruction set.
 """
 
 import argparse
@@ -34,6 +37,26 @@ def nncf_irs(folder, out, size, count=16):
                                      Path(out) / f"{name}_nncf_int8.xml") for name in MODELS}
 
 
+def kernel_breakdown(path, threads, runs=20, top=6):
+    """OpenVINO's per-node time for ``path``, summed by node type and kernel: ``[(name, ms)]``."""
+    import collections
+
+    import openvino
+
+    compiled = openvino.Core().compile_model(str(path), "CPU", {
+        "INFERENCE_NUM_THREADS": threads, "PERFORMANCE_HINT": "LATENCY", "PERF_COUNT": True})
+    request = compiled.create_infer_request()
+    port = compiled.inputs[0]
+    frame = np.zeros(list(port.get_shape()), port.get_element_type().to_dtype())
+    totals = collections.Counter()
+    for _ in range(runs):
+        request.infer([frame])
+        for node in request.profiling_info:
+            if node.status == node.Status.EXECUTED:
+                totals[f"{node.node_type} ({node.exec_type})"] += node.real_time.total_seconds() * 1e3 / runs
+    return totals.most_common(top), sum(totals.values())
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--models", help="folder with {enet,navseg64,navseg64_skip}_{fp32,int8}.tflite")
@@ -41,6 +64,7 @@ def main():
     parser.add_argument("--threads", default="2")
     parser.add_argument("--runs", type=int, default=100)
     parser.add_argument("--load", type=int, default=0, metavar="N", help="cores kept busy while timing")
+    parser.add_argument("--kernels", action="store_true", help="print OpenVINO's time per node type and kernel")
     args = parser.parse_args()
     from latency import build_models  # a sibling script: Python puts the script's folder first on the path
 
@@ -57,6 +81,8 @@ def main():
         with busy_cores(args.load):
             rows = profile_models([*tflite, *irs.values()], threads, args.runs, warmup=10, measure_memory=False,
                                   backends=("litert", "openvino"))
+            kernels = {Path(p).name: kernel_breakdown(p, threads[-1]) for p in [*tflite, *irs.values()]} \
+                if args.kernels else {}
     print(format_table(rows))
     print(f"\n{args.load} core(s) kept busy while timing")
     for t in threads:
@@ -76,6 +102,10 @@ def main():
                 cells.append(f"{name} {ms:6.2f} ms x{ms / by[(f'{name}_fp32', runtime)]:.2f} "
                              f"/ENet {ms / by[(f'enet_{quant}', runtime)]:.3f}")
             print(f"  {label:<28} " + " | ".join(cells))
+    for name, (nodes, total) in kernels.items():
+        print(f"\n{name} on OpenVINO, {threads[-1]} thread(s): {total:.2f} ms of node time")
+        for node, ms in nodes:
+            print(f"  {node:<48} {ms:6.2f} ms {ms / total:6.1%}")
 
 
 if __name__ == "__main__":
