@@ -33,12 +33,7 @@ $PY -m navseg_keras.train --config camvid_navseg_prune "${common[@]}" --set "pru
 $PY -m navseg_keras.train --config camvid_navseg "${common[@]}" --set "train.run_dir=$OUT/navseg128"
 
 for run in navseg128 navseg_pruned navseg_skip_pruned enet; do
-  $PY -m navseg_keras.export --model "$OUT/$run/best.keras" --out "$OUT/$run/tflite" --quant fp32,int8 \
-      --calib-data "camvid:$CAMVID" --calib-n 200 --verify-data "camvid:$CAMVID" --verify-split val --verify-n 101
-  for model in "$OUT/$run/best.keras" "$OUT/$run/tflite/best_int8.tflite"; do
-    $PY -m navseg_keras.evaluate --model "$model" --data "camvid:$CAMVID" --split val \
-        --out "$OUT/$run/eval_$(basename "$model" | tr . _)"
-  done
+  PY=$PY bash experiments/export_and_score.sh "$OUT/$run" "$CAMVID"
 done
 $PY -m navseg_keras.prune analyze --model "$OUT/navseg_pruned/before_prune.keras" --out "$OUT/navseg_pruned"
 $PY -m navseg_keras.profile --models "$OUT/enet/tflite/best_fp32.tflite" "$OUT/enet/tflite/best_int8.tflite" \

@@ -18,11 +18,6 @@ common=(--set "data.dataset=camvid:$CAMVID" --set "data.input_size=$SIZE" --set 
 for peer in fast_scnn lraspp_mobilenetv3_small twinlitenet_plus_nano twinlitenet_plus_small; do
   $PY -m navseg_keras.train --config camvid_navseg "${common[@]}" --set "model.name=$peer" \
       --set "train.run_dir=$OUT/$peer"
-  $PY -m navseg_keras.export --model "$OUT/$peer/best.keras" --out "$OUT/$peer/tflite" --quant fp32,int8 \
-      --calib-data "camvid:$CAMVID" --calib-n 200 --verify-data "camvid:$CAMVID" --verify-split val --verify-n 101
-  for model in "$OUT/$peer/best.keras" "$OUT/$peer/tflite/best_int8.tflite"; do
-    $PY -m navseg_keras.evaluate --model "$model" --data "camvid:$CAMVID" --split val \
-        --out "$OUT/$peer/eval_$(basename "$model" | tr . _)"
-  done
+  PY=$PY bash experiments/export_and_score.sh "$OUT/$peer" "$CAMVID"
 done
 $PY bench/pareto.py --runs "$OUT" --threads 2 --out "$OUT/pareto"

@@ -19,9 +19,4 @@ $PY -m navseg_keras.train --config camvid_navseg_prune --set "data.dataset=camvi
     --set "data.input_size=$SIZE" --set "train.epochs=$EPOCHS" --set train.seed=0 --set "prune.epoch=$PRUNE_AT" \
     --set model.encoder=shallow --set model.decoder=skip --set "distill.teacher=$OUT/enet/best.keras" \
     --set "train.run_dir=$OUT/$run"
-$PY -m navseg_keras.export --model "$OUT/$run/best.keras" --out "$OUT/$run/tflite" --quant fp32,int8 \
-    --calib-data "camvid:$CAMVID" --calib-n 200 --verify-data "camvid:$CAMVID" --verify-split val --verify-n 101
-for model in "$OUT/$run/best.keras" "$OUT/$run/tflite/best_int8.tflite"; do
-  $PY -m navseg_keras.evaluate --model "$model" --data "camvid:$CAMVID" --split val \
-      --out "$OUT/$run/eval_$(basename "$model" | tr . _)"
-done
+PY=$PY bash experiments/export_and_score.sh "$OUT/$run" "$CAMVID"
