@@ -18,9 +18,11 @@ from navseg_keras.lite.runtime import (
 MODEL_SUFFIXES = (".tflite", OPENVINO_IR_SUFFIX, ".keras")
 
 
-def load_predictor(path, threads=2, fp16=False, backend="litert"):
+def load_predictor(path, threads=2, fp16=False, backend="litert", announce=True):
     """A :class:`~navseg_keras.lite.predictor.Predictor` for ``path``; raises :class:`UserError` naming
-    the file when it cannot be opened."""
+    the file when it cannot be opened. ``backend="auto"`` times the installed runtimes and, with
+    ``announce``, says on stderr which it chose (a caller that reports ``predictor.kind`` itself
+    passes ``announce=False``, so that an error later stays the only line on stderr)."""
     path = Path(path)
     if path.suffix not in MODEL_SUFFIXES:
         raise UserError(f"--model {path}: expected a .tflite, OpenVINO .xml or .keras file")
@@ -37,8 +39,10 @@ def load_predictor(path, threads=2, fp16=False, backend="litert"):
         try:
             if backend == "auto" and not fp16:
                 runtime, medians = fastest_runtime(path, threads)
-                print(f"--backend auto: {runtime.backend} (" + ", ".join(f"{b} {ms:.2f} ms" for b, ms in medians.items())
-                      + f" per frame on {threads} thread(s))", file=sys.stderr)
+                if announce:
+                    print(f"--backend auto: {runtime.backend} (" + ", ".join(f"{b} {ms:.2f} ms" for b, ms in
+                                                                           medians.items())
+                          + f" per frame on {threads} thread(s))", file=sys.stderr)
                 return runtime
             return SegmentationRuntime(path, num_threads=threads, fp16=fp16,
                                        backend="litert" if backend == "auto" else backend)

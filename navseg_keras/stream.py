@@ -38,7 +38,7 @@ def main(argv=None) -> int:
     parser.add_argument("--realtime", action="store_true", help="drop frames rather than fall behind")
     parser.add_argument("--smooth", type=float, help="EMA factor ALPHA in [0, 1) for the ground probability")
     add_threads_flag(parser)
-    add_backend_flag(parser)
+    add_backend_flag(parser, default="auto")  # a robot runs what is fastest on its board; the summary says which
     parser.add_argument("--max-frames", type=int)
     parser.add_argument("--summary-json", help="also write the summary here")
     parser.add_argument("--fp16", action="store_true",
@@ -48,7 +48,7 @@ def main(argv=None) -> int:
     try:
         check_threads(args.threads)
         apply_no_amx_flag(args)
-        predictor = load_predictor(args.model, args.threads, args.fp16, args.backend)
+        predictor = load_predictor(args.model, args.threads, args.fp16, args.backend, announce=False)
         summary = run_stream(predictor, args.source, args.output, args.masks, args.freespace, args.smooth,
                              args.realtime, args.show, args.max_frames)
     except (StreamError, UserError) as error:

@@ -57,13 +57,15 @@ def add_threads_flag(parser, default=2):
     parser.add_argument("--threads", type=int, default=default, help="CPU threads for the model (LiteRT/XNNPACK)")
 
 
-def add_backend_flag(parser):
+def add_backend_flag(parser, default=None):
     from navseg_keras.lite.runtime import BACKENDS
 
-    parser.add_argument("--backend", default=BACKENDS[0], choices=(*BACKENDS, "auto"),
-                        help="runtime for .tflite files: litert (default), openvino (pip install "
-                             "'navseg-keras[openvino]'), or auto: the installed one that runs the file "
-                             "fastest here, timed on a few frames at start")
+    default = default or BACKENDS[0]
+    parser.add_argument("--backend", default=default, choices=(*BACKENDS, "auto"),
+                        help=f"runtime for .tflite files: litert, openvino (pip install "
+                             f"'navseg-keras[openvino]'), or auto: the installed one that runs the file "
+                             f"fastest here, timed on a few frames at start (default: {default}); "
+                             f"OpenVINO IR .xml files run on openvino")
 
 
 def check_threads(threads, option="--threads"):
