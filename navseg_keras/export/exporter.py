@@ -93,6 +93,10 @@ def _export_openvino_int8(model, model_path, out_dir, report, calib, verify_imag
     return entry
 
 
+def _iou(value):
+    return "n/a" if value is None else f"{value:.4f}"
+
+
 def format_markdown(report):
     lines = [f"# Export of {report['model']}", "",
              f"Input {report['input_size']}; calibration: {report['calibration']['images']} images of "
@@ -102,19 +106,19 @@ def format_markdown(report):
              "|---|---|---|---|---|---|---|"]
     for quant, e in report["files"].items():
         x = e["xnnpack"]
-        iou_k = "n/a" if e["ground_iou_keras"] is None else f"{e['ground_iou_keras']:.4f}"
-        iou_t = "n/a" if e["ground_iou_tflite"] is None else f"{e['ground_iou_tflite']:.4f}"
+        iou_k = _iou(e["ground_iou_keras"])
+        iou_t = _iou(e["ground_iou_tflite"])
         lines.append(f"| {quant} | {e['size_kb']} | {e['pixel_agreement']:.5f} | {iou_k} | {iou_t} | "
                      f"{x['delegated']}/{x['nodes']} | {', '.join(x['not_delegated_ops']) or 'none'} |")
         for key, what in (("openvino_run", "run on OpenVINO"), ("fp16_run", "run with fp16 arithmetic")):
             if key in e:
                 r = e[key]
-                iou_r = "n/a" if r["ground_iou_tflite"] is None else f"{r['ground_iou_tflite']:.4f}"
+                iou_r = _iou(r["ground_iou_tflite"])
                 lines.append(f"| {quant}, {what} | | {r['pixel_agreement']:.5f} | {iou_k} | {iou_r} | | |")
     if "openvino_int8" in report:
         e = report["openvino_int8"]
-        iou_k = "n/a" if e["ground_iou_keras"] is None else f"{e['ground_iou_keras']:.4f}"
-        iou_t = "n/a" if e["ground_iou_tflite"] is None else f"{e['ground_iou_tflite']:.4f}"
+        iou_k = _iou(e["ground_iou_keras"])
+        iou_t = _iou(e["ground_iou_tflite"])
         lines.append(f"| int8 by NNCF, OpenVINO IR | {e['size_kb']} | {e['pixel_agreement']:.5f} | {iou_k} | {iou_t} | | |")
     if "onnx" in report:
         e = report["onnx"]
