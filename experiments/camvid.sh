@@ -5,18 +5,18 @@
 # Table 3 on LiteRT; the report. It also trains the pruned model once more with the lighter skip
 # decoder (model.decoder=skip, not the paper's) for its model card and docs/skip_decoder.md; the
 # report's tables keep to the paper's three.
-#   CAMVID=../shared/datasets/camvid SIZE=240x176 EPOCHS=30 PRUNE_AT=10 bash experiments/camvid.sh
+#   CAMVID=../shared/datasets/camvid SIZE=512x256 EPOCHS=30 PRUNE_AT=10 bash experiments/camvid.sh
 # Interrupted? Run it again: every training run resumes from its last finished epoch. A larger
 # EPOCHS extends finished runs (set EXTENDED_FROM to the earlier EPOCHS so the report says so).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 CAMVID=${CAMVID:-../shared/datasets/camvid}
-SIZE=${SIZE:-240x176}
+SIZE=${SIZE:-512x256}
 EPOCHS=${EPOCHS:-30}
 PRUNE_AT=${PRUNE_AT:-10}
 PY=${PY:-.venv/bin/python}
 OUT=${OUT:-runs/camvid_$SIZE}
-REPORT=${REPORT:-docs/results.md}  # another size: REPORT=docs/results_512x256.md IMG_PREFIX=camvid_512x256 CARDS=0
+REPORT=${REPORT:-docs/results.md}  # another size: REPORT=docs/results_240x176.md IMG_PREFIX=camvid_240x176 CARDS=0
 IMG_PREFIX=${IMG_PREFIX:-camvid}
 CARDS=${CARDS:-1}  # 1: copy the models and their cards into saved_models/
 EXTENDED_FROM=${EXTENDED_FROM:-}  # the EPOCHS of an earlier call these runs were extended from (for the report)

@@ -176,13 +176,22 @@ def ablation_section(path):
 
 def size_text(size):
     if size == "512x256":
-        return ("Input size: 512x256, the paper's (2:1, so CamVid's 480x360 frames are stretched "
-                "sideways). The 4:3 comparison at 240x176, with a longer budget, is docs/results.md.")
+        return ("Input size: 512x256, the paper's (2:1, so CamVid's 480x360 frames are stretched sideways "
+                "for the network; its mask is scored back at 480x360).")
     return (f"Input size: CamVid frames are 480x360; the CPU budget of this machine trains at {size} (the "
-            "same 4:3 aspect, a quarter of the pixels). `SIZE=480x352 bash experiments/camvid.sh` runs the "
-            "full-resolution comparison with the same code."
-            + (" The paper's 512x256, on a shorter budget, is in [results_512x256.md](results_512x256.md)."
-               if (REPO / "docs" / "results_512x256.md").exists() else ""))
+            "same 4:3 aspect, a quarter of the pixels). `SIZE=512x256 bash experiments/camvid.sh` runs the "
+            "paper's size with the same code.")
+
+
+def augment_text(runs):
+    """The training augmentation, read from a run's config.yaml."""
+    import yaml
+
+    augment = yaml.safe_load((runs / "enet" / "config.yaml").read_text())["data"].get("augment") or {}
+    if not augment.get("enabled"):
+        return "No augmentation."
+    return ("Every model trains with the robustness augmentation (navseg_keras.data.augment: scale, flip, "
+            "colour, dusk and night, sensor noise, blur, JPEG, camera roll and pitch; docs/robustness.md).")
 
 
 def extension_text(extended_from, epochs):
@@ -228,11 +237,15 @@ def main():
     prefix = args.img_prefix
     plots(runs, Path(args.out).parent / "img", prefix)
     enet_iou, pruned_iou = ious.get(("enet", "best_keras")), ious.get(("navseg_pruned", "best_keras"))
+    skip_report = runs / "navseg_skip_pruned" / "eval_best_keras" / "report.json"
+    skip_iou = _load(skip_report)["scores"]["ground_iou"] if skip_report.exists() else None
     int8_gap = {key: ious[(key, "best_keras")] - ious[(key, "best_int8_tflite")] for key, _ in RUNS
                 if (key, "best_int8_tflite") in ious}
     targets = [
         f"- navseg pruned vs ENet, ground IoU: {pruned_iou:.4f} vs {enet_iou:.4f} "
         f"({(pruned_iou - enet_iou) * 100:+.2f} points; target: within 1.0 point)",
+        *([f"- navseg skip pruned vs navseg pruned, ground IoU: {skip_iou:.4f} vs {pruned_iou:.4f} "
+           f"({(skip_iou - pruned_iou) * 100:+.2f} points; target: at least the paper layout's)"] if skip_iou else []),
         *[f"- {key} int8 vs fp32 ground IoU: {-gap * 100:+.2f} points (target: within 0.5)" for key, gap in int8_gap.items()],
         *[f"- {key} {quant} latency / ENet fp32 at {threads} thread(s): {ratio:.3f}"
           for (key, quant, threads), ratio in sorted(ratios.items()) if key.startswith("navseg")],
@@ -246,10 +259,11 @@ All figures below were printed by one command, run on this project's CPU machine
 ```
 
 It trains each model on CamVid train (367 frames), selects the checkpoint by validation ground
-IoU and reports on CamVid val (101 frames; the test split is held out) at {size}. Ground is Road +
+IoU and reports on CamVid val (101 frames; the test split is held out), scored at each label's own
+resolution (480x360) whatever the input size. Ground is Road +
 Pavement; Unlabelled pixels are void and excluded from the loss and every score. Training: Adam,
 cosine schedule, batch 8, seed 0, the same {_load(runs / "enet" / "metrics.json")["epochs"]} epochs for every model (the pruned model's budget
-includes its fine-tuning). {extension_text(args.extended_from, _load(runs / "enet" / "metrics.json")["epochs"])}
+includes its fine-tuning). {augment_text(runs)} {extension_text(args.extended_from, _load(runs / "enet" / "metrics.json")["epochs"])}
 {distill_text(runs)} The paper's figures come from its own 150-image construction-site test
 set and a Tesla K40: they are quoted beside ours, not comparable number for number.
 
