@@ -158,7 +158,8 @@ def overlays(runs, img, prefix, count=3):
 def ablation_section(path):
     """The pruning ablation (experiments/prune_ablation.py) as Markdown, or a line saying how to run it."""
     if not path.exists():
-        return f"Not run yet: `python experiments/prune_ablation.py` writes {path}."
+        shown = path.relative_to(REPO) if path.is_relative_to(REPO) else path
+        return f"Not run at this size yet: `python experiments/prune_ablation.py` writes {shown}."
     report = json.loads(path.read_text())
     l1 = report["arms"]["L1 pruning + fine-tune"]["final"]["ground_iou"]
     lines = [f"Printed by `{report['command'].strip()}` ({report['size']}, {report['epochs']} epochs, "
@@ -177,7 +178,10 @@ def ablation_section(path):
 def size_text(size):
     if size == "512x256":
         return ("Input size: 512x256, the paper's (2:1, so CamVid's 480x360 frames are stretched sideways "
-                "for the network; its mask is scored back at 480x360).")
+                "for the network; its mask is scored back at 480x360)."
+                + (" The earlier comparison at 240x176, without the robustness augmentation and with the "
+                   "pruning ablation, is [results_240x176.md](results_240x176.md)."
+                   if (REPO / "docs" / "results_240x176.md").exists() else ""))
     return (f"Input size: CamVid frames are 480x360; the CPU budget of this machine trains at {size} (the "
             "same 4:3 aspect, a quarter of the pixels). `SIZE=512x256 bash experiments/camvid.sh` runs the "
             "paper's size with the same code.")

@@ -44,7 +44,8 @@ def test_evaluate_scores_at_the_labels_resolution_by_default(synthetic):
     at_labels = evaluate_predictor(runtime, split)
     at_input = evaluate_predictor(runtime, split, resolution="input")
     total = np.asarray(at_labels["confusion_matrix"]).sum()
-    assert total == 4 * 240 * 320 and np.asarray(at_input["confusion_matrix"]).sum() == 4 * 176 * 240
+    height, width = runtime.input_size
+    assert total == 4 * 240 * 320 and np.asarray(at_input["confusion_matrix"]).sum() == 4 * height * width
     assert at_labels["resolution"] == "each label's own resolution"
     assert 0.0 <= at_labels["scores"]["ground_iou"] <= 1.0
 
