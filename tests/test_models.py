@@ -153,6 +153,23 @@ def test_peers_give_logits_at_the_input_size_and_refuse_odd_sizes(name):
         MODEL_BUILDERS[name]((36, 128, 3))
 
 
+def test_lraspp_moving_statistics_keep_up_when_trained_from_scratch():
+    """keras.applications' MobileNetV3 batch norms use momentum 0.999; from scratch that left the
+    moving statistics at their initial values for thousands of steps, and the trained LR-ASPP gave
+    a constant mask in inference (CamVid val ground IoU 0). After 40 training steps on inputs of
+    mean 0.5, the stem's moving mean must be close to what the batches showed."""
+    from navseg_keras.model.builders import MODEL_BUILDERS
+
+    model = MODEL_BUILDERS["lraspp_mobilenetv3_small"]((64, 128, 3))
+    stem = model.get_layer("conv_bn")  # the first batch norm, after the 3x3 stem conv
+    images = np.random.default_rng(0).uniform(size=(4, 64, 128, 3)).astype(np.float32)
+    batch_mean = np.mean(np.asarray(model.get_layer("conv")(images)), axis=(0, 1, 2))
+    for _ in range(40):
+        model(images, training=True)
+    moving = np.asarray(stem.moving_mean)
+    assert np.allclose(moving, batch_mean, atol=0.05 * np.abs(batch_mean).max() + 1e-3), (moving, batch_mean)
+
+
 def test_twinlitenet_plus_sizes_match_the_published_counts_and_save(tmp_path):
     """Nano and Small at the authors' 0.03 M and 0.12 M parameters (their count holds a second,
     lane-line head of the same decoder; one head here), and the model saves and reloads."""

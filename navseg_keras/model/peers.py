@@ -24,6 +24,7 @@ from navseg_keras.backend import keras
 from navseg_keras.model.layers.common import SERIALIZATION_PACKAGE
 
 layers = keras.layers
+BN_MOMENTUM = 0.9  # every peer's batch norms (torchvision's 0.1): moving statistics that keep up from scratch
 PYRAMID_BINS = (1, 2, 4)  # Fast-SCNN's pooling bins; those that do not divide the 1/32 map are left out
 
 
@@ -35,7 +36,7 @@ def _check_shape(input_shape, multiple, model):
 
 
 def _bn_relu(x, name):
-    x = layers.BatchNormalization(momentum=0.9, epsilon=1e-3, name=f"{name}_bn")(x)
+    x = layers.BatchNormalization(momentum=BN_MOMENTUM, epsilon=1e-3, name=f"{name}_bn")(x)
     return layers.ReLU(name=f"{name}_relu")(x)
 
 
@@ -56,7 +57,7 @@ def _inverted_residual(x, filters, strides, expansion, name):
     y = layers.DepthwiseConv2D(3, strides=strides, padding="same", use_bias=False, name=f"{name}_dw")(y)
     y = _bn_relu(y, f"{name}_dw")
     y = layers.Conv2D(filters, 1, use_bias=False, name=f"{name}_project")(y)
-    y = layers.BatchNormalization(momentum=0.9, epsilon=1e-3, name=f"{name}_project_bn")(y)
+    y = layers.BatchNormalization(momentum=BN_MOMENTUM, epsilon=1e-3, name=f"{name}_project_bn")(y)
     if strides == 1 and shortcut.shape[-1] == filters:
         y = layers.Add(name=f"{name}_add")([shortcut, y])
     return y
@@ -88,9 +89,9 @@ def build_fast_scnn(input_shape=(256, 512, 3), num_classes=2, name=None):
     low = layers.UpSampling2D(4, interpolation="bilinear", name="fusion_up")(x)
     low = layers.DepthwiseConv2D(3, padding="same", use_bias=False, name="fusion_dw")(low)
     low = _bn_relu(low, "fusion_dw")
-    low = layers.BatchNormalization(momentum=0.9, epsilon=1e-3, name="fusion_low_bn")(
+    low = layers.BatchNormalization(momentum=BN_MOMENTUM, epsilon=1e-3, name="fusion_low_bn")(
         layers.Conv2D(128, 1, use_bias=False, name="fusion_low")(low))
-    high = layers.BatchNormalization(momentum=0.9, epsilon=1e-3, name="fusion_high_bn")(
+    high = layers.BatchNormalization(momentum=BN_MOMENTUM, epsilon=1e-3, name="fusion_high_bn")(
         layers.Conv2D(128, 1, use_bias=False, name="fusion_high")(high))
     x = layers.ReLU(name="fusion_relu")(layers.Add(name="fusion_add")([low, high]))
     # Classifier, then logits at the input size.
@@ -107,6 +108,12 @@ def build_lraspp_mobilenetv3_small(input_shape=(256, 512, 3), num_classes=2, nam
     _check_shape(input_shape, 16, "LR-ASPP MobileNetV3-Small")
     backbone = keras.applications.MobileNetV3Small(input_shape=input_shape, include_top=False, weights=None,
                                                    include_preprocessing=False)
+    # keras.applications builds its batch norms with momentum 0.999 (for fine-tuning ImageNet weights):
+    # from scratch on 45 steps an epoch their moving statistics stay near the initial ones for
+    # thousands of steps, and inference gave a constant mask (val ground IoU 0 after 5 epochs).
+    for layer in backbone.layers:
+        if isinstance(layer, layers.BatchNormalization):
+            layer.momentum = BN_MOMENTUM
     low = backbone.get_layer("expanded_conv_2_add").output  # 1/8, 24 channels
     high = backbone.get_layer("expanded_conv_7_add").output  # 1/16, 48 channels
     x = _bn_relu(layers.Conv2D(128, 1, use_bias=False, name="lraspp_conv")(high), "lraspp_conv")
@@ -150,7 +157,7 @@ def _prelu(name, shared_axes=(1, 2)):
 
 
 def _bn_prelu(x, name):
-    x = layers.BatchNormalization(momentum=0.9, epsilon=1e-3, name=f"{name}_bn")(x)
+    x = layers.BatchNormalization(momentum=BN_MOMENTUM, epsilon=1e-3, name=f"{name}_bn")(x)
     return _prelu(f"{name}_prelu")(x)
 
 
