@@ -156,22 +156,39 @@ def overlays(runs, img, prefix, count=3):
 
 
 def ablation_section(path):
-    """The pruning ablation (experiments/prune_ablation.py) as Markdown, or a line saying how to run it."""
+    """The pruning ablation (experiments/prune_ablation.py's ablation.json) as Markdown, or a line
+    saying how to run it."""
     if not path.exists():
         shown = path.relative_to(REPO) if path.is_relative_to(REPO) else path
         return f"Not run at this size yet: `python experiments/prune_ablation.py` writes {shown}."
     report = json.loads(path.read_text())
-    l1 = report["arms"]["L1 pruning + fine-tune"]["final"]["ground_iou"]
-    lines = [f"Printed by `{report['command'].strip()}` ({report['size']}, {report['epochs']} epochs, "
-             f"pruned after {report['prune_at']}, seed {report['seed']}; the pruning arms share the "
-             "pre-pruning run):", "",
-             "| arm | parameters | val ground IoU right after pruning | final val ground IoU | vs L1 | final accuracy |",
-             "|---|---|---|---|---|---|"]
+    seeds = report["seeds"]
+    per_seed = report["per_seed"]
+    l1 = report["arms"]["L1 pruning + fine-tune"]["ground_iou_mean"]
+    spread = "mean and sample standard deviation over the seeds" if len(seeds) > 1 else "one seed"
+    lines = [f"Printed by `{report['command'].strip()}` ({report['size']}, {report['epochs']} epochs, pruned after "
+             f"{report['prune_at']}, seeds {', '.join(map(str, seeds))}; per seed the pruning arms share the "
+             f"pre-pruning run; {spread}):", "",
+             "| arm | parameters | val ground IoU right after pruning | final val ground IoU | per seed | vs L1 | "
+             "final accuracy |", "|---|---|---|---|---|---|---|"]
     for name, arm in report["arms"].items():
-        after = arm["right_after_pruning"]
-        final = arm["final"]
-        lines.append(f"| {name} | {arm['params']:,} | {'-' if after is None else format(after['ground_iou'], '.4f')} | "
-                     f"{final['ground_iou']:.4f} | {(final['ground_iou'] - l1) * 100:+.2f} | {final['accuracy']:.4f} |")
+        after = arm["right_after_pruning_mean"]
+        std = "" if arm["ground_iou_std"] is None else f" ± {arm['ground_iou_std']:.4f}"
+        finals = " / ".join(f"{per_seed[str(s)][name]['final']['ground_iou']:.4f}" for s in seeds)
+        lines.append(f"| {name} | {arm['params']:,} | {'-' if after is None else format(after, '.4f')} | "
+                     f"{arm['ground_iou_mean']:.4f}{std} | {finals} | {(arm['ground_iou_mean'] - l1) * 100:+.2f} | "
+                     f"{arm['accuracy_mean']:.4f} |")
+    notes = []
+    shared = report.get("l1_random_shared_channels")
+    if shared:
+        notes.append("The L1 and random plans keep " + ", ".join(
+            f"{shared[str(s)]['shared']} of {shared[str(s)]['of']}" for s in seeds)
+            + " stage-3 stream channels in common (seed by seed).")
+    distinct = all(len({arm["final_model_digest"] for arm in per_seed[str(s)].values()}) == len(per_seed[str(s)])
+                   for s in seeds)
+    notes.append("Every arm ends with its own weights (the digests of the final models differ in every seed)."
+                 if distinct else "Some arms end with the same weights (equal digests in ablation.json).")
+    lines += ["", " ".join(notes)]
     return "\n".join(lines)
 
 

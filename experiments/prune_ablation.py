@@ -71,26 +71,40 @@ def main():
         parser.error(f"--prune-at must be between 1 and --epochs - 1, got {args.prune_at}")
     seeds = [int(x) for x in args.seeds.split(",")]
     out = Path(args.out)
-    per_seed = {seed: run_seed(args, seed, out / f"seed{seed}" if len(seeds) > 1 or seed else out) for seed in seeds}
-    names = list(per_seed[seeds[0]])
-    summary = {"command": "python experiments/prune_ablation.py " + " ".join(sys.argv[1:]), "size": args.size,
-               "epochs": args.epochs, "prune_at": args.prune_at, "seeds": seeds,
-               "per_seed": {str(k): v for k, v in per_seed.items()}, "arms": {}}
-    for name in names:
-        finals = np.array([per_seed[s][name]["final"]["ground_iou"] for s in seeds])
-        accuracy = np.array([per_seed[s][name]["final"]["accuracy"] for s in seeds])
-        summary["arms"][name] = {"ground_iou_mean": float(finals.mean()), "ground_iou_std": float(finals.std(ddof=1))
-                                 if len(seeds) > 1 else None, "accuracy_mean": float(accuracy.mean()),
-                                 "params": per_seed[seeds[0]][name]["params"]}
+    per_seed, overlap = {}, {}
+    for seed in seeds:
+        per_seed[seed], overlap[seed] = run_seed(args, seed, out / f"seed{seed}" if len(seeds) > 1 or seed else out)
+    summary = summarize("python experiments/prune_ablation.py " + " ".join(sys.argv[1:]), args.size, args.epochs,
+                        args.prune_at, per_seed, overlap)
     (out / "ablation.json").write_text(json.dumps(summary, indent=2) + "\n")
     l1 = summary["arms"]["L1 pruning + fine-tune"]["ground_iou_mean"]
-    name_width = max(len(name) for name in names)
+    name_width = max(len(name) for name in summary["arms"])
     print(f"val ground IoU over seeds {args.seeds} (mean, sample std), {args.epochs} epochs at {args.size}:")
     for name, arm in summary["arms"].items():
         std = f" +- {arm['ground_iou_std']:.4f}" if arm["ground_iou_std"] is not None else ""
         print(f"{name:<{name_width}} {arm['params']:>7,} params  {arm['ground_iou_mean']:.4f}{std} "
               f"({(arm['ground_iou_mean'] - l1) * 100:+.2f} points vs L1), accuracy {arm['accuracy_mean']:.4f}")
     print(f"wrote {out / 'ablation.json'}")
+
+
+def summarize(command, size, epochs, prune_at, per_seed, overlap):
+    """ablation.json: every seed's arms, and per arm the mean and sample std over the seeds (what
+    experiments/camvid_report.py renders). overlap: per seed, how many stage-3 stream channels the
+    L1 and random plans keep in common."""
+    seeds = list(per_seed)
+    summary = {"command": command, "size": size, "epochs": epochs, "prune_at": prune_at, "seeds": seeds,
+               "per_seed": {str(k): v for k, v in per_seed.items()},
+               "l1_random_shared_channels": {str(k): v for k, v in overlap.items()}, "arms": {}}
+    for name in per_seed[seeds[0]]:
+        finals = np.array([per_seed[s][name]["final"]["ground_iou"] for s in seeds])
+        accuracy = np.array([per_seed[s][name]["final"]["accuracy"] for s in seeds])
+        after = [per_seed[s][name]["right_after_pruning"] for s in seeds]
+        summary["arms"][name] = {
+            "ground_iou_mean": float(finals.mean()),
+            "ground_iou_std": float(finals.std(ddof=1)) if len(seeds) > 1 else None,
+            "right_after_pruning_mean": None if after[0] is None else float(np.mean([a["ground_iou"] for a in after])),
+            "accuracy_mean": float(accuracy.mean()), "params": per_seed[seeds[0]][name]["params"]}
+    return summary
 
 
 def weights_digest(path):
@@ -113,7 +127,8 @@ def weights_digest(path):
 
 
 def run_seed(args, seed, out):
-    """Every arm for one seed; returns {arm name: scores, params, the final model's digest}."""
+    """Every arm for one seed; returns {arm name: scores, params, the final model's digest} and the
+    overlap of the L1 and random plans."""
     common = [f"data.dataset=camvid:{args.camvid}", f"data.input_size={args.size}", f"train.seed={seed}"]
     # Without pruning the schedule spans --prune-at epochs, as in a pruning run's first phase.
     train(out / "base", [*common, f"train.epochs={args.prune_at}", "prune.enabled=false"])
@@ -143,7 +158,7 @@ def run_seed(args, seed, out):
     shared = len(plans["l1"] & plans["random"])
     print(f"seed {seed}: L1 and random keep {shared} of {len(plans['l1'])} stage-3 stream channels in common; "
           "final model digests " + ", ".join(f"{k} {v['final_model_digest']}" for k, v in arms.items()))
-    return arms
+    return arms, {"shared": shared, "of": len(plans["l1"])}
 
 
 if __name__ == "__main__":

@@ -1,0 +1,59 @@
+"""The experiment scripts' report code: what experiments/prune_ablation.py writes,
+experiments/camvid_report.py renders (no training: the arms' scores are made up here)."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
+
+
+def load_script(name):
+    spec = importlib.util.spec_from_file_location(name, EXPERIMENTS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def arm(final, after, digest):
+    return {"right_after_pruning": None if after is None else {"ground_iou": after, "accuracy": 0.5},
+            "final": {"ground_iou": final, "accuracy": 0.97}, "params": 75173, "final_model_digest": digest}
+
+
+def fake_seed(l1, random, scratch, digests=("a", "b", "c")):
+    return {"L1 pruning + fine-tune": arm(l1, 0.48, digests[0]),
+            "random pruning + fine-tune": arm(random, 0.44, digests[1]),
+            "width 64 from scratch": arm(scratch, None, digests[2])}
+
+
+def test_ablation_over_seeds_renders_mean_std_and_each_seed(tmp_path):
+    ablation, report = load_script("prune_ablation"), load_script("camvid_report")
+    per_seed = {0: fake_seed(0.92, 0.91, 0.93), 1: fake_seed(0.93, 0.90, 0.94), 2: fake_seed(0.94, 0.92, 0.92)}
+    overlap = {seed: {"shared": 30 + seed, "of": 64} for seed in per_seed}
+    summary = ablation.summarize("python experiments/prune_ablation.py --seeds 0,1,2", "240x176", 18, 12,
+                                 per_seed, overlap)
+    assert summary["arms"]["L1 pruning + fine-tune"]["ground_iou_mean"] == pytest.approx(0.93)
+    assert summary["arms"]["L1 pruning + fine-tune"]["ground_iou_std"] == pytest.approx(0.01)
+    assert summary["arms"]["width 64 from scratch"]["right_after_pruning_mean"] is None
+    path = tmp_path / "ablation.json"
+    path.write_text(json.dumps(summary))  # through JSON, as the report reads it: seed keys become strings
+    text = report.ablation_section(path)
+    assert "seeds 0, 1, 2" in text
+    assert "| random pruning + fine-tune | 75,173 | 0.4400 | 0.9100 ± 0.0100 | 0.9100 / 0.9000 / 0.9200 | -2.00 |" in text
+    assert "| width 64 from scratch | 75,173 | - | 0.9300 ± 0.0100 |" in text
+    assert "keep 30 of 64, 31 of 64, 32 of 64 stage-3 stream channels" in text
+    assert "Every arm ends with its own weights" in text
+
+
+def test_ablation_report_says_when_two_arms_end_with_the_same_weights(tmp_path):
+    ablation, report = load_script("prune_ablation"), load_script("camvid_report")
+    summary = ablation.summarize("python experiments/prune_ablation.py", "240x176", 30, 20,
+                                 {0: fake_seed(0.9279, 0.9279, 0.93, digests=("a", "a", "c"))},
+                                 {0: {"shared": 40, "of": 64}})
+    assert summary["arms"]["L1 pruning + fine-tune"]["ground_iou_std"] is None
+    path = tmp_path / "ablation.json"
+    path.write_text(json.dumps(summary))
+    text = report.ablation_section(path)
+    assert "one seed" in text and "Some arms end with the same weights" in text
