@@ -1,0 +1,87 @@
+"""What LR-ASPP's int8 HARD_SWISH nodes, which XNNPACK does not take, cost on LiteRT.
+
+    python bench/hard_swish.py [--size 512x256] [--threads 2,1] [--runs 40]
+
+LR-ASPP MobileNetV3-Small (navseg_keras.model.peers, random weights: latency does not depend on
+their values) exported three ways through ``navseg_keras.export.convert``: fp32, int8 as the export
+writes it (11 HARD_SWISH nodes left to LiteRT's reference kernels), and int8 with every hard-swish
+traced as ``x * clip(x / 6 + 0.5, 0, 1)``, which converts to MUL, ADD and MINIMUM that XNNPACK
+would take in float (the textbook ``x * relu6(x + 3) / 6`` is fused back into HARD_SWISH by the
+converter); and, as a bound on what those nodes cost, int8 with ReLU in their place (a different
+function, which a model would have to be trained with).
+Prints each file's delegation and its median latency, interleaved in one process, with the ratio
+to the int8 file the export writes.
+"""
+
+import argparse
+import contextlib
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from int8_kernels import time_all  # a sibling: Python puts the script's folder first on the path
+
+
+@contextlib.contextmanager
+def hard_swish_replaced(model, function):
+    """While active, the model's hard-swish Activation layers compute ``function`` instead."""
+    from navseg_keras.backend import keras
+
+    layers = [layer for layer in model.layers if isinstance(layer, keras.layers.Activation)
+              and layer.activation is keras.activations.hard_swish]
+    for layer in layers:
+        object.__setattr__(layer, "call", function)
+    try:
+        yield len(layers)
+    finally:
+        for layer in layers:
+            object.__delattr__(layer, "call")
+
+
+def build(folder, size):
+    from navseg_keras.backend import tf
+    from navseg_keras.export import convert
+    from navseg_keras.lite.synthetic import generate_scene
+    from navseg_keras.model.peers import build_lraspp_mobilenetv3_small
+
+    height, width = size
+    calib = np.stack([generate_scene(i, height, width)[0] for i in range(16)]).astype(np.float32) / 255.0
+    model = build_lraspp_mobilenetv3_small((height, width, 3))
+    files = {"fp32": convert(model, "fp32"), "int8, HARD_SWISH (as exported)": convert(model, "int8", calib)}
+    with hard_swish_replaced(model, lambda x: x * tf.clip_by_value(x * (1.0 / 6.0) + 0.5, 0.0, 1.0)) as count:
+        files[f"int8, {count} hard-swish as MUL/ADD/MINIMUM"] = convert(model, "int8", calib)
+    with hard_swish_replaced(model, tf.nn.relu):  # another function: an upper bound of what the nodes cost
+        files["int8, ReLU instead (not the same model)"] = convert(model, "int8", calib)
+    stems = {}
+    for index, (name, data) in enumerate(files.items()):
+        stems[name] = f"{index:02d}"
+        (Path(folder) / f"{stems[name]}.tflite").write_bytes(data)
+    return stems
+
+
+def main():
+    from navseg_keras.lite.cli import parse_size
+    from navseg_keras.lite.runtime import delegation_report
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--size", default="512x256")
+    parser.add_argument("--threads", default="2,1")
+    parser.add_argument("--runs", type=int, default=40)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as folder:
+        stems = build(folder, parse_size(args.size, "--size"))
+        for name, stem in stems.items():
+            report = delegation_report(Path(folder) / f"{stem}.tflite")
+            print(f"LR-ASPP {name}: XNNPACK takes {report['delegated']}/{report['nodes']} nodes in "
+                  f"{report['partitions']} partitions; left out: {', '.join(report['not_delegated_ops']) or 'none'}")
+        exported = "int8, HARD_SWISH (as exported)"
+        for threads in (int(t) for t in args.threads.split(",")):
+            median_us = time_all(folder, threads, args.runs)
+            medians = {name: median_us[stem] / 1000.0 for name, stem in stems.items()}
+            print(f"{threads} thread(s), median of {args.runs} interleaved runs:")
+            for name, ms in medians.items():
+                print(f"  LR-ASPP {name:<44} {ms:7.2f} ms  x{ms / medians[exported]:.3f} the exported int8")
+
+
+if __name__ == "__main__":
+    main()
