@@ -20,6 +20,7 @@ REPORT=${REPORT:-docs/results.md}  # another size: REPORT=docs/results_240x176.m
 IMG_PREFIX=${IMG_PREFIX:-camvid}
 CARDS=${CARDS:-1}  # 1: copy the models and their cards into saved_models/
 EXTENDED_FROM=${EXTENDED_FROM:-}  # the EPOCHS of an earlier call these runs were extended from (for the report)
+ABLATION=${ABLATION:-runs/prune_ablation/ablation.json}  # experiments/prune_ablation.py's output, for the report
 common=(--set "data.dataset=camvid:$CAMVID" --set "data.input_size=$SIZE" --set "train.epochs=$EPOCHS"
         --set train.seed=0)
 
@@ -51,6 +52,7 @@ command="CAMVID=$CAMVID SIZE=$SIZE EPOCHS=$EPOCHS PRUNE_AT=$PRUNE_AT bash experi
 if [ "$REPORT" != docs/results.md ]; then command="REPORT=$REPORT IMG_PREFIX=$IMG_PREFIX CARDS=$CARDS $command"; fi
 if [ -n "$EXTENDED_FROM" ]; then command="EXTENDED_FROM=$EXTENDED_FROM $command"; fi
 if [ "$OUT" != "runs/camvid_$SIZE" ]; then command="OUT=$OUT $command"; fi  # another run folder is part of it
+if [ "$ABLATION" != runs/prune_ablation/ablation.json ]; then command="ABLATION=$ABLATION $command"; fi
 $PY experiments/camvid_report.py --runs "$OUT" --command "$command" --out "$REPORT" --img-prefix "$IMG_PREFIX" \
-    --extended-from "${EXTENDED_FROM:-0}"
+    --extended-from "${EXTENDED_FROM:-0}" --ablation "$ABLATION"
 if [ "$CARDS" = 1 ]; then $PY experiments/model_cards.py --runs "$OUT" --command "$command"; fi
