@@ -187,3 +187,20 @@ def test_twinlitenet_plus_sizes_match_the_published_counts_and_save(tmp_path):
     nano.save(path)
     image = np.random.default_rng(0).uniform(size=(1, 64, 128, 3)).astype(np.float32)
     np.testing.assert_allclose(load_keras_model(path, compile=False)(image), nano(image), atol=1e-5)
+
+
+def test_every_registered_model_loads_in_a_fresh_process(tmp_path):
+    """load_keras_model registers every custom class itself: the export and evaluate commands run
+    in processes that never built the model (TwinLiteNet+'s MatMul was unknown there once)."""
+    import subprocess
+    import sys
+
+    from navseg_keras.model.builders import MODEL_BUILDERS
+
+    for name, builder in MODEL_BUILDERS.items():
+        builder((64, 128, 3)).save(tmp_path / f"{name}.keras")
+    script = ("import sys; from navseg_keras.model.io import load_keras_model\n"
+              "for path in sys.argv[1:]: load_keras_model(path)")
+    done = subprocess.run([sys.executable, "-c", script, *sorted(map(str, tmp_path.glob("*.keras")))],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]

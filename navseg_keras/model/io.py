@@ -14,6 +14,7 @@ def load_keras_model(path, compile=False):
     does. Inference, export and pruning load uncompiled.
     """
     import navseg_keras.model.layers  # noqa: F401  (registers the custom layers)
+    import navseg_keras.model.peers  # noqa: F401  (and the peers' own, TwinLiteNet+'s MatMul)
     from navseg_keras.backend import keras
 
     path = Path(path)
