@@ -77,7 +77,9 @@ def main():
             ax.annotate(e["run"], (e["ms"], e["ground_iou"]), fontsize=7, xytext=(3, 3), textcoords="offset points")
     line = sorted(front(entries), key=lambda e: e["ms"])
     ax.plot([e["ms"] for e in line], [e["ground_iou"] for e in line], "k--", lw=0.8, label="Pareto front")
-    ax.set(xlabel=f"ms per 512x256 frame ({args.backend}, {args.threads} threads)", ylabel="CamVid val ground IoU")
+    ax.set_xscale("log")  # int8 files on reference kernels run 5x slower than the rest
+    ax.set(xlabel=f"ms per 512x256 frame ({args.backend}, {args.threads} threads; log scale)",
+           ylabel="CamVid val ground IoU")
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "pareto.png", dpi=120)
