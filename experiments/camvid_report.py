@@ -168,7 +168,7 @@ def ablation_section(path):
     spread = "mean and sample standard deviation over the seeds" if len(seeds) > 1 else "one seed"
     lines = [f"Printed by `{report['command'].strip()}` ({report['size']}, {report['epochs']} epochs, pruned after "
              f"{report['prune_at']}, seeds {', '.join(map(str, seeds))}; per seed the pruning arms share the "
-             f"pre-pruning run; {spread}):", "",
+             f"pre-pruning run; {spread}; val scored at the input size, as training validates):", "",
              "| arm | parameters | val ground IoU right after pruning | final val ground IoU | per seed | vs L1 | "
              "final accuracy |", "|---|---|---|---|---|---|---|"]
     for name, arm in report["arms"].items():
@@ -179,6 +179,15 @@ def ablation_section(path):
                      f"{arm['ground_iou_mean']:.4f}{std} | {finals} | {(arm['ground_iou_mean'] - l1) * 100:+.2f} | "
                      f"{arm['accuracy_mean']:.4f} |")
     notes = []
+    if len(seeds) > 1:
+        l1_std = report["arms"]["L1 pruning + fine-tune"]["ground_iou_std"]
+        told = []
+        for name, arm in report["arms"].items():
+            if name != "L1 pruning + fine-tune":
+                gap, spread = (arm["ground_iou_mean"] - l1) * 100, max(l1_std, arm["ground_iou_std"]) * 100
+                told.append(f"{name} {gap:+.2f} ({'beyond' if abs(gap) > spread else 'within'} {spread:.2f})")
+        notes.append("Against L1, in points, beside the larger of the two arms' standard deviations: "
+                     + "; ".join(told) + ".")
     shared = report.get("l1_random_shared_channels")
     if shared:
         notes.append("The L1 and random plans keep " + ", ".join(

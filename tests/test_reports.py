@@ -43,6 +43,8 @@ def test_ablation_over_seeds_renders_mean_std_and_each_seed(tmp_path):
     assert "seeds 0, 1, 2" in text
     assert "| random pruning + fine-tune | 75,173 | 0.4400 | 0.9100 ± 0.0100 | 0.9100 / 0.9000 / 0.9200 | -2.00 |" in text
     assert "| width 64 from scratch | 75,173 | - | 0.9300 ± 0.0100 |" in text
+    assert "random pruning + fine-tune -2.00 (beyond 1.00)" in text
+    assert "width 64 from scratch +0.00 (within 1.00)" in text
     assert "keep 30 of 64, 31 of 64, 32 of 64 stage-3 stream channels" in text
     assert "Every arm ends with its own weights" in text
 
