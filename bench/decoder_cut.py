@@ -16,10 +16,11 @@ the same threads; the gap between a cut and the full model is what the dropped s
 
 import argparse
 import tempfile
-from pathlib import Path
 
 import numpy as np
-from int8_kernels import time_all  # a sibling: Python puts the script's folder first on the path
+
+# a sibling: Python puts the script's folder first on the path
+from int8_kernels import time_named, write_numbered
 
 
 def build(folder, size, decoders, encoders=("table1",)):
@@ -42,11 +43,7 @@ def build(folder, size, decoders, encoders=("table1",)):
             for quant in ("fp32", "int8"):
                 files[f"navseg64 {label}, logits at {cut}, {quant}"] = convert(
                     variant, quant, calib if quant == "int8" else None)
-    stems = {}
-    for index, (name, data) in enumerate(files.items()):
-        stems[name] = f"{index:02d}"
-        (Path(folder) / f"{stems[name]}.tflite").write_bytes(data)
-    return stems
+    return write_numbered(folder, files)
 
 
 def main():
@@ -62,8 +59,7 @@ def main():
     with tempfile.TemporaryDirectory() as folder:
         stems = build(folder, parse_size(args.size, "--size"), args.decoders.split(","), args.encoders.split(","))
         for threads in (int(t) for t in args.threads.split(",")):
-            median_us = time_all(folder, threads, args.runs)  # interleaved, as bench/int8_kernels.py times
-            medians = {name: median_us[stem] / 1000.0 for name, stem in stems.items()}
+            medians = time_named(folder, stems, threads, args.runs)  # interleaved, as bench/int8_kernels.py times
             print(f"{threads} thread(s), median of {args.runs} interleaved runs:")
             for name, ms in medians.items():
                 print(f"  {name:<44} {ms:7.2f} ms  x{ms / medians['enet fp32']:.3f} ENet fp32")

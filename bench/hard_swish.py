@@ -19,7 +19,9 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from int8_kernels import time_all  # a sibling: Python puts the script's folder first on the path
+
+# a sibling: Python puts the script's folder first on the path
+from int8_kernels import time_named, write_numbered
 
 
 @contextlib.contextmanager
@@ -52,11 +54,7 @@ def build(folder, size):
         files[f"int8, {count} hard-swish as MUL/ADD/MINIMUM"] = convert(model, "int8", calib)
     with hard_swish_replaced(model, tf.nn.relu):  # another function: an upper bound of what the nodes cost
         files["int8, ReLU instead (not the same model)"] = convert(model, "int8", calib)
-    stems = {}
-    for index, (name, data) in enumerate(files.items()):
-        stems[name] = f"{index:02d}"
-        (Path(folder) / f"{stems[name]}.tflite").write_bytes(data)
-    return stems
+    return write_numbered(folder, files)
 
 
 def main():
@@ -76,8 +74,7 @@ def main():
                   f"{report['partitions']} partitions; left out: {', '.join(report['not_delegated_ops']) or 'none'}")
         exported = "int8, HARD_SWISH (as exported)"
         for threads in (int(t) for t in args.threads.split(",")):
-            median_us = time_all(folder, threads, args.runs)
-            medians = {name: median_us[stem] / 1000.0 for name, stem in stems.items()}
+            medians = time_named(folder, stems, threads, args.runs)
             print(f"{threads} thread(s), median of {args.runs} interleaved runs:")
             for name, ms in medians.items():
                 print(f"  LR-ASPP {name:<44} {ms:7.2f} ms  x{ms / medians[exported]:.3f} the exported int8")

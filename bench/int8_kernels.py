@@ -43,6 +43,21 @@ def export_chains(folder):
                 (Path(folder) / f"{'x'.join(map(str, shape))}_{length}_{quant}.tflite").write_bytes(data)
 
 
+def write_numbered(folder, files):
+    """Writes ``{name: .tflite bytes}`` as 00.tflite, 01.tflite, ... in order; returns ``{name: stem}``."""
+    stems = {}
+    for index, (name, data) in enumerate(files.items()):
+        stems[name] = f"{index:02d}"
+        (Path(folder) / f"{stems[name]}.tflite").write_bytes(data)
+    return stems
+
+
+def time_named(folder, stems, threads, runs):
+    """:func:`time_all`'s medians in milliseconds, by the names :func:`write_numbered` was given."""
+    median_us = time_all(folder, threads, runs)
+    return {name: median_us[stem] / 1000.0 for name, stem in stems.items()}
+
+
 def time_all(folder, threads, runs):
     from navseg_keras.lite.quiet import stderr_silenced
     from navseg_keras.lite.runtime import litert_interpreter
