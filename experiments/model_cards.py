@@ -33,8 +33,8 @@ def card(name, title, run, command, size, augmented):
                      for label, s in (("fp32 `.keras`", keras_eval), ("int8 `.tflite`", int8_eval)))
     return f"""# {name}: {title}
 
-- Files: `{name}.keras` (Keras 3, load with `keras.saving.load_model(path, safe_mode=True)` after
-  `import navseg_keras`), `{name}_int8.tflite` (full-integer, int8 input and output; run with
+- Files: `{name}.keras` (Keras 3, load with `navseg_keras.load_keras_model(path)`, which registers
+  the custom layers and loads in safe mode), `{name}_int8.tflite` (full-integer, int8 input and output; run with
   `navseg_keras.lite.runtime.SegmentationRuntime`, no TensorFlow needed, which feeds it uint8 frames
   with no arithmetic per pixel).
 - Input: RGB, {size} (width x height), values in [0, 1] for `.keras`; any frame size through the

@@ -204,3 +204,24 @@ def test_every_registered_model_loads_in_a_fresh_process(tmp_path):
     done = subprocess.run([sys.executable, "-c", script, *sorted(map(str, tmp_path.glob("*.keras")))],
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-2000:]
+
+
+def test_model_cards_load_instruction_works_in_a_fresh_process():
+    """Each shipped card's "load with `...(path)`" is run as written, in a process that imported
+    nothing else: `keras.saving.load_model` after `import navseg_keras` failed there once (the
+    package's names load lazily, so the custom layers were never registered)."""
+    import re
+    import subprocess
+    import sys
+
+    for card in sorted((REPO / "saved_models").glob("*.md")):
+        if card.name == "README.md":
+            continue
+        call = re.search(r"load with `([\w.]+)\(path\)`", card.read_text())
+        assert call, f"{card.name} names no load call"
+        module, function = call.group(1).rsplit(".", 1)
+        script = f"import {module}, sys; print({module}.{function}(sys.argv[1]).count_params())"
+        done = subprocess.run([sys.executable, "-c", script, str(card.with_suffix(".keras"))],
+                              capture_output=True, text=True)
+        assert done.returncode == 0, f"{card.name}: {done.stderr[-1500:]}"
+        assert int(done.stdout.split()[-1]) > 0
