@@ -1,8 +1,11 @@
 """Copies the trained CamVid models into saved_models/ and writes their model cards.
 
     python experiments/model_cards.py --runs runs/camvid_240x176 --command "..." [--only navseg_skip_pruned]
+    python experiments/model_cards.py --runs runs/camvid_512x256 --only navseg_pruned \
+        --run navseg_pruned=runs/camvid_512x256/navseg_pruned_from_trained --command "..."
 
-Every figure in a card is read from the run's metrics.json and evaluation reports.
+Every figure in a card is read from the run's metrics.json and evaluation reports; a pruned
+model's title says how it was pruned and taught, from the run's config.yaml.
 """
 
 import argparse
@@ -14,11 +17,24 @@ from pathlib import Path
 import yaml
 
 REPO = Path(__file__).resolve().parents[1]
-MODELS = (("navseg_pruned", "navseg_pruned", "navseg-128 pruned to 64 channels in stage 3 by L1, fine-tuned with ENet as distillation teacher"),
-          ("navseg128", "navseg128", "navseg-128, the paper's Table 1 network"),
-          ("enet", "enet", "ENet (Paszke et al. 2016), the paper's baseline"),
-          ("navseg_skip_pruned", "navseg_skip_pruned", "navseg-128 with the skip decoder (not the paper's), pruned to "
-           "64 channels in stage 3 by L1, fine-tuned with ENet as distillation teacher"))
+# (card and file name, title); None: a pruned model, titled from its run's config (pruned_title).
+MODELS = (("navseg_pruned", None),
+          ("navseg128", "navseg-128, the paper's Table 1 network"),
+          ("enet", "ENet (Paszke et al. 2016), the paper's baseline"),
+          ("navseg_skip_pruned", None))
+
+
+def pruned_title(config):
+    """What a pruned run did, in the words of its ``config.yaml``."""
+    decoder = " with the skip decoder (not the paper's)," if config["model"].get("decoder") == "skip" else ""
+    prune, teacher = config["prune"], config["distill"]["teacher"]
+    start = (f"navseg-128{decoder} trained, then" if prune["epoch"] == 0 and config["train"]["init_from"]
+             else f"navseg-128{decoder} trained for {prune['epoch']} epochs, then")
+    taught = ("the model before pruning" if teacher == "before_prune"
+              else "ENet" if teacher and "enet" in Path(teacher).parent.name + Path(teacher).name
+              else teacher)
+    fine_tune = f"fine-tuned with {taught} as distillation teacher" if teacher else "fine-tuned on the labels"
+    return f"{start} pruned to 64 channels in stage 3 by L1, {fine_tune}"
 
 
 def card(name, title, run, command, size, augmented):
@@ -67,27 +83,33 @@ def main():
     parser.add_argument("--runs", required=True)
     parser.add_argument("--command", required=True)
     parser.add_argument("--out", default=str(REPO / "saved_models"))
-    parser.add_argument("--only", nargs="+", choices=[key for key, _, _ in MODELS],
+    parser.add_argument("--only", nargs="+", choices=[name for name, _ in MODELS],
                         help="write these runs' cards only (the index lists every card in --out)")
+    parser.add_argument("--run", action="append", default=[], metavar="NAME=RUN_DIR",
+                        help="the run folder of one card (default: RUNS/NAME)")
     args = parser.parse_args()
     runs, out = Path(args.runs), Path(args.out)
+    run_of = dict(item.split("=", 1) for item in args.run)
+    if unknown := set(run_of) - {name for name, _ in MODELS}:
+        parser.error(f"--run names {sorted(unknown)}; the cards are {[name for name, _ in MODELS]}")
     out.mkdir(parents=True, exist_ok=True)
     index = ["# Trained models", "", "| model | files | card |", "|---|---|---|"]
-    for key, name, title in MODELS:
-        run = runs / key
-        row = f"| {title} | `{name}.keras`, `{name}_int8.tflite` | [{name}.md]({name}.md) |"
-        if args.only and key not in args.only:
-            if (out / f"{name}.md").exists():
-                index.append(row)
+    for name, title in MODELS:
+        run = Path(run_of.get(name, runs / name))
+        if args.only and name not in args.only:
+            if (out / f"{name}.md").exists():  # keep its row, with the title its card has
+                title = (out / f"{name}.md").read_text().splitlines()[0].split(": ", 1)[1]
+                index.append(f"| {title} | `{name}.keras`, `{name}_int8.tflite` | [{name}.md]({name}.md) |")
             continue
         config = (run / "config.yaml").read_text()
         size = next(line.split("input_size:")[1].strip() for line in config.splitlines() if "input_size:" in line)
+        title = title or pruned_title(yaml.safe_load(config))
         # Without the optimizer state (two Adam moments per weight): a third of the file.
         _save_unless_unchanged(load_keras_model(run / "best.keras", compile=False), out / f"{name}.keras")
         shutil.copy(run / "tflite" / "best_int8.tflite", out / f"{name}_int8.tflite")
         augmented = yaml.safe_load(config)["data"].get("augment", {}).get("enabled", False)
         (out / f"{name}.md").write_text(card(name, title, run, args.command, size, augmented))
-        index.append(row)
+        index.append(f"| {title} | `{name}.keras`, `{name}_int8.tflite` | [{name}.md]({name}.md) |")
     (out / "README.md").write_text("\n".join(index) + "\n")
     total = sum(p.stat().st_size for p in out.iterdir()) / 2**20
     print(f"wrote {out}: {total:.2f} MB")

@@ -226,3 +226,24 @@ def test_eval_pipeline_resizes_image_and_mask(tmp_path):
 def test_label_map_lut():
     lut = L.CAMVID.lut()
     assert lut[3] == 1 and lut[4] == 1 and lut[11] == 255 and lut[0] == 0 and lut[12] == L.UNKNOWN
+
+
+def test_clean_copy_is_the_frame_before_the_photometric_steps(tmp_path):
+    """train_dataset(keep_clean=True), the teacher's view for distill.teacher_sees=clean: the
+    student's images and labels are those of the plain stream, and the clean copy shares their
+    geometry but none of the photometric draws."""
+    from dataclasses import replace
+
+    split = _split(tmp_path, count=4)
+    config = AugmentConfig(brightness=0.5, dark_probability=1.0, noise_probability=1.0)
+    plain, _ = train_dataset(split, (64, 128), 2, seed=3, epochs=1, augment_config=config)
+    with_clean, _ = train_dataset(split, (64, 128), 2, seed=3, epochs=1, augment_config=config, keep_clean=True)
+    geometry_only = replace(config, brightness=0, contrast=0, saturation=0, colour_temperature=0,
+                            dark_probability=0, noise_probability=0, blur_probability=0, jpeg_probability=0)
+    reference, _ = train_dataset(split, (64, 128), 2, seed=3, epochs=1, augment_config=geometry_only)
+    for (x, y), (xc, yc, clean), (xg, _) in zip(plain.as_numpy_iterator(), with_clean.as_numpy_iterator(),
+                                                reference.as_numpy_iterator(), strict=True):
+        np.testing.assert_array_equal(x, xc)
+        np.testing.assert_array_equal(y, yc)
+        np.testing.assert_allclose(clean, xg, atol=1e-6)
+        assert np.abs(clean - x).mean() > 0.05  # darkened and noisy in every frame

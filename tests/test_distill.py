@@ -89,3 +89,23 @@ def test_run_folder_saved_before_the_distill_section_still_resumes(tmp_path):
     check_run_dir(tmp_path, config)  # no "holds a run with another config"
     with pytest.raises(UserError, match="another config"):
         check_run_dir(tmp_path, load_config(None, [f"train.run_dir={tmp_path}", "distill.teacher=t.keras"]))
+
+
+def test_teacher_sees_the_clean_frame_when_the_batch_carries_one():
+    import tensorflow as tf
+
+    from navseg_keras.training.distill import with_teacher_logits
+
+    teacher = build_navseg((16, 32, 3), width=64)
+    images = rng.uniform(size=(2, 16, 32, 3)).astype(np.float32)
+    clean = rng.uniform(size=(2, 16, 32, 3)).astype(np.float32)
+    labels = rng.integers(0, 2, (2, 16, 32)).astype(np.uint8)
+    with_clean = tf.data.Dataset.from_tensors((images, labels, clean))
+    x, targets = next(iter(with_teacher_logits(with_clean, teacher)))
+    np.testing.assert_array_equal(x, images)
+    np.testing.assert_array_equal(targets[..., 0], labels)
+    np.testing.assert_allclose(targets[..., 1:], teacher(clean, training=False), atol=1e-5)
+    _, own_view = next(iter(with_teacher_logits(tf.data.Dataset.from_tensors((images, labels)), teacher)))
+    np.testing.assert_allclose(own_view[..., 1:], teacher(images, training=False), atol=1e-5)
+    with pytest.raises(ConfigError, match="distill.teacher_sees must be augmented or clean, got 'both'"):
+        load_config(None, ["distill.teacher=t.keras", "distill.teacher_sees=both"])

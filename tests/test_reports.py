@@ -59,3 +59,21 @@ def test_ablation_report_says_when_two_arms_end_with_the_same_weights(tmp_path):
     path.write_text(json.dumps(summary))
     text = report.ablation_section(path)
     assert "one seed" in text and "Some arms end with the same weights" in text
+
+
+def test_model_card_titles_say_how_each_pruned_model_was_made():
+    cards = load_script("model_cards")
+
+    def config(epoch, init_from, teacher, decoder="enet"):
+        return {"model": {"decoder": decoder}, "prune": {"epoch": epoch}, "train": {"init_from": init_from},
+                "distill": {"teacher": teacher}}
+
+    assert cards.pruned_title(config(10, None, "runs/camvid_512x256/enet/best.keras")) == (
+        "navseg-128 trained for 10 epochs, then pruned to 64 channels in stage 3 by L1, fine-tuned with ENet "
+        "as distillation teacher")
+    assert cards.pruned_title(config(0, "saved_models/navseg128.keras", "before_prune")) == (
+        "navseg-128 trained, then pruned to 64 channels in stage 3 by L1, fine-tuned with the model before "
+        "pruning as distillation teacher")
+    skip = cards.pruned_title(config(10, None, None, decoder="skip"))
+    assert skip.startswith("navseg-128 with the skip decoder (not the paper's), trained for 10 epochs")
+    assert skip.endswith("fine-tuned on the labels")

@@ -123,10 +123,20 @@ def _gaussian_blur(image, sigma, radius=3):
     return tf.nn.depthwise_conv2d(out, vertical, (1, 1, 1, 1), "SAME")[0]
 
 
-def augment(image, labels, seed, config):
-    """Augments one ``(image float32 [0, 1] HxWx3, labels uint8 HxW)`` pair; ``seed`` is a stateless [2] seed."""
-    height, width = image.shape[0], image.shape[1]
+def augment(image, labels, seed, config, keep_clean=False):
+    """Augments one ``(image float32 [0, 1] HxWx3, labels uint8 HxW)`` pair; ``seed`` is a stateless [2] seed.
+
+    With ``keep_clean`` it returns ``(image, labels, clean)``: ``clean`` is the frame after the
+    geometric steps only, the view a distillation teacher sees (``distill.teacher_sees: clean``).
+    """
     seeds = tf.random.experimental.stateless_split(seed, 24)
+    image, labels = _geometric(image, labels, seeds, config)
+    augmented = _photometric(image, seeds, config)
+    return (augmented, labels, image) if keep_clean else (augmented, labels)
+
+
+def _geometric(image, labels, seeds, config):
+    height, width = image.shape[0], image.shape[1]
     if config.scale_max > config.scale_min or config.scale_min != 1.0:
         # Zoom in by ``scale``: crop a window 1 / scale of the frame, then resize it to the frame
         # (cheaper than resizing the whole frame up and cropping, and the same view).
@@ -150,6 +160,11 @@ def augment(image, labels, seed, config):
         image, labels = tf.cond(_happens(seeds[5], config.warp_probability),
                                 lambda: _warp(image, labels, _warp_matrix(height, width, angle, shift)),
                                 lambda: (image, labels))
+    return image, labels
+
+
+def _photometric(image, seeds, config):
+    height, width = image.shape[0], image.shape[1]
     if config.brightness:
         image = tf.image.stateless_random_brightness(image, config.brightness, seeds[6])
     if config.contrast:
@@ -180,4 +195,4 @@ def augment(image, labels, seed, config):
                         lambda: tf.image.stateless_random_jpeg_quality(image, config.jpeg_quality_min, 95, seeds[19]),
                         lambda: image)
         image.set_shape((height, width, 3))
-    return image, labels
+    return image

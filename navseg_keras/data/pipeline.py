@@ -63,12 +63,14 @@ def epoch_order(count, seed, first_epoch, epochs, length=None):
     return np.concatenate(epochs_order).astype(np.int64)
 
 
-def train_dataset(split, size, batch_size, seed, epochs, first_epoch=0, augment_config=None, steps_per_epoch=0):
+def train_dataset(split, size, batch_size, seed, epochs, first_epoch=0, augment_config=None, steps_per_epoch=0,
+                  keep_clean=False):
     """The training stream for epochs ``first_epoch .. epochs - 1`` (use with steps_per_epoch).
 
     Each epoch holds ``len(pairs) // batch_size`` full batches (the remainder is dropped, so
     every step has the same batch size and the stream is the same whatever the resume point),
-    or ``steps_per_epoch`` batches when that is set.
+    or ``steps_per_epoch`` batches when that is set. With ``keep_clean`` each batch is
+    ``(images, labels, clean images)``, the last without the photometric augmentation.
     """
     augment_config = AugmentConfig() if augment_config is None else augment_config
     count = len(split.pairs)
@@ -84,10 +86,10 @@ def train_dataset(split, size, batch_size, seed, epochs, first_epoch=0, augment_
 
     def element(index, position):
         image, labels = load(tf.gather(image_paths, index), tf.gather(mask_paths, index))
-        if augment_config.enabled:
-            element_seed = tf.stack([tf.constant(seed, tf.int64), position])
-            image, labels = augment(image, labels, element_seed, augment_config)
-        return image, labels
+        if not augment_config.enabled:
+            return (image, labels, image) if keep_clean else (image, labels)
+        element_seed = tf.stack([tf.constant(seed, tf.int64), position])
+        return augment(image, labels, element_seed, augment_config, keep_clean)
 
     ds = tf.data.Dataset.from_tensor_slices((order, positions))
     ds = ds.map(element, num_parallel_calls=AUTOTUNE, deterministic=True)

@@ -60,6 +60,7 @@ class DistillConfig:
     teacher: str | None = None  # a .keras teacher, or before_prune (the run's own model, fine-tuning only)
     alpha: float = 0.5  # weight of the teacher's soft targets against the labels
     temperature: float = 2.0
+    teacher_sees: str = "augmented"  # augmented (the student's frame) | clean (before the photometric augmentation)
 
 
 @dataclass
@@ -244,6 +245,8 @@ def validate(config):
     if d.teacher == "before_prune" and not config.prune.enabled:
         raise ConfigError("distill.teacher=before_prune needs prune.enabled=true (it distills the model "
                           "before pruning into the pruned one); give a .keras teacher instead")
+    if d.teacher_sees not in ("augmented", "clean"):
+        raise ConfigError(f"distill.teacher_sees must be augmented or clean, got {d.teacher_sees!r}")
     if d.teacher and not (0 <= d.alpha <= 1 and d.temperature > 0):
         raise ConfigError(f"distill.alpha must be in [0, 1] and distill.temperature > 0, got "
                           f"{d.alpha} and {d.temperature}")

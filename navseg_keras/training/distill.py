@@ -89,10 +89,16 @@ def load_teacher(config, run_dir, phase, student):
 
 
 def with_teacher_logits(dataset, teacher):
-    """Packs each batch's targets as ``[labels, teacher logits]`` (float32, last axis)."""
+    """Packs each batch's targets as ``[labels, teacher logits]`` (float32, last axis).
 
-    def pack(images, labels):
-        logits = ops.cast(teacher(images, training=False), "float32")
+    A batch of ``(images, labels, clean images)`` (``train_dataset(keep_clean=True)``) gives the
+    teacher the clean frames: the student then learns, on a dark or noisy frame, what the teacher
+    sees in good light rather than the teacher's own mistakes on that frame.
+    """
+
+    def pack(images, labels, teacher_view=None):
+        view = images if teacher_view is None else teacher_view
+        logits = ops.cast(teacher(view, training=False), "float32")
         return images, ops.concatenate([ops.cast(labels, "float32")[..., None], logits], axis=-1)
 
     return dataset.map(pack, num_parallel_calls=1).prefetch(tf.data.AUTOTUNE)

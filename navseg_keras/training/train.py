@@ -35,9 +35,10 @@ def fit_phase(model, config, data, run_dir, first_epoch, last_epoch, phase, best
 
     t = config.train
     augment = config.data.augment
-    train_ds, steps = train_dataset(data.train, data.size, t.batch_size, t.seed, last_epoch, first_epoch,
-                                    augment, t.steps_per_epoch)
     teacher = load_teacher(config, run_dir, phase, model)
+    train_ds, steps = train_dataset(data.train, data.size, t.batch_size, t.seed, last_epoch, first_epoch,
+                                    augment, t.steps_per_epoch,
+                                    keep_clean=teacher is not None and config.distill.teacher_sees == "clean")
     if teacher is not None:
         train_ds = with_teacher_logits(train_ds, teacher)
     val_ds = eval_dataset(data.val, data.size, t.batch_size)
