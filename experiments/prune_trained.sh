@@ -6,7 +6,8 @@
 #   CAMVID=../shared/datasets/camvid FROM=saved_models/navseg128.keras EPOCHS=20 bash experiments/prune_trained.sh
 # TEACHER=before_prune (default: the model as it was before pruning) or a .keras file;
 # TEACHER_SEES=clean (default: the frame before the photometric augmentation) or augmented (the
-# student's frame). Interrupted? Run it again: training resumes from its last finished epoch.
+# student's frame). Further arguments go to the training command (e.g. --set data.augment.dark_probability=0.4,
+# with RUN=another folder). Interrupted? Run it again: training resumes from its last finished epoch.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 CAMVID=${CAMVID:-../shared/datasets/camvid}
@@ -20,5 +21,5 @@ RUN=${RUN:-runs/camvid_$SIZE/navseg_pruned_from_trained_$TEACHER_SEES}
 $PY -m navseg_keras.train --config camvid_navseg_prune --set "data.dataset=camvid:$CAMVID" \
     --set "data.input_size=$SIZE" --set "train.epochs=$EPOCHS" --set train.seed=0 --set prune.epoch=0 \
     --set "train.init_from=$FROM" --set "distill.teacher=$TEACHER" \
-    --set "distill.teacher_sees=$TEACHER_SEES" --set "train.run_dir=$RUN"
+    --set "distill.teacher_sees=$TEACHER_SEES" --set "train.run_dir=$RUN" "$@"
 PY=$PY bash experiments/export_and_score.sh "$RUN" "$CAMVID"
