@@ -72,6 +72,11 @@ def summarize(results, baseline=None, groups=(("1-3", (1, 2, 3)), ("1-5", (1, 2,
                       for s, cell in by_severity.items() if int(s) in severities]
             if chosen and len(chosen) == len(per) * len(severities):
                 summary[f"corrupted_miou_severity_{label}"] = round(float(np.mean(chosen)), 6)
+        # Per severity, the mean over the corruptions: where a model passes or falls behind another.
+        levels = sorted({int(s) for by_severity in per.values() for s in by_severity})
+        summary["severity_miou"] = {level: round(float(np.mean(
+            [cell["ground_iou"] for by_severity in per.values() for s, cell in by_severity.items()
+             if int(s) == level])), 6) for level in levels}
         for label, keep in (("seen", lambda c: c not in UNSEEN), ("unseen", lambda c: c in UNSEEN)):
             chosen = [cell["ground_iou"] for c, by_severity in per.items() if keep(c) for cell in by_severity.values()]
             if chosen:
@@ -105,6 +110,13 @@ def format_markdown(results, severities, header=""):
         lines.append(f"| {name} | {cell(result['clean']['ground_iou'])} | {cell(s['corrupted_miou'])} | "
                      f"{cell(s.get('corrupted_miou_severity_1-3'))} | {cell(s['relative_robustness'], 3)} | "
                      f"{cell(s.get('seen_miou'))} | {cell(s.get('unseen_miou'))} | {cell(s.get('mce'), 3)} |")
+    lines += ["", "Mean ground IoU over the corruptions, per severity (the best model in bold):", "",
+              "| model | " + " | ".join(f"sev {s}" for s in severities) + " |", "|---|" + "---|" * len(severities)]
+    best = {s: max(result["summary"]["severity_miou"][s] for result in results.values()) for s in severities}
+    for name, result in results.items():
+        by_level = result["summary"]["severity_miou"]
+        lines.append(f"| {name} | " + " | ".join(f"**{by_level[s]:.4f}**" if by_level[s] == best[s]
+                                                 else f"{by_level[s]:.4f}" for s in severities) + " |")
     lines += ["", "Mean ground IoU over the severities, per corruption (the best model in bold):", "",
               "| corruption | " + " | ".join(results) + " |", "|---|" + "---|" * len(results)]
     for corruption in next(iter(results.values()))["corruptions"]:

@@ -77,6 +77,9 @@ def test_benchmark_scores_and_the_baseline_has_mce_one(tmp_path):
     values = [c["ground_iou"] for by in a["corruptions"].values() for c in by.values()]
     assert a["summary"]["corrupted_miou"] == pytest.approx(np.mean(values), abs=1e-6)
     assert a["summary"]["relative_robustness"] == pytest.approx(np.mean(values) / a["clean"]["ground_iou"], abs=1e-5)
+    for level in (1, 5):  # the mean over the corruptions at each severity (the "at least ENet's" target)
+        at_level = [by[level]["ground_iou"] for by in a["corruptions"].values()]
+        assert a["summary"]["severity_miou"][level] == pytest.approx(np.mean(at_level), abs=1e-6)
 
 
 def _command(*args):
@@ -92,7 +95,8 @@ def test_robustness_command_writes_its_reports_and_names_bad_input(tmp_path):
     assert result.returncode == 0, result.stderr
     report = json.loads((tmp_path / "out" / "robustness.json").read_text())
     assert report["images"] == 2 and set(report["results"]["navseg_pruned_int8"]["corruptions"]) == {"night", "glare"}
-    assert "| night |" in (tmp_path / "out" / "robustness.md").read_text()
+    markdown = (tmp_path / "out" / "robustness.md").read_text()
+    assert "| night |" in markdown and "| model | sev 1 | sev 3 |" in markdown
     for args, fragment in ((("--corruptions", "smog"), "unknown corruption 'smog'"),
                            (("--severities", "6"), "--severities 6: each severity must be one of 1, 2, 3, 4, 5"),
                            (("--severities", "0"), "--severities 0"),
