@@ -5,9 +5,10 @@
 # 10 of 30 epochs and learns from ENet instead.
 #   CAMVID=../shared/datasets/camvid FROM=saved_models/navseg128.keras EPOCHS=20 bash experiments/prune_trained.sh
 # TEACHER=before_prune (default: the model as it was before pruning) or a .keras file;
-# TEACHER_SEES=clean (default: the frame before the photometric augmentation) or augmented (the
-# student's frame). Further arguments go to the training command (e.g. --set data.augment.dark_probability=0.4,
-# with RUN=another folder). Interrupted? Run it again: training resumes from its last finished epoch.
+# TEACHER_SEES=augmented (default: the student's frame, the shipped recipe) or clean (the frame
+# before the photometric augmentation). Further arguments go to the training command (e.g.
+# --set data.augment.dark_probability=0.4, with RUN=another folder). Interrupted? Run it again:
+# training resumes from its last finished epoch.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 CAMVID=${CAMVID:-../shared/datasets/camvid}
@@ -15,7 +16,7 @@ FROM=${FROM:-saved_models/navseg128.keras}
 SIZE=${SIZE:-512x256}
 EPOCHS=${EPOCHS:-20}
 TEACHER=${TEACHER:-before_prune}
-TEACHER_SEES=${TEACHER_SEES:-clean}
+TEACHER_SEES=${TEACHER_SEES:-augmented}
 PY=${PY:-.venv/bin/python}
 RUN=${RUN:-runs/camvid_$SIZE/navseg_pruned_from_trained_$TEACHER_SEES}
 $PY -m navseg_keras.train --config camvid_navseg_prune --set "data.dataset=camvid:$CAMVID" \
