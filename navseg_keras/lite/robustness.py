@@ -9,6 +9,8 @@ baseline's (CE per corruption, mCE their mean, as Hendrycks and Dietterich defin
 1 - IoU for the error).
 """
 
+import textwrap
+
 import numpy as np
 
 from navseg_keras.lite.corruptions import UNSEEN, apply_corruption
@@ -156,7 +158,9 @@ def plot_heatmap(results, severities, path):
         image = ax.imshow(grid, vmin=0.0, vmax=1.0, cmap="viridis", aspect="auto")
         ax.set_xticks(range(len(severities)), [str(s) for s in severities])
         ax.set_yticks(range(len(corruptions)), corruptions if ax is axes[0][0] else [""] * len(corruptions), fontsize=7)
-        ax.set(title=name, xlabel="severity")
+        # Long file names break at their underscores, so that neighbouring panels' titles do not overlap.
+        ax.set_title("\n".join(textwrap.wrap(name.replace("_", " "), 16)).replace(" ", "_"), fontsize=9)
+        ax.set(xlabel="severity")
         for (row, col), value in np.ndenumerate(grid):
             ax.text(col, row, f"{value:.2f}", ha="center", va="center", fontsize=6,
                     color="white" if value < 0.6 else "black")
