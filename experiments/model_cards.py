@@ -24,11 +24,17 @@ MODELS = (("navseg_pruned", None),
           ("navseg_skip_pruned", None))
 
 
+def pruned_from(config):
+    """The trained model a run pruned before its first epoch (``train.init_from``), or None."""
+    prune = config.get("prune", {})
+    return config["train"]["init_from"] if prune.get("enabled") and prune["epoch"] == 0 else None
+
+
 def pruned_title(config):
     """What a pruned run did, in the words of its ``config.yaml``."""
     decoder = " with the skip decoder (not the paper's)," if config["model"].get("decoder") == "skip" else ""
     prune, teacher = config["prune"], config["distill"]["teacher"]
-    start = (f"navseg-128{decoder} trained, then" if prune["epoch"] == 0 and config["train"]["init_from"]
+    start = (f"navseg-128{decoder} trained, then" if pruned_from(config)
              else f"navseg-128{decoder} trained for {prune['epoch']} epochs, then")
     taught = ("the model before pruning" if teacher == "before_prune"
               else "ENet" if teacher and "enet" in Path(teacher).parent.name + Path(teacher).name
@@ -37,14 +43,14 @@ def pruned_title(config):
     return f"{start} pruned to 64 channels in stage 3 by L1, {fine_tune}"
 
 
-def card(name, title, run, command, size, augmented):
+def card(name, title, run, command, config):
+    size = config["data"]["input_size"]
     augment = (", with the robustness augmentation (dusk and night, noise, blur, JPEG, camera roll and pitch; "
-               "docs/robustness.md)" if augmented else "")
+               "docs/robustness.md)" if config["data"].get("augment", {}).get("enabled", False) else "")
     metrics = json.loads((run / "metrics.json").read_text())
-    config = yaml.safe_load((run / "config.yaml").read_text())
-    source = config["train"]["init_from"] if config.get("prune", {}).get("enabled") else None
-    epochs = (f"{metrics['epochs']} epochs of fine-tuning after pruning `{source}`" if source and
-              config["prune"]["epoch"] == 0 else f"{metrics['epochs']} epochs")
+    source = pruned_from(config)
+    epochs = (f"{metrics['epochs']} epochs of fine-tuning after pruning `{source}`" if source
+              else f"{metrics['epochs']} epochs")
     keras_eval = json.loads((run / "eval_best_keras" / "report.json").read_text())["scores"]
     int8_eval = json.loads((run / "eval_best_int8_tflite" / "report.json").read_text())["scores"]
     c = metrics["complexity"]
@@ -105,14 +111,12 @@ def main():
                 title = (out / f"{name}.md").read_text().splitlines()[0].split(": ", 1)[1]
                 index.append(f"| {title} | `{name}.keras`, `{name}_int8.tflite` | [{name}.md]({name}.md) |")
             continue
-        config = (run / "config.yaml").read_text()
-        size = next(line.split("input_size:")[1].strip() for line in config.splitlines() if "input_size:" in line)
-        title = title or pruned_title(yaml.safe_load(config))
+        config = yaml.safe_load((run / "config.yaml").read_text())
+        title = title or pruned_title(config)
         # Without the optimizer state (two Adam moments per weight): a third of the file.
         _save_unless_unchanged(load_keras_model(run / "best.keras", compile=False), out / f"{name}.keras")
         shutil.copy(run / "tflite" / "best_int8.tflite", out / f"{name}_int8.tflite")
-        augmented = yaml.safe_load(config)["data"].get("augment", {}).get("enabled", False)
-        (out / f"{name}.md").write_text(card(name, title, run, args.command, size, augmented))
+        (out / f"{name}.md").write_text(card(name, title, run, args.command, config))
         index.append(f"| {title} | `{name}.keras`, `{name}_int8.tflite` | [{name}.md]({name}.md) |")
     (out / "README.md").write_text("\n".join(index) + "\n")
     total = sum(p.stat().st_size for p in out.iterdir()) / 2**20

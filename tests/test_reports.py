@@ -65,7 +65,8 @@ def test_model_card_titles_say_how_each_pruned_model_was_made():
     cards = load_script("model_cards")
 
     def config(epoch, init_from, teacher, decoder="enet"):
-        return {"model": {"decoder": decoder}, "prune": {"epoch": epoch}, "train": {"init_from": init_from},
+        return {"model": {"decoder": decoder}, "prune": {"enabled": True, "epoch": epoch},
+                "train": {"init_from": init_from},
                 "distill": {"teacher": teacher}}
 
     assert cards.pruned_title(config(10, None, "runs/camvid_512x256/enet/best.keras")) == (

@@ -60,6 +60,12 @@ def run_benchmark(predictors, split, corruptions, severities, seed=0, progress=N
     return results
 
 
+def _scores_at(per, severities):
+    """Every corruption's ground IoU at these severities (keys int, or str as read back from JSON)."""
+    return [cell["ground_iou"] for by_severity in per.values() for s, cell in by_severity.items()
+            if int(s) in severities]
+
+
 def summarize(results, baseline=None, groups=(("1-3", (1, 2, 3)), ("1-5", (1, 2, 3, 4, 5)))):
     """Adds to each model's results: the corrupted mIoU over all and per severity range, relative
     robustness, seen / unseen means, and CE / mCE against ``baseline`` (a model name) if given."""
@@ -70,15 +76,12 @@ def summarize(results, baseline=None, groups=(("1-3", (1, 2, 3)), ("1-5", (1, 2,
         summary = {"corrupted_miou": round(float(np.mean(values)), 6),
                    "relative_robustness": round(float(np.mean(values)) / clean, 6) if clean else None}
         for label, severities in groups:
-            chosen = [cell["ground_iou"] for by_severity in per.values()
-                      for s, cell in by_severity.items() if int(s) in severities]
+            chosen = _scores_at(per, severities)
             if chosen and len(chosen) == len(per) * len(severities):
                 summary[f"corrupted_miou_severity_{label}"] = round(float(np.mean(chosen)), 6)
         # Per severity, the mean over the corruptions: where a model passes or falls behind another.
         levels = sorted({int(s) for by_severity in per.values() for s in by_severity})
-        summary["severity_miou"] = {level: round(float(np.mean(
-            [cell["ground_iou"] for by_severity in per.values() for s, cell in by_severity.items()
-             if int(s) == level])), 6) for level in levels}
+        summary["severity_miou"] = {level: round(float(np.mean(_scores_at(per, (level,)))), 6) for level in levels}
         for label, keep in (("seen", lambda c: c not in UNSEEN), ("unseen", lambda c: c in UNSEEN)):
             chosen = [cell["ground_iou"] for c, by_severity in per.items() if keep(c) for cell in by_severity.values()]
             if chosen:
