@@ -65,7 +65,7 @@ def test_train_limit_takes_a_seeded_nested_subset(tmp_path):
         config = load_config(None, [f"data.dataset=synthetic:{tmp_path}", "data.synthetic_train=30",
                                     "data.synthetic_val=4", "data.input_size=64x32", f"data.train_limit={limit}",
                                     f"train.seed={seed}"])
-        return prepare_data(config).train.pairs
+        return prepare_data(config).train[0].pairs
 
     everything, ten, twenty = train_pairs(0), train_pairs(10), train_pairs(20)
     assert len(everything) == 30 and len(ten) == 10 and len(twenty) == 20

@@ -1,10 +1,13 @@
 """Training augmentation for the conditions a site robot meets, on tf.image, stateless and seeded.
 
-Geometric (applied to image and labels alike): random scale and crop, horizontal flip, a small
-camera roll and a pitch / height change (one projective warp; pixels brought in from outside
-the frame are void in the labels). Photometric (image only): brightness, contrast, saturation,
-colour temperature, a low-light draw (gain and gamma down to night), sensor noise, blur and JPEG
-compression. Fog, snow, frost, elastic, pixelate, spatter and zoom / glass blur are left out on
+Geometric (applied to image and labels alike): random scale and crop (with an aspect-ratio
+jitter, since cameras stretch frames differently), horizontal flip, a small camera roll and a
+pitch / height change (one projective warp), and a lens's barrel or pincushion distortion
+(pixels brought in from outside the frame are void in the labels). Photometric (image only):
+brightness, contrast, saturation, white balance (colour temperature and a green-magenta tint),
+exposure gamma, a low-light draw (gain and gamma down to night), vignetting, sensor noise, blur
+and JPEG compression. The camera keys added for the general model (``aspect_jitter``, ``tint``,
+``gamma``, ``vignette_*``, ``distortion_*``) default to off, so the CamVid recipes are unchanged. Fog, snow, frost, elastic, pixelate, spatter and zoom / glass blur are left out on
 purpose: the robustness benchmark reports them as unseen (``navseg_keras.lite.corruptions.UNSEEN``).
 
 Every draw comes from the element's stateless seed, so an epoch's batches are a function of
@@ -42,13 +45,22 @@ class AugmentConfig:
     warp_probability: float = 0.5
     roll_degrees: float = 5.0  # camera roll either way
     pitch: float = 0.08  # horizon moved up or down by up to this fraction of the height
+    aspect_jitter: float = 0.0  # the crop window's aspect ratio changed by up to this factor either way
+    tint: float = 0.0  # green gain moved by up to this much (white balance off the green-magenta axis)
+    gamma: float = 0.0  # exposure gamma drawn in [1 / (1 + gamma), 1 + gamma] (over- and under-exposure)
+    vignette_probability: float = 0.0
+    vignette_strength: float = 0.5  # the largest darkening at the corners
+    distortion_probability: float = 0.0
+    distortion: float = 0.15  # the largest radial coefficient k, barrel (k < 0) or pincushion (k > 0)
 
     def check(self):
         """Raises ValueError naming the first key out of its range."""
         ranges = {"dark_probability": (0, 1), "noise_probability": (0, 1), "blur_probability": (0, 1),
                   "jpeg_probability": (0, 1), "warp_probability": (0, 1), "dark_gain_min": (0.01, 1),
                   "colour_temperature": (0, 0.5), "noise_std": (0, 0.5), "pitch": (0, 0.4), "roll_degrees": (0, 45),
-                  "blur_sigma": (0, 5), "brightness": (0, 1), "contrast": (0, 1), "saturation": (0, 1)}
+                  "blur_sigma": (0, 5), "brightness": (0, 1), "contrast": (0, 1), "saturation": (0, 1),
+                  "aspect_jitter": (0, 0.5), "tint": (0, 0.5), "gamma": (0, 2), "vignette_probability": (0, 1),
+                  "vignette_strength": (0, 1), "distortion_probability": (0, 1), "distortion": (0, 0.4)}
         for key, (low, high) in ranges.items():
             value = getattr(self, key)
             if not low <= value <= high:
@@ -129,7 +141,7 @@ def augment(image, labels, seed, config, keep_clean=False):
     With ``keep_clean`` it returns ``(image, labels, clean)``: ``clean`` is the frame after the
     geometric steps only, the view a distillation teacher sees (``distill.teacher_sees: clean``).
     """
-    seeds = tf.random.experimental.stateless_split(seed, 24)
+    seeds = tf.random.experimental.stateless_split(seed, 32)
     image, labels = _geometric(image, labels, seeds, config)
     augmented = _photometric(image, seeds, config)
     return (augmented, labels, image) if keep_clean else (augmented, labels)
@@ -137,11 +149,16 @@ def augment(image, labels, seed, config, keep_clean=False):
 
 def _geometric(image, labels, seeds, config):
     height, width = image.shape[0], image.shape[1]
-    if config.scale_max > config.scale_min or config.scale_min != 1.0:
+    if config.scale_max > config.scale_min or config.scale_min != 1.0 or config.aspect_jitter:
         # Zoom in by ``scale``: crop a window 1 / scale of the frame, then resize it to the frame
-        # (cheaper than resizing the whole frame up and cropping, and the same view).
+        # (cheaper than resizing the whole frame up and cropping, and the same view). The aspect
+        # jitter stretches one axis against the other; neither window side exceeds the frame.
         scale = _uniform(seeds[0], config.scale_min, config.scale_max)
-        window = tf.cast(tf.math.floor(tf.constant([height, width], tf.float32) / scale), tf.int32)
+        scales = tf.stack([scale, scale])
+        if config.aspect_jitter:
+            stretch = tf.exp(_uniform(seeds[24], -1.0, 1.0) * math.log(1 + config.aspect_jitter))
+            scales = tf.maximum(scales * tf.stack([tf.sqrt(stretch), 1 / tf.sqrt(stretch)]), 1.0)
+        window = tf.cast(tf.math.floor(tf.constant([height, width], tf.float32) / scales), tf.int32)
         offset = tf.cast(tf.random.stateless_uniform((2,), seeds[1]) * tf.cast(
             tf.constant([height, width]) - window + 1, tf.float32), tf.int32)
         image = tf.image.resize(image[offset[0]:offset[0] + window[0], offset[1]:offset[1] + window[1]],
@@ -160,7 +177,45 @@ def _geometric(image, labels, seeds, config):
         image, labels = tf.cond(_happens(seeds[5], config.warp_probability),
                                 lambda: _warp(image, labels, _warp_matrix(height, width, angle, shift)),
                                 lambda: (image, labels))
+    if config.distortion_probability and config.distortion:
+        k = _uniform(seeds[25], -config.distortion, config.distortion)
+        image, labels = tf.cond(_happens(seeds[26], config.distortion_probability),
+                                lambda: _lens_distortion(image, labels, k), lambda: (image, labels))
     return image, labels
+
+
+def _radius_squared(height, width):
+    """Each pixel's squared distance from the centre, 1 at the corners."""
+    ys = (tf.range(height, dtype=tf.float32) + 0.5) / height * 2 - 1
+    xs = (tf.range(width, dtype=tf.float32) + 0.5) / width * 2 - 1
+    return (ys[:, None] ** 2 + xs[None, :] ** 2) / 2, ys, xs
+
+
+def _lens_distortion(image, labels, k):
+    """Radial distortion ``source = p (1 + k r^2)``: bilinear for the image, nearest for the labels,
+    void where the source falls outside the frame."""
+    height, width = image.shape[0], image.shape[1]
+    r2, ys, xs = _radius_squared(height, width)
+    factor = 1 + k * r2
+    sy = ((ys[:, None] * factor + 1) / 2 * height - 0.5)
+    sx = ((xs[None, :] * factor + 1) / 2 * width - 0.5)
+    inside = (sy >= -0.5) & (sy <= height - 0.5) & (sx >= -0.5) & (sx <= width - 0.5)
+    y0, x0 = tf.floor(sy), tf.floor(sx)
+    wy, wx = (sy - y0)[..., None], (sx - x0)[..., None]
+
+    def at(y, x):
+        y = tf.clip_by_value(tf.cast(y, tf.int32), 0, height - 1)
+        x = tf.clip_by_value(tf.cast(x, tf.int32), 0, width - 1)
+        return tf.stack([y, x], axis=-1)
+
+    top = tf.gather_nd(image, at(y0, x0)) * (1 - wx) + tf.gather_nd(image, at(y0, x0 + 1)) * wx
+    bottom = tf.gather_nd(image, at(y0 + 1, x0)) * (1 - wx) + tf.gather_nd(image, at(y0 + 1, x0 + 1)) * wx
+    warped = tf.where(inside[..., None], top * (1 - wy) + bottom * wy, 0.0)
+    nearest = tf.gather_nd(labels, at(tf.round(sy), tf.round(sx)))
+    warped_labels = tf.where(inside, nearest, tf.constant(VOID, tf.uint8))
+    warped.set_shape((height, width, 3))
+    warped_labels.set_shape((height, width))
+    return warped, warped_labels
 
 
 def _photometric(image, seeds, config):
@@ -172,14 +227,22 @@ def _photometric(image, seeds, config):
     if config.saturation:
         image = tf.image.stateless_random_saturation(image, 1 - config.saturation, 1 + config.saturation, seeds[8])
     image = tf.clip_by_value(image, 0.0, 1.0)
-    if config.colour_temperature:
+    if config.colour_temperature or config.tint:
         t = _uniform(seeds[9], -config.colour_temperature, config.colour_temperature)
-        image = tf.clip_by_value(image * tf.stack([1 + t, 1.0, 1 - t]), 0.0, 1.0)
+        g = _uniform(seeds[27], -config.tint, config.tint) if config.tint else 0.0
+        image = tf.clip_by_value(image * tf.stack([1 + t, 1.0 + g, 1 - t]), 0.0, 1.0)
+    if config.gamma:
+        gamma = tf.exp(_uniform(seeds[28], -1.0, 1.0) * math.log(1 + config.gamma))
+        image = tf.pow(image, gamma)
     if config.dark_probability:
         gain = _uniform(seeds[10], config.dark_gain_min, 0.7)
         gamma = _uniform(seeds[11], 1.2, config.dark_gamma_max)
         image = tf.cond(_happens(seeds[12], config.dark_probability), lambda: gain * tf.pow(image, gamma),
                         lambda: image)  # tf.cond, not tf.where: frames it skips cost nothing
+    if config.vignette_probability and config.vignette_strength:
+        strength = _uniform(seeds[29], 0.0, config.vignette_strength)
+        falloff = 1 - strength * _radius_squared(height, width)[0][..., None]
+        image = tf.cond(_happens(seeds[30], config.vignette_probability), lambda: image * falloff, lambda: image)
     if config.blur_probability and config.blur_sigma:
         sigma = _uniform(seeds[13], 0.3, config.blur_sigma)
         image = tf.cond(_happens(seeds[14], config.blur_probability), lambda: _gaussian_blur(image, sigma),

@@ -63,35 +63,77 @@ def epoch_order(count, seed, first_epoch, epochs, length=None):
     return np.concatenate(epochs_order).astype(np.int64)
 
 
-def train_dataset(split, size, batch_size, seed, epochs, first_epoch=0, augment_config=None, steps_per_epoch=0,
-                  keep_clean=False):
+def mix_order(counts, shares, seed, first_epoch, epochs, length):
+    """``(dataset, index)`` of each element for epochs ``first_epoch .. epochs - 1`` of a mix.
+
+    Each epoch holds ``length`` elements, split over the datasets by ``shares`` (largest
+    remainder, so a 420-frame set gets its share however small it is against the others) and
+    shuffled; each dataset's elements walk permutations of its pairs, drawn per epoch. Both are
+    functions of ``(seed, epoch)``, so a resumed run sees the same stream.
+    """
+    datasets, indices = [], []
+    for epoch in range(first_epoch, epochs):
+        exact = np.asarray(shares, np.float64) * length
+        quotas = np.floor(exact).astype(np.int64)
+        quotas[np.argsort(quotas - exact)[:length - quotas.sum()]] += 1
+        rng = np.random.default_rng([seed, epoch])
+        chosen = rng.permutation(np.repeat(np.arange(len(counts)), quotas))
+        index = np.empty(length, np.int64)
+        for dataset, count in enumerate(counts):
+            where = np.flatnonzero(chosen == dataset)
+            index[where] = epoch_order(count, seed * 1000 + dataset + 1, epoch, epoch + 1, len(where))
+        datasets.append(chosen)
+        indices.append(index)
+    return np.concatenate(datasets).astype(np.int64), np.concatenate(indices)
+
+
+def train_dataset(splits, size, batch_size, seed, epochs, first_epoch=0, augment_config=None, steps_per_epoch=0,
+                  keep_clean=False, shares=None):
     """The training stream for epochs ``first_epoch .. epochs - 1`` (use with steps_per_epoch).
 
-    Each epoch holds ``len(pairs) // batch_size`` full batches (the remainder is dropped, so
-    every step has the same batch size and the stream is the same whatever the resume point),
-    or ``steps_per_epoch`` batches when that is set. With ``keep_clean`` each batch is
-    ``(images, labels, clean images)``, the last without the photometric augmentation.
+    ``splits`` is one split or a list of them (one per dataset of a mix, each decoded with its own
+    label grouping, drawn by ``shares``: equal by default). Each epoch holds as many full batches
+    as the splits' pairs fill together (the remainder is dropped, so every step has the same batch
+    size and the stream is the same whatever the resume point), or ``steps_per_epoch`` batches
+    when that is set. With ``keep_clean`` each batch is ``(images, labels, clean images)``, the last
+    without the photometric augmentation.
     """
     augment_config = AugmentConfig() if augment_config is None else augment_config
-    count = len(split.pairs)
-    steps = epoch_steps(count, batch_size, steps_per_epoch)
+    splits = splits if isinstance(splits, (list, tuple)) else [splits]
+    counts = [len(split.pairs) for split in splits]
+    steps = epoch_steps(sum(counts), batch_size, steps_per_epoch)
     if steps == 0:
-        raise ValueError(f"batch_size={batch_size} exceeds the {count} training pairs of split {split.name!r}; "
-                         "lower train.batch_size or set train.steps_per_epoch")
-    order = epoch_order(count, seed, first_epoch, epochs, steps * batch_size)
-    positions = np.arange(first_epoch * steps * batch_size, epochs * steps * batch_size, dtype=np.int64)
-    image_paths = tf.constant([p[0] for p in split.pairs])
-    mask_paths = tf.constant([p[1] for p in split.pairs])
-    load = make_loader(split, size)
+        raise ValueError(f"batch_size={batch_size} exceeds the {sum(counts)} training pairs of "
+                         f"{', '.join(split.where for split in splits)}; lower train.batch_size or set "
+                         "train.steps_per_epoch")
+    length = steps * batch_size
+    if len(splits) == 1:
+        datasets, order = np.zeros((epochs - first_epoch) * length, np.int64), \
+            epoch_order(counts[0], seed, first_epoch, epochs, length)
+    else:
+        shares = shares or [1 / len(splits)] * len(splits)
+        datasets, order = mix_order(counts, shares, seed, first_epoch, epochs, length)
+    offsets = np.cumsum([0, *counts[:-1]])
+    positions = np.arange(first_epoch * length, epochs * length, dtype=np.int64)
+    image_paths = tf.constant([p[0] for split in splits for p in split.pairs])
+    mask_paths = tf.constant([p[1] for split in splits for p in split.pairs])
+    loaders = [make_loader(split, size) for split in splits]
 
-    def element(index, position):
-        image, labels = load(tf.gather(image_paths, index), tf.gather(mask_paths, index))
+    def load(dataset, index):
+        image_path, mask_path = tf.gather(image_paths, index), tf.gather(mask_paths, index)
+        if len(loaders) == 1:
+            return loaders[0](image_path, mask_path)
+        return tf.switch_case(tf.cast(dataset, tf.int32),
+                              [lambda loader=loader: loader(image_path, mask_path) for loader in loaders])
+
+    def element(dataset, index, position):
+        image, labels = load(dataset, index)
         if not augment_config.enabled:
             return (image, labels, image) if keep_clean else (image, labels)
         element_seed = tf.stack([tf.constant(seed, tf.int64), position])
         return augment(image, labels, element_seed, augment_config, keep_clean)
 
-    ds = tf.data.Dataset.from_tensor_slices((order, positions))
+    ds = tf.data.Dataset.from_tensor_slices((datasets, order + offsets[datasets], positions))
     ds = ds.map(element, num_parallel_calls=AUTOTUNE, deterministic=True)
     return ds.batch(batch_size, drop_remainder=True).prefetch(AUTOTUNE), steps
 

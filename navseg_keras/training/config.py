@@ -15,6 +15,9 @@ from navseg_keras.data.augment import AugmentConfig
 from navseg_keras.lite.cli import UserError, parse_size
 
 
+MIXES = ("balanced", "by_size")  # data.mix: how a list of datasets shares the batches
+
+
 class ConfigError(UserError):
     """A config file or override that does not fit the schema."""
 
@@ -32,11 +35,14 @@ class ModelConfig:
 
 @dataclass
 class DataConfig:
-    dataset: str = "synthetic"  # KIND:PATH, see navseg_keras.lite.datasets
+    # KIND:PATH (navseg_keras.lite.datasets), or a list of them or of {spec, name, ground_ids,
+    # void_ids, weight} mappings: several datasets in one run, each scored on its own.
+    dataset: str | list = "synthetic"
+    mix: str = "balanced"  # a list's batches: balanced (each dataset an equal share) | by_size (its frames' share)
     train_split: str = "train"
     val_split: str = "val"
     input_size: str = "512x256"  # WIDTHxHEIGHT, multiples of 8
-    ground_ids: list | None = None  # override the dataset's grouping
+    ground_ids: list | None = None  # override a single dataset's grouping (a list's entries carry their own)
     void_ids: list | None = None
     skip_bad: bool = False
     synthetic_train: int = 300
@@ -190,7 +196,7 @@ def load_config(path=None, overrides=()):
 
 
 def validate(config):
-    from navseg_keras.lite.datasets import parse_spec
+    from navseg_keras.lite.datasets import dataset_specs
     from navseg_keras.model.builders import DECODERS, ENCODERS, MODEL_BUILDERS
 
     if config.model.name not in MODEL_BUILDERS:
@@ -207,10 +213,15 @@ def validate(config):
         raise ConfigError(f"prune.enabled prunes navseg's factorized stages; model.name={config.model.name} has none")
     try:
         parse_size(config.data.input_size, "data.input_size")
-        parse_spec(config.data.dataset)
+        specs = dataset_specs(config.data.dataset, config.data.ground_ids, config.data.void_ids)
         config.data.augment.check()
     except (UserError, ValueError) as error:
         raise ConfigError(str(error)) from None
+    if config.data.mix not in MIXES:
+        raise ConfigError(f"data.mix must be one of {', '.join(MIXES)}, got {config.data.mix!r}")
+    if len(specs) > 1 and config.train.distribution == "multi_worker":
+        raise ConfigError("a list of datasets does not combine with train.distribution=multi_worker yet; train "
+                          "the mix with none or mirrored")
     if config.data.train_limit < 0:
         raise ConfigError(f"data.train_limit must be 0 (all pairs) or a positive count, got {config.data.train_limit}")
     if config.train.init_from and config.train.finetune_from:

@@ -80,11 +80,12 @@ def _train_loop(config, strategy, run_dir, task_id, chief):
     out_dir = run_dir if chief else scratch
     t = config.train
     data = prepare_data(config)
-    steps = epoch_steps(len(data.train.pairs), t.batch_size, t.steps_per_epoch)
+    (train_split,), (val_split,) = data.train, data.val  # config.validate refuses a list of datasets here
+    steps = epoch_steps(len(train_split.pairs), t.batch_size, t.steps_per_epoch)
     if chief:
         save_config(config, run_dir / "config.yaml")
         print(f"multi_worker: {strategy.num_replicas_in_sync} replicas; data {config.data.dataset} "
-              f"train {len(data.train.pairs)} / val {len(data.val.pairs)}; global batch {t.batch_size}")
+              f"train {len(train_split.pairs)} / val {len(val_split.pairs)}; global batch {t.batch_size}")
     state = read_state(run_dir)
     with strategy.scope():
         if state is not None:
@@ -125,7 +126,7 @@ def _train_loop(config, strategy, run_dir, task_id, chief):
     started = time.time()
     if first_epoch < t.epochs:
         augment = config.data.augment
-        stream, _ = train_dataset(data.train, data.size, t.batch_size, t.seed, t.epochs, first_epoch, augment,
+        stream, _ = train_dataset(train_split, data.size, t.batch_size, t.seed, t.epochs, first_epoch, augment,
                                   t.steps_per_epoch)
         options = tf.data.Options()
         options.experimental_distribute.auto_shard_policy = tf.data.experimental.AutoShardPolicy.DATA
@@ -137,7 +138,7 @@ def _train_loop(config, strategy, run_dir, task_id, chief):
             if loss != loss or loss in (float("inf"), float("-inf")):
                 raise UserError(f"loss became NaN or infinite in epoch {epoch + 1}; training stopped; "
                                 f"{run_dir / 'last.keras'} holds the last good epoch")
-            scores = evaluate_keras(model, data.val, t.batch_size)["scores"]
+            scores = evaluate_keras(model, val_split, t.batch_size)["scores"]
             score = scores[MONITOR.removeprefix("val_")]
             if best is None or score > best:
                 best = score
@@ -153,8 +154,8 @@ def _train_loop(config, strategy, run_dir, task_id, chief):
                 print(f"epoch {epoch + 1}/{t.epochs}: loss {loss:.4f}  val ground_iou {score:.4f}", flush=True)
     payload = None
     if chief:  # only the chief's run directory keeps best.keras across calls
-        final = evaluate_keras(load_keras_model(run_dir / "best.keras"), data.val, t.batch_size)
-        payload = {"model": config.model.name, "dataset": config.data.dataset, "split": data.val.name,
+        final = evaluate_keras(load_keras_model(run_dir / "best.keras"), val_split, t.batch_size)
+        payload = {"model": config.model.name, "dataset": config.data.dataset, "split": val_split.name,
                    "epochs": t.epochs, "train_seconds_this_call": round(time.time() - started, 1),
                    "workers": strategy.num_replicas_in_sync, "val": final["scores"]}
         write_json(run_dir / "metrics.json", payload)

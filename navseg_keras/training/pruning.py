@@ -298,7 +298,7 @@ def prune_and_report(model, config, data, run_dir):
     from pathlib import Path
 
     from navseg_keras.model.complexity import complexity
-    from navseg_keras.training.validation import evaluate_keras
+    from navseg_keras.training.validation import evaluate_datasets
 
     run_dir = Path(run_dir)
     before_path = run_dir / "before_prune.keras"
@@ -311,10 +311,10 @@ def prune_and_report(model, config, data, run_dir):
     report = {
         "method": p.method, "fraction": p.fraction, "stages": list(p.stages), "at_epoch": p.epoch,
         "before": {"complexity": complexity(model).as_dict(), "file_kb": round(before_path.stat().st_size / 1024, 1),
-                   "val": evaluate_keras(model, data.val, config.train.batch_size)["scores"]},
+                   "val": evaluate_datasets(model, data.val, config.train.batch_size)["scores"]},
         "after_pruning": {"complexity": complexity(pruned).as_dict(),
                           "file_kb": round(pruned_path.stat().st_size / 1024, 1),
-                          "val": evaluate_keras(pruned, data.val, config.train.batch_size)["scores"]},
+                          "val": evaluate_datasets(pruned, data.val, config.train.batch_size)["scores"]},
         "plan": plan.as_dict(),
     }
     (run_dir / "prune_report.json").write_text(json.dumps(report, indent=2))

@@ -32,20 +32,26 @@ def fit_phase(model, config, data, run_dir, first_epoch, last_epoch, phase, best
     from navseg_keras.backend import keras
     from navseg_keras.data.pipeline import eval_dataset, train_dataset
     from navseg_keras.training.distill import load_teacher, with_teacher_logits
+    from navseg_keras.training.validation import make_dataset_validation_callback
 
     t = config.train
     augment = config.data.augment
     teacher = load_teacher(config, run_dir, phase, model)
     train_ds, steps = train_dataset(data.train, data.size, t.batch_size, t.seed, last_epoch, first_epoch,
                                     augment, t.steps_per_epoch,
-                                    keep_clean=teacher is not None and config.distill.teacher_sees == "clean")
+                                    keep_clean=teacher is not None and config.distill.teacher_sees == "clean",
+                                    shares=data.shares)
     if teacher is not None:
         train_ds = with_teacher_logits(train_ds, teacher)
-    val_ds = eval_dataset(data.val, data.size, t.batch_size)
+    val_sets = {split.dataset: eval_dataset(split, data.size, t.batch_size) for split in data.val}
+    # One dataset: Keras's own validation. Several: each scored on its own, the best checkpoint
+    # chosen on their mean (val_ground_iou), so a large dataset does not outvote a small one.
+    per_dataset = [make_dataset_validation_callback(val_sets)] if len(val_sets) > 1 else []
+    val_ds = None if per_dataset else next(iter(val_sets.values()))
     state = make_run_state_callback(run_dir, phase, best_so_far)
     csv_path = Path(run_dir) / "log.csv"
     trim_csv(csv_path, first_epoch)
-    callbacks = [*extra_callbacks, state, keras.callbacks.CSVLogger(str(csv_path), append=True),
+    callbacks = [*per_dataset, *extra_callbacks, state, keras.callbacks.CSVLogger(str(csv_path), append=True),
                  keras.callbacks.TerminateOnNaN()]
     if t.tensorboard:
         callbacks.append(keras.callbacks.TensorBoard(str(Path(run_dir) / "tensorboard"), write_graph=False,
@@ -96,10 +102,11 @@ def _train(config, run_dir):
     from navseg_keras.training.transfer import model_at_size, transfer_weights
 
     data = prepare_data(config)
-    print(f"data: {config.data.dataset} train {len(data.train.pairs)} / val {len(data.val.pairs)} pairs "
-          f"at {data.size[1]}x{data.size[0]}")
+    print(f"data: {data.describe()} pairs at {data.size[1]}x{data.size[0]}"
+          + (f"; batches drawn {config.data.mix} ({', '.join(f'{s:.2f}' for s in data.shares)})"
+             if len(data.train) > 1 else ""))
     save_config(config, run_dir / "config.yaml")
-    steps = epoch_steps(len(data.train.pairs), config.train.batch_size, config.train.steps_per_epoch)
+    steps = epoch_steps(data.train_pairs, config.train.batch_size, config.train.steps_per_epoch)
     state = read_state(run_dir)
     prune = config.prune
     prune_at = prune.epoch if prune.enabled else None
@@ -143,7 +150,10 @@ def _train(config, run_dir):
     else:
         print(f"{run_dir} already finished {first_epoch} epochs; nothing to train")
     metrics = final_metrics(run_dir, data, config, time.time() - started)
-    print("val " + "  ".join(f"{k} {v:.4f}" for k, v in metrics["val"].items()))
+    for name, scores in metrics.get("val_datasets", {}).items():
+        print(f"val {name} " + "  ".join(f"{k} {v:.4f}" for k, v in scores.items()))
+    print(("val mean over datasets " if "val_datasets" in metrics else "val ")
+          + "  ".join(f"{k} {v:.4f}" for k, v in metrics["val"].items()))
     return metrics
 
 
@@ -165,14 +175,16 @@ def final_metrics(run_dir, data, config, seconds):
     """Evaluates best.keras on the validation split and writes metrics.json."""
     from navseg_keras.model.complexity import complexity
     from navseg_keras.model.io import load_keras_model
-    from navseg_keras.training.validation import evaluate_keras
+    from navseg_keras.training.validation import evaluate_datasets
 
     best = load_keras_model(Path(run_dir) / "best.keras")
-    report = evaluate_keras(best, data.val, config.train.batch_size)
+    report = evaluate_datasets(best, data.val, config.train.batch_size)
     state = read_state(run_dir) or {}
-    payload = {"model": config.model.name, "dataset": config.data.dataset, "split": data.val.name,
+    payload = {"model": config.model.name, "dataset": config.data.dataset, "split": config.data.val_split,
                "epochs": state.get("epoch"), "train_seconds_this_call": round(seconds, 1),
                "val": report["scores"], "complexity": complexity(best).as_dict()}
+    if len(data.val) > 1:
+        payload["val_datasets"] = report["datasets"]  # "val" is their mean
     write_json(Path(run_dir) / "metrics.json", payload)
     prune_report = Path(run_dir) / "prune_report.json"
     if prune_report.exists():
