@@ -1,49 +1,102 @@
-"""The paper's Table 2 for a model on a dataset split.
+"""The paper's Table 2 for a model on one or several dataset splits.
 
-``python -m navseg_keras.evaluate --model M.keras|M.tflite --data camvid:PATH --split val
-[--resolution label|input] [--out DIR] [--save-overlays DIR]`` writes ``report.md`` and
-``report.json``: recall, precision, accuracy (ground is the positive class), ground IoU, mean
-IoU, and the per-image ground IoU distribution, void pixels excluded. Scores are computed at
-each label's own resolution (``--resolution input``: at the model's input size). A ``.tflite``
-model runs on LiteRT without TensorFlow.
+``python -m navseg_keras.evaluate --model M.keras|M.tflite --data camvid:PATH [--data folder:PATH ...]
+[--datasets-from CONFIG] --split val [--resolution label|input] [--out DIR] [--save-overlays DIR]``
+writes ``report.md`` and ``report.json``: recall, precision, accuracy (ground is the positive
+class), ground IoU, mean IoU, and the per-image ground IoU distribution, void pixels excluded.
+Several datasets give one row each and their mean (every dataset counts once). ``--datasets-from``
+takes the datasets, with their label groupings, from a run config (``configs/general_navseg128.yaml``
+or a run folder's ``config.yaml``). Scores are computed at each label's own resolution
+(``--resolution input``: at the model's input size). A ``.tflite`` model runs on LiteRT without
+TensorFlow.
 """
 
 import argparse
 import json
 from pathlib import Path
 
+import numpy as np
+
 from navseg_keras.lite.cli import UserError, add_backend_flag, add_threads_flag, check_threads, run_main
+from navseg_keras.lite.datasets import dataset_specs
 from navseg_keras.lite.evaluation import RESOLUTIONS, evaluate_predictor
 from navseg_keras.predictors import load_predictor
+
+SCORE_COLUMNS = ("recall", "precision", "accuracy", "ground_iou", "mean_iou", "f1")
+
+
+def evaluate_split(predictor, dataset, split_name, resolution="label", overlays_dir=None, skip_bad=False):
+    """Evaluates an open predictor on one :class:`DatasetSpec`'s split; returns the report."""
+    from navseg_keras.lite.datasets import find_dataset_split, validate_split
+
+    split = validate_split(find_dataset_split(dataset, split_name), skip_bad=skip_bad, skip_hint="--skip-bad")
+    report = evaluate_predictor(predictor, split, resolution, overlays_dir)
+    report.update({"data": dataset.spec, "dataset": dataset.name, "split": split_name,
+                   "skipped_pairs": len(split.skipped)})
+    return report
 
 
 def evaluate_path(model_path, spec, split_name, resolution="label", overlays_dir=None, skip_bad=False,
                   ground_ids=None, void_ids=None, fp16=False, threads=2, backend="litert"):
     """Evaluates a ``.keras`` or ``.tflite`` file on ``spec``'s split; returns the report."""
-    from navseg_keras.lite.datasets import find_split, validate_split
-
+    (dataset,) = dataset_specs(spec, ground_ids, void_ids)
     predictor = load_predictor(model_path, threads, fp16, backend)
-    split = validate_split(find_split(spec, split_name, ground_ids, void_ids), skip_bad=skip_bad,
-                           skip_hint="--skip-bad")
-    report = evaluate_predictor(predictor, split, resolution, overlays_dir)
-    report.update({"model": str(model_path), "data": spec, "split": split_name,
-                   "skipped_pairs": len(split.skipped), "fp16_arithmetic": bool(fp16),
-                   "runtime": predictor.kind})
+    report = evaluate_split(predictor, dataset, split_name, resolution, overlays_dir, skip_bad)
+    report.update({"model": str(model_path), "fp16_arithmetic": bool(fp16), "runtime": predictor.kind})
     return report
 
 
+def evaluate_datasets(model_path, datasets, split_name, resolution="label", overlays_dir=None, skip_bad=False,
+                      fp16=False, threads=2, backend="litert"):
+    """One report per dataset and the mean of each score over them (``{"datasets", "mean"}``)."""
+    predictor = load_predictor(model_path, threads, fp16, backend)
+    reports = {}
+    for dataset in datasets:
+        overlays = None if overlays_dir is None else Path(overlays_dir) / dataset.name
+        reports[dataset.name] = evaluate_split(predictor, dataset, split_name, resolution, overlays, skip_bad)
+    mean = {key: float(np.mean([r["scores"][key] for r in reports.values()])) for key in SCORE_COLUMNS}
+    return {"model": str(model_path), "split": split_name, "fp16_arithmetic": bool(fp16), "runtime": predictor.kind,
+            "resolution": next(iter(reports.values()))["resolution"], "datasets": reports, "mean": mean}
+
+
+def datasets_from_config(path):
+    """The datasets (with their groupings) of a run config's ``data.dataset``."""
+    try:
+        import yaml
+    except ModuleNotFoundError:
+        raise UserError("--datasets-from reads YAML: pip install pyyaml") from None
+    path = Path(path)
+    if path.is_dir():
+        path = path / "config.yaml"
+    try:
+        values = yaml.safe_load(path.read_text()) or {}
+    except (OSError, yaml.YAMLError) as error:
+        raise UserError(f"--datasets-from {path}: cannot read it ({error}); give a run config or run folder") from None
+    data = values.get("data", {}) if isinstance(values, dict) else {}
+    if "dataset" not in data:
+        raise UserError(f"--datasets-from {path}: no data.dataset in it")
+    return dataset_specs(data["dataset"], data.get("ground_ids"), data.get("void_ids"))
+
+
+def _row(name, s):
+    return f"| {name} | " + " | ".join(f"{s[key]:.4f}" for key in SCORE_COLUMNS) + " |"
+
+
 def format_markdown(report):
-    s = report["scores"]
+    header = "| data | recall | precision | accuracy | ground IoU | mean IoU | F1 |\n|---|---|---|---|---|---|---|"
+    fp16 = " (run with fp16 arithmetic)" if report.get("fp16_arithmetic") else ""
+    if "datasets" in report:
+        rows = [_row(f"{name} ({r['images']} images)", r["scores"]) for name, r in report["datasets"].items()]
+        return "\n".join([f"# Evaluation of {report['model']}{fp16}", "",
+                          f"Split `{report['split']}` of {len(rows)} datasets; scored at {report['resolution']}; "
+                          "the mean counts every dataset once.", "", header, *rows,
+                          _row("**mean over datasets**", report["mean"]), ""])
     d = report["per_image_ground_iou"]
     return "\n".join([
-        f"# Evaluation of {report['model']}" + (" (run with fp16 arithmetic)" if report.get("fp16_arithmetic") else ""),
-        "",
+        f"# Evaluation of {report['model']}{fp16}", "",
         f"Data: `{report['data']}`, split `{report['split']}`, {report['images']} images "
         f"({report['skipped_pairs']} skipped); scored at {report['resolution']}.", "",
-        "| recall | precision | accuracy | ground IoU | mean IoU | F1 |",
-        "|---|---|---|---|---|---|",
-        f"| {s['recall']:.4f} | {s['precision']:.4f} | {s['accuracy']:.4f} | {s['ground_iou']:.4f} | "
-        f"{s['mean_iou']:.4f} | {s['f1']:.4f} |", "",
+        header, _row(report["dataset"], report["scores"]), "",
         "Per-image ground IoU: "
         f"mean {d['mean']:.4f}, min {d['min']:.4f}, p10 {d['p10']:.4f}, median {d['median']:.4f}, p90 {d['p90']:.4f}.",
         "",
@@ -53,7 +106,10 @@ def format_markdown(report):
 def _main(argv):
     parser = argparse.ArgumentParser(prog="python -m navseg_keras.evaluate", description=__doc__.splitlines()[0])
     parser.add_argument("--model", required=True, help=".keras or .tflite file")
-    parser.add_argument("--data", required=True, help="dataset spec KIND:PATH, e.g. camvid:../shared/datasets/camvid")
+    parser.add_argument("--data", action="append", default=[],
+                        help="dataset spec KIND:PATH, e.g. camvid:../shared/datasets/camvid; repeat for several")
+    parser.add_argument("--datasets-from", metavar="CONFIG",
+                        help="score on the datasets of a run config or run folder, each with its label grouping")
     parser.add_argument("--split", default="val")
     parser.add_argument("--resolution", default="label", choices=tuple(RESOLUTIONS),
                         help="score at each label's own resolution (default) or at the model's input size")
@@ -65,9 +121,24 @@ def _main(argv):
     add_backend_flag(parser)
     args = parser.parse_args(argv)
     check_threads(args.threads)
+    datasets = [d for spec in args.data for d in dataset_specs(spec)]
+    if args.datasets_from:
+        datasets += datasets_from_config(args.datasets_from)
+    if not datasets:
+        raise UserError("give --data KIND:PATH (repeat it for several) or --datasets-from CONFIG")
+    names = [d.name for d in datasets]
+    if len(set(names)) < len(names):
+        twice = sorted({n for n in names if names.count(n) > 1})[0]
+        raise UserError(f"two datasets are both named {twice!r}; list each once")
     out = Path(args.out) if args.out else Path(args.model).parent / f"eval_{Path(args.model).stem}_{args.split}"
-    report = evaluate_path(args.model, args.data, args.split, args.resolution, args.save_overlays, args.skip_bad,
-                           fp16=args.fp16, threads=args.threads, backend=args.backend)
+    options = dict(fp16=args.fp16, threads=args.threads, backend=args.backend)
+    if len(datasets) == 1:
+        predictor = load_predictor(args.model, args.threads, args.fp16, args.backend)
+        report = evaluate_split(predictor, datasets[0], args.split, args.resolution, args.save_overlays, args.skip_bad)
+        report.update({"model": str(args.model), "fp16_arithmetic": bool(args.fp16), "runtime": predictor.kind})
+    else:
+        report = evaluate_datasets(args.model, datasets, args.split, args.resolution, args.save_overlays,
+                                   args.skip_bad, **options)
     try:
         out.mkdir(parents=True, exist_ok=True)
         (out / "report.json").write_text(json.dumps(report, indent=2))

@@ -80,7 +80,8 @@ def default_name(spec):
     """The name a dataset's scores go under: its kind, or for a folder the folder's own name."""
     kind, path = parse_spec(spec)
     raw = kind if path is None or kind != "folder" else path.resolve().name
-    return re.sub(r"[^0-9A-Za-z_]+", "_", raw).strip("_").lower() or kind
+    name = re.sub(r"[^0-9A-Za-z_]+", "_", raw).strip("_").lower() or kind
+    return name if name[0].isalpha() else f"{kind}_{name}"  # a log column starts with a letter
 
 
 def dataset_specs(value, ground_ids=None, void_ids=None):

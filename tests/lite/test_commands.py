@@ -178,3 +178,33 @@ def test_bad_masks_are_named_by_the_mask_and_evaluate_names_its_own_option(tmp_p
                       "--skip-bad", "--out", str(tmp_path / "eval"))
     assert result.returncode == 0, result.stderr
     assert json.loads((tmp_path / "eval" / "report.json").read_text())["skipped_pairs"] == 1
+
+
+def test_evaluate_on_several_datasets_prints_a_row_each_and_their_mean(synthetic, tmp_path):
+    """Two datasets, the second read with its grouping from a run config: one row each and the mean."""
+    second = tmp_path / "indoor"
+    for sub in ("images", "masks"):
+        (second / "val" / sub).mkdir(parents=True)
+    image = np.full((48, 64, 3), 90, np.uint8)
+    mask = np.zeros((48, 64), np.uint8)
+    mask[30:] = 1
+    mask[:, :4] = 255  # void under its grouping; ground under the folder default
+    for i in range(3):
+        cv2.imwrite(str(second / "val" / "images" / f"s{i}.png"), image)
+        cv2.imwrite(str(second / "val" / "masks" / f"s{i}.png"), mask)
+    config = tmp_path / "run.yaml"
+    config.write_text(f"data:\n  dataset:\n    - spec: folder:{second}\n      name: indoor\n      void_ids: [255]\n")
+    result = _command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--data", synthetic,
+                      "--datasets-from", str(config), "--out", str(tmp_path / "eval"), "--threads", "1")
+    assert result.returncode == 0, result.stderr
+    report = json.loads((tmp_path / "eval" / "report.json").read_text())
+    assert list(report["datasets"]) == ["folder_320x240_seed1_n4", "indoor"]
+    assert report["datasets"]["indoor"]["images"] == 3
+    # void pixels are excluded: 3 frames of 48x64 less the 4 void columns
+    assert np.asarray(report["datasets"]["indoor"]["confusion_matrix"]).sum() == 3 * 48 * 60
+    scores = [r["scores"]["ground_iou"] for r in report["datasets"].values()]
+    assert report["mean"]["ground_iou"] == pytest.approx(np.mean(scores))
+    assert "mean over datasets" in result.stdout
+    _one_line_error(_command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8)), "give --data")
+    _one_line_error(_command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--data", synthetic,
+                             "--data", synthetic), "both named 'folder_320x240_seed1_n4'")
