@@ -32,7 +32,7 @@ def test_unknown_key_names_the_closest_valid_one(tmp_path):
 
 
 def test_type_errors_and_bad_values():
-    with pytest.raises(ConfigError, match="train.epochs expects a int"):
+    with pytest.raises(ConfigError, match="train.epochs expects a whole number"):
         load_config(None, ["train.epochs=many"])
     with pytest.raises(ConfigError, match="lr_schedule"):
         load_config(None, ["train.lr_schedule=step"])
@@ -40,11 +40,11 @@ def test_type_errors_and_bad_values():
         load_config(None, ["model.decoder=unet"])
     with pytest.raises(ConfigError, match="prune.enabled prunes navseg's factorized stages"):
         load_config(None, ["model.name=fast_scnn", "prune.enabled=true", "prune.epoch=1"])
-    with pytest.raises(ConfigError, match="enet keeps its own decoder"):
+    with pytest.raises(ConfigError, match="model.decoder=skip is not used by model.name=enet"):
         load_config(None, ["model.name=enet", "model.decoder=skip"])
     with pytest.raises(ConfigError, match="model.encoder must be one of table1, shallow"):
         load_config(None, ["model.encoder=deep"])
-    with pytest.raises(ConfigError, match="fast_scnn keeps its own encoder"):
+    with pytest.raises(ConfigError, match="model.encoder=shallow is not used by model.name=fast_scnn"):
         load_config(None, ["model.name=fast_scnn", "model.encoder=shallow"])
     with pytest.raises(ConfigError, match="key=value"):
         parse_override("train.epochs")
@@ -71,9 +71,9 @@ def test_train_limit_takes_a_seeded_nested_subset(tmp_path):
     assert len(everything) == 30 and len(ten) == 10 and len(twenty) == 20
     assert set(ten) < set(twenty) < set(everything)
     assert train_pairs(10) == ten and train_pairs(10, seed=1) != ten
-    with pytest.raises(ConfigError, match="data.train_limit=31 exceeds the 30 pairs of split 'train'"):
+    with pytest.raises(ConfigError, match="data.train_limit=31 exceeds the 30 pairs of dataset synthetic split .train."):
         train_pairs(31)
-    with pytest.raises(ConfigError, match="data.train_limit must be 0"):
+    with pytest.raises(ConfigError, match=r"data.train_limit=-2 is out of range"):
         load_config(None, ["data.train_limit=-2"])
 
 
@@ -82,3 +82,62 @@ def test_init_from_and_finetune_from_exclude_each_other():
         load_config(None, ["train.init_from=a.keras", "train.finetune_from=b.keras"])
     with pytest.raises(ConfigError, match="train.finetune_from does not combine with prune.enabled"):
         load_config(None, ["train.finetune_from=b.keras", "prune.enabled=true", "prune.epoch=1"])
+
+
+@pytest.mark.parametrize("override, message", [
+    ("model.width=0", r"model.width=0 is out of range; allowed: \[1, 4096\]"),
+    ("model.width=-8", "model.width=-8 is out of range"),
+    ("model.internal_ratio=0", "model.internal_ratio=0 is out of range"),
+    ("train.learning_rate=0", r"train.learning_rate=0.0 is out of range; allowed: \(0, 10\]"),
+    ("train.learning_rate=-1e-3", "train.learning_rate=-0.001 is out of range"),
+    ("train.learning_rate=.nan", "train.learning_rate=nan is out of range"),
+    ("train.seed=-1", "train.seed=-1 is out of range"),
+    ("train.weight_decay=-0.1", "train.weight_decay=-0.1 is out of range"),
+    ("data.synthetic_train=0", "data.synthetic_train=0 is out of range"),
+    ("data.train_limit=-3", "data.train_limit=-3 is out of range"),
+    ("train.steps_per_epoch=-1", "train.steps_per_epoch=-1 is out of range"),
+    ("prune.fraction=1.5", r"prune.fraction=1.5 is out of range; allowed: \(0, 1\)"),
+    ("distill.alpha=2", "distill.alpha=2.0 is out of range"),
+    ("distill.temperature=0", "distill.temperature=0.0 is out of range"),
+    ("prune.method=l2", "prune.method must be one of l1, random"),
+    ("model.activation=gelu", "model.activation must be one of relu, prelu"),
+    ("prune.stages=stage3", "config key prune.stages expects a list, got 'stage3'"),
+    ("prune.stages=[]", "prune.stages must be a non-empty list"),
+    ("data.ground_ids=3", r"config key data.ground_ids expects a list or null, got 3"),
+    ("data.ground_ids=[3, 300]", "label ids are 0-255"),
+    ("data.void_ids=['a']", "list of label ids"),
+    ("data.skip_bad=1", "config key data.skip_bad expects true or false, got 1"),
+    ("data.augment.flip=yes please", "expects true or false"),
+    ("train.epochs=true", "config key train.epochs expects a whole number, got True"),
+    ("train.batch_size=2.5", "config key train.batch_size expects a whole number, got 2.5"),
+    ("train.learning_rate=fast", "config key train.learning_rate expects a number, got 'fast'"),
+    ("data.class_weights=[1, -2]", "two positive numbers"),
+    ("data.augment.aspect_jitter=0.9", r"data.augment.aspect_jitter must be in \[0, 0.5\]"),
+    ("train.init_from=[a]", "config key train.init_from expects text or null"),
+])
+def test_settings_are_typed_and_ranged_when_read(override, message):
+    with pytest.raises(ConfigError, match=message):
+        load_config(None, [override])
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["model.name=enet", "model.dilated=false"], "model.dilated=False is not used by model.name=enet"),
+    (["model.name=enet", "model.decoder=skip"], "model.decoder=skip is not used by model.name=enet"),
+    (["model.name=fast_scnn", "model.width=64"], r"model.width=64 is not used by model.name=fast_scnn \(it reads "
+                                                 "no model keys\)"),
+    (["model.name=lraspp_mobilenetv3_small", "model.activation=relu"], "model.activation=relu is not used"),
+    (["train.distribution=multi_worker", "train.init_from=x.keras", "train.tensorboard=false"],
+     "multi_worker does not read train.init_from"),
+    (["train.distribution=multi_worker"], "multi_worker does not read"),
+])
+def test_settings_a_model_or_path_would_ignore_are_refused(overrides, message):
+    with pytest.raises(ConfigError, match=message):
+        load_config(None, overrides)
+
+
+def test_enet_reads_its_activation():
+    from navseg_keras.model.builders import build_from_config
+
+    prelu = build_from_config(load_config(None, ["model.name=enet"]).model, (32, 64))
+    relu = build_from_config(load_config(None, ["model.name=enet", "model.activation=relu"]).model, (32, 64))
+    assert prelu.count_params() > relu.count_params()  # PReLU slopes are parameters

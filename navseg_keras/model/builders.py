@@ -251,7 +251,8 @@ def build_from_config(model_config, size):
     shape = (*size, 3)
     if m.name in PEERS:
         return MODEL_BUILDERS[m.name](shape)
+    own = {} if m.activation is None else {"activation": m.activation}  # None: the model's own activation
     if m.name == "enet":
-        return build_enet(shape, width=m.width, internal_ratio=m.internal_ratio)
-    return build_navseg(shape, width=m.width, internal_ratio=m.internal_ratio, activation=m.activation,
-                        dilated=m.dilated, decoder=m.decoder, encoder=m.encoder)
+        return build_enet(shape, width=m.width, internal_ratio=m.internal_ratio, **own)
+    return build_navseg(shape, width=m.width, internal_ratio=m.internal_ratio, dilated=m.dilated, decoder=m.decoder,
+                        encoder=m.encoder, **own)

@@ -6,6 +6,9 @@ written into the run directory, so every run can be reproduced from its folder.
 
 import dataclasses
 import difflib
+import math
+import types
+import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -27,7 +30,7 @@ class ModelConfig:
     name: str = "navseg"  # a key of navseg_keras.model.builders.MODEL_BUILDERS
     width: int = 128
     internal_ratio: int = 4
-    activation: str = "relu"
+    activation: str | None = None  # None: the model's own (navseg relu, ENet prelu); navseg and enet only
     dilated: bool = True  # navseg only
     decoder: str = "enet"  # navseg only: a key of builders.DECODERS (enet: Table 1; skip: lighter)
     encoder: str = "table1"  # navseg only: a key of builders.ENCODERS (table1: the paper's; shallow: lighter)
@@ -116,28 +119,104 @@ def _merge(obj, values, where=""):
         if dataclasses.is_dataclass(current):
             _merge(current, value, f"{where}{key}.")
         else:
-            setattr(obj, key, _coerce(current, value, f"{where}{key}"))
+            setattr(obj, key, _coerce(fields[key].type, value, f"{where}{key}"))
     return obj
 
 
-def _coerce(current, value, key):
-    """Checks an override against the default's type (ints may stand for floats)."""
-    if current is None or value is None:
-        return value
-    if isinstance(current, bool):
-        if not isinstance(value, bool):
-            raise ConfigError(f"config key {key} expects true or false, got {value!r}")
-        return value
-    if isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
-        return float(value)
-    if isinstance(current, float) and isinstance(value, str):
-        try:  # YAML 1.1 reads 1e-3 (no dot) as a string
+_TYPE_NAMES = {bool: "true or false", int: "a whole number", float: "a number", str: "text", list: "a list",
+               type(None): "null"}
+
+
+def _coerce(annotation, value, key):
+    """Checks a value against its field's annotation (``int``, ``float | None``, ``str | list``).
+
+    Whole numbers may stand for floats and YAML 1.1's ``1e-3`` (read as text) for a float; a
+    bool is never a number and a string never a list.
+    """
+    allowed = typing.get_args(annotation) if isinstance(annotation, types.UnionType) else (annotation,)
+    for kind in allowed:
+        if kind is type(None) and value is None:
+            return None
+        if kind is bool and isinstance(value, bool):
+            return value
+        if isinstance(value, bool):
+            continue
+        if kind is int and isinstance(value, int):
+            return value
+        if kind is float and isinstance(value, (int, float)):
             return float(value)
-        except ValueError:
-            pass
-    if isinstance(current, (int, float)) and not isinstance(value, type(current)):
-        raise ConfigError(f"config key {key} expects a {type(current).__name__}, got {value!r}")
-    return value
+        if kind is float and isinstance(value, str):
+            try:
+                return float(value)
+            except ValueError:
+                pass
+        if kind in (str, list) and isinstance(value, kind):
+            return value
+    expected = " or ".join(_TYPE_NAMES[k] for k in allowed)
+    raise ConfigError(f"config key {key} expects {expected}, got {value!r}")
+
+
+# Numeric ranges, checked when the config is read: (low, high, low inclusive, high inclusive).
+RANGES = {
+    "model.width": (1, 4096, True, True), "model.internal_ratio": (1, 64, True, True),
+    "data.synthetic_train": (1, 100_000, True, True), "data.synthetic_val": (1, 100_000, True, True),
+    "data.train_limit": (0, None, True, None), "train.epochs": (1, 100_000, True, True),
+    "train.batch_size": (1, 4096, True, True), "train.steps_per_epoch": (0, None, True, None),
+    "train.learning_rate": (0, 10, False, True), "train.weight_decay": (0, 1, True, True),
+    "train.seed": (0, 2**31 - 1, True, True), "prune.epoch": (0, None, True, None),
+    "prune.fraction": (0, 1, False, False), "distill.alpha": (0, 1, True, True),
+    "distill.temperature": (0, 100, False, True),
+}
+# Settings that take one of a few values; model.name, decoder and encoder come from their registries.
+CHOICES = {
+    "train.lr_schedule": ("constant", "cosine", "poly"),
+    "train.distribution": ("none", "mirrored", "multi_worker"),
+    "prune.method": ("l1", "random"),
+    "distill.teacher_sees": ("augmented", "clean"),
+    "data.mix": MIXES,
+}
+# What each model family reads from the model section; any other key must keep its default.
+MODEL_KEYS = {"navseg": ("width", "internal_ratio", "activation", "dilated", "decoder", "encoder"),
+              "enet": ("width", "internal_ratio", "activation")}
+
+
+def _in_range(value, low, high, low_in, high_in):
+    if isinstance(value, float) and not math.isfinite(value):
+        return False
+    above = value >= low if low_in else value > low
+    below = high is None or (value <= high if high_in else value < high)
+    return above and below
+
+
+def _check_ranges(config):
+    for dotted, (low, high, low_in, high_in) in RANGES.items():
+        section, key = dotted.split(".")
+        value = getattr(getattr(config, section), key)
+        if not _in_range(value, low, high, low_in, high_in):
+            span = f"{'[' if low_in else '('}{low}, {'' if high is None else high}{']' if high_in else ')'}"
+            raise ConfigError(f"{dotted}={value} is out of range; allowed: {span.replace(', )', ', ∞)')}")
+    for dotted, allowed in CHOICES.items():
+        section, key = dotted.split(".")
+        value = getattr(getattr(config, section), key)
+        if value not in allowed:
+            raise ConfigError(f"{dotted} must be one of {', '.join(allowed)}, got {value!r}")
+
+
+def _check_model_keys(config):
+    """Refuses model keys the chosen model would ignore (the peers read none of them)."""
+    from navseg_keras.model.layers.common import ACTIVATIONS
+
+    m, defaults = config.model, ModelConfig()
+    used = MODEL_KEYS.get(m.name, ())
+    for key in MODEL_KEYS["navseg"]:
+        if key not in used and getattr(m, key) != getattr(defaults, key):
+            raise ConfigError(f"model.{key}={getattr(m, key)} is not used by model.name={m.name} (it reads "
+                              f"{', '.join(f'model.{k}' for k in used) or 'no model keys'}); remove the key")
+    if m.activation is not None and m.activation not in ACTIVATIONS:
+        raise ConfigError(f"model.activation must be one of {', '.join(ACTIVATIONS)}, got {m.activation!r}")
+    stages = config.prune.stages
+    if not stages or any(not isinstance(stage, str) for stage in stages):
+        raise ConfigError(f"prune.stages must be a non-empty list of stage names such as [stage3], got {stages!r}")
 
 
 def parse_override(text):
@@ -205,10 +284,8 @@ def validate(config):
         raise ConfigError(f"model.decoder must be one of {', '.join(DECODERS)}, got {config.model.decoder!r}")
     if config.model.encoder not in ENCODERS:
         raise ConfigError(f"model.encoder must be one of {', '.join(ENCODERS)}, got {config.model.encoder!r}")
-    for key, default in (("decoder", "enet"), ("encoder", "table1")):
-        if config.model.name != "navseg" and getattr(config.model, key) != default:
-            raise ConfigError(f"model.{key}={getattr(config.model, key)} is a navseg option; {config.model.name} "
-                              f"keeps its own {key}")
+    _check_ranges(config)
+    _check_model_keys(config)
     if config.prune.enabled and config.model.name != "navseg":
         raise ConfigError(f"prune.enabled prunes navseg's factorized stages; model.name={config.model.name} has none")
     try:
@@ -217,35 +294,21 @@ def validate(config):
         config.data.augment.check()
     except (UserError, ValueError) as error:
         raise ConfigError(str(error)) from None
-    if config.data.mix not in MIXES:
-        raise ConfigError(f"data.mix must be one of {', '.join(MIXES)}, got {config.data.mix!r}")
     if len(specs) > 1 and config.train.distribution == "multi_worker":
         raise ConfigError("a list of datasets does not combine with train.distribution=multi_worker yet; train "
                           "the mix with none or mirrored")
-    if config.data.train_limit < 0:
-        raise ConfigError(f"data.train_limit must be 0 (all pairs) or a positive count, got {config.data.train_limit}")
     if config.train.init_from and config.train.finetune_from:
         raise ConfigError("give train.init_from (weights into the model.* layout) or train.finetune_from (the "
                           "model as it is), not both")
     if config.train.finetune_from and config.prune.enabled:
         raise ConfigError("train.finetune_from does not combine with prune.enabled; prune in a run of its own")
-    if config.train.steps_per_epoch < 0:
-        raise ConfigError(f"train.steps_per_epoch must be 0 (one pass) or positive, got {config.train.steps_per_epoch}")
-    if config.train.epochs <= 0 or config.train.batch_size <= 0:
-        raise ConfigError("train.epochs and train.batch_size must be positive")
-    if config.train.lr_schedule not in ("constant", "cosine", "poly"):
-        raise ConfigError(f"train.lr_schedule must be constant, cosine or poly, got {config.train.lr_schedule!r}")
     weights = config.data.class_weights
-    if not (weights in ("none", "enet") or (isinstance(weights, list) and len(weights) == 2)):
-        raise ConfigError(f"data.class_weights must be none, enet or two numbers, got {weights!r}")
-    if config.prune.enabled and not 0 < config.prune.fraction < 1:
-        raise ConfigError(f"prune.fraction must be in (0, 1), got {config.prune.fraction}")
+    if not (weights in ("none", "enet") or (isinstance(weights, list) and len(weights) == 2 and all(
+            isinstance(w, (int, float)) and not isinstance(w, bool) and w > 0 for w in weights))):
+        raise ConfigError(f"data.class_weights must be none, enet or two positive numbers, got {weights!r}")
     if config.prune.enabled and config.prune.epoch >= config.train.epochs:
         raise ConfigError(f"prune.epoch ({config.prune.epoch}) must be below train.epochs "
                           f"({config.train.epochs}) to leave epochs for fine-tuning")
-    if config.train.distribution not in ("none", "mirrored", "multi_worker"):
-        raise ConfigError(f"train.distribution must be none, mirrored or multi_worker, "
-                          f"got {config.train.distribution!r}")
     if config.train.distribution == "multi_worker" and config.prune.enabled:
         raise ConfigError("prune.enabled does not combine with train.distribution=multi_worker; train on "
                           "several machines, then prune and fine-tune with none or mirrored")
@@ -256,11 +319,10 @@ def validate(config):
     if d.teacher == "before_prune" and not config.prune.enabled:
         raise ConfigError("distill.teacher=before_prune needs prune.enabled=true (it distills the model "
                           "before pruning into the pruned one); give a .keras teacher instead")
-    if d.teacher_sees not in ("augmented", "clean"):
-        raise ConfigError(f"distill.teacher_sees must be augmented or clean, got {d.teacher_sees!r}")
-    if d.teacher and not (0 <= d.alpha <= 1 and d.temperature > 0):
-        raise ConfigError(f"distill.alpha must be in [0, 1] and distill.temperature > 0, got "
-                          f"{d.alpha} and {d.temperature}")
+    if config.train.distribution == "multi_worker" and (config.train.init_from or config.train.finetune_from
+                                                         or config.train.tensorboard):
+        raise ConfigError("train.distribution=multi_worker does not read train.init_from, train.finetune_from or "
+                          "train.tensorboard; set them to null / false, or train with none or mirrored")
 
 
 def from_dict(values):
