@@ -20,6 +20,7 @@ import numpy as np
 from navseg_keras.lite.cli import UserError, add_backend_flag, add_threads_flag, check_threads, run_main
 from navseg_keras.lite.datasets import dataset_specs
 from navseg_keras.lite.evaluation import RESOLUTIONS, evaluate_predictor
+from navseg_keras.lite.outputs import check_output_dir, write_text_atomic
 from navseg_keras.predictors import load_predictor
 
 SCORE_COLUMNS = ("recall", "precision", "accuracy", "ground_iou", "mean_iou", "f1")
@@ -113,7 +114,7 @@ def _main(argv):
     parser.add_argument("--split", default="val")
     parser.add_argument("--resolution", default="label", choices=tuple(RESOLUTIONS),
                         help="score at each label's own resolution (default) or at the model's input size")
-    parser.add_argument("--out", help="folder for report.md and report.json (default: beside the model)")
+    parser.add_argument("--out", help="folder for report.md and report.json (default: runs/eval/MODEL_SPLIT)")
     parser.add_argument("--save-overlays", metavar="DIR", help="write coloured overlays of every image here")
     parser.add_argument("--skip-bad", action="store_true", help="skip bad image/mask pairs instead of stopping")
     parser.add_argument("--fp16", action="store_true", help="run the .tflite file with fp16 arithmetic (XNNPACK)")
@@ -130,7 +131,10 @@ def _main(argv):
     if len(set(names)) < len(names):
         twice = sorted({n for n in names if names.count(n) > 1})[0]
         raise UserError(f"two datasets are both named {twice!r}; list each once")
-    out = Path(args.out) if args.out else Path(args.model).parent / f"eval_{Path(args.model).stem}_{args.split}"
+    # Checked before any frame is scored, so a bad path fails now rather than after the work.
+    out = check_output_dir(args.out or Path("runs") / "eval" / f"{Path(args.model).stem}_{args.split}", "--out")
+    if args.save_overlays:
+        check_output_dir(args.save_overlays, "--save-overlays")
     options = dict(fp16=args.fp16, threads=args.threads, backend=args.backend)
     if len(datasets) == 1:
         predictor = load_predictor(args.model, args.threads, args.fp16, args.backend)
@@ -139,12 +143,8 @@ def _main(argv):
     else:
         report = evaluate_datasets(args.model, datasets, args.split, args.resolution, args.save_overlays,
                                    args.skip_bad, **options)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "report.json").write_text(json.dumps(report, indent=2))
-        (out / "report.md").write_text(format_markdown(report))
-    except OSError as error:
-        raise UserError(f"cannot write the report to {out} ({error.strerror}); choose another --out") from None
+    write_text_atomic(out / "report.json", json.dumps(report, indent=2))
+    write_text_atomic(out / "report.md", format_markdown(report))
     print(format_markdown(report))
     print(f"wrote {out / 'report.md'} and {out / 'report.json'}")
     return 0

@@ -30,6 +30,7 @@ from navseg_keras.lite.cli import (
     check_threads,
     run_main,
 )
+from navseg_keras.lite.outputs import check_output_dir, write_text_atomic
 from navseg_keras.lite.runtime import OPENVINO_IR_SUFFIX, model_file_kb
 from navseg_keras.predictors import load_predictor
 
@@ -329,7 +330,7 @@ def _main(argv):
     parser.add_argument("--runs", type=int, default=200)
     parser.add_argument("--warmup", type=int, default=20)
     parser.add_argument("--no-memory", action="store_true", help="skip the per-model memory subprocesses")
-    parser.add_argument("--out", default="profile_out", help="folder for profile.json and profile.png")
+    parser.add_argument("--out", default="runs/profile", help="folder for profile.json and profile.png")
     parser.add_argument("--fp16", action="store_true",
                         help="also run each fp16 export with fp16 arithmetic (XNNPACK), as extra rows")
     parser.add_argument("--backends", default="litert",
@@ -346,6 +347,7 @@ def _main(argv):
         raise UserError(f"--threads expects numbers such as 1,2; got {args.threads!r}") from None
     check_threads(threads)
     check_positive(args.runs, "--runs")
+    check_output_dir(args.out, "--out")  # before the timing, not after it
     if args.warmup < 0:
         raise UserError(f"--warmup {args.warmup}: must be 0 or more")
     if args.load < 0:
@@ -359,13 +361,12 @@ def _main(argv):
     if args.load:
         print(f"timed with {args.load} core(s) kept busy by other processes")
     print(f"XNNPACK on Intel AMX: {amx.amx_state()}")
-    out = Path(args.out)
+    out = check_output_dir(args.out, "--out")
+    write_text_atomic(out / "profile.json", json.dumps([asdict(r) for r in rows], indent=2))
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "profile.json").write_text(json.dumps([asdict(r) for r in rows], indent=2))
         plotted = plot(rows, out / "profile.png")
     except OSError as error:
-        raise UserError(f"cannot write to {out} ({error.strerror}); choose another --out") from None
+        raise UserError(f"cannot write {out / 'profile.png'} ({error.strerror}); choose another --out") from None
     written = f"{out / 'profile.json'} and {out / 'profile.png'}" if plotted else \
         f"{out / 'profile.json'} (no profile.png: pip install matplotlib)"
     print(f"wrote {written}; this process peaked at "

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from navseg_keras.lite.cli import UserError, run_main
+from navseg_keras.lite.outputs import atomic_target, check_output_dir, check_output_file, write_text_atomic
 
 
 def stage_table(rows):
@@ -33,20 +34,19 @@ def _analyze(args):
     from navseg_keras.model.io import load_keras_model
     from navseg_keras.training.pruning import l1_statistics, plot_l1_distributions
 
+    out = check_output_dir(args.out or Path("runs") / "prune" / Path(args.model).stem, "--out")
     model = load_keras_model(args.model, compile=False)
     rows = l1_statistics(model)
     if not rows:
         raise UserError(f"{args.model}: no factorized or upsample blocks to analyze")
-    out = Path(args.out) if args.out else Path(args.model).parent
-    out.mkdir(parents=True, exist_ok=True)
     print(f"{'layer':<28} {'filters':>7} {'mean L1':>9} {'min':>9} {'max':>9}")
     for r in rows:
         print(f"{r['layer']:<28} {r['filters']:>7} {r['mean']:>9.4f} {r['min']:>9.4f} {r['max']:>9.4f}")
     print()
     print(stage_table(rows))
     plot_l1_distributions(rows, out / "l1_distributions.png")
-    (out / "l1_stats.json").write_text(json.dumps([{k: v for k, v in r.items() if k != "norms"} for r in rows],
-                                                  indent=2))
+    write_text_atomic(out / "l1_stats.json", json.dumps([{k: v for k, v in r.items() if k != "norms"} for r in rows],
+                                                       indent=2))
     print(f"wrote {out / 'l1_distributions.png'} and {out / 'l1_stats.json'}")
     return 0
 
@@ -56,13 +56,19 @@ def _apply(args):
     from navseg_keras.model.io import load_keras_model
     from navseg_keras.training.pruning import PruningError, apply_plan, make_plan
 
+    check_output_file(args.out, "--out", (".keras",))
+    if not 0 < args.fraction < 1:
+        raise UserError(f"--fraction {args.fraction}: give the share of filters to remove, in (0, 1)")
+    if args.seed < 0:
+        raise UserError(f"--seed {args.seed}: give 0 or more")
     model = load_keras_model(args.model, compile=False)
     try:
         plan = make_plan(model, args.fraction, tuple(args.stages.split(",")), args.method, args.seed)
     except PruningError as error:
         raise UserError(str(error)) from None
     pruned = apply_plan(model, plan)
-    pruned.save(args.out)
+    with atomic_target(args.out) as tmp:
+        pruned.save(tmp)
     before, after = complexity(model), complexity(pruned)
     print(f"{args.model}: {before.total_params:,} params, {before.macs / 1e9:.3f} GMACs -> {args.out}: "
           f"{after.total_params:,} params, {after.macs / 1e9:.3f} GMACs (not fine-tuned)")
@@ -74,7 +80,7 @@ def _main(argv):
     commands = parser.add_subparsers(dest="command", required=True)
     analyze = commands.add_parser("analyze", help="filter L1 statistics and distribution plot")
     analyze.add_argument("--model", required=True)
-    analyze.add_argument("--out", help="folder for the PNG and JSON (default: beside the model)")
+    analyze.add_argument("--out", help="folder for the PNG and JSON (default: runs/prune/MODEL)")
     apply = commands.add_parser("apply", help="prune a model (no fine-tuning)")
     apply.add_argument("--model", required=True)
     apply.add_argument("--out", required=True, help="output .keras file")

@@ -27,6 +27,7 @@ from navseg_keras.lite.cli import (
     run_main,
 )
 from navseg_keras.lite.corruptions import CorruptionError, resolve_corruptions, resolve_severities
+from navseg_keras.lite.outputs import atomic_target, check_output_dir, write_text_atomic
 from navseg_keras.lite.robustness import format_markdown, plot_heatmap, run_benchmark, summarize
 from navseg_keras.predictors import load_predictor
 
@@ -60,6 +61,7 @@ def _main(argv):
     if not args.model or not args.data:
         raise UserError("--model and --data are required (or --from-json to rewrite earlier reports)")
     check_threads(args.threads)
+    out = check_output_dir(args.out, "--out")  # before the benchmark's hours, not after them
     try:
         corruptions = resolve_corruptions(args.corruptions)
         severities = resolve_severities(args.severities)
@@ -93,18 +95,27 @@ def _main(argv):
     payload = {"command": command, "header": header, "data": args.data, "split": args.split,
                "images": len(split.pairs), "severities": severities, "baseline": baseline,
                "models": dict(zip(names, args.model, strict=True)), "results": results}
-    return _write(payload, Path(args.out))
+    return _write(payload, out)
+
+
+class _NotPlotted(Exception):
+    """No heat map was drawn (matplotlib is absent)."""
 
 
 def _write(payload, out):
+    out = check_output_dir(out, "--out")
+    write_text_atomic(out / "robustness.json", json.dumps(payload, indent=2))
+    markdown = format_markdown(payload["results"], payload["severities"], payload["header"])
+    write_text_atomic(out / "robustness.md", markdown)
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "robustness.json").write_text(json.dumps(payload, indent=2))
-        markdown = format_markdown(payload["results"], payload["severities"], payload["header"])
-        (out / "robustness.md").write_text(markdown)
-        plotted = plot_heatmap(payload["results"], payload["severities"], out / "robustness.png")
+        with atomic_target(out / "robustness.png") as tmp:
+            plotted = plot_heatmap(payload["results"], payload["severities"], tmp)
+            if not plotted:  # no matplotlib: leave any earlier heat map as it is
+                raise _NotPlotted
+    except _NotPlotted:
+        pass
     except OSError as error:
-        raise UserError(f"cannot write to {out} ({error.strerror}); choose another --out") from None
+        raise UserError(f"cannot write {out / 'robustness.png'} ({error.strerror}); choose another --out") from None
     print(markdown)
     print(f"wrote {out / 'robustness.md'}, {out / 'robustness.json'}"
           + (f" and {out / 'robustness.png'}" if plotted else " (no heat map: pip install matplotlib)"))

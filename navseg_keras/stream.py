@@ -13,7 +13,6 @@ model runs on LiteRT without TensorFlow; a ``.keras`` model is accepted too. The
 import argparse
 import json
 import sys
-from pathlib import Path
 
 from navseg_keras.lite.cli import (
     UserError,
@@ -23,6 +22,7 @@ from navseg_keras.lite.cli import (
     apply_no_amx_flag,
     check_threads,
 )
+from navseg_keras.lite.outputs import check_output_file, write_text_atomic
 from navseg_keras.lite.stream import StreamError, format_summary, run_stream
 from navseg_keras.predictors import load_predictor
 
@@ -47,6 +47,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         check_threads(args.threads)
+        if args.summary_json:
+            check_output_file(args.summary_json, "--summary-json", (".json",))
         apply_no_amx_flag(args)
         predictor = load_predictor(args.model, args.threads, args.fp16, args.backend, announce=False)
         summary = run_stream(predictor, args.source, args.output, args.masks, args.freespace, args.smooth,
@@ -60,7 +62,11 @@ def main(argv=None) -> int:
     print(format_summary(summary))
     print(f"model {args.model} ({predictor.kind})")
     if args.summary_json:
-        Path(args.summary_json).write_text(json.dumps(summary, indent=2))
+        try:
+            write_text_atomic(args.summary_json, json.dumps(summary, indent=2))
+        except UserError as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 2
     return 130 if summary["interrupted"] else 0
 
 

@@ -7,6 +7,7 @@ import argparse
 import json
 
 from navseg_keras.lite.cli import parse_size, run_main
+from navseg_keras.lite.outputs import check_output_file, write_text_atomic
 
 
 def summary_rows(input_size=(256, 512)):
@@ -60,13 +61,14 @@ def _main(argv):
                         help="also list navseg variants (activation, internal ratio) and their counts")
     args = parser.parse_args(argv)
     size = parse_size(args.input_size)
+    if args.json:
+        check_output_file(args.json, "--json", (".json",))
     rows = summary_rows(size)
     if args.variants:
         rows += variant_rows(size)
     print(format_table(rows))
     if args.json:
-        with open(args.json, "w") as handle:
-            json.dump([r.as_dict() for r in rows], handle, indent=2)
+        write_text_atomic(args.json, json.dumps([r.as_dict() for r in rows], indent=2))
     return 0
 
 

@@ -124,7 +124,7 @@ def test_settings_are_typed_and_ranged_when_read(override, message):
     (["model.name=enet", "model.dilated=false"], "model.dilated=False is not used by model.name=enet"),
     (["model.name=enet", "model.decoder=skip"], "model.decoder=skip is not used by model.name=enet"),
     (["model.name=fast_scnn", "model.width=64"], r"model.width=64 is not used by model.name=fast_scnn \(it reads "
-                                                 "no model keys\)"),
+                                                 r"no model keys\)"),
     (["model.name=lraspp_mobilenetv3_small", "model.activation=relu"], "model.activation=relu is not used"),
     (["train.distribution=multi_worker", "train.init_from=x.keras", "train.tensorboard=false"],
      "multi_worker does not read train.init_from"),

@@ -118,7 +118,7 @@ def test_mixed_stream_decodes_each_dataset_with_its_own_grouping(tmp_path):
 
     stream, steps = train_dataset(splits, (16, 32), 4, seed=1, epochs=1, augment_config=AugmentConfig(enabled=False))
     assert steps == 2
-    for images, labels in stream.as_numpy_iterator():
+    for _images, labels in stream.as_numpy_iterator():
         assert np.all(labels[:, 8:] == 1) and np.all(labels[:, :8] == 0)
 
 

@@ -15,13 +15,25 @@ from navseg_keras.lite.labels import VOID
 AUTOTUNE = tf.data.AUTOTUNE
 
 
+def decode_like_opencv(data, channels):
+    """Decodes image bytes to the pixels ``navseg_keras.lite.datasets.read_rgb`` (OpenCV) gives.
+
+    JPEG through the accurate integer DCT (libjpeg's default, OpenCV's; TensorFlow's default
+    differs by up to 14 levels); PNG and BMP are lossless either way; EXIF orientation is ignored
+    by both. tests/reliability/test_checks_before_work.py holds the two to equal pixels.
+    """
+    return tf.cond(tf.io.is_jpeg(data),
+                   lambda: tf.io.decode_jpeg(data, channels=channels, dct_method="INTEGER_ACCURATE"),
+                   lambda: tf.io.decode_image(data, channels=channels, expand_animations=False))
+
+
 def _decode_labels(mask_bytes, mask_format, lut):
     if mask_format == "kitti_rgb":
         rgb = tf.io.decode_png(mask_bytes, channels=3)
         red, blue = rgb[..., 0] > 127, rgb[..., 2] > 127
         labels = tf.where(red & blue, 1, tf.where(red, 0, VOID))
         return tf.cast(labels, tf.uint8)[..., None]
-    ids = tf.io.decode_png(mask_bytes, channels=1)
+    ids = decode_like_opencv(mask_bytes, 1)
     return tf.gather(lut, tf.cast(ids, tf.int32))
 
 
@@ -31,10 +43,12 @@ def make_loader(split, size):
     height, width = size
 
     def load(image_path, mask_path):
-        image = tf.io.decode_image(tf.io.read_file(image_path), channels=3, expand_animations=False)
+        image = decode_like_opencv(tf.io.read_file(image_path), 3)
+        image.set_shape((None, None, 3))
         image = tf.image.resize(tf.image.convert_image_dtype(image, tf.float32), (height, width),
                                 method="bilinear")
         labels = _decode_labels(tf.io.read_file(mask_path), split.mask_format, lut)
+        labels.set_shape((None, None, 1))
         labels = tf.image.resize(labels, (height, width), method="nearest")
         image.set_shape((height, width, 3))
         return image, tf.reshape(labels, (height, width))

@@ -21,11 +21,11 @@ def _main(argv):
     parser.add_argument("--model", required=True, help=".keras model")
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--quant", default="fp32,int8", help=f"comma-separated: {', '.join(QUANTIZATIONS)}")
-    parser.add_argument("--calib-data", help="dataset spec for int8 calibration (its train split), e.g. camvid:PATH; "
-                                             "required for int8, no default")
+    parser.add_argument("--calib-data", action="append", help="dataset spec for int8 calibration (its train split), "
+                        "e.g. camvid:PATH; repeat it to spread the frames over several; required for int8")
     parser.add_argument("--calib-n", type=int, default=200)
-    parser.add_argument("--verify-data", help="dataset spec for verification (default: the calibration data, "
-                                              "else the synthetic scenes)")
+    parser.add_argument("--verify-data", action="append", help="dataset spec for verification, repeatable (default: "
+                                                                "the calibration data, else the synthetic scenes)")
     parser.add_argument("--verify-split", default="val")
     parser.add_argument("--verify-n", type=int, default=50)
     parser.add_argument("--io-type", default="int8", choices=IO_TYPES,

@@ -8,15 +8,31 @@ from navseg_keras.export.convert import ExportError, convert
 from navseg_keras.export.onnx import export_onnx, verify_onnx
 from navseg_keras.export.openvino import quantize_with_nncf
 from navseg_keras.export.verify import load_images, verify
+from navseg_keras.lite.outputs import atomic_target, check_output_dir, write_text_atomic
+
+MIN_AGREEMENT = 0.9  # below this share of pixels agreeing with Keras, an export is not put in place
+
+
+def _load_mixed(specs, split, size, count):
+    """``count`` frames spread evenly over one or several dataset specs (a general model's mix)."""
+    import numpy as np
+
+    specs = [specs] if isinstance(specs, str) else list(specs)
+    parts = [load_images(spec, split, size, max(1, count // len(specs))) for spec in specs]
+    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
 
 def export_model(model_path, out_dir, quants=("fp32", "int8"), calib_spec=None, calib_n=200,
-                 verify_spec=None, verify_split="val", verify_n=50, io_type="int8", formats=("tflite",)):
+                 verify_spec=None, verify_split="val", verify_n=50, io_type="int8", formats=("tflite",),
+                 min_agreement=MIN_AGREEMENT):
     """Exports and verifies every quantization; returns the report dict.
 
     int8 needs ``calib_spec``, a dataset like the model's training data (the calibration sets the
-    int8 ranges: frames of another kind give a model that is wrong on the real ones). Verification
-    uses ``verify_spec``, else the calibration data, else the synthetic scenes.
+    int8 ranges: frames of another kind give a model that is wrong on the real ones); a list of
+    specs spreads the frames over them. Verification uses ``verify_spec``, else the calibration
+    data, else the synthetic scenes. Each file is written and verified under a temporary name and
+    renamed into place only when it agrees with Keras on at least ``min_agreement`` of the pixels,
+    so a verified export is never replaced by one that failed.
     """
     from navseg_keras.lite.runtime import delegation_report, openvino_version
     from navseg_keras.model.io import load_keras_model
@@ -29,18 +45,12 @@ def export_model(model_path, out_dir, quants=("fp32", "int8"), calib_spec=None, 
                           "model was trained on, e.g. camvid:PATH")
     model = load_keras_model(model_path, compile=False)
     size = tuple(model.input_shape[1:3])
-    out_dir = Path(out_dir)
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        (out_dir / ".write_test").write_bytes(b"")
-        (out_dir / ".write_test").unlink()
-    except OSError as error:
-        raise ExportError(f"--out {out_dir}: cannot write there ({error.strerror}); choose a writable folder") from None
+    out_dir = check_output_dir(out_dir, "--out")
     calib = None
     if "int8" in quants or "openvino" in formats:
-        calib, _ = load_images(calib_spec, "train", size, calib_n)
+        calib, _ = _load_mixed(calib_spec, "train", size, calib_n)
     verify_spec = verify_spec or calib_spec or "synthetic"
-    verify_images, verify_labels = load_images(verify_spec, verify_split, size, verify_n)
+    verify_images, verify_labels = _load_mixed(verify_spec, verify_split, size, verify_n)
     report = {"model": str(model_path), "input_size": f"{size[1]}x{size[0]}", "calibration":
               {"data": calib_spec, "images": 0 if calib is None else int(len(calib))},
               "verification": {"data": verify_spec, "split": verify_split}, "files": {}}
@@ -54,10 +64,15 @@ def export_model(model_path, out_dir, quants=("fp32", "int8"), calib_spec=None, 
     for quant in (quants if "tflite" in formats else ()):
         data = convert(model, quant, calib, io_type)
         path = out_dir / f"{Path(model_path).stem}_{quant}.tflite"
-        path.write_bytes(data)
-        entry = {"path": str(path), "size_kb": round(len(data) / 1024, 1), "builtin_ops_only": True,
-                 "xnnpack": delegation_report(path)}
-        entry.update(verify(path, model, verify_images, verify_labels))
+        with atomic_target(path) as candidate:
+            candidate.write_bytes(data)
+            entry = {"path": str(path), "size_kb": round(len(data) / 1024, 1), "builtin_ops_only": True,
+                     "xnnpack": delegation_report(candidate)}
+            entry.update(verify(candidate, model, verify_images, verify_labels))
+            if entry["pixel_agreement"] < min_agreement:
+                raise ExportError(f"{quant} export agrees with the Keras model on only {entry['pixel_agreement']:.4f} "
+                                  f"of the pixels (at least {min_agreement} wanted); {path} was not written or "
+                                  "replaced. For int8, calibrate on frames like the training data (--calib-data)")
         report["files"][quant] = entry
         print(f"{quant:>8}: {path} {entry['size_kb']} KiB, agreement {entry['pixel_agreement']:.5f}, "
               f"XNNPACK takes {entry['xnnpack']['delegated']}/{entry['xnnpack']['nodes']} nodes")
@@ -71,8 +86,8 @@ def export_model(model_path, out_dir, quants=("fp32", "int8"), calib_spec=None, 
     if "openvino" in formats:
         report["openvino_int8"] = _export_openvino_int8(model, model_path, out_dir, report, calib,
                                                         verify_images, verify_labels)
-    (out_dir / "export_report.json").write_text(json.dumps(report, indent=2))
-    (out_dir / "export_report.md").write_text(format_markdown(report))
+    write_text_atomic(out_dir / "export_report.json", json.dumps(report, indent=2))
+    write_text_atomic(out_dir / "export_report.md", format_markdown(report))
     return report
 
 

@@ -163,12 +163,23 @@ def _require_dir(path, what):
         raise DatasetError(f"{what} not found: {path} (check the dataset path and its layout)")
 
 
+def _by_stem(files):
+    """Files by stem; two with one stem (a.png and a.jpg) are refused, as either could be meant."""
+    found = {}
+    for path in files:
+        if path.stem in found:
+            raise DatasetError(f"{found[path.stem]} and {path} share the stem {path.stem!r}: which is meant is "
+                               "ambiguous; remove or rename one")
+        found[path.stem] = path
+    return found
+
+
 def _pair_by_stem(image_dir, mask_dir, mask_stem=lambda stem: stem):
     _require_dir(image_dir, "image folder")
     _require_dir(mask_dir, "mask folder")
-    masks = {p.stem: p for p in _images_in(mask_dir)}
+    masks = _by_stem(_images_in(mask_dir))
     pairs, missing = [], []
-    for image in _images_in(image_dir):
+    for image in _by_stem(_images_in(image_dir)).values():
         mask = masks.get(mask_stem(image.stem))
         if mask is None:
             missing.append(image)
@@ -290,7 +301,7 @@ def _check_pair(pair, split):
     """Returns None for a good pair, else ``file: reason``, naming the file at fault."""
     image_path, mask_path = pair
     image = cv2.imread(image_path, cv2.IMREAD_UNCHANGED)
-    if image is None:
+    if image is None or read_bgr(image_path) is None:
         return f"{image_path}: unreadable or truncated image"
     if image.ndim == 2 or image.shape[2] == 1:
         return f"{image_path}: grayscale image (RGB expected; convert it, e.g. with cv2.cvtColor)"
@@ -349,9 +360,30 @@ def class_frequencies(split, size=None):
     return counts / max(1, counts.sum())
 
 
+# The one way every stage decodes an image: training (through tf.numpy_function), validation,
+# evaluation, robustness and the stream's image folders. EXIF orientation is ignored everywhere,
+# as a camera driver and video decoders ignore it: a frame is used as its pixels are stored.
+IMREAD_FLAGS = cv2.IMREAD_COLOR | cv2.IMREAD_IGNORE_ORIENTATION
+
+
+def read_bgr(path):
+    """An image file as uint8 BGR (OpenCV's order), or None where it cannot be decoded."""
+    return cv2.imread(str(path), IMREAD_FLAGS)
+
+
+def read_rgb(path):
+    """An image file as uint8 RGB; raises :class:`DatasetError` naming a file that cannot be decoded."""
+    image = read_bgr(path)
+    if image is None:
+        raise DatasetError(f"{path}: unreadable or truncated image")
+    return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+
+
 def read_labels(mask_path, split):
-    """One mask as 0 / 1 / 255 labels (numpy), the same mapping the tf.data pipeline applies."""
-    mask = cv2.imread(mask_path, cv2.IMREAD_UNCHANGED)
+    """One mask as 0 / 1 / 255 labels (numpy): the one mapping training, validation and evaluation apply."""
+    mask = cv2.imread(str(mask_path), cv2.IMREAD_UNCHANGED)
+    if mask is None:
+        raise DatasetError(f"{mask_path}: unreadable or truncated mask")
     if split.mask_format == "kitti_rgb":
         return L.kitti_colours_to_labels(cv2.cvtColor(mask[..., :3], cv2.COLOR_BGR2RGB))
     return split.label_map.lut()[mask]

@@ -11,16 +11,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from navseg_keras.lite.datasets import read_labels
+from navseg_keras.lite.datasets import read_labels, read_rgb
 from navseg_keras.lite.predictor import resize_to
 from navseg_keras.lite.scores import confusion_matrix, ground_iou, summarize
 
 RESOLUTIONS = {"label": "each label's own resolution", "input": "the model's input size"}
-
-
-def read_rgb(path):
-    """An image file as uint8 RGB (validated splits hold only readable 3-channel images)."""
-    return cv2.cvtColor(cv2.imread(str(path), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
 
 
 def evaluate_predictor(predictor, split, resolution="label", overlays_dir=None):

@@ -14,8 +14,7 @@ import textwrap
 import numpy as np
 
 from navseg_keras.lite.corruptions import UNSEEN, apply_corruption
-from navseg_keras.lite.datasets import read_labels
-from navseg_keras.lite.evaluation import read_rgb
+from navseg_keras.lite.datasets import read_labels, read_rgb
 from navseg_keras.lite.scores import confusion_matrix, ground_iou, scores
 
 CLEAN = "clean"

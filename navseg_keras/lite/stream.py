@@ -16,7 +16,6 @@ The command-line entry point is ``python -m navseg_keras.stream``.
 
 import glob
 import json
-import os
 import queue
 import threading
 import time
@@ -26,7 +25,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from navseg_keras.lite.datasets import read_bgr
 from navseg_keras.lite.freespace import flicker, freespace_boundary
+from navseg_keras.lite.outputs import OutputError, check_output_dir, check_output_file
 from navseg_keras.lite.overlay import draw_overlay
 from navseg_keras.lite.predictor import Prediction, ground_probability, resize_to
 from navseg_keras.lite.quiet import stderr_silenced
@@ -103,7 +104,7 @@ def open_source(source):
 
 def _image_frames(files):
     for file in files:
-        image = cv2.imread(str(file), cv2.IMREAD_COLOR)
+        image = read_bgr(file)  # decoded as training and evaluation decode it
         yield Frame(image, str(file)) if image is not None else Frame(None, str(file), reason="unreadable image")
 
 
@@ -134,6 +135,7 @@ class StreamStats:
     bad_frame_names: list = field(default_factory=list)  # "name: reason", the first MAX_NAMED
     dropped_frames: int = 0
     frames_written: int = 0
+    frames_resized: int = 0  # overlay frames of another size than the first, resized to it in the video
     stage_ms: dict = field(default_factory=lambda: {s: [] for s in STAGES})
     started: float = field(default_factory=time.perf_counter)
     first_frame_s: float | None = None
@@ -153,6 +155,7 @@ class StreamStats:
         return {
             "frames_read": self.frames_read, "frames_processed": self.frames_processed,
             "frames_written": self.frames_written,
+            "frames_resized": self.frames_resized,
             "bad_frames_skipped": self.bad_frames, "bad_frames": list(self.bad_frame_names),
             "frames_dropped": self.dropped_frames, "stages": stages,
             "end_to_end_fps": round(self.frames_processed / elapsed, 2) if elapsed > 0 else 0.0,
@@ -167,7 +170,8 @@ class StreamStats:
 def format_summary(summary):
     lines = [f"frames read {summary['frames_read']}, processed {summary['frames_processed']}, "
              f"written {summary['frames_written']}, bad skipped {summary['bad_frames_skipped']}, "
-             f"dropped {summary['frames_dropped']}"]
+             f"dropped {summary['frames_dropped']}"
+             + (f", resized to the first frame's size {summary['frames_resized']}" if summary.get("frames_resized") else "")]
     for name in summary["bad_frames"]:
         lines.append(f"  skipped {name}")
     if summary["bad_frames_skipped"] > len(summary["bad_frames"]):
@@ -188,24 +192,20 @@ def check_outputs(output=None, masks_dir=None, freespace=None):
             raise StreamError(f"--output {output}: write Matroska ({output.with_suffix('.mkv')}) or AVI; an "
                               f"{output.suffix or 'unsuffixed'} file is unplayable if the stream is killed before "
                               "it closes (convert afterwards, e.g. ffmpeg -i out.mkv -c copy out.mp4)")
-        _check_writable_file(output, "--output")
-    if freespace is not None:
-        _check_writable_file(Path(freespace), "--freespace")
+    try:
+        if output is not None:
+            check_output_file(output, "--output")
+        if freespace is not None:
+            check_output_file(freespace, "--freespace")
+        if masks_dir is not None:
+            check_output_dir(masks_dir, "--masks")
+    except OutputError as error:
+        raise StreamError(str(error)) from None
     if masks_dir is not None:
-        try:
-            Path(masks_dir).mkdir(parents=True, exist_ok=True)
-        except OSError as error:
-            raise StreamError(f"--masks {masks_dir}: cannot create the folder ({error.strerror})") from None
-        if not os.access(masks_dir, os.W_OK):
-            raise StreamError(f"--masks {masks_dir}: the folder is not writable")
-
-
-def _check_writable_file(path, option):
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise StreamError(f"{option} {path}: the folder {parent} does not exist; create it or choose another path")
-    if (path.exists() and not os.access(path, os.W_OK)) or not os.access(parent, os.W_OK):
-        raise StreamError(f"{option} {path}: not writable; choose a writable path")
+        earlier = sorted(p.name for p in Path(masks_dir).glob("[0-9]*.png"))
+        if earlier:  # its numbered files would mix with this run's: refuse rather than blend two runs
+            raise StreamError(f"--masks {masks_dir}: holds {len(earlier)} masks of an earlier run ({earlier[0]}, ...); "
+                              "empty the folder or choose another one")
 
 
 class _Writer(threading.Thread):
@@ -214,9 +214,9 @@ class _Writer(threading.Thread):
     def __init__(self, items, stats, output=None, masks_dir=None, freespace=None, fps=25.0):
         super().__init__(daemon=True)
         self.items, self.stats, self.fps = items, stats, fps
-        self.output, self.video = output, None
+        self.output, self.video, self.video_size = output, None, None
         self.masks_dir = Path(masks_dir) if masks_dir else None
-        self.freespace = open(freespace, "a") if freespace else None
+        self.freespace = open(freespace, "w") if freespace else None  # an earlier run's file is replaced
         self.failure = None  # the first write error, as a message; the main loop stops on it
 
     def run(self):
@@ -250,8 +250,13 @@ class _Writer(threading.Thread):
                 raise OSError(f"cannot write {path}")
         if self.output is not None:
             drawn = draw_overlay(frame_bgr, mask, boundary, fps_now)
+            if self.video is not None and drawn.shape[:2] != self.video_size:
+                # OpenCV's writer drops a frame of another size without a word: fit it to the first one's
+                drawn = cv2.resize(drawn, self.video_size[::-1], interpolation=cv2.INTER_AREA)
+                self.stats.frames_resized += 1
             if self.video is None:
                 height, width = drawn.shape[:2]
+                self.video_size = (height, width)
                 video = cv2.VideoWriter(str(self.output), cv2.VideoWriter_fourcc(*"mp4v"), self.fps, (width, height))
                 if not video.isOpened():
                     raise OSError(f"OpenCV cannot open {self.output} for writing")
@@ -298,6 +303,8 @@ def run_stream(predictor, source, output=None, masks_dir=None, freespace=None, s
     """
     if smooth is not None and not 0.0 <= smooth < 1.0:
         raise StreamError(f"--smooth {smooth}: expected ALPHA in [0, 1)")
+    if max_frames is not None and max_frames < 1:
+        raise StreamError(f"--max-frames {max_frames}: give at least 1 (leave it out for every frame)")
     check_outputs(output, masks_dir, freespace)
     frames = open_source(source)
     stats = StreamStats()
@@ -359,6 +366,9 @@ def run_stream(predictor, source, output=None, masks_dir=None, freespace=None, s
         reader.join(timeout=2)
     if writer.failure is not None:
         raise StreamError(writer.failure, stats.summary())
+    if stats.frames_read == 0 and not stats.interrupted:
+        raise StreamError(f"--source {source}: yielded no frames (an empty video, folder or glob, or a camera "
+                          "that delivered nothing); check the source")
     return stats.summary()
 
 

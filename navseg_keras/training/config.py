@@ -17,7 +17,6 @@ import yaml
 from navseg_keras.data.augment import AugmentConfig
 from navseg_keras.lite.cli import UserError, parse_size
 
-
 MIXES = ("balanced", "by_size")  # data.mix: how a list of datasets shares the batches
 
 

@@ -58,7 +58,12 @@ def prepare_data(config):
     """Finds and validates the train and val splits of every dataset; computes class weights if asked."""
     import numpy as np
 
-    from navseg_keras.lite.datasets import class_frequencies, dataset_specs, find_dataset_split, validate_split
+    from navseg_keras.lite.datasets import (
+        class_frequencies,
+        dataset_specs,
+        find_dataset_split,
+        validate_split,
+    )
     from navseg_keras.training.losses import enet_class_weights
 
     d = config.data

@@ -50,24 +50,64 @@ def write_json(path, payload):
         raise _write_failed(path, error) from None
 
 
+def _logged_epochs(run_dir):
+    """How many epochs log.csv records, or None where it cannot be read."""
+    try:
+        with open(Path(run_dir) / "log.csv", newline="") as handle:
+            return sum(1 for row in list(csv.reader(handle))[1:] if row)
+    except (OSError, csv.Error, UnicodeDecodeError):
+        return None
+
+
 def read_state(run_dir):
-    """The run's ``state.json`` (``epoch``, ``phase``, ``best``), or None for a new run."""
+    """The run's ``state.json`` (``epoch``, ``phase``, ``best``), or None for a new run.
+
+    A damaged file (cut short, edited by hand) is refused with how to recover, never guessed at.
+    """
     path = Path(run_dir) / STATE_FILE
-    return json.loads(path.read_text()) if path.exists() else None
+    if not path.exists():
+        return None
+    try:
+        state = json.loads(path.read_text())
+        valid = (isinstance(state, dict) and isinstance(state.get("epoch"), int) and state["epoch"] >= 0
+                 and state.get("phase") in ("train", "finetune")
+                 and (state.get("best") is None or isinstance(state["best"], (int, float))))
+        problem = None if valid else f"unexpected content {str(state)[:80]!r}"
+    except (OSError, UnicodeDecodeError, ValueError) as error:
+        problem = str(error)
+    if problem is None:
+        return state
+    logged = _logged_epochs(run_dir)
+    count = f" (log.csv records {logged} finished epochs)" if logged is not None else ""
+    raise UserError(f"{path} is damaged: {problem}. To resume from last.keras, write "
+                    f'{{"epoch": N, "phase": "train", "best": null}} into it, N the finished epochs{count}; '
+                    "to start over, set train.run_dir to a new folder")
 
 
 def trim_csv(path, first_epoch):
-    """Keeps only rows of epochs before ``first_epoch`` (a killed run may have logged one more)."""
+    """Keeps only rows of epochs before ``first_epoch`` (a killed run may have logged one more).
+
+    A log that cannot be parsed is moved aside to ``log.csv.damaged`` (kept, not lost) and the run
+    starts a new one.
+    """
     path = Path(path)
     if not path.exists():
         return
-    with open(path, newline="") as handle:
-        rows = list(csv.reader(handle))
+    try:
+        with open(path, newline="") as handle:
+            rows = list(csv.reader(handle))
+        kept = rows[:1] + [r for r in rows[1:] if r and int(r[0]) < first_epoch]
+    except (csv.Error, UnicodeDecodeError, ValueError) as error:
+        aside = path.with_name(path.name + ".damaged")
+        os.replace(path, aside)
+        print(f"{path} could not be read ({error}); moved it to {aside} and started a new log")
+        return
     if not rows:
         return
-    kept = [rows[0]] + [r for r in rows[1:] if r and int(r[0]) < first_epoch]
-    with open(path, "w", newline="") as handle:
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "w", newline="") as handle:
         csv.writer(handle).writerows(kept)
+    os.replace(tmp, path)
 
 
 def check_run_dir(run_dir, config):

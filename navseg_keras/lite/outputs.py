@@ -1,0 +1,94 @@
+"""Output paths checked before any work, and files written through a temporary name and a rename.
+
+Every command checks the paths it will write when it parses its options (a folder where a file
+is wanted and the reverse, a missing parent folder, no write permission, a suffix the writer
+cannot produce), so a run never works for minutes and then fails at its last write. Every
+report, JSON file and model is written to a hidden temporary name beside its target and
+renamed over it, so a kill or a full disk never leaves a truncated file where a good one stood.
+"""
+
+import contextlib
+import os
+from pathlib import Path
+
+from navseg_keras.lite.cli import UserError
+
+
+class OutputError(UserError):
+    """An output path that cannot be written as asked."""
+
+
+def _writable_folder(folder, option, path):
+    if not folder.exists():
+        raise OutputError(f"{option} {path}: the folder {folder} does not exist; create it or choose another path")
+    if not folder.is_dir():
+        raise OutputError(f"{option} {path}: {folder} is a file, not a folder; choose another path")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputError(f"{option} {path}: the folder {folder} is not writable; choose a writable path")
+
+
+def check_output_file(path, option, suffixes=None):
+    """Refuses a file output that cannot be written; returns it as a Path.
+
+    Args:
+        path: the file to be written.
+        option: the option or setting that named it, for the message (``--summary-json``).
+        suffixes: the suffixes the writer can produce (``(".json",)``); None accepts any.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError(f"{option} {path}: is a folder; give a file name inside it, e.g. {path / ('out' + (suffixes or ('',))[0])}")
+    if suffixes is not None and path.suffix.lower() not in suffixes:
+        raise OutputError(f"{option} {path}: expected a {' or '.join(suffixes)} file")
+    _writable_folder(path.parent if str(path.parent) else Path("."), option, path)
+    if path.exists() and not os.access(path, os.W_OK):
+        raise OutputError(f"{option} {path}: the file exists and is not writable; choose another path")
+    return path
+
+
+def check_output_dir(path, option):
+    """Creates a folder output (and its parents) now, or refuses it; returns it as a Path."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise OutputError(f"{option} {path}: is a file, not a folder; choose a folder path")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise OutputError(f"{option} {path}: cannot create the folder ({error.strerror}); choose another path") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise OutputError(f"{option} {path}: the folder is not writable; choose a writable path")
+    return path
+
+
+@contextlib.contextmanager
+def atomic_target(path):
+    """Yields a temporary path beside ``path`` (same suffix) to write; renames it over ``path`` on success.
+
+    On an error the temporary file is removed and the old ``path``, if any, is left as it was.
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+
+
+def write_text_atomic(path, text):
+    """Writes text through a temporary file and a rename; an OSError names the file."""
+    try:
+        with atomic_target(path) as tmp:
+            Path(tmp).write_text(text)
+    except OSError as error:
+        raise OutputError(f"cannot write {path} ({error.strerror or error}); the previous file, if any, is kept") from None
+
+
+def write_bytes_atomic(path, data):
+    try:
+        with atomic_target(path) as tmp:
+            Path(tmp).write_bytes(data)
+    except OSError as error:
+        raise OutputError(f"cannot write {path} ({error.strerror or error}); the previous file, if any, is kept") from None
