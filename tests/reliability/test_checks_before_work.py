@@ -17,7 +17,13 @@ from conftest import REPO, SHIPPED_INT8
 from fixtures import folder_dataset, tiny_train_args, write_png
 
 from navseg_keras.lite.datasets import DatasetError, find_split, read_labels, read_rgb, validate_split
-from navseg_keras.lite.outputs import OutputError, atomic_target, check_output_dir, check_output_file, write_text_atomic
+from navseg_keras.lite.outputs import (
+    OutputError,
+    atomic_target,
+    check_output_dir,
+    check_output_file,
+    write_text_atomic,
+)
 
 
 def _command(*args, timeout=300):
