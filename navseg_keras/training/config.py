@@ -252,21 +252,41 @@ def resolve_config_path(name_or_path):
     raise ConfigError(f"config file not found: {name_or_path} (packaged configs: {known})")
 
 
+def _read_yaml(path, chain=()):
+    """A config file's values, with the file its ``base:`` key names merged under them first.
+
+    ``base`` is a shipped config's name or a path relative to the file, so a recipe states only
+    what it changes (the datasets of the general mix are listed once, in general_data.yaml).
+    """
+    path = Path(path)
+    if not path.exists():
+        raise ConfigError(f"config file not found: {path}")
+    if path.resolve() in chain:
+        raise ConfigError(f"{path}: its base: chain comes back to itself")
+    try:
+        values = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        raise ConfigError(f"{path}: not valid YAML ({error})") from None
+    if values is None:
+        raise ConfigError(f"{path} is empty; give at least one section (model, data, train, prune, "
+                          "distill), or leave --config out to train the quickstart")
+    if not isinstance(values, dict):
+        raise ConfigError(f"{path}: expected sections (model, data, ...), got {str(values)[:60]!r}")
+    base = values.pop("base", None)
+    if base is None:
+        return [values]
+    if not isinstance(base, str):
+        raise ConfigError(f"{path}: base must name one config, got {base!r}")
+    base_path = path.parent / base if (path.parent / base).is_file() else resolve_config_path(base)
+    return [*_read_yaml(base_path, (*chain, path.resolve())), values]
+
+
 def load_config(path=None, overrides=()):
-    """Defaults, then the YAML file at ``path``, then each ``a.b=c`` override."""
+    """Defaults, then the YAML file at ``path`` (over its ``base:``, if any), then each ``a.b=c`` override."""
     config = Config()
     if path is not None:
-        path = Path(path)
-        if not path.exists():
-            raise ConfigError(f"config file not found: {path}")
-        try:
-            values = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as error:
-            raise ConfigError(f"{path}: not valid YAML ({error})") from None
-        if values is None:
-            raise ConfigError(f"{path} is empty; give at least one section (model, data, train, prune, "
-                              "distill), or leave --config out to train the quickstart")
-        _merge(config, values)
+        for values in _read_yaml(path):
+            _merge(config, values)
     for text in overrides:
         _merge(config, parse_override(text))
     validate(config)
