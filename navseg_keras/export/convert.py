@@ -72,7 +72,7 @@ def convert(model, quant, calibration_images=None, io_type="int8", subpixel=True
     """Converts a Keras model to TFLite bytes with only builtin ops; raises naming any other op.
 
     ``subpixel=False`` keeps TRANSPOSE_CONV and ``delegated_unpool=False`` keeps the EQUAL +
-    CAST unpooling mask (for bench/export_graph.py's comparison, and for ONNX). ``phase_space``
+    CAST unpooling mask (for experiments/investigations/export_graph.py's comparison, and for ONNX). ``phase_space``
     (default: float quantizations only) unpools in the 2x2 phase layout, which is faster in
     float graphs and slower in int8 ones.
     """

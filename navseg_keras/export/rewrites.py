@@ -60,7 +60,7 @@ def subpixel_transposed_convs(model):
     """While active, the model's transposed convs (nested ones too) compute as conv + DEPTH_TO_SPACE.
 
     The same function (tested to 1e-5), a faster graph: XNNPACK runs TRANSPOSE_CONV slowly, in
-    int8 above all (bench/export_graph.py compares both graphs). Each layer's ``call`` is
+    int8 above all (experiments/investigations/export_graph.py compares both graphs). Each layer's ``call`` is
     shadowed on the instance while the export traces the model, then restored; nothing else of
     the model changes. Yields the number of layers rewritten.
     """

@@ -55,7 +55,7 @@ NAVSEG_TABLE = (
 # A lighter decoder than the paper's (``decoder="skip"``): each stage enters with a
 # SkipUpsampleBlock (1x1 conv, nearest 2x, plus the encoder tensor, as in LinkNet) instead of
 # ENet's unpooling bottleneck, and the 16-channel stage has no standard block. ENet's decoder,
-# memory-bound at twice the resolution, was half of navseg-64's LiteRT time (bench/stage_latency.py,
+# memory-bound at twice the resolution, was half of navseg-64's LiteRT time (experiments/investigations/stage_latency.py,
 # docs/skip_decoder.md).
 SKIP_DECODER = (
     Stage("stage4", "skip", 2, 64),
@@ -65,7 +65,7 @@ DECODERS = {"enet": NAVSEG_TABLE[2:], "skip": SKIP_DECODER}
 
 # A lighter encoder than the paper's (``encoder="shallow"``): stage 2 keeps only its downsampling
 # block, and its four standard blocks move to stage 3, at a quarter of the pixels, where a block
-# costs a fifth as much (bench/stage_latency.py: stage 2 at 1/4 was 37% of navseg-64 skip's LiteRT
+# costs a fifth as much (experiments/investigations/stage_latency.py: stage 2 at 1/4 was 37% of navseg-64 skip's LiteRT
 # time). The same depth, so a receptive field as large.
 SHALLOW_ENCODER = (
     Stage("stage2", "downsample", 0, 64),

@@ -104,7 +104,7 @@ def test_no_import_cycles_between_rooms_or_modules():
 def test_no_private_name_is_used_outside_its_module():
     offenders = []
     sources = [(f"{p.relative_to(REPO)}", ast.parse(p.read_text())) for p in
-               [*PACKAGE.rglob("*.py"), *(REPO / "bench").glob("*.py"), *(REPO / "experiments").glob("*.py")]]
+               [*PACKAGE.rglob("*.py"), *(REPO / "bench").glob("*.py"), *(REPO / "experiments").rglob("*.py")]]
     for where, tree in sources:
         for target, names in _imports(tree):
             offenders += [f"{where}: {target}.{n}" for n in names if n.startswith("_") and n != "__version__"]
@@ -114,9 +114,18 @@ def test_no_private_name_is_used_outside_its_module():
 
 
 def test_scripts_do_not_edit_sys_path():
-    scripts = [*(REPO / "bench").glob("*.py"), *(REPO / "experiments").glob("*.py")]
+    scripts = [*(REPO / "bench").glob("*.py"), *(REPO / "experiments").rglob("*.py")]
     assert scripts
     assert not [str(p.relative_to(REPO)) for p in scripts if "sys.path" in p.read_text()]
+
+
+def test_scripts_share_code_through_the_library_not_each_other():
+    """bench/ and experiments/ scripts import the package, never one another by bare name."""
+    scripts = [*(REPO / "bench").glob("*.py"), *(REPO / "experiments").rglob("*.py")]
+    stems = {p.stem for p in scripts}
+    offenders = [f"{p.relative_to(REPO)} imports {target}" for p in scripts
+                 for target, _names in _imports(ast.parse(p.read_text())) if target.split(".")[0] in stems]
+    assert not offenders, offenders
 
 
 def test_every_package_is_installed():

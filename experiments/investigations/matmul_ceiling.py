@@ -1,6 +1,6 @@
 """How close navseg-64's convolutions can come to the machine's matmul rate, each run on its own.
 
-    python bench/matmul_ceiling.py [--rounds 20] [--threads 2] [--size 512x256] [--decoder enet|skip]
+    python experiments/investigations/matmul_ceiling.py [--rounds 20] [--threads 2] [--size 512x256] [--decoder enet|skip]
 
 The matmul-share target asks navseg-64 fp32 for >= 40% of numpy's fp32 matmul GFLOP/s (2 x MACs /
 latency; bench/latency.py). This script asks what that target needs of the layers themselves.

@@ -1,6 +1,6 @@
 """What one 1x1 convolution costs in fp32 and int8 on LiteRT, by width, with and without Intel AMX.
 
-    python bench/int8_kernels.py [--runs 30] [--threads 2] [--no-amx]
+    python experiments/investigations/int8_kernels.py [--runs 30] [--threads 2] [--no-amx]
 
 For each shape (the resolutions and widths navseg's layers have at 512x256) it exports a chain
 of 1 and of 21 identical 1x1 convolutions, fp32 and int8, times all of them interleaved, and
@@ -14,7 +14,6 @@ import argparse
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -43,44 +42,6 @@ def export_chains(folder):
                 (Path(folder) / f"{'x'.join(map(str, shape))}_{length}_{quant}.tflite").write_bytes(data)
 
 
-def write_numbered(folder, files):
-    """Writes ``{name: .tflite bytes}`` as 00.tflite, 01.tflite, ... in order; returns ``{name: stem}``."""
-    stems = {}
-    for index, (name, data) in enumerate(files.items()):
-        stems[name] = f"{index:02d}"
-        (Path(folder) / f"{stems[name]}.tflite").write_bytes(data)
-    return stems
-
-
-def time_named(folder, stems, threads, runs):
-    """:func:`time_all`'s medians in milliseconds, by the names :func:`write_numbered` was given."""
-    median_us = time_all(folder, threads, runs)
-    return {name: median_us[stem] / 1000.0 for name, stem in stems.items()}
-
-
-def time_all(folder, threads, runs):
-    from navseg_keras.lite.quiet import stderr_silenced
-    from navseg_keras.lite.runtime import litert_interpreter
-
-    interpreters = {}
-    for path in sorted(Path(folder).glob("*.tflite")):
-        with stderr_silenced():
-            interpreter = litert_interpreter(path, threads)
-            interpreter.allocate_tensors()
-        detail = interpreter.get_input_details()[0]
-        interpreter.set_tensor(detail["index"], np.zeros(detail["shape"], detail["dtype"]))
-        for _ in range(3):
-            interpreter.invoke()
-        interpreters[path.stem] = interpreter
-    times = {name: [] for name in interpreters}
-    for _ in range(runs):
-        for name, interpreter in interpreters.items():
-            start = time.perf_counter()
-            interpreter.invoke()
-            times[name].append(time.perf_counter() - start)
-    return {name: float(np.median(t)) * 1e6 for name, t in times.items()}
-
-
 def report(median_us):
     from navseg_keras.lite import amx
 
@@ -96,6 +57,7 @@ def report(median_us):
 
 def main():
     from navseg_keras.lite.cli import add_no_amx_flag, apply_no_amx_flag
+    from navseg_keras.lite.interleaved import time_all
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=30)

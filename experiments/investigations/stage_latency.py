@@ -1,6 +1,6 @@
 """Where navseg-64's LiteRT time goes: latency up to the end of each stage, fp32 and int8.
 
-    python bench/stage_latency.py [--runs 60] [--threads 2] [--size 512x256] [--no-amx] [--decoder skip]
+    python experiments/investigations/stage_latency.py [--runs 60] [--threads 2] [--size 512x256] [--no-amx] [--decoder skip]
 
 Cuts navseg-64 (random weights; latency does not depend on their values) after the initial
 block and after each stage, exports every cut in fp32 and int8 as ``navseg_keras.export``

@@ -1,6 +1,6 @@
 """What LR-ASPP's int8 HARD_SWISH nodes, which XNNPACK does not take, cost on LiteRT.
 
-    python bench/hard_swish.py [--size 512x256] [--threads 2,1] [--runs 40]
+    python experiments/investigations/hard_swish.py [--size 512x256] [--threads 2,1] [--runs 40]
 
 LR-ASPP MobileNetV3-Small (navseg_keras.model.peers, random weights: latency does not depend on
 their values) exported three ways through ``navseg_keras.export.convert``: fp32, int8 as the export
@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 # a sibling: Python puts the script's folder first on the path
-from int8_kernels import time_named, write_numbered
+from navseg_keras.lite.interleaved import time_named, write_numbered
 
 
 @contextlib.contextmanager

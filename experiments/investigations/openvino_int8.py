@@ -1,6 +1,6 @@
 """Three int8 paths on OpenVINO and LiteRT, side by side: NNCF's IR against the TFLite int8 file.
 
-    python bench/openvino_int8.py [--models DIR] [--size 512x256] [--threads 2] [--runs 100] [--load 0]
+    python experiments/investigations/openvino_int8.py [--models DIR] [--size 512x256] [--threads 2] [--runs 100] [--load 0]
                                   [--kernels]
 
 For ENet, navseg-64 and navseg-64 with the skip decoder, one process times interleaved: the fp32

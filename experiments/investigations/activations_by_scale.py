@@ -1,6 +1,6 @@
 """Where a .tflite model writes its activations: tensors and megabytes per frame at each scale.
 
-    python bench/activations_by_scale.py M1.tflite [M2.tflite ...]
+    python experiments/investigations/activations_by_scale.py M1.tflite [M2.tflite ...]
 
 Reads each file's tensor list (LiteRT, nothing is run): every activation of shape
 [1, H / s, W / s, C] for an input of H x W and s = 1, 2, 4, ... 32 is one op's output written at

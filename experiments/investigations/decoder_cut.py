@@ -1,7 +1,7 @@
 """How much of navseg-64's time the decoder's last, highest-resolution stages cost: logits at 1/1,
 1/2 and 1/4 of the input, ENet fp32 beside, on LiteRT in one process.
 
-    python bench/decoder_cut.py [--size 512x256] [--threads 2,1] [--runs 40] [--decoders enet,skip]
+    python experiments/investigations/decoder_cut.py [--size 512x256] [--threads 2,1] [--runs 40] [--decoders enet,skip]
                                 [--encoders table1,shallow]
 
 ``--encoders`` builds each decoder on each encoder of ``navseg_keras.model.builders.ENCODERS``
@@ -20,7 +20,7 @@ import tempfile
 import numpy as np
 
 # a sibling: Python puts the script's folder first on the path
-from int8_kernels import time_named, write_numbered
+from navseg_keras.lite.interleaved import time_named, write_numbered
 
 
 def build(folder, size, decoders, encoders=("table1",)):
@@ -59,7 +59,7 @@ def main():
     with tempfile.TemporaryDirectory() as folder:
         stems = build(folder, parse_size(args.size, "--size"), args.decoders.split(","), args.encoders.split(","))
         for threads in (int(t) for t in args.threads.split(",")):
-            medians = time_named(folder, stems, threads, args.runs)  # interleaved, as bench/int8_kernels.py times
+            medians = time_named(folder, stems, threads, args.runs)  # interleaved, as experiments/investigations/int8_kernels.py times
             print(f"{threads} thread(s), median of {args.runs} interleaved runs:")
             for name, ms in medians.items():
                 print(f"  {name:<44} {ms:7.2f} ms  x{ms / medians['enet fp32']:.3f} ENet fp32")

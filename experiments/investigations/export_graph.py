@@ -1,6 +1,6 @@
 """What each of the export's graph rewrites buys on LiteRT, step by step, side by side.
 
-    python bench/export_graph.py [--runs 60] [--threads 2] [--size 512x256]
+    python experiments/investigations/export_graph.py [--runs 60] [--threads 2] [--size 512x256]
 
 Exports ENet (fp32) and navseg-64 (fp32 and int8) with random weights (latency does not depend
 on their values), cumulatively:
