@@ -7,7 +7,7 @@ Shared by the evaluate, profile and stream commands, so each takes both formats 
 import sys
 from pathlib import Path
 
-from navseg_keras.lite.cli import UserError
+from navseg_keras.lite.errors import UserError
 from navseg_keras.lite.runtime import (
     OPENVINO_IR_SUFFIX,
     RuntimeModelError,

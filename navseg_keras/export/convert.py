@@ -6,7 +6,7 @@ import re
 import numpy as np
 
 from navseg_keras.export.rewrites import delegated_unpooling, subpixel_transposed_convs, unpool_sharpness
-from navseg_keras.lite.cli import UserError
+from navseg_keras.lite.errors import UserError
 
 QUANTIZATIONS = ("fp32", "fp16", "dynamic", "int8")
 IO_TYPES = ("uint8", "int8", "float")

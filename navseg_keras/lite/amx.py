@@ -20,6 +20,8 @@ import os
 import platform
 import sys
 
+from navseg_keras.lite.errors import UserError
+
 ENV_VAR = "NAVSEG_NO_AMX"
 
 _SYS_ARCH_PRCTL = 158  # x86-64
@@ -31,7 +33,7 @@ _AUDIT_ARCH_X86_64 = 0xC000003E
 _state = {"denied": False, "litert_started": False}
 
 
-class AmxError(RuntimeError):
+class AmxError(UserError, RuntimeError):
     """AMX could not be refused (wrong platform, too late in the process, or seccomp refused)."""
 
 

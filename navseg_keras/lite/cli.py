@@ -3,9 +3,7 @@
 import os
 import sys
 
-
-class UserError(Exception):
-    """A mistake in the user's input: shown as one line, without a traceback."""
+from navseg_keras.lite.errors import UserError  # noqa: F401  (the commands' one error base, re-exported)
 
 
 def parse_size(text, option="--input-size"):

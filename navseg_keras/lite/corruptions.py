@@ -15,6 +15,7 @@ import zlib
 import cv2
 import numpy as np
 
+from navseg_keras.lite.errors import UserError
 from navseg_keras.lite.labels import VOID
 
 SEVERITIES = (1, 2, 3, 4, 5)
@@ -26,7 +27,7 @@ IMAGENET_C_EXTRA = ("speckle_noise", "gaussian_blur", "spatter", "saturate")
 UNSEEN = ("fog", "snow", "frost", "elastic_transform", "pixelate", "spatter", "zoom_blur", "glass_blur")
 
 
-class CorruptionError(ValueError):
+class CorruptionError(UserError, ValueError):
     """An unknown corruption name or a severity outside 1-5."""
 
 

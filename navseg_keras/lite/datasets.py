@@ -31,7 +31,7 @@ import cv2
 import numpy as np
 
 from navseg_keras.lite import labels as L
-from navseg_keras.lite.cli import UserError
+from navseg_keras.lite.errors import UserError
 from navseg_keras.lite.synthetic import write_synthetic_split
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp")

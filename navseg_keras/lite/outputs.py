@@ -11,7 +11,7 @@ import contextlib
 import os
 from pathlib import Path
 
-from navseg_keras.lite.cli import UserError
+from navseg_keras.lite.errors import UserError
 
 
 class OutputError(UserError):

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from navseg_keras.lite import amx
+from navseg_keras.lite.errors import UserError
 from navseg_keras.lite.predictor import Predictor
 from navseg_keras.lite.quiet import stderr_silenced
 
@@ -33,7 +34,7 @@ BACKENDS = ("litert", "openvino")
 OPENVINO_IR_SUFFIX = ".xml"
 
 
-class RuntimeModelError(Exception):
+class RuntimeModelError(UserError):
     """A .tflite file that is missing, corrupt or not a segmentation model of the expected shape."""
 
 

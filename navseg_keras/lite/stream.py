@@ -26,6 +26,7 @@ import cv2
 import numpy as np
 
 from navseg_keras.lite.datasets import read_bgr
+from navseg_keras.lite.errors import UserError
 from navseg_keras.lite.freespace import flicker, freespace_boundary
 from navseg_keras.lite.outputs import OutputError, check_output_dir, check_output_file
 from navseg_keras.lite.overlay import draw_overlay
@@ -39,7 +40,7 @@ MAX_NAMED = 20  # bad frames named in the summary
 _END = object()
 
 
-class StreamError(Exception):
+class StreamError(UserError):
     """A source or output that cannot be used; the message names it. ``summary`` holds the
     stream's summary when it stopped part-way (an output failed), else None."""
 

@@ -3,7 +3,7 @@
 import zipfile
 from pathlib import Path
 
-from navseg_keras.lite.cli import UserError
+from navseg_keras.lite.errors import UserError
 
 
 def load_keras_model(path, compile=False):

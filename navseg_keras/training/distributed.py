@@ -22,7 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from navseg_keras.lite.cli import UserError
+from navseg_keras.lite.errors import UserError
 
 
 def cluster_role():

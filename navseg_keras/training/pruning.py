@@ -31,13 +31,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from navseg_keras.backend import keras
+from navseg_keras.lite.errors import UserError
 from navseg_keras.model.layers import FactorizedBlock, SkipUpsampleBlock, UpsampleBlock
 
 STREAM_STAGES = ("stage3",)
 METHODS = ("l1", "random")  # random: the ablation's control
 
 
-class PruningError(ValueError):
+class PruningError(UserError, ValueError):
     """A pruning request the model cannot take."""
 
 

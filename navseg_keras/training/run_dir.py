@@ -13,7 +13,7 @@ import shutil
 import socket
 from pathlib import Path
 
-from navseg_keras.lite.cli import UserError
+from navseg_keras.lite.errors import UserError
 
 MONITOR = "val_ground_iou"
 MIN_FREE_MB = 200  # several checkpoints of the largest model, with room to spare

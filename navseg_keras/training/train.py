@@ -14,7 +14,7 @@ import sys
 import time
 from pathlib import Path
 
-from navseg_keras.lite.cli import UserError
+from navseg_keras.lite.errors import UserError
 from navseg_keras.training.config import save_config
 from navseg_keras.training.run_dir import (
     RunLock,

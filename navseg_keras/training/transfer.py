@@ -40,7 +40,7 @@ def model_at_size(source_path, size):
     describe) is fine-tuned on a new site at that site's resolution.
     """
     from navseg_keras.backend import keras
-    from navseg_keras.lite.cli import UserError
+    from navseg_keras.lite.errors import UserError
     from navseg_keras.model.builders import check_input_shape
     from navseg_keras.model.io import load_keras_model
 

@@ -134,3 +134,15 @@ def test_every_package_is_installed():
     found = {".".join(p.parent.relative_to(REPO).parts) for p in PACKAGE.rglob("__init__.py")}
     assert found | {"navseg_keras.configs"} == listed
     assert sorted((REPO / "configs").glob("*.yaml"))
+
+
+def test_every_error_class_of_the_package_derives_from_the_one_user_error():
+    """One base for user-facing errors: the command layer turns each into one line (run_main)."""
+    offenders = []
+    for path in PACKAGE.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ClassDef) and node.name.endswith("Error") and not node.name.startswith("_"):
+                bases = {getattr(b, "id", getattr(b, "attr", "")) for b in node.bases}
+                if not bases & {"UserError", "DatasetError", "ConfigError", "OutputError", "ExportError"}:
+                    offenders.append(f"{path.relative_to(REPO)}: {node.name}({', '.join(sorted(bases))})")
+    assert not offenders, offenders

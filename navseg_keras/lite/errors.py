@@ -1,0 +1,8 @@
+"""The one base of every user-facing error. The library raises its subclasses, each message naming
+the file or setting at fault and how to fix it; only the command layer
+(:func:`navseg_keras.lite.cli.run_main`) turns them into one line and an exit code.
+"""
+
+
+class UserError(Exception):
+    """A mistake in the user's input: shown as one line, without a traceback."""
