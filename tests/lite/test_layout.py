@@ -141,7 +141,8 @@ def test_every_error_class_of_the_package_derives_from_the_one_user_error():
     offenders = []
     for path in PACKAGE.rglob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.ClassDef) and node.name.endswith("Error") and not node.name.startswith("_"):
+            if isinstance(node, ast.ClassDef) and node.name.endswith("Error") and node.name[0] != "_" \
+                    and node.name != "UserError":
                 bases = {getattr(b, "id", getattr(b, "attr", "")) for b in node.bases}
                 if not bases & {"UserError", "DatasetError", "ConfigError", "OutputError", "ExportError"}:
                     offenders.append(f"{path.relative_to(REPO)}: {node.name}({', '.join(sorted(bases))})")
