@@ -5,6 +5,7 @@ base: general_data
 model:
   name: navseg
   width: 128
+  activation: relu
 data:
   input_size: 256x128
 train:
