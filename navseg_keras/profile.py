@@ -224,7 +224,8 @@ def profile_models(paths, threads=(1, 2), runs=200, warmup=20, measure_memory=Tr
         for (path, half, backend), model, bucket in zip(entries, models, times, strict=True):
             t = np.asarray(bucket)
             rows.append(Row(
-                model=str(path), kind=model.kind, threads=thread_count, params=int(model.params),
+                model=str(path), kind=model.kind, threads=getattr(model.predictor, "threads", thread_count),
+                params=int(model.params),
                 macs=int(model.macs), size_kb=model_file_kb(path),
                 mean_ms=round(float(t.mean()), 3), p50_ms=round(float(np.percentile(t, 50)), 3),
                 p90_ms=round(float(np.percentile(t, 90)), 3), p99_ms=round(float(np.percentile(t, 99)), 3),

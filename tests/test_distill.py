@@ -107,5 +107,5 @@ def test_teacher_sees_the_clean_frame_when_the_batch_carries_one():
     np.testing.assert_allclose(targets[..., 1:], teacher(clean, training=False), atol=1e-5)
     _, own_view = next(iter(with_teacher_logits(tf.data.Dataset.from_tensors((images, labels)), teacher)))
     np.testing.assert_allclose(own_view[..., 1:], teacher(images, training=False), atol=1e-5)
-    with pytest.raises(ConfigError, match="distill.teacher_sees must be augmented or clean, got 'both'"):
+    with pytest.raises(ConfigError, match="distill.teacher_sees must be one of augmented, clean, got 'both'"):
         load_config(None, ["distill.teacher=t.keras", "distill.teacher_sees=both"])

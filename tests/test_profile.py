@@ -56,3 +56,15 @@ def test_profile_cli_writes_json_and_chart(two_models, tmp_path):
     corrupt = tmp_path / "corrupt.tflite"
     corrupt.write_bytes(b"not a model")
     assert main(["--models", str(corrupt), "--runs", "1", "--fp16"]) == 2
+
+
+def test_keras_rows_name_the_thread_count_tensorflow_runs_with(tmp_path):
+    """TensorFlow fixes its threads once per process: a .keras row asked for 1 and then 2 threads
+    says what TF really used, not what was asked."""
+    from navseg_keras.backend import tf
+
+    path = tmp_path / "m.keras"
+    build_navseg((32, 64, 3), width=64).save(path)
+    rows = profile_models([str(path)], threads=(1, 2), runs=2, warmup=1, measure_memory=False)
+    applied = tf.config.threading.get_intra_op_parallelism_threads()
+    assert [r.threads for r in rows] == [applied, applied]

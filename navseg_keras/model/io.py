@@ -10,7 +10,7 @@ def load_keras_model(path, compile=False):
     """Loads a ``.keras`` file with ``safe_mode=True`` (no arbitrary code such as Lambda layers).
 
     With ``compile=True`` the training objects (loss, metrics, optimizer) are restored as well;
-    that needs their classes registered, which :func:`navseg_keras.training.checkpoints.load_checkpoint`
+    that needs their classes registered, which :func:`navseg_keras.training.run_dir.load_checkpoint`
     does. Inference, export and pruning load uncompiled.
     """
     import navseg_keras.model.layers  # noqa: F401  (registers the custom layers)

@@ -17,7 +17,9 @@ class KerasPredictor(Predictor):
     kind = "keras"
 
     def __init__(self, model_or_path, threads=2):
-        set_tf_threads(threads)
+        # TensorFlow takes its thread count once per process: later requests cannot change it, so
+        # ``threads`` records what it really runs with (0 while TF picks, one per core).
+        self.threads = threads if set_tf_threads(threads) else tf.config.threading.get_intra_op_parallelism_threads()
         model = model_or_path if hasattr(model_or_path, "input_shape") else load_keras_model(model_or_path)
         self.model = model
         self.input_size = tuple(model.input_shape[1:3])

@@ -21,10 +21,10 @@ Two departures, both to stay on TFLite builtins at this project's input sizes:
 """
 
 from navseg_keras.backend import keras
-from navseg_keras.model.layers.common import SERIALIZATION_PACKAGE
+from navseg_keras.model.layers.common import BN_MOMENTUM, SERIALIZATION_PACKAGE
 
 layers = keras.layers
-BN_MOMENTUM = 0.9  # every peer's batch norms (torchvision's 0.1): moving statistics that keep up from scratch
+# Every peer's batch norms use BN_MOMENTUM (torchvision's 0.1): moving statistics that keep up from scratch.
 PYRAMID_BINS = (1, 2, 4)  # Fast-SCNN's pooling bins; those that do not divide the 1/32 map are left out
 
 

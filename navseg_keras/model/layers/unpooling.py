@@ -9,11 +9,11 @@ float graphs the phase-space form.
 """
 
 from navseg_keras.backend import keras, tf
+from navseg_keras.model.layers.common import SERIALIZATION_PACKAGE
 
 ops = keras.ops
 layers = keras.layers
 
-SERIALIZATION_PACKAGE = "navseg_keras"
 
 
 def _phases_and_window_max(pool_input):
