@@ -4,7 +4,7 @@ base: general_data
 data:
   input_size: 512x256
 train:
-  epochs: 2
+  epochs: 1
   batch_size: 8
   learning_rate: 0.0003
   lr_schedule: cosine

@@ -6,6 +6,7 @@ frame checks, the resize to the model size and the resize of the output back to 
 once, so evaluation, profiling, streams and the robustness benchmark all see the same pixels.
 """
 
+import threading
 from dataclasses import dataclass
 
 import cv2
@@ -88,8 +89,14 @@ class Predictor:
         return np.ascontiguousarray(resize_to(frame, self.input_size))[None]
 
     def logits(self, batch):
-        """Float32 logits ``(1, H, W, classes)`` for a batch of :meth:`preprocess`."""
-        return self.dequantize(self.run(self.to_model_input(batch)))
+        """Float32 logits ``(1, H, W, classes)`` for a batch of :meth:`preprocess`.
+
+        Safe to call from several threads: calls on one predictor run one at a time (an
+        interpreter holds one set of tensors); give each thread its own predictor to run in parallel.
+        """
+        model_input = self.to_model_input(batch)
+        with self.__dict__.setdefault("_run_lock", threading.Lock()):  # setdefault is atomic: one lock
+            return self.dequantize(self.run(model_input))
 
     def predict(self, frame_rgb, output_size="frame", scale=None):
         """Ground mask and probability for one RGB frame.
@@ -102,10 +109,20 @@ class Predictor:
             scale: the factor that maps a non-uint8 frame onto [0, 255].
         """
         frame = check_frame(frame_rgb, scale)  # checked once, here
-        probability = ground_probability(self.logits(self._batch(frame))[0])
+        if isinstance(output_size, str) and output_size not in ("frame", "model"):
+            raise ValueError(f"output_size must be 'frame', 'model' or (height, width), got {output_size!r}")
         if output_size == "frame":
             output_size = frame.shape[:2]
         elif output_size == "model":
             output_size = self.input_size
-        probability = resize_to(probability, tuple(output_size))
+        try:
+            height, width = output_size
+            valid = all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v > 0 for v in (height, width))
+        except (TypeError, ValueError):
+            valid = False
+        if not valid:
+            raise ValueError(f"output_size must be 'frame', 'model' or (height, width) of positive ints, "
+                             f"got {output_size!r}")
+        probability = ground_probability(self.logits(self._batch(frame))[0])
+        probability = resize_to(probability, (int(height), int(width)))
         return Prediction((probability > 0.5).astype(np.uint8), probability)

@@ -12,6 +12,7 @@ Example:
     True
 """
 
+import os
 import time
 from pathlib import Path
 
@@ -36,6 +37,24 @@ OPENVINO_IR_SUFFIX = ".xml"
 
 class RuntimeModelError(UserError):
     """A .tflite file that is missing, corrupt or not a segmentation model of the expected shape."""
+
+
+def available_cores():
+    """The cores this process may run on (its CPU affinity, else the machine's count)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def capped_threads(num_threads):
+    """A thread count for a runtime: a whole number of at least 1, capped at :func:`available_cores`
+    (more threads than cores only contend; a huge count would exhaust the interpreter's memory)."""
+    if isinstance(num_threads, bool) or not isinstance(num_threads, (int, np.integer)):
+        raise ValueError(f"num_threads must be a whole number of at least 1, got {num_threads!r}")
+    if num_threads < 1:
+        raise ValueError(f"num_threads must be at least 1, got {num_threads}")
+    return int(min(num_threads, available_cores()))
 
 
 def litert_interpreter(path, num_threads=1, **options):
@@ -126,7 +145,9 @@ class SegmentationRuntime(Predictor):
         model_path: the ``.tflite`` file; input ``(1, H, W, 3)`` float32 in [0, 1], uint8 or
             int8 (quantized); output ``(1, H, W, classes)`` logits, float or quantized. Or an
             OpenVINO IR ``.xml`` (float32 input and output), which runs on OpenVINO.
-        num_threads: CPU threads for the runtime.
+        num_threads: CPU threads for the runtime, capped at the cores this process may use
+            (``self.num_threads`` holds the count used); ``predict`` from several threads is safe,
+            the calls run one at a time.
         backend: ``litert`` (LiteRT with XNNPACK) or ``openvino`` (OpenVINO's CPU plugin, which
             reads the same file; ``pip install 'navseg-keras[openvino]'``). Both take the same
             input tensor and give the same output tensor, so pre- and post-processing are shared.
@@ -142,6 +163,8 @@ class SegmentationRuntime(Predictor):
     """
 
     def __init__(self, model_path, num_threads=2, fp16=False, backend=None):
+        num_threads = capped_threads(num_threads)
+        self.num_threads = num_threads
         is_ir = Path(model_path).suffix == OPENVINO_IR_SUFFIX
         if backend is None:
             backend = "openvino" if is_ir else BACKENDS[0]

@@ -4,6 +4,7 @@ import numpy as np
 
 from navseg_keras.backend import set_tf_threads, tf
 from navseg_keras.lite.predictor import Predictor
+from navseg_keras.lite.runtime import capped_threads
 from navseg_keras.model.io import load_keras_model
 
 
@@ -19,6 +20,7 @@ class KerasPredictor(Predictor):
     def __init__(self, model_or_path, threads=2):
         # TensorFlow takes its thread count once per process: later requests cannot change it, so
         # ``threads`` records what it really runs with (0 while TF picks, one per core).
+        threads = capped_threads(threads)
         self.threads = threads if set_tf_threads(threads) else tf.config.threading.get_intra_op_parallelism_threads()
         model = model_or_path if hasattr(model_or_path, "input_shape") else load_keras_model(model_or_path)
         self.model = model

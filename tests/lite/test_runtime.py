@@ -81,3 +81,47 @@ def test_fp16_arithmetic_says_what_it_needs():
         expected = f"ai-edge-litert \\({litert_version()}\\) lacks: pip install"
     with pytest.raises(RuntimeModelError, match=expected):
         SegmentationRuntime(SHIPPED_INT8, fp16=True)
+
+
+def test_thread_counts_are_whole_numbers_capped_at_the_cores():
+    from navseg_keras.lite.runtime import available_cores
+
+    huge = SegmentationRuntime(SHIPPED_INT8, num_threads=10**9)  # must not exhaust the interpreter
+    assert huge.num_threads == available_cores()
+    for bad in (0, -2, 1.5, "2", True, None):
+        with pytest.raises(ValueError, match="num_threads must be"):
+            SegmentationRuntime(SHIPPED_INT8, num_threads=bad)
+
+
+@pytest.mark.parametrize("output_size", ["label", (0, 10), (10,), (10.5, 20), (True, 5), "", None, (-1, 4)])
+def test_output_size_is_checked(runtime, output_size):
+    frame = generate_scene(3, 60, 80)[0]
+    with pytest.raises(ValueError, match="output_size must be"):
+        runtime.predict(frame, output_size=output_size)
+
+
+def test_predict_from_several_threads_gives_what_one_thread_gives(runtime):
+    """Calls on one runtime from several threads run one at a time: each gets its own frame's mask."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    frames = [generate_scene(seed, 120, 160)[0] for seed in range(12)]
+    alone = [runtime.predict(frame).mask for frame in frames]
+    with ThreadPoolExecutor(4) as pool:
+        together = list(pool.map(lambda frame: runtime.predict(frame).mask, frames))
+    for a, b in zip(alone, together, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_mask_functions_refuse_a_probability_map(runtime):
+    from navseg_keras.lite.freespace import flicker, freespace_boundary
+
+    result = runtime.predict(generate_scene(3, 60, 80)[0])
+    assert freespace_boundary(result.mask).shape == (80,)
+    with pytest.raises(ValueError, match="a probability map, not a mask"):
+        freespace_boundary(result.probability)
+    with pytest.raises(ValueError, match="must be 2-D"):
+        freespace_boundary(np.zeros((4, 4, 3), np.uint8))
+    with pytest.raises(ValueError, match="holds values 0..255"):
+        freespace_boundary(result.mask * 255)
+    with pytest.raises(ValueError, match="differ in shape"):
+        flicker(result.mask, result.mask[:10])

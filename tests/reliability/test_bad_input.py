@@ -91,7 +91,7 @@ def test_export_refuses_int8_without_calibration_data_and_an_unwritable_out(tmp_
     assert export_main(["--model", str(tmp_path / "m.keras"), "--out", str(tmp_path / "x"), "--quant", "int8"]) == 2
     assert "int8 export needs --calib-data" in _one_line(capsys.readouterr().err)
     assert export_main(["--model", str(tmp_path / "m.keras"), "--out", "/proc/x", "--quant", "fp32"]) == 2
-    assert "--out /proc/x: cannot write there" in _one_line(capsys.readouterr().err)
+    assert "--out /proc/x: cannot create the folder" in _one_line(capsys.readouterr().err)
 
 
 def test_loading_a_folder_as_a_keras_model_is_named(tmp_path):
