@@ -10,7 +10,7 @@ model:
 data:
   input_size: 256x128
 train:
-  epochs: 6
+  epochs: 3
   batch_size: 8
   learning_rate: 0.001
   lr_schedule: cosine

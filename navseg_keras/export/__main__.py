@@ -12,7 +12,7 @@ trained on, as does ``--format openvino`` (OpenVINO's own int8 by NNCF, an IR ``
 import argparse
 
 from navseg_keras.export.convert import FORMATS, IO_TYPES, QUANTIZATIONS, ExportError
-from navseg_keras.export.exporter import export_model, format_markdown
+from navseg_keras.export.exporter import MIN_AGREEMENT, export_model, format_markdown
 from navseg_keras.lite.cli import check_positive, run_main
 
 
@@ -31,6 +31,9 @@ def _main(argv):
     parser.add_argument("--io-type", default="int8", choices=IO_TYPES,
                         help="int8 model input/output type (int8: XNNPACK takes the whole graph and the runtime "
                              "feeds uint8 frames by flipping the top bit; uint8 adds two undelegated QUANTIZE ops)")
+    parser.add_argument("--min-agreement", type=float, default=MIN_AGREEMENT,
+                        help="share of val pixels on which an export must agree with Keras to replace the file in "
+                             f"place (default {MIN_AGREEMENT})")
     parser.add_argument("--format", default="tflite", help="comma-separated: tflite, onnx (ONNX for TensorRT), "
                                                            "openvino (int8 by NNCF, an OpenVINO IR; needs --calib-data)")
     args = parser.parse_args(argv)
@@ -45,7 +48,7 @@ def _main(argv):
         if q not in QUANTIZATIONS:
             raise ExportError(f"--quant {q}: unknown; use {', '.join(QUANTIZATIONS)}")
     report = export_model(args.model, args.out, quants, args.calib_data, args.calib_n, args.verify_data,
-                          args.verify_split, args.verify_n, args.io_type, formats)
+                          args.verify_split, args.verify_n, args.io_type, formats, args.min_agreement)
     print(format_markdown(report))
     return 0
 

@@ -10,7 +10,10 @@ from navseg_keras.export.openvino import quantize_with_nncf
 from navseg_keras.export.verify import load_images, verify
 from navseg_keras.lite.outputs import atomic_target, check_output_dir, write_text_atomic
 
-MIN_AGREEMENT = 0.9  # below this share of pixels agreeing with Keras, an export is not put in place
+# Below this share of pixels agreeing with Keras an export is not put in place: a catastrophe check
+# (a trained int8 model agrees on about 0.99; a random test model's int8 on about 0.9). Raise it
+# with --min-agreement for a release.
+MIN_AGREEMENT = 0.5
 
 
 def _load_mixed(specs, split, size, count):

@@ -118,7 +118,7 @@ def test_mask_functions_refuse_a_probability_map(runtime):
     result = runtime.predict(generate_scene(3, 60, 80)[0])
     assert freespace_boundary(result.mask).shape == (80,)
     with pytest.raises(ValueError, match="a probability map, not a mask"):
-        freespace_boundary(result.probability)
+        freespace_boundary(result.ground_probability)
     with pytest.raises(ValueError, match="must be 2-D"):
         freespace_boundary(np.zeros((4, 4, 3), np.uint8))
     with pytest.raises(ValueError, match="holds values 0..255"):
