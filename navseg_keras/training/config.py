@@ -152,7 +152,10 @@ def _coerce(annotation, value, key):
         if kind in (str, list) and isinstance(value, kind):
             return value
     expected = " or ".join(_TYPE_NAMES[k] for k in allowed)
-    raise ConfigError(f"config key {key} expects {expected}, got {value!r}")
+    hint = ""
+    if str in allowed and isinstance(value, (int, float)) and not isinstance(value, bool):
+        hint = " (YAML reads 0x.. as hexadecimal and 1e3 as a number: quote the value, e.g. '512x256')"
+    raise ConfigError(f"config key {key} expects {expected}, got {value!r}{hint}")
 
 
 # Numeric ranges, checked when the config is read: (low, high, low inclusive, high inclusive).

@@ -74,7 +74,7 @@ def test_an_empty_config_file_is_refused(tmp_path):
 
 @pytest.mark.parametrize("value", ["0x0", "0x40"])
 def test_sizes_that_yaml_reads_as_hexadecimal_are_named(value):
-    with pytest.raises(ConfigError, match=r"data.input_size expects WIDTHxHEIGHT.*hexadecimal: quote the value"):
+    with pytest.raises(ConfigError, match=r"data.input_size expects text.*hexadecimal.*quote the value"):
         load_config(None, [f"data.input_size={value}"])
 
 
