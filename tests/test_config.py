@@ -88,7 +88,7 @@ def test_init_from_and_finetune_from_exclude_each_other():
     ("model.width=0", r"model.width=0 is out of range; allowed: \[1, 4096\]"),
     ("model.width=-8", "model.width=-8 is out of range"),
     ("model.internal_ratio=0", "model.internal_ratio=0 is out of range"),
-    ("train.learning_rate=0", r"train.learning_rate=0.0 is out of range; allowed: \(0, 10\]"),
+    ("train.learning_rate=0", r"train.learning_rate=0.0 is out of range; allowed: \(0, ∞\)"),
     ("train.learning_rate=-1e-3", "train.learning_rate=-0.001 is out of range"),
     ("train.learning_rate=.nan", "train.learning_rate=nan is out of range"),
     ("train.seed=-1", "train.seed=-1 is out of range"),

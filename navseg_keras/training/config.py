@@ -164,7 +164,7 @@ RANGES = {
     "data.synthetic_train": (1, 100_000, True, True), "data.synthetic_val": (1, 100_000, True, True),
     "data.train_limit": (0, None, True, None), "train.epochs": (1, 100_000, True, True),
     "train.batch_size": (1, 4096, True, True), "train.steps_per_epoch": (0, None, True, None),
-    "train.learning_rate": (0, 10, False, True), "train.weight_decay": (0, 1, True, True),
+    "train.learning_rate": (0, None, False, None), "train.weight_decay": (0, 1, True, True),
     "train.seed": (0, 2**31 - 1, True, True), "prune.epoch": (0, None, True, None),
     "prune.fraction": (0, 1, False, False), "distill.alpha": (0, 1, True, True),
     "distill.temperature": (0, 100, False, True),
