@@ -134,8 +134,9 @@ together buys. Printed by `{command}` (experiments/general_report.py reads the
 - The CamVid models learned from one city; navseg_general learned from the three datasets together,
   each an equal share of the batches (`data.mix: balanced`, so LUMS's 420 frames are not drowned by
   the others), its best epoch chosen on the mean over the three val splits.
-- "before its 512x256 fine-tuning": the model trained at 256x128 and run at 512x256 as it is
-  (fully convolutional); the next row is the same model after its short fine-tuning at 512x256.
+- navseg_general has navseg_pruned's layout; trained at 256x128 (12 epochs of navseg-128, 3 after
+  pruning) and fine-tuned one epoch at 512x256 (configs/general_*.yaml). Its CamVid score is below the
+  CamVid-only models': a shorter schedule at a quarter of the pixels, and a third of the batches.
 
 ## What this does not say
 
