@@ -150,7 +150,7 @@ def test_prune_cli_analyze_and_apply(tmp_path, capsys):
     from navseg_keras.prune import main
 
     build_navseg(SHAPE, width=128).save(tmp_path / "m.keras")
-    assert main(["analyze", "--model", str(tmp_path / "m.keras")]) == 0
+    assert main(["analyze", "--model", str(tmp_path / "m.keras"), "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "stage3_block01_expand" in out and "stage3" in out
     assert (tmp_path / "l1_distributions.png").stat().st_size > 1000
