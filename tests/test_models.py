@@ -138,7 +138,11 @@ def test_shipped_models_load_safely_and_match_their_int8_files(name, params):
     assert complexity(model).total_params == params
     runtime = SegmentationRuntime(REPO / "saved_models" / f"{name}_int8.tflite")
     assert runtime.input_size == tuple(model.input_shape[1:3])
-    image = np.random.default_rng(0).uniform(size=(1, *runtime.input_size, 3)).astype(np.float32)
+    # A scene, not noise: the int8 ranges were calibrated on real frames (noise agrees on 0.96 for
+    # navseg_general, real val frames on 0.996 in its export report).
+    from navseg_keras.lite.synthetic import generate_scene
+
+    image = (generate_scene(5, *runtime.input_size)[0][None] / 255.0).astype(np.float32)
     agreement = np.mean(np.argmax(runtime.logits(image), -1) == np.argmax(model(image, training=False), -1))
     assert agreement >= 0.97, agreement
 
