@@ -77,10 +77,10 @@ def card(run, evals, command):
   layout of the CamVid navseg_pruned (navseg-128 with stage 3 pruned to 64 channels).
 - Training data, each dataset an equal share of the batches (`data.mix: balanced`):
 {data}
-- Recipe (configs/): `general_navseg128.yaml` (navseg-128, 256x128), then `general_navseg_pruned.yaml`
+- Recipe: `configs/general_navseg128.yaml` (navseg-128, 256x128), then `configs/general_navseg_pruned.yaml`
   (L1-pruned before fine-tuning, taught by the model before pruning, 256x128), then
-  `general_navseg_pruned_512.yaml` (this file: fine-tuned at 512x256); the mix and its augmentation in
-  `general_data.yaml` (the robustness set and the camera changes: aspect ratio, white balance, gamma,
+  `configs/general_navseg_pruned_512.yaml` (this file: fine-tuned at 512x256); the mix and its augmentation in
+  `configs/general_data.yaml` (the robustness set and the camera changes: aspect ratio, white balance, gamma,
   vignetting, lens distortion). Reproduce: `{command}`.
 
 ## Validation (each dataset's val split, scored at its labels' resolution; ground IoU)

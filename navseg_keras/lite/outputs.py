@@ -77,18 +77,15 @@ def atomic_target(path):
         raise
 
 
-def write_text_atomic(path, text):
-    """Writes text through a temporary file and a rename; an OSError names the file."""
-    try:
-        with atomic_target(path) as tmp:
-            Path(tmp).write_text(text)
-    except OSError as error:
-        raise OutputError(f"cannot write {path} ({error.strerror or error}); the previous file, if any, is kept") from None
-
-
 def write_bytes_atomic(path, data):
+    """Writes bytes through a temporary file and a rename; an OSError names the file."""
     try:
         with atomic_target(path) as tmp:
             Path(tmp).write_bytes(data)
     except OSError as error:
         raise OutputError(f"cannot write {path} ({error.strerror or error}); the previous file, if any, is kept") from None
+
+
+def write_text_atomic(path, text):
+    """Writes text through a temporary file and a rename (UTF-8)."""
+    write_bytes_atomic(path, text.encode())

@@ -1,6 +1,6 @@
 """Augmentation images per second: the project's tf.image path against albumentations 2.x, side by side.
 
-    python bench/augment_speed.py [--data camvid:../shared/datasets/camvid] [--size 512x256] [--frames 96] [--rounds 3]
+    python experiments/investigations/augment_speed.py [--data camvid:../shared/datasets/camvid] [--size 512x256] [--frames 96] [--rounds 3]
 
 Both run as training runs them, inside a tf.data map with ``num_parallel_calls=AUTOTUNE`` on the
 same decoded frames held in memory (decoding is excluded: both share it): the project's
