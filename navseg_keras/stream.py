@@ -1,11 +1,14 @@
 """Real-time ground segmentation on a video stream, with overlay and free-space output.
 
 ``python -m navseg_keras.stream --model M.tflite --source SOURCE [--output out.mkv]
-[--masks DIR] [--freespace out.jsonl] [--show] [--realtime] [--smooth ALPHA] [--threads N]``
+[--masks DIR] [--freespace out.jsonl] [--show] [--realtime] [--smooth ALPHA] [--threads N]
+[--reconnect [--reconnect-timeout SECONDS]]``
 
-SOURCE is a video file, a camera index (``0``), an image folder or a glob (``'frames/*.png'``).
-The overlay video is Matroska (or AVI), which stays playable when the stream is killed. Bad
-frames are counted, named and skipped; Ctrl-C ends cleanly and prints the summary. A ``.tflite``
+SOURCE is a video file, a stream URL (rtsp://, http:// MJPEG), a camera index (``0``), an image
+folder or a glob (``'frames/*.png'``). The overlay video is Matroska (or AVI), which stays
+playable when the stream is killed. Bad frames are counted, named and skipped; Ctrl-C ends
+cleanly and prints the summary. A source that stops delivering is named in one line; the stream
+ends with its outputs closed (exit 2), or with ``--reconnect`` waits for it and resumes. A ``.tflite``
 model runs on LiteRT without TensorFlow; a ``.keras`` model is accepted too. The engine is
 :func:`navseg_keras.lite.stream.run_stream`.
 """
@@ -23,14 +26,14 @@ from navseg_keras.lite.cli import (
     check_threads,
 )
 from navseg_keras.lite.outputs import check_output_file, write_text_atomic
-from navseg_keras.lite.stream import StreamError, format_summary, run_stream
+from navseg_keras.lite.stream import Reconnect, StreamError, format_summary, run_stream
 from navseg_keras.predictors import load_predictor
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m navseg_keras.stream", description=__doc__.splitlines()[0])
     parser.add_argument("--model", required=True, help=".tflite (LiteRT, no TensorFlow) or .keras")
-    parser.add_argument("--source", required=True, help="video file, camera index, image folder or glob")
+    parser.add_argument("--source", required=True, help="video file, stream URL, camera index, image folder or glob")
     parser.add_argument("--output", help="overlay video (.mkv or .avi: playable even if the stream is killed)")
     parser.add_argument("--masks", help="folder for one mask PNG per frame")
     parser.add_argument("--freespace", help="JSON-lines file: per frame, the free-space boundary per column")
@@ -39,6 +42,11 @@ def main(argv=None) -> int:
     parser.add_argument("--smooth", type=float, help="EMA factor ALPHA in [0, 1) for the ground probability")
     add_threads_flag(parser)
     add_backend_flag(parser, default="auto")  # a robot runs what is fastest on its board; the summary says which
+    parser.add_argument("--reconnect", action="store_true",
+                        help="when the camera, URL or file stops delivering, reopen it with growing waits "
+                             "(0.5 s doubling to 8 s) and resume when it returns; the gap is counted")
+    parser.add_argument("--reconnect-timeout", type=float, metavar="SECONDS",
+                        help="with --reconnect: give up when the source has been gone this long (default: never)")
     parser.add_argument("--max-frames", type=int)
     parser.add_argument("--summary-json", help="also write the summary here")
     parser.add_argument("--fp16", action="store_true",
@@ -49,10 +57,14 @@ def main(argv=None) -> int:
         check_threads(args.threads)
         if args.summary_json:
             check_output_file(args.summary_json, "--summary-json", (".json",))
+        if args.reconnect_timeout is not None and not args.reconnect:
+            raise UserError("--reconnect-timeout acts with --reconnect only: add --reconnect")
+        reconnect = Reconnect(args.reconnect_timeout) if args.reconnect else None
         apply_no_amx_flag(args)
         predictor = load_predictor(args.model, args.threads, args.fp16, args.backend, announce=False)
         summary = run_stream(predictor, args.source, args.output, args.masks, args.freespace, args.smooth,
-                             args.realtime, args.show, args.max_frames)
+                             args.realtime, args.show, args.max_frames, reconnect=reconnect,
+                             on_event=lambda message: print(f"source: {message}", file=sys.stderr, flush=True))
     except (StreamError, UserError) as error:
         if getattr(error, "summary", None):
             print(format_summary(error.summary))

@@ -1,10 +1,18 @@
 """Real-time ground segmentation on a video stream, with overlay and free-space output.
 
-SOURCE is a video file, a camera index (``0``), an image folder or a glob (``'frames/*.png'``).
-Capture and writing run in their own threads with bounded queues; inference runs in the caller's
-thread. With ``realtime`` frames that arrive while the queue is full are dropped (and counted)
-rather than falling behind a live source. Bad frames (undecodable video frames, unreadable
-files, empty or wrongly shaped arrays) are counted, named and skipped.
+SOURCE is a video file, a stream URL (``rtsp://``, ``http://`` MJPEG), a camera index (``0``), an
+image folder or a glob (``'frames/*.png'``). Capture and writing run in their own threads with
+bounded queues; inference runs in the caller's thread. With ``realtime`` frames that arrive while
+the queue is full are dropped (and counted) rather than falling behind a live source. Bad frames
+(undecodable video frames, unreadable files, empty or wrongly shaped arrays) are counted, named
+and skipped.
+
+A source that stops delivering (a camera unplugged, a stream gone, a file that ends before the
+frame count its header announces) is reported in one line; without :class:`Reconnect` the stream
+ends there with its outputs closed, with it the source is reopened with growing waits and the
+stream resumes when it returns, the gap counted in seconds and frames. Memory stays bounded
+however long the stream runs: the statistics keep running sums and the last
+:data:`SAMPLES_KEPT` samples, not every frame's.
 
 Outputs are kill-safe: the overlay video is Matroska (a killed stream leaves a playable file of
 what was written; an MP4 without its closing index is not playable), each free-space line is
@@ -14,9 +22,11 @@ the stream with an error naming it; what was written before is kept.
 The command-line entry point is ``python -m navseg_keras.stream``.
 """
 
+import collections
 import glob
 import json
 import queue
+import re
 import threading
 import time
 from dataclasses import dataclass, field
@@ -36,7 +46,10 @@ from navseg_keras.lite.quiet import stderr_silenced
 STAGES = ("decode", "preprocess", "inference", "postprocess", "write")
 VIDEO_SUFFIXES = (".mkv", ".avi")  # containers that stay playable when the writer is killed
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp")
-MAX_NAMED = 20  # bad frames named in the summary
+MAX_NAMED = 20  # bad frames and source events named in the summary
+SAMPLES_KEPT = 10_000  # per statistic: the window its percentiles are taken over
+MAX_FAILED_READS = 25  # failed reads in a row after which a video source counts as stopped
+URL_TIMEOUT_MS = 5000  # a stream URL that delivers nothing for this long counts as stopped
 _END = object()
 
 
@@ -59,6 +72,36 @@ class Frame:
     reason: str = ""
 
 
+@dataclass
+class SourceEvent:
+    """What a source says between frames: ``kind`` ``"lost"`` (it stopped delivering), ``"back"``
+    (it returned after ``seconds``, ``frames`` missed: exact for a file, estimated from the frame
+    rate for a live source, None where unknown) or ``"gave_up"``; ``message`` is one line."""
+
+    kind: str
+    message: str
+    seconds: float = 0.0
+    frames: int | None = None
+
+
+@dataclass
+class Reconnect:
+    """How a source that stops delivering is retried: reopened after ``first_wait`` seconds, then
+    after waits doubling up to ``max_wait``, until it delivers again or, with ``give_up_after``,
+    that many seconds have passed since it stopped."""
+
+    give_up_after: float | None = None
+    first_wait: float = 0.5
+    max_wait: float = 8.0
+
+    def __post_init__(self):
+        if self.give_up_after is not None and not self.give_up_after > 0:
+            raise StreamError(f"--reconnect-timeout {self.give_up_after}: give a number of seconds above 0 "
+                              "(leave it out to retry until the source returns)")
+        if not 0 < self.first_wait <= self.max_wait:
+            raise StreamError(f"reconnect waits {self.first_wait} .. {self.max_wait} s: expected 0 < first <= max")
+
+
 def _is_good_frame(frame):
     return (isinstance(frame, np.ndarray) and frame.ndim == 3 and frame.shape[2] == 3
             and frame.shape[0] > 0 and frame.shape[1] > 0 and frame.dtype == np.uint8)
@@ -70,24 +113,43 @@ def _describe_bad(frame):
     return f"array of shape {frame.shape} and dtype {frame.dtype} (expected (H, W, 3) uint8)"
 
 
-def open_source(source):
-    """An iterator of :class:`Frame` for ``source``; raises :class:`StreamError` for a source that
-    cannot be opened, before any frame is read.
+def open_source(source, reconnect=None, stop=None):
+    """An iterator of :class:`Frame` (and :class:`SourceEvent`) for ``source``; raises
+    :class:`StreamError` for a source that cannot be opened, before any frame is read.
 
-    ``source`` is a video path, a camera index, a folder of images, a glob, or any iterable of
-    frames (numpy BGR arrays; used by the tests to inject bad frames).
+    ``source`` is a video path, a stream URL, a camera index, a folder of images, a glob, or any
+    iterable of frames (numpy BGR arrays; used by the tests to inject bad frames). ``reconnect``
+    (a :class:`Reconnect`) retries a video, URL or camera that stops delivering; ``stop`` (a
+    ``threading.Event``) ends the retries early.
     """
     if not isinstance(source, (str, int, Path)):
         return (Frame(f, f"frame {i}") if _is_good_frame(f) else Frame(None, f"frame {i}", reason=_describe_bad(f))
                 for i, f in enumerate(source))
     text = str(source)
+    stop = stop or threading.Event()
     if text.isdigit():
-        with stderr_silenced():  # OpenCV logs every backend it tries; the error below says it once
-            capture = cv2.VideoCapture(int(text))
+        def open_camera():
+            with stderr_silenced():  # OpenCV logs every backend it tries; the errors here say it once
+                return cv2.VideoCapture(int(text))
+
+        capture = open_camera()
         if not capture.isOpened():
             raise StreamError(f"--source {text}: no camera with index {text} can be opened (check the "
                               "device, e.g. ls /dev/video*, and that no other program holds it)")
-        return _video_frames(capture, f"camera {text}", live=True)
+        return _video_frames(capture, f"camera {text}", open_camera, live=True, reconnect=reconnect, stop=stop)
+    if "://" in text:
+        shown = re.sub(r"//[^/@]*@", "//", text)  # a password in the URL stays out of logs and summaries
+
+        def open_url():
+            with stderr_silenced():
+                return cv2.VideoCapture(text, cv2.CAP_FFMPEG, [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, URL_TIMEOUT_MS,
+                                                              cv2.CAP_PROP_READ_TIMEOUT_MSEC, URL_TIMEOUT_MS])
+
+        capture = open_url()
+        if not capture.isOpened():
+            raise StreamError(f"--source {shown}: no stream can be opened there within {URL_TIMEOUT_MS / 1000:g} s "
+                              "(check the address and that the sender runs, e.g. ffprobe URL)")
+        return _video_frames(capture, shown, open_url, live=True, reconnect=reconnect, stop=stop)
     path = Path(text)
     if path.is_dir() or any(ch in text for ch in "*?["):
         files = sorted(p for p in (path.iterdir() if path.is_dir() else map(Path, glob.glob(text)))
@@ -97,10 +159,14 @@ def open_source(source):
         return _image_frames(files)
     if not path.exists():
         raise StreamError(f"--source {text}: no such file, folder or camera")
-    capture = cv2.VideoCapture(str(path))
+
+    def open_file():
+        return cv2.VideoCapture(str(path))
+
+    capture = open_file()
     if not capture.isOpened():
         raise StreamError(f"--source {text}: OpenCV cannot open it as a video (corrupt or unknown codec)")
-    return _video_frames(capture, text)
+    return _video_frames(capture, text, open_file, reconnect=reconnect, stop=stop)
 
 
 def _image_frames(files):
@@ -109,23 +175,111 @@ def _image_frames(files):
         yield Frame(image, str(file)) if image is not None else Frame(None, str(file), reason="unreadable image")
 
 
-def _video_frames(capture, name, live=False):
+def _video_frames(capture, name, reopen, live=False, reconnect=None, stop=None):
+    """Frames of an opened ``capture``; ``reopen()`` opens the source again after it stopped."""
     total = -1 if live else int(capture.get(cv2.CAP_PROP_FRAME_COUNT))
-    index = 0
+    fps = capture.get(cv2.CAP_PROP_FPS)
+    fps = fps if 0 < fps < 1000 else None
+    index, failed = 0, 0  # frames delivered or skipped so far; reads failed since the last good one
     try:
         while True:
             ok, image = capture.read()
-            if not ok:
-                # A file may still hold frames after an undecodable one: skip it, count it.
-                if total > 0 and index < total - 1:
+            if ok:
+                for _ in range(failed):  # reads that failed between two good ones: undecodable frames
                     yield Frame(None, f"{name} frame {index}", reason="undecodable frame")
                     index += 1
+                failed = 0
+                yield Frame(image, f"{name} frame {index}", capture.get(cv2.CAP_PROP_POS_MSEC) / 1000.0)
+                index += 1
+                continue
+            failed += 1
+            if not live:
+                if total <= 0 or (failed == 1 and index >= total - 1):
+                    if total > 0 or failed >= MAX_FAILED_READS:
+                        return  # the end of the file (a header's frame count may be one off)
                     continue
+                if index + failed >= total:  # the last frames were undecodable
+                    for _ in range(failed):
+                        yield Frame(None, f"{name} frame {index}", reason="undecodable frame")
+                        index += 1
+                    return
+                if failed < MAX_FAILED_READS:
+                    continue  # a file may still hold frames after an undecodable one
+            stopped = (f"{name} stopped delivering after {index} frames"
+                       + (" (unplugged, or the stream ended)" if live
+                          else f" of the {total} its header announces (truncated, or still being written?)"))
+            if reconnect is None:
+                yield SourceEvent("lost", stopped + "; --reconnect waits for it to return")
                 return
+            capture.release()
+            yield SourceEvent("lost", stopped + "; reopening it with growing waits (--reconnect)")
+            capture, image, gap = _wait_for_source(reopen, None if live else index, reconnect, stop)
+            failed = 0
+            if image is None:
+                if not stop.is_set():
+                    yield SourceEvent("gave_up", f"{name} did not return within {reconnect.give_up_after:g} s "
+                                                 "(--reconnect-timeout); the outputs hold the frames before it")
+                return
+            missed = 0 if not live else (round(gap * fps) if fps else None)
+            yield SourceEvent("back", f"{name} is back after {gap:.1f} s"
+                              + ("" if missed is None else f", {missed} frames missed"), gap, missed)
             yield Frame(image, f"{name} frame {index}", capture.get(cv2.CAP_PROP_POS_MSEC) / 1000.0)
             index += 1
     finally:
+        if capture is not None:
+            capture.release()
+
+
+def _wait_for_source(reopen, position, reconnect, stop):
+    """Reopens the source with growing waits until it delivers a frame: ``(capture, first image,
+    seconds gone)``; ``(None, None, seconds)`` when ``stop`` is set or
+    ``reconnect.give_up_after`` has passed. A file resumes at frame ``position``."""
+    started = time.monotonic()
+    wait = reconnect.first_wait
+    while not stop.wait(wait):
+        capture = reopen()
+        if capture.isOpened():
+            if position is not None:
+                capture.set(cv2.CAP_PROP_POS_FRAMES, position)
+            ok, image = capture.read()
+            if ok:
+                return capture, image, time.monotonic() - started
         capture.release()
+        if reconnect.give_up_after is not None and time.monotonic() - started >= reconnect.give_up_after:
+            break
+        wait = min(wait * 2, reconnect.max_wait)
+        if reconnect.give_up_after is not None:
+            wait = max(0.0, min(wait, started + reconnect.give_up_after - time.monotonic()))
+    return None, None, time.monotonic() - started
+
+
+class RecentSamples:
+    """A running count and mean of every sample, and the last ``keep`` samples for percentiles:
+    bounded memory however long the stream runs. Safe to read from another thread."""
+
+    def __init__(self, keep=SAMPLES_KEPT):
+        self._recent = collections.deque(maxlen=keep)
+        self._lock = threading.Lock()
+        self.count, self.total = 0, 0.0
+
+    def add(self, value):
+        with self._lock:
+            self._recent.append(value)
+            self.count += 1
+            self.total += value
+
+    def mean(self):
+        return self.total / self.count if self.count else None
+
+    def recent(self, newest=None):
+        """The kept samples, oldest first; with ``newest``, only the last ``newest`` of them."""
+        with self._lock:
+            values = list(self._recent)
+        return values if newest is None else values[len(values) - min(newest, len(values)):]
+
+    def percentile(self, q):
+        values = self.recent()
+        return float(np.percentile(values, q)) if values else None
 
 
 @dataclass
@@ -137,21 +291,39 @@ class StreamStats:
     dropped_frames: int = 0
     frames_written: int = 0
     frames_resized: int = 0  # overlay frames of another size than the first, resized to it in the video
-    stage_ms: dict = field(default_factory=lambda: {s: [] for s in STAGES})
+    stage_ms: dict = field(default_factory=lambda: {s: RecentSamples() for s in STAGES})
+    latency_ms: RecentSamples = field(default_factory=RecentSamples)  # frame delivered -> mask ready
     started: float = field(default_factory=time.perf_counter)
     first_frame_s: float | None = None
-    flicker: list = field(default_factory=list)
+    flicker: RecentSamples = field(default_factory=lambda: RecentSamples(keep=1))
     interrupted: bool = False
+    source_outages: int = 0
+    source_gap_seconds: float = 0.0
+    source_gap_frames: int = 0
+    source_events: list = field(default_factory=list)  # the first MAX_NAMED messages
+    source_stopped: str | None = None  # why the source ended early, when it did and did not return
 
     def count_bad(self, frame):
         self.bad_frames += 1
         if len(self.bad_frame_names) < MAX_NAMED:
             self.bad_frame_names.append(f"{frame.name}: {frame.reason}")
 
+    def record(self, event):
+        if len(self.source_events) < MAX_NAMED:
+            self.source_events.append(event.message)
+        if event.kind == "lost":
+            self.source_outages += 1
+            self.source_stopped = event.message
+        elif event.kind == "back":
+            self.source_stopped = None
+            self.source_gap_seconds += event.seconds
+            self.source_gap_frames += event.frames or 0
+        else:
+            self.source_stopped = event.message
+
     def summary(self):
         elapsed = time.perf_counter() - self.started
-        stages = {s: {"mean_ms": round(float(np.mean(v)), 3) if v else None,
-                      "p90_ms": round(float(np.percentile(v, 90)), 3) if v else None}
+        stages = {s: {"mean_ms": _rounded(v.mean()), "p90_ms": _rounded(v.percentile(90))}
                   for s, v in self.stage_ms.items()}
         return {
             "frames_read": self.frames_read, "frames_processed": self.frames_processed,
@@ -163,9 +335,20 @@ class StreamStats:
             "model_only_fps": round(1000.0 / stages["inference"]["mean_ms"], 2)
             if stages["inference"]["mean_ms"] else None,
             "seconds_to_first_frame": None if self.first_frame_s is None else round(self.first_frame_s, 3),
-            "mean_flicker": round(float(np.mean(self.flicker)), 5) if self.flicker else None,
+            "mean_flicker": _rounded(self.flicker.mean(), 5),
+            "latency_ms": {"p50": _rounded(self.latency_ms.percentile(50)),
+                           "p99": _rounded(self.latency_ms.percentile(99))},
             "interrupted": self.interrupted,
+            "source_outages": self.source_outages,
+            "source_gap_seconds": round(self.source_gap_seconds, 3),
+            "source_gap_frames": self.source_gap_frames,
+            "source_events": list(self.source_events),
+            "source_stopped": self.source_stopped,
         }
+
+
+def _rounded(value, digits=3):
+    return None if value is None else round(float(value), digits)
 
 
 def format_summary(summary):
@@ -177,6 +360,9 @@ def format_summary(summary):
         lines.append(f"  skipped {name}")
     if summary["bad_frames_skipped"] > len(summary["bad_frames"]):
         lines.append(f"  ... and {summary['bad_frames_skipped'] - len(summary['bad_frames'])} more")
+    if summary.get("source_outages"):
+        lines.append(f"  source stopped {summary['source_outages']} time(s), gone {summary['source_gap_seconds']} s "
+                     f"in all, {summary['source_gap_frames']} frames missed")
     for stage, values in summary["stages"].items():
         if values["mean_ms"] is not None:
             lines.append(f"  {stage:<12} mean {values['mean_ms']:8.2f} ms   p90 {values['p90_ms']:8.2f} ms")
@@ -233,7 +419,7 @@ class _Writer(threading.Thread):
                 self.stats.frames_written += 1
             except (OSError, cv2.error) as error:
                 self.failure = f"writing frame {item[0]} failed: {error}; the frames before it are kept"
-            self.stats.stage_ms["write"].append((time.perf_counter() - start) * 1000)
+            self.stats.stage_ms["write"].add((time.perf_counter() - start) * 1000)
         if self.video is not None:
             self.video.release()
         if self.freespace is not None:
@@ -265,7 +451,7 @@ class _Writer(threading.Thread):
             self.video.write(drawn)
 
 
-def _reader(frames, slots, stats, realtime, stop):
+def _reader(frames, slots, stats, realtime, stop, on_event):
     iterator = iter(frames)
     try:
         while not stop.is_set():
@@ -274,11 +460,17 @@ def _reader(frames, slots, stats, realtime, stop):
                 frame = next(iterator)
             except StopIteration:
                 break
+            if isinstance(frame, SourceEvent):
+                stats.record(frame)
+                if on_event is not None:
+                    on_event(frame.message)
+                continue
             stats.frames_read += 1
             if frame.image is None:
                 stats.count_bad(frame)
                 continue
-            item = (stats.frames_read - 1, frame, (time.perf_counter() - start) * 1000)
+            delivered = time.perf_counter()
+            item = (stats.frames_read - 1, frame, (delivered - start) * 1000, delivered)
             if realtime:
                 try:
                     slots.put_nowait(item)
@@ -296,22 +488,26 @@ def _reader(frames, slots, stats, realtime, stop):
 
 
 def run_stream(predictor, source, output=None, masks_dir=None, freespace=None, smooth=None, realtime=False,
-               show=False, max_frames=None, queue_size=4, on_frame=None):
+               show=False, max_frames=None, queue_size=4, on_frame=None, reconnect=None, on_event=None, stats=None):
     """Segments every frame of ``source`` with ``predictor`` (a :class:`~navseg_keras.lite.predictor.Predictor`).
 
     Returns the summary dict (see :class:`StreamStats`). Raises :class:`StreamError` for a source
-    or output that cannot be used (before the first frame), or when writing an output fails.
+    or output that cannot be used (before the first frame), when writing an output fails, or when
+    the source stopped delivering and did not return (its ``summary`` holds what was done; the
+    outputs are closed and hold every frame before it). ``reconnect`` (a :class:`Reconnect`)
+    waits for a stopped source; ``on_event(message)`` hears each source event as it happens;
+    ``stats`` (a :class:`StreamStats`) lets a caller watch the counts while the stream runs.
     """
     if smooth is not None and not 0.0 <= smooth < 1.0:
         raise StreamError(f"--smooth {smooth}: expected ALPHA in [0, 1)")
     if max_frames is not None and max_frames < 1:
         raise StreamError(f"--max-frames {max_frames}: give at least 1 (leave it out for every frame)")
     check_outputs(output, masks_dir, freespace)
-    frames = open_source(source)
-    stats = StreamStats()
-    slots, outputs = queue.Queue(queue_size), queue.Queue(queue_size * 4)
     stop = threading.Event()
-    reader = threading.Thread(target=_reader, args=(frames, slots, stats, realtime, stop), daemon=True)
+    frames = open_source(source, reconnect, stop)
+    stats = StreamStats() if stats is None else stats
+    slots, outputs = queue.Queue(queue_size), queue.Queue(queue_size * 4)
+    reader = threading.Thread(target=_reader, args=(frames, slots, stats, realtime, stop, on_event), daemon=True)
     writer = _Writer(outputs, stats, output, masks_dir, freespace)
     reader.start()
     writer.start()
@@ -322,9 +518,9 @@ def run_stream(predictor, source, output=None, masks_dir=None, freespace=None, s
             item = slots.get()
             if item is _END:
                 break
-            index, frame, decode_ms = item
+            index, frame, decode_ms, delivered = item
             frame_bgr = frame.image
-            stats.stage_ms["decode"].append(decode_ms)
+            stats.stage_ms["decode"].add(decode_ms)
             t0 = time.perf_counter()
             batch = predictor.preprocess(cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2RGB))
             t1 = time.perf_counter()
@@ -338,7 +534,7 @@ def run_stream(predictor, source, output=None, masks_dir=None, freespace=None, s
             mask = (probability > 0.5).astype(np.uint8)
             boundary = freespace_boundary(mask)
             if previous is not None and previous.shape == mask.shape:
-                stats.flicker.append(flicker(previous, mask))
+                stats.flicker.add(flicker(previous, mask))
             previous = mask
             t3 = time.perf_counter()
             fps_now = 1.0 / max(1e-9, t3 - window)
@@ -346,9 +542,10 @@ def run_stream(predictor, source, output=None, masks_dir=None, freespace=None, s
             if output or masks_dir or freespace:
                 outputs.put((index, frame.timestamp, frame_bgr, mask, boundary, fps_now))
             # Counted once handed to the writer, so an interrupt never reports a frame it dropped.
-            stats.stage_ms["preprocess"].append((t1 - t0) * 1000)
-            stats.stage_ms["inference"].append((t2 - t1) * 1000)
-            stats.stage_ms["postprocess"].append((t3 - t2) * 1000)
+            stats.stage_ms["preprocess"].add((t1 - t0) * 1000)
+            stats.stage_ms["inference"].add((t2 - t1) * 1000)
+            stats.stage_ms["postprocess"].add((t3 - t2) * 1000)
+            stats.latency_ms.add((t3 - delivered) * 1000)
             stats.frames_processed += 1
             if stats.first_frame_s is None:
                 stats.first_frame_s = t3 - stats.started
@@ -367,6 +564,9 @@ def run_stream(predictor, source, output=None, masks_dir=None, freespace=None, s
         reader.join(timeout=2)
     if writer.failure is not None:
         raise StreamError(writer.failure, stats.summary())
+    if stats.source_stopped is not None and not stats.interrupted and (
+            max_frames is None or stats.frames_processed < max_frames):
+        raise StreamError(stats.source_stopped, stats.summary())
     if stats.frames_read == 0 and not stats.interrupted:
         raise StreamError(f"--source {source}: yielded no frames (an empty video, folder or glob, or a camera "
                           "that delivered nothing); check the source")
