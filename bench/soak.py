@@ -1,7 +1,7 @@
 """Hours on a robot, in minutes: the stream on a looped real video at a camera's pace, beside a busy core.
 
     python bench/soak.py [--model saved_models/navseg_general_int8.tflite] [--minutes 30]
-                         [--video ../shared/videos/solidWhiteRight.mp4] [--fps 15] [--threads 1]
+                         [--video ../shared/videos/solidWhiteRight.mp4] [--fps 10] [--threads 1]
                          [--busy-cores 1] [--interval 60] [--no-pin] [--out runs/soak]
 
 ``navseg_keras.lite.stream.run_stream`` runs as ``navseg-stream --realtime`` runs it, writing the
@@ -116,6 +116,7 @@ class Monitor(threading.Thread):
         self.rows, self.started = [], time.perf_counter()
         self.done = threading.Event()
         self._latency_seen = self._inference_seen = 0
+        self.latencies = []  # every frame's latency, a float32 array per interval: the run's percentiles
 
     def run(self):
         self.sample()
@@ -128,6 +129,7 @@ class Monitor(threading.Thread):
         recent = latency.recent(newest=latency.count - self._latency_seen)
         recent_inference = inference.recent(newest=inference.count - self._inference_seen)
         self._latency_seen, self._inference_seen = latency.count, inference.count
+        self.latencies.append(np.asarray(recent, np.float32))
 
         def percentile(values, q):
             return round(float(np.percentile(values, q)), 2) if values else None
@@ -142,12 +144,12 @@ class Monitor(threading.Thread):
         print("  ".join(f"{key} {row[key]}" for key in COLUMNS), flush=True)
 
 
-def verdicts(rows, summary, camera):
-    """``{target: (value, limit, met)}`` for the soak's targets."""
+def verdicts(rows, latencies, summary, camera):
+    """``{target: (value, limit, met)}`` for the soak's targets; ``latencies``: every frame's, in ms."""
     after_first = [row for row in rows if row["minute"] >= 1.0] or rows[-1:]
     base = after_first[0]
     growth = (rows[-1]["rss_mb"] - base["rss_mb"]) / base["rss_mb"]
-    p50, p99 = summary["latency_ms"]["p50"], summary["latency_ms"]["p99"]
+    p50, p99 = np.percentile(latencies, 50), np.percentile(latencies, 99)
     accounted = summary["frames_processed"] + summary["frames_dropped"] + summary["bad_frames_skipped"]
     lost = camera.delivered - accounted
     return {
@@ -199,7 +201,8 @@ def main(argv=None):
     parser.add_argument("--model", default=str(DEFAULT_MODEL), help=".tflite file")
     parser.add_argument("--video", default=str(DEFAULT_VIDEO), help="a real video, looped as the camera")
     parser.add_argument("--minutes", type=float, default=30.0)
-    parser.add_argument("--fps", type=float, default=15.0, help="the camera's frame rate")
+    parser.add_argument("--fps", type=float, default=10.0,
+                        help="the camera's frame rate (10: what navseg_general int8 sustains on one 2 GHz Xeon core)")
     parser.add_argument("--threads", type=int, default=1, help="the model's threads")
     parser.add_argument("--busy-cores", type=int, default=1, help="processes spinning beside the stream")
     parser.add_argument("--interval", type=float, default=60.0, help="seconds between samples")
@@ -212,7 +215,7 @@ def main(argv=None):
         for value, option in ((args.minutes, "--minutes"), (args.fps, "--fps"), (args.interval, "--interval")):
             if not value > 0:
                 raise UserError(f"{option} {value}: give a number above 0")
-        check_threads(args.threads)
+        args.threads = check_threads(args.threads)
         if args.busy_cores < 0:
             raise UserError(f"--busy-cores {args.busy_cores}: give 0 or more")
         check_positive(int(args.minutes * 60 / args.interval), "--minutes / --interval (samples)")
@@ -257,19 +260,21 @@ def main(argv=None):
         for row in rows:
             csv.write(",".join("" if row[key] is None else str(row[key]) for key in COLUMNS) + "\n")
     plot(rows, out / "soak.png")
-    results = verdicts(rows, summary, camera)
+    latencies = np.concatenate(monitor.latencies)
+    results = verdicts(rows, latencies, summary, camera)
     freespace_lines = sum(1 for _ in open(freespace))
     report = {"model": args.model, "threads": args.threads, "busy_cores": args.busy_cores, "fps": args.fps,
               "minutes": args.minutes, "cpu": cpu_name(), "video_loops": camera.loops,
               "frames_delivered": camera.delivered, "freespace_lines": freespace_lines, "summary": summary,
               "rows": rows, "targets": {name: {"value": value, "limit": limit, "met": met}
                                         for name, (value, limit, met) in results.items()}}
+    latency = {"p50": round(float(np.percentile(latencies, 50)), 2), "p99": round(float(np.percentile(latencies, 99)), 2)}
+    report["latency_ms"] = latency
     (out / "soak.json").write_text(json.dumps(report, indent=2))
-    latency = summary["latency_ms"]
     print(f"delivered {camera.delivered} frames ({camera.loops} loops of the video), processed "
           f"{summary['frames_processed']}, dropped by the realtime policy {summary['frames_dropped']}, bad "
-          f"{summary['bad_frames_skipped']}; free-space lines {freespace_lines}; latency p50 {latency['p50']} ms, "
-          f"p99 {latency['p99']} ms; inference mean {summary['stages']['inference']['mean_ms']} ms")
+          f"{summary['bad_frames_skipped']}; free-space lines {freespace_lines}; latency (every frame) p50 "
+          f"{latency['p50']} ms, p99 {latency['p99']} ms; inference mean {summary['stages']['inference']['mean_ms']} ms")
     for name, (value, limit, met) in results.items():
         print(f"  {'met ' if met else 'MISSED'} {name}: {value} (target {'<=' if 'growth' in name or 'p99' in name else '=='} {limit})")
     print(f"wrote {out / 'soak.csv'}, {out / 'soak.png'}, {out / 'soak.json'}")

@@ -11,13 +11,12 @@ or a run folder's ``config.yaml``). Scores are computed at each label's own reso
 TensorFlow.
 """
 
-import argparse
 import json
 from pathlib import Path
 
 import numpy as np
 
-from navseg_keras.lite.cli import UserError, add_backend_flag, add_threads_flag, check_threads, run_main
+from navseg_keras.lite.cli import ArgumentParser, UserError, add_backend_flag, add_threads_flag, check_threads, run_main
 from navseg_keras.lite.datasets import dataset_specs
 from navseg_keras.lite.evaluation import RESOLUTIONS, evaluate_predictor
 from navseg_keras.lite.outputs import check_output_dir, write_text_atomic
@@ -105,7 +104,7 @@ def format_markdown(report):
 
 
 def _main(argv):
-    parser = argparse.ArgumentParser(prog="python -m navseg_keras.evaluate", description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog="python -m navseg_keras.evaluate", description=__doc__.splitlines()[0])
     parser.add_argument("--model", required=True, help=".keras or .tflite file")
     parser.add_argument("--data", action="append", default=[],
                         help="dataset spec KIND:PATH, e.g. camvid:../shared/datasets/camvid; repeat for several")
@@ -121,7 +120,7 @@ def _main(argv):
     add_threads_flag(parser)
     add_backend_flag(parser)
     args = parser.parse_args(argv)
-    check_threads(args.threads)
+    args.threads = check_threads(args.threads)
     datasets = [d for spec in args.data for d in dataset_specs(spec)]
     if args.datasets_from:
         datasets += datasets_from_config(args.datasets_from)

@@ -9,7 +9,6 @@ row's ratio to the first model at the same thread count, and writes ``profile.js
 batch-norm folding (every convolution gains a bias), for a ``.keras`` file Keras's total.
 """
 
-import argparse
 import contextlib
 import json
 import resource
@@ -23,6 +22,7 @@ import numpy as np
 
 from navseg_keras.lite import amx
 from navseg_keras.lite.cli import (
+    ArgumentParser,
     UserError,
     add_no_amx_flag,
     apply_no_amx_flag,
@@ -325,7 +325,7 @@ def parse_backends(text):
 
 
 def _main(argv):
-    parser = argparse.ArgumentParser(prog="python -m navseg_keras.profile", description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog="python -m navseg_keras.profile", description=__doc__.splitlines()[0])
     parser.add_argument("--models", nargs="+", required=True, help=".tflite, OpenVINO .xml and/or .keras files")
     parser.add_argument("--threads", default="1,2", help="comma-separated thread counts")
     parser.add_argument("--runs", type=int, default=200)
@@ -346,7 +346,7 @@ def _main(argv):
         threads = tuple(int(t) for t in args.threads.split(","))
     except ValueError:
         raise UserError(f"--threads expects numbers such as 1,2; got {args.threads!r}") from None
-    check_threads(threads)
+    threads = check_threads(threads)
     check_positive(args.runs, "--runs")
     check_output_dir(args.out, "--out")  # before the timing, not after it
     if args.warmup < 0:

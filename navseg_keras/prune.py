@@ -8,13 +8,12 @@ fine-tune in one run, use the training config's ``prune`` section
 (``python -m navseg_keras.train --config camvid_navseg_prune``).
 """
 
-import argparse
 import json
 from pathlib import Path
 
 import numpy as np
 
-from navseg_keras.lite.cli import UserError, run_main
+from navseg_keras.lite.cli import ArgumentParser, UserError, run_main
 from navseg_keras.lite.outputs import atomic_target, check_output_dir, check_output_file, write_text_atomic
 
 
@@ -63,7 +62,10 @@ def _apply(args):
         raise UserError(f"--seed {args.seed}: give 0 or more")
     model = load_keras_model(args.model, compile=False)
     try:
-        plan = make_plan(model, args.fraction, tuple(args.stages.split(",")), args.method, args.seed)
+        stages = tuple(stage.strip() for stage in args.stages.split(",") if stage.strip())
+        if not stages:
+            raise UserError("--stages: give at least one stage, e.g. --stages stage3")
+        plan = make_plan(model, args.fraction, stages, args.method, args.seed)
     except PruningError as error:
         raise UserError(str(error)) from None
     pruned = apply_plan(model, plan)
@@ -76,7 +78,7 @@ def _apply(args):
 
 
 def _main(argv):
-    parser = argparse.ArgumentParser(prog="python -m navseg_keras.prune", description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog="python -m navseg_keras.prune", description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True)
     analyze = commands.add_parser("analyze", help="filter L1 statistics and distribution plot")
     analyze.add_argument("--model", required=True)

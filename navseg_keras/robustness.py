@@ -8,7 +8,6 @@ severity, at each label's own resolution, and writes ``robustness.md``, ``robust
 corruption error (mCE; by default a model whose file name contains ``enet``, if any).
 """
 
-import argparse
 import json
 import sys
 import time
@@ -17,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from navseg_keras.lite.cli import (
+    ArgumentParser,
     UserError,
     add_backend_flag,
     add_no_amx_flag,
@@ -39,7 +39,7 @@ def _names(paths):
 
 
 def _main(argv):
-    parser = argparse.ArgumentParser(prog="python -m navseg_keras.robustness", description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog="python -m navseg_keras.robustness", description=__doc__.splitlines()[0])
     parser.add_argument("--model", action="append", help=".tflite or .keras; repeat for several")
     parser.add_argument("--data", help="dataset spec KIND:PATH, e.g. camvid:../shared/datasets/camvid")
     parser.add_argument("--split", default="val")
@@ -60,7 +60,7 @@ def _main(argv):
         return _rewrite(Path(args.from_json), Path(args.out))
     if not args.model or not args.data:
         raise UserError("--model and --data are required (or --from-json to rewrite earlier reports)")
-    check_threads(args.threads)
+    args.threads = check_threads(args.threads)
     out = check_output_dir(args.out, "--out")  # before the benchmark's hours, not after them
     try:
         corruptions = resolve_corruptions(args.corruptions)

@@ -13,11 +13,11 @@ model runs on LiteRT without TensorFlow; a ``.keras`` model is accepted too. The
 :func:`navseg_keras.lite.stream.run_stream`.
 """
 
-import argparse
 import json
 import sys
 
 from navseg_keras.lite.cli import (
+    ArgumentParser,
     UserError,
     add_backend_flag,
     add_no_amx_flag,
@@ -31,7 +31,7 @@ from navseg_keras.predictors import load_predictor
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m navseg_keras.stream", description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog="python -m navseg_keras.stream", description=__doc__.splitlines()[0])
     parser.add_argument("--model", required=True, help=".tflite (LiteRT, no TensorFlow) or .keras")
     parser.add_argument("--source", required=True, help="video file, stream URL, camera index, image folder or glob")
     parser.add_argument("--output", help="overlay video (.mkv or .avi: playable even if the stream is killed)")
@@ -54,7 +54,7 @@ def main(argv=None) -> int:
     add_no_amx_flag(parser)
     args = parser.parse_args(argv)
     try:
-        check_threads(args.threads)
+        args.threads = check_threads(args.threads)
         if args.summary_json:
             check_output_file(args.summary_json, "--summary-json", (".json",))
         if args.reconnect_timeout is not None and not args.reconnect:

@@ -3,10 +3,9 @@
 Usage: ``python -m navseg_keras.summary [--input-size 512x256] [--json out.json]``
 """
 
-import argparse
 import json
 
-from navseg_keras.lite.cli import parse_size, run_main
+from navseg_keras.lite.cli import ArgumentParser, parse_size, run_main
 from navseg_keras.lite.outputs import check_output_file, write_text_atomic
 
 
@@ -54,7 +53,7 @@ def format_table(rows):
 
 
 def _main(argv):
-    parser = argparse.ArgumentParser(prog="python -m navseg_keras.summary", description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog="python -m navseg_keras.summary", description=__doc__.splitlines()[0])
     parser.add_argument("--input-size", default="512x256", help="WIDTHxHEIGHT, multiples of 8")
     parser.add_argument("--json", help="also write the rows to this JSON file")
     parser.add_argument("--variants", action="store_true",

@@ -6,13 +6,12 @@ is a file path or the name of a shipped one (``configs/``: quickstart, camvid_na
 training itself is :func:`navseg_keras.training.train.train`.
 """
 
-import argparse
 
-from navseg_keras.lite.cli import run_main
+from navseg_keras.lite.cli import ArgumentParser, run_main
 
 
 def _main(argv):
-    parser = argparse.ArgumentParser(prog="python -m navseg_keras.train", description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog="python -m navseg_keras.train", description=__doc__.splitlines()[0])
     parser.add_argument("--config", help="YAML config, a path or a shipped name (default: quickstart)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a config key, e.g. --set train.epochs=5 (applied last)")

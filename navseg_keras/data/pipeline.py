@@ -10,6 +10,7 @@ import numpy as np
 
 from navseg_keras.backend import tf
 from navseg_keras.data.augment import AugmentConfig, augment
+from navseg_keras.lite.datasets import DatasetError
 from navseg_keras.lite.labels import VOID
 
 AUTOTUNE = tf.data.AUTOTUNE
@@ -117,7 +118,7 @@ def train_dataset(splits, size, batch_size, seed, epochs, first_epoch=0, augment
     counts = [len(split.pairs) for split in splits]
     steps = epoch_steps(sum(counts), batch_size, steps_per_epoch)
     if steps == 0:
-        raise ValueError(f"batch_size={batch_size} exceeds the {sum(counts)} training pairs of "
+        raise DatasetError(f"train.batch_size={batch_size} exceeds the {sum(counts)} training pairs of "
                          f"{', '.join(split.where for split in splits)}; lower train.batch_size or set "
                          "train.steps_per_epoch")
     length = steps * batch_size

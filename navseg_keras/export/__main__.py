@@ -9,15 +9,14 @@ pixel agreement, ground IoU of each). int8 needs ``--calib-data``: frames like t
 trained on, as does ``--format openvino`` (OpenVINO's own int8 by NNCF, an IR ``.xml`` + ``.bin``).
 """
 
-import argparse
 
 from navseg_keras.export.convert import FORMATS, IO_TYPES, QUANTIZATIONS, ExportError
 from navseg_keras.export.exporter import MIN_AGREEMENT, export_model, format_markdown
-from navseg_keras.lite.cli import check_positive, run_main
+from navseg_keras.lite.cli import ArgumentParser, check_positive, run_main
 
 
 def _main(argv):
-    parser = argparse.ArgumentParser(prog="python -m navseg_keras.export", description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog="python -m navseg_keras.export", description=__doc__.splitlines()[0])
     parser.add_argument("--model", required=True, help=".keras model")
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--quant", default="fp32,int8", help=f"comma-separated: {', '.join(QUANTIZATIONS)}")
@@ -37,13 +36,17 @@ def _main(argv):
     parser.add_argument("--format", default="tflite", help="comma-separated: tflite, onnx (ONNX for TensorRT), "
                                                            "openvino (int8 by NNCF, an OpenVINO IR; needs --calib-data)")
     args = parser.parse_args(argv)
-    formats = tuple(f.strip() for f in args.format.split(","))
+    formats = tuple(dict.fromkeys(f.strip() for f in args.format.split(",") if f.strip()))
+    if not formats:
+        raise ExportError(f"--format: give at least one of {', '.join(FORMATS)}")
     for f in formats:
         if f not in FORMATS:
             raise ExportError(f"--format {f}: unknown; use {', '.join(FORMATS)}")
     for option, value in (("--calib-n", args.calib_n), ("--verify-n", args.verify_n)):
         check_positive(value, option)
-    quants = [q.strip() for q in args.quant.split(",") if q.strip()]
+    quants = list(dict.fromkeys(q.strip() for q in args.quant.split(",") if q.strip()))
+    if not quants:
+        raise ExportError(f"--quant: give at least one of {', '.join(QUANTIZATIONS)}")
     for q in quants:
         if q not in QUANTIZATIONS:
             raise ExportError(f"--quant {q}: unknown; use {', '.join(QUANTIZATIONS)}")

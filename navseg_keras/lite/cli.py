@@ -1,9 +1,18 @@
 """Helpers shared by the command-line entry points: one-line errors, size parsing, option checks, --no-amx."""
 
+import argparse
 import os
 import sys
 
 from navseg_keras.lite.errors import UserError  # noqa: F401  (the commands' one error base, re-exported)
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse with the commands' one-line errors: ``error: MESSAGE (see PROG --help)``, exit 2
+    (argparse's own prints the usage block first)."""
+
+    def error(self, message):
+        self.exit(2, f"error: {message} (see {self.prog} --help)\n")
 
 
 def parse_size(text, option="--input-size"):
@@ -67,10 +76,23 @@ def add_backend_flag(parser, default=None):
 
 
 def check_threads(threads, option="--threads"):
-    """Refuses thread counts below 1 (LiteRT would treat them as 'choose for me')."""
-    for count in (threads if isinstance(threads, (tuple, list)) else (threads,)):
+    """The thread counts to run with: counts below 1 are refused (LiteRT would read them as 'choose
+    for me'); counts above this process's cores are capped at them, with a note on stderr (more
+    threads than cores only contend). Takes and returns one count or a tuple (without repeats)."""
+    from navseg_keras.lite.runtime import available_cores
+
+    counts = tuple(threads) if isinstance(threads, (tuple, list)) else (threads,)
+    if not counts:
+        raise UserError(f"{option}: give at least one thread count")
+    cores = available_cores()
+    for count in counts:
         if count < 1:
             raise UserError(f"{option} {count}: give at least 1 thread")
+        if count > cores:
+            print(f"note: {option} {count} is more than the {cores} cores this process may use; running {cores}",
+                  file=sys.stderr)
+    capped = tuple(dict.fromkeys(min(count, cores) for count in counts))
+    return capped if isinstance(threads, (tuple, list)) else capped[0]
 
 
 def check_positive(value, option):

@@ -73,6 +73,9 @@ def _label_ids(value, key, where):
     bad = [v for v in value if not 0 <= v <= 255]
     if bad:
         raise DatasetError(f"{where}: {key} holds {bad[:4]}; label ids are 0-255")
+    if not value and key.endswith("ground_ids"):
+        raise DatasetError(f"{where}: {key} is empty, so no pixel would be ground; leave it out for the "
+                           "dataset's own grouping or list the ground ids")
     return tuple(value)
 
 

@@ -126,6 +126,8 @@ def open_source(source, reconnect=None, stop=None):
         return (Frame(f, f"frame {i}") if _is_good_frame(f) else Frame(None, f"frame {i}", reason=_describe_bad(f))
                 for i, f in enumerate(source))
     text = str(source)
+    if not text.strip():
+        raise StreamError("--source is empty: give a video file, a stream URL, a camera index, an image folder or a glob")
     stop = stop or threading.Event()
     if text.isdigit():
         def open_camera():
