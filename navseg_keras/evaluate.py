@@ -16,7 +16,14 @@ from pathlib import Path
 
 import numpy as np
 
-from navseg_keras.lite.cli import ArgumentParser, UserError, add_backend_flag, add_threads_flag, check_threads, run_main
+from navseg_keras.lite.cli import (
+    ArgumentParser,
+    UserError,
+    add_backend_flag,
+    add_threads_flag,
+    check_threads,
+    run_main,
+)
 from navseg_keras.lite.datasets import dataset_specs
 from navseg_keras.lite.evaluation import RESOLUTIONS, evaluate_predictor
 from navseg_keras.lite.outputs import check_output_dir, write_text_atomic
