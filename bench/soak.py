@@ -27,6 +27,7 @@ import argparse
 import json
 import multiprocessing
 import os
+import sys
 import threading
 import time
 from pathlib import Path
@@ -192,7 +193,7 @@ def plot(rows, path):
 
 
 def main(argv=None):
-    from navseg_keras.lite.cli import UserError, check_positive, check_threads
+    from navseg_keras.lite.cli import UserError, check_threads
     from navseg_keras.lite.outputs import check_output_dir
     from navseg_keras.lite.runtime import SegmentationRuntime
     from navseg_keras.lite.stream import StreamStats, run_stream
@@ -218,13 +219,15 @@ def main(argv=None):
         args.threads = check_threads(args.threads)
         if args.busy_cores < 0:
             raise UserError(f"--busy-cores {args.busy_cores}: give 0 or more")
-        check_positive(int(args.minutes * 60 / args.interval), "--minutes / --interval (samples)")
+        if args.minutes * 60 < args.interval:
+            raise UserError(f"--minutes {args.minutes:g} is shorter than one --interval of {args.interval:g} s: "
+                            "no sample would be taken")
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         check_output_dir(out, "--out")
         runtime = SegmentationRuntime(args.model, num_threads=args.threads)
     except UserError as error:
-        print(f"error: {error}")
+        print(f"error: {error}", file=sys.stderr)
         return 2
 
     print(f"soak: {Path(args.model).name}, {args.threads} thread(s), {args.busy_cores} busy core(s), camera "

@@ -24,14 +24,18 @@ ABLATION=${ABLATION:-runs/prune_ablation/ablation.json}  # experiments/prune_abl
 common=(--set "data.dataset=camvid:$CAMVID" --set "data.input_size=$SIZE" --set "train.epochs=$EPOCHS"
         --set train.seed=0)
 
-# ENet first: the pruned model learns from it as well as from the labels (navseg_keras.training.distill).
-$PY -m navseg_keras.train --config camvid_enet "${common[@]}" --set "train.run_dir=$OUT/enet"
+# Each run is a config file (configs/camvid512_*.yaml, named by the model cards); the settings
+# below only carry this script's CAMVID, SIZE, EPOCHS, PRUNE_AT and OUT, which default to the configs'.
+# ENet first: the pruned models learn from it as well as from the labels (navseg_keras.training.distill).
+$PY -m navseg_keras.train --config camvid512_enet "${common[@]}" --set "train.run_dir=$OUT/enet"
+# the zoo's pruned navseg of docs/results.md's tables (pruned during training, ENet as teacher); the
+# shipped navseg_pruned is pruned from the finished navseg-128 instead (experiments/prune_trained.sh)
 $PY -m navseg_keras.train --config camvid_navseg_prune "${common[@]}" --set "prune.epoch=$PRUNE_AT" \
     --set "distill.teacher=$OUT/enet/best.keras" --set "train.run_dir=$OUT/navseg_pruned"
-$PY -m navseg_keras.train --config camvid_navseg_prune "${common[@]}" --set "prune.epoch=$PRUNE_AT" \
-    --set model.decoder=skip --set "distill.teacher=$OUT/enet/best.keras" --set "train.run_dir=$OUT/navseg_skip_pruned"
+$PY -m navseg_keras.train --config camvid512_navseg_skip_pruned "${common[@]}" --set "prune.epoch=$PRUNE_AT" \
+    --set "distill.teacher=$OUT/enet/best.keras" --set "train.run_dir=$OUT/navseg_skip_pruned"
 # navseg-128 unpruned last: the shipped default is the pruned model.
-$PY -m navseg_keras.train --config camvid_navseg "${common[@]}" --set "train.run_dir=$OUT/navseg128"
+$PY -m navseg_keras.train --config camvid512_navseg128 "${common[@]}" --set "train.run_dir=$OUT/navseg128"
 
 for run in navseg128 navseg_pruned navseg_skip_pruned enet; do
   PY=$PY bash experiments/export_and_score.sh "$OUT/$run" "$CAMVID"

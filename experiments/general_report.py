@@ -77,6 +77,8 @@ def card(run, evals, command):
   layout of the CamVid navseg_pruned (navseg-128 with stage 3 pruned to 64 channels).
 - Training data, each dataset an equal share of the batches (`data.mix: balanced`):
 {data}
+- Config: `configs/general_navseg_pruned_512.yaml` (`python -m navseg_keras.train --config general_navseg_pruned_512`
+  trains this last step).
 - Recipe: `configs/general_navseg128.yaml` (navseg-128, 256x128), then `configs/general_navseg_pruned.yaml`
   (L1-pruned before fine-tuning, taught by the model before pruning, 256x128), then
   `configs/general_navseg_pruned_512.yaml` (this file: fine-tuned at 512x256); the mix and its augmentation in

@@ -19,8 +19,9 @@ TEACHER=${TEACHER:-before_prune}
 TEACHER_SEES=${TEACHER_SEES:-augmented}
 PY=${PY:-.venv/bin/python}
 RUN=${RUN:-runs/camvid_$SIZE/navseg_pruned_from_trained_$TEACHER_SEES}
-$PY -m navseg_keras.train --config camvid_navseg_prune --set "data.dataset=camvid:$CAMVID" \
-    --set "data.input_size=$SIZE" --set "train.epochs=$EPOCHS" --set train.seed=0 --set prune.epoch=0 \
+# configs/camvid512_navseg_pruned.yaml is the shipped recipe; the settings carry this script's variables
+$PY -m navseg_keras.train --config camvid512_navseg_pruned --set "data.dataset=camvid:$CAMVID" \
+    --set "data.input_size=$SIZE" --set "train.epochs=$EPOCHS" \
     --set "train.init_from=$FROM" --set "distill.teacher=$TEACHER" \
     --set "distill.teacher_sees=$TEACHER_SEES" --set "train.run_dir=$RUN" "$@"
 PY=$PY bash experiments/export_and_score.sh "$RUN" "$CAMVID"

@@ -1,5 +1,7 @@
 """Config: defaults, YAML overrides, strict keys, --set last."""
 
+from pathlib import Path
+
 import pytest
 
 from navseg_keras.training.config import (
@@ -52,10 +54,29 @@ def test_type_errors_and_bad_values():
 
 def test_packaged_configs_resolve_and_load():
     for name in ("quickstart", "camvid_navseg", "camvid_enet", "cityscapes_navseg", "kitti_road_navseg",
-                 "camvid_navseg_prune"):
+                 "camvid_navseg_prune", "camvid512_enet", "camvid512_navseg128", "camvid512_navseg_pruned",
+                 "camvid512_navseg_skip_pruned"):
         load_config(resolve_config_path(name))
     with pytest.raises(ConfigError, match="packaged configs"):
         resolve_config_path("nope")
+
+
+def test_every_shipped_model_names_the_config_it_was_trained_with():
+    """Each card in saved_models/ names a configs/ file that loads, at the model's own input size."""
+    import re
+
+    from navseg_keras.lite.cli import parse_size
+    from navseg_keras.model.io import load_keras_model
+
+    repo = Path(__file__).resolve().parents[1]
+    cards = sorted(p for p in (repo / "saved_models").glob("*.md") if p.name != "README.md")
+    assert len(cards) >= 5
+    for card in cards:
+        names = re.findall(r"^- Config: `configs/(\w+)\.yaml`", card.read_text(), re.MULTILINE)
+        assert len(names) == 1, f"{card.name} names no configs/ file on a '- Config:' line"
+        config = load_config(resolve_config_path(names[0]))
+        model = load_keras_model(card.with_suffix(".keras"), compile=False)
+        assert tuple(model.input_shape[1:3]) == parse_size(config.data.input_size), card.name
 
 
 def test_train_limit_takes_a_seeded_nested_subset(tmp_path):

@@ -208,3 +208,17 @@ def test_evaluate_on_several_datasets_prints_a_row_each_and_their_mean(synthetic
     _one_line_error(_command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8)), "give --data")
     _one_line_error(_command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--data", synthetic,
                              "--data", synthetic), "both named 'folder_320x240_seed1_n4'")
+
+
+def test_one_entry_point_runs_every_command():
+    tomllib = pytest.importorskip("tomllib", reason="tomllib is Python 3.11's")
+    from navseg_keras.__main__ import COMMANDS
+
+    scripts = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["scripts"]
+    assert scripts.pop("navseg") == "navseg_keras.__main__:main"
+    assert {f"navseg-{name}": f"{module}:main" for name, (module, _) in COMMANDS.items()} == scripts
+    listed = _command("navseg_keras", "--help")
+    assert listed.returncode == 0 and all(f"  {name} " in listed.stdout for name in COMMANDS)
+    _one_line_error(_command("navseg_keras", "streem"), "unknown command 'streem'", "stream")
+    _one_line_error(_command("navseg_keras", "stream", "--model", str(SHIPPED_INT8), "--source", "7"),
+                    "no camera with index 7")

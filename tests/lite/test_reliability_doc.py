@@ -24,6 +24,8 @@ def test_every_test_named_in_the_reliability_table_exists():
 def test_every_bad_input_test_is_in_the_table():
     text = DOC.read_text()
     unnamed = sorted(f"{path}::{name}" for path in ("tests/reliability/test_bad_input.py",
-                                                    "tests/reliability/test_checks_before_work.py")
+                                                    "tests/reliability/test_checks_before_work.py",
+                                                    "tests/reliability/test_edges.py",
+                                                    "tests/lite/test_lost_sources.py")
                      for name in _defined(REPO / path) if name.startswith("test_") and f"{path}::{name}" not in text)
     assert not unnamed, unnamed
