@@ -16,6 +16,7 @@ COMMANDS = {
     "profile": ("navseg_keras.profile", "latency, memory, size, parameters and MACs side by side (Table 3)"),
     "stream": ("navseg_keras.stream", "segment a video, stream URL, camera or image folder in real time"),
     "robustness": ("navseg_keras.robustness", "scores under ImageNet-C's and a site robot's corruptions, with mCE"),
+    "adapt": ("navseg_keras.adapt", "site adaptation: select frames to label, import the labels"),
     "summary": ("navseg_keras.summary", "parameters, MACs and sizes of the model family at an input size"),
 }
 
