@@ -13,7 +13,6 @@ ground probability. Strategies:
   candidate's uncertainty, so of two equally new frames the one the model is less sure of wins.
 """
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
