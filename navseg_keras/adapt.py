@@ -10,8 +10,16 @@
     reads the corrected labels back (LabelMe JSONs, a CVAT XML or a COCO JSON) into the folder
     layout (DIR/images, DIR/masks with 1 ground, 0 not ground, 255 void, DIR/labels.json), which
     ``--set data.dataset=folder:DIR`` trains on.
+``python -m navseg_keras.adapt train --data DIR --model M.keras --out RUN``
+    fine-tunes the parent model on those frames at its own input size
+    (navseg_keras.training.adaptation: a share held back scores it before and after), and writes
+    RUN/adapted.keras, RUN/adapt_report.md and overlays of the frames that changed most.
+``python -m navseg_keras.adapt export --run RUN``
+    writes RUN/export/adapted_fp32.tflite and adapted_int8.tflite, calibrated on the site's frames
+    and verified against the adapted model, with a card RUN/export/adapted.md.
 
-Both stages run without TensorFlow (the base install).
+select and import run without TensorFlow (the base install); train and export need the
+[train] extra.
 """
 
 import json
@@ -117,6 +125,58 @@ def run_import(args):
     return 0
 
 
+def run_train(args):
+    from navseg_keras.training.adaptation import RECIPE, adapt
+
+    threads = check_threads(args.threads)
+    recipe = {key: value for key, value in (("epochs", args.epochs), ("steps_per_epoch", args.steps),
+                                            ("learning_rate", args.learning_rate)) if value is not None}
+    for key, value in recipe.items():
+        if not value > 0:
+            raise UserError(f"--{key.replace('_per_epoch', '').replace('_', '-')} {value}: give a number above 0")
+    report = adapt(args.data, args.model, args.out, args.holdout, args.seed, recipe, threads)
+    print(f"adapted {args.model} on {len(report['trained_on'])} frames ({RECIPE | recipe}): {args.out}/adapted.keras")
+    if "ground_iou_before" in report:
+        print(f"ground IoU on {len(report['held_back'])} held-back frames: {report['ground_iou_before']:.4f} before, "
+              f"{report['ground_iou_after']:.4f} after (per frame and overlays: {args.out}/adapt_report.md, "
+              f"{args.out}/overlays/)")
+    print(f"export it for the board: python -m navseg_keras.adapt export --run {args.out}")
+    return 0
+
+
+def run_export(args):
+    from navseg_keras.export.exporter import export_model
+
+    run = Path(args.run)
+    report_path = run / "adapt_report.json"
+    if not (run / "adapted.keras").is_file() or not report_path.is_file():
+        raise UserError(f"--run {run}: holds no adapted.keras and adapt_report.json; run navseg-adapt train first")
+    adapted = json.loads(report_path.read_text())
+    frames = f"folder:{run / 'frames'}"
+    quants = tuple(q.strip() for q in args.quant.split(",") if q.strip())
+    if not quants:
+        raise UserError("--quant: give at least one of fp32, int8")
+    exported = export_model(run / "adapted.keras", run / "export", quants, calib_spec=frames, calib_n=200,
+                            verify_spec=frames, verify_split="val", verify_n=50)
+    card = [f"# adapted: {adapted['parent']} fine-tuned on a site's frames", "",
+            f"- Parent model: `{adapted['parent']}` (its card names its own training data and licence).",
+            f"- Site frames: {adapted['frames']} labelled frames from `{adapted['data']}` at {adapted['input_size']}; "
+            f"trained on {len(adapted['trained_on'])}, held back {len(adapted['held_back'])}.",
+            f"- Recipe: {adapted['recipe']}, seed {adapted['seed']} (`navseg-adapt train`)."]
+    if "ground_iou_before" in adapted:
+        card.append(f"- Ground IoU on the held-back frames: {adapted['ground_iou_before']:.4f} before (the parent), "
+                    f"{adapted['ground_iou_after']:.4f} after (the adapted `.keras`).")
+    for quant, entry in exported["files"].items():
+        card.append(f"- `{Path(entry['path']).name}`: {entry['size_kb']} KiB; agrees with the adapted `.keras` on "
+                    f"{entry['pixel_agreement']:.4f} of the pixels of the site's "
+                    f"{'held-back' if adapted['held_back'] else 'training'} frames"
+                    + ("; int8 ranges calibrated on the site's training frames" if quant == "int8" else "") + ".")
+    (run / "export" / "adapted.md").write_text("\n".join(card) + "\n")
+    print(f"wrote {run / 'export'}/ ({', '.join(Path(e['path']).name for e in exported['files'].values())}) "
+          f"and its card adapted.md")
+    return 0
+
+
 def _main(argv):
     parser = ArgumentParser(prog="python -m navseg_keras.adapt", description=__doc__.splitlines()[0])
     stages = parser.add_subparsers(dest="stage", required=True)
@@ -139,8 +199,23 @@ def _main(argv):
     reader.add_argument("--void", default="", help="comma-separated label names left out of training and scores")
     reader.add_argument("--images", help="where the images are, if not beside the label files or in images/")
     reader.add_argument("--out", required=True, help="folder for images/, masks/ and labels.json")
+    trainer = stages.add_parser("train", help="fine-tune the model on the imported frames, scored before and after")
+    trainer.add_argument("--data", required=True, help="the folder navseg-adapt import wrote")
+    trainer.add_argument("--model", required=True, help="the parent .keras model, e.g. saved_models/navseg_general.keras")
+    trainer.add_argument("--out", required=True, help="run folder: adapted.keras, adapt_report.md, overlays/")
+    trainer.add_argument("--holdout", type=float, default=0.2,
+                         help="share of the frames held back to score before and after (0: train on all)")
+    trainer.add_argument("--epochs", type=int, help="default: the measured recipe's")
+    trainer.add_argument("--steps", type=int, help="batches per epoch (default: the measured recipe's)")
+    trainer.add_argument("--learning-rate", type=float, help="default: the measured recipe's")
+    trainer.add_argument("--seed", type=int, default=0)
+    add_threads_flag(trainer)
+    exporter = stages.add_parser("export", help="fp32 and int8 .tflite of the adapted model, with a card")
+    exporter.add_argument("--run", required=True, help="the folder navseg-adapt train wrote")
+    exporter.add_argument("--quant", default="fp32,int8")
     args = parser.parse_args(argv)
-    return run_select(args) if args.stage == "select" else run_import(args)
+    stage = {"select": run_select, "import": run_import, "train": run_train, "export": run_export}[args.stage]
+    return stage(args)
 
 
 def main(argv=None) -> int:

@@ -1,0 +1,51 @@
+"""navseg-adapt train and export on a tiny parent model and six labelled synthetic frames."""
+
+import json
+
+import numpy as np
+from fixtures import scene, write_png
+
+from navseg_keras.adapt import main as adapt
+from navseg_keras.lite.runtime import SegmentationRuntime
+
+
+def _site(root, count=6):
+    for i in range(count):
+        image, mask = scene(200 + i, 64, 128)
+        write_png(root / "images" / f"site_{i}.png", image)
+        write_png(root / "masks" / f"site_{i}.png", mask)  # 0/1, as navseg-adapt import writes
+    (root / "labels.json").write_text(json.dumps({"ground_ids": [1], "void_ids": [255]}))
+    return root
+
+
+def test_train_scores_before_and_after_on_held_back_frames_and_export_writes_a_card(tmp_path, capsys):
+    from navseg_keras.model.builders import build_navseg
+
+    parent = tmp_path / "parent.keras"
+    build_navseg((64, 128, 3), width=64).save(parent)
+    site, run = _site(tmp_path / "site"), tmp_path / "adapted"
+    assert adapt(["train", "--data", str(site), "--model", str(parent), "--out", str(run), "--epochs", "1",
+                  "--steps", "2", "--threads", "1"]) == 0
+    report = json.loads((run / "adapt_report.json").read_text())
+    assert report["input_size"] == "128x64" and len(report["held_back"]) == 1 and len(report["trained_on"]) == 5
+    assert 0 <= report["ground_iou_before"] <= 1 and 0 <= report["ground_iou_after"] <= 1
+    assert len(list((run / "overlays").glob("*.png"))) == 1 and (run / "adapted.keras").is_file()
+    assert "held-back frames" in capsys.readouterr().out
+    # run again (as after a kill): the finished run resumes with nothing left to do, the report stands
+    assert adapt(["train", "--data", str(site), "--model", str(parent), "--out", str(run), "--epochs", "1",
+                  "--steps", "2", "--threads", "1"]) == 0
+    assert json.loads((run / "adapt_report.json").read_text())["held_back"] == report["held_back"]
+    assert adapt(["export", "--run", str(run)]) == 0
+    card = (run / "export" / "adapted.md").read_text()
+    assert str(parent) in card and "held back 1" in card and "calibrated on the site's training frames" in card
+    runtime = SegmentationRuntime(run / "export" / "adapted_int8.tflite", num_threads=1)
+    assert runtime.input_size == (64, 128)
+    assert runtime.predict(np.zeros((64, 128, 3), np.uint8)).mask.shape == (64, 128)
+
+
+def test_train_refuses_a_tflite_parent_and_a_folder_without_frames(tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    code = adapt(["train", "--data", str(tmp_path / "empty"), "--model", "m.tflite", "--out", str(tmp_path / "r")])
+    assert code == 2 and "needs the .keras model" in capsys.readouterr().err
+    code = adapt(["export", "--run", str(tmp_path / "nothing")])
+    assert code == 2 and "run navseg-adapt train first" in capsys.readouterr().err
