@@ -150,12 +150,15 @@ def verdicts(rows, latencies, summary, camera):
     after_first = [row for row in rows if row["minute"] >= 1.0] or rows[-1:]
     base = after_first[0]
     growth = (rows[-1]["rss_mb"] - base["rss_mb"]) / base["rss_mb"]
-    p50, p99 = np.percentile(latencies, 50), np.percentile(latencies, 99)
+    slope = (np.polyfit([r["minute"] for r in after_first], [r["rss_mb"] for r in after_first], 1)[0] * 60
+             if len(after_first) > 1 else 0.0)
+    p50, p99 = float(np.percentile(latencies, 50)), float(np.percentile(latencies, 99))
     accounted = summary["frames_processed"] + summary["frames_dropped"] + summary["bad_frames_skipped"]
     lost = camera.delivered - accounted
     return {
-        "resident memory growth after the first minute": (round(growth, 4), MEMORY_GROWTH_LIMIT,
+        "resident memory growth after the first minute": (round(float(growth), 4), MEMORY_GROWTH_LIMIT,
                                                           growth <= MEMORY_GROWTH_LIMIT),
+        "resident memory slope after the first minute, MB per hour (reported)": (round(float(slope), 2), None, True),
         "distinct fd counts after the first minute": (len({row["fds"] for row in after_first}), 1,
                                                       len({row["fds"] for row in after_first}) == 1),
         "distinct thread counts after the first minute": (len({row["threads"] for row in after_first}), 1,
@@ -279,7 +282,8 @@ def main(argv=None):
           f"{summary['bad_frames_skipped']}; free-space lines {freespace_lines}; latency (every frame) p50 "
           f"{latency['p50']} ms, p99 {latency['p99']} ms; inference mean {summary['stages']['inference']['mean_ms']} ms")
     for name, (value, limit, met) in results.items():
-        print(f"  {'met ' if met else 'MISSED'} {name}: {value} (target {'<=' if 'growth' in name or 'p99' in name else '=='} {limit})")
+        target = "" if limit is None else f" (target {'<=' if 'growth' in name or 'p99' in name else '=='} {limit})"
+        print(f"  {'met ' if met else 'MISSED'} {name}: {value}{target}")
     print(f"wrote {out / 'soak.csv'}, {out / 'soak.png'}, {out / 'soak.json'}")
     return 0 if all(met for _, _, met in results.values()) else 1
 

@@ -14,7 +14,9 @@ PACKAGE = REPO / "navseg_keras"
 TF_FREE_ENTRY_POINTS = ("navseg_keras", "navseg_keras.lite.runtime", "navseg_keras.lite.stream",
                         "navseg_keras.lite.evaluation", "navseg_keras.lite.datasets", "navseg_keras.lite.overlay",
                         "navseg_keras.lite.robustness", "navseg_keras.predictors", "navseg_keras.evaluate",
-                        "navseg_keras.profile", "navseg_keras.stream", "navseg_keras.robustness")
+                        "navseg_keras.profile", "navseg_keras.stream", "navseg_keras.robustness",
+                        "navseg_keras.adapt", "navseg_keras.__main__", "navseg_keras.lite.annotations",
+                        "navseg_keras.lite.selection")
 
 
 def _modules():
