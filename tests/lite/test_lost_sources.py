@@ -150,12 +150,12 @@ def test_a_video_cut_short_is_named_and_with_reconnect_read_on_when_it_is_whole_
     with pytest.raises(StreamError, match=r"recording\.avi stopped delivering after \d+ frames of the 120 its header"):
         run_stream(runtime, str(path))
 
-    def restore():
-        time.sleep(1.0)
-        path.write_bytes(whole)
+    def restore(message):  # once the stream has met the cut: the recording grows to its full length
+        if "stopped delivering" in message:
+            threading.Timer(0.5, path.write_bytes, args=(whole,)).start()
 
-    threading.Thread(target=restore, daemon=True).start()
-    summary = run_stream(runtime, str(path), reconnect=Reconnect(give_up_after=30, first_wait=0.2, max_wait=0.5))
+    summary = run_stream(runtime, str(path), on_event=restore,
+                         reconnect=Reconnect(give_up_after=30, first_wait=0.2, max_wait=0.5))
     assert summary["source_outages"] == 1 and summary["source_gap_frames"] == 0
     assert summary["frames_processed"] == 120 and summary["bad_frames_skipped"] == 0
 
