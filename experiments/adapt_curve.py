@@ -1,0 +1,117 @@
+"""How much a few labelled frames of a new place lift a model, by selection strategy and frame count.
+
+    python experiments/adapt_curve.py --parent saved_models/navseg_pruned.keras \
+        --selector saved_models/navseg_pruned_int8.tflite --domain folder:../shared/datasets/dhcn_indoor \
+        --ground-ids 1 --void-ids 255 --counts 5,10,20,50 --seeds 0,1,2 \
+        --strategies random,diverse,diverse_uncertain --out runs/adapt_curve
+
+For every strategy, frame count and seed it does what a user does with navseg-adapt: ``select``
+picks the frames from the domain's train images with the selector model
+(navseg_keras.lite.selection), their labels are the domain's own masks (a user's corrected
+pre-labels), ``train`` fine-tunes the parent on all of them with the measured recipe
+(navseg_keras.training.adaptation, ``holdout=0``), and the adapted model is scored on the
+domain's val split at the labels' resolution, beside the parent. A cell whose result.json exists
+is not run again, so a killed run resumes. Prints the table (mean and spread over seeds) and
+writes OUT/curve.json and OUT/curve.md.
+"""
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def site_folder(chosen, split, root, ground_ids, void_ids):
+    """The chosen frames of ``split`` (by stem) with their own masks, as navseg-adapt import writes them."""
+    masks = {Path(image).stem: (image, mask) for image, mask in split.pairs}
+    for sub in ("images", "masks"):
+        (root / sub).mkdir(parents=True, exist_ok=True)
+    for stem in chosen:
+        image, mask = masks[stem]
+        for source, sub in ((image, "images"), (mask, "masks")):
+            target = root / sub / Path(source).name
+            if not target.exists():
+                os.symlink(Path(source).resolve(), target)
+    (root / "labels.json").write_text(json.dumps({"ground_ids": ground_ids, "void_ids": void_ids}))
+
+
+def score(model, spec, ground_ids, void_ids, threads):
+    from navseg_keras.lite.datasets import find_split, validate_split
+    from navseg_keras.lite.evaluation import evaluate_predictor
+    from navseg_keras.predictors import load_predictor
+
+    split = find_split(spec, "val", ground_ids, void_ids)
+    validate_split(split)
+    return evaluate_predictor(load_predictor(model, threads, announce=False), split)["scores"]["ground_iou"]
+
+
+def main():
+    from navseg_keras.lite.datasets import find_split
+    from navseg_keras.lite.selection import candidate_frames, select
+    from navseg_keras.lite.selection import score as score_candidates
+    from navseg_keras.predictors import load_predictor
+    from navseg_keras.training.adaptation import adapt
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--parent", required=True, help="the .keras model adapted")
+    parser.add_argument("--selector", help="the model select runs (default: the parent)")
+    parser.add_argument("--domain", required=True, help="dataset spec of the new place (train: the pool, val: the score)")
+    parser.add_argument("--ground-ids", default="1")
+    parser.add_argument("--void-ids", default="")
+    parser.add_argument("--counts", default="10")
+    parser.add_argument("--seeds", default="0")
+    parser.add_argument("--strategies", default="diverse_uncertain")
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--out", default="runs/adapt_curve")
+    args = parser.parse_args()
+    ground_ids = [int(v) for v in args.ground_ids.split(",") if v]
+    void_ids = [int(v) for v in args.void_ids.split(",") if v]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    pool = find_split(args.domain, "train", ground_ids, void_ids)
+    images_dir = Path(pool.pairs[0][0]).parent
+    selector = load_predictor(args.selector or args.parent, args.threads, announce=False)
+    candidates = score_candidates(candidate_frames(images_dir), selector)
+    parent_file = out / "parent.json"
+    if not parent_file.exists():
+        parent_file.write_text(json.dumps({"ground_iou": score(args.parent, args.domain, ground_ids, void_ids,
+                                                               args.threads)}))
+    parent_iou = json.loads(parent_file.read_text())["ground_iou"]
+    print(f"parent {args.parent} on {args.domain} val: ground IoU {parent_iou:.4f}", flush=True)
+    results = []
+    for strategy in args.strategies.split(","):
+        for count in (int(c) for c in args.counts.split(",")):
+            for seed in (int(s) for s in args.seeds.split(",")):
+                cell = out / f"{strategy}_{count}_{seed}"
+                result = cell / "result.json"
+                if not result.exists():
+                    started = time.perf_counter()
+                    chosen = [c.name for c in select(candidates, count, strategy, seed)]
+                    site_folder(chosen, pool, cell / "site", ground_ids, void_ids)
+                    adapt(cell / "site", args.parent, cell / "adapted", holdout=0, seed=seed, threads=args.threads)
+                    iou = score(cell / "adapted" / "adapted.keras", args.domain, ground_ids, void_ids, args.threads)
+                    result.write_text(json.dumps({"strategy": strategy, "count": count, "seed": seed, "frames": chosen,
+                                                  "ground_iou": iou,
+                                                  "seconds": round(time.perf_counter() - started, 1)}))
+                row = json.loads(result.read_text())
+                results.append(row)
+                print(f"{strategy:<18} {count:>3} frames, seed {seed}: ground IoU {row['ground_iou']:.4f} "
+                      f"({row['seconds']} s)", flush=True)
+    lines = [f"Parent `{args.parent}` on `{args.domain}` val: ground IoU {parent_iou:.4f} (fp32 .keras, label "
+             "resolution).", "", "| strategy | frames | seeds | ground IoU mean | spread (min-max) |", "|---|---|---|---|---|"]
+    summary = {}
+    for row in results:
+        summary.setdefault((row["strategy"], row["count"]), []).append(row["ground_iou"])
+    for (strategy, count), values in summary.items():
+        lines.append(f"| {strategy} | {count} | {len(values)} | {np.mean(values):.4f} | "
+                     f"{min(values):.4f}-{max(values):.4f} |")
+    (out / "curve.json").write_text(json.dumps({"parent_ground_iou": parent_iou, "cells": results}, indent=2))
+    (out / "curve.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
