@@ -203,6 +203,15 @@ def test_import_maps_names_to_ground_not_ground_and_void(tmp_path):
     assert Path(out / "images" / "a.png").is_file()
 
 
+def test_two_images_with_one_stem_are_refused(tmp_path, capsys):
+    labels = tmp_path / "labels"
+    for folder in ("day", "night"):
+        (labels / folder).mkdir(parents=True)
+        _labelme(labels / folder, "a", [("floor", SQUARE)])
+    code = adapt(["import", "--labels", str(labels), "--ground", "floor", "--out", str(tmp_path / "out")])
+    _one_line(capsys, code, "share the stem 'a'", "rename one")
+
+
 def test_an_empty_ground_list_is_refused():
     with pytest.raises(AnnotationError, match="--ground: give at least one"):
         LabelNames(("", " "))
