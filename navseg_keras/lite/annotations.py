@@ -24,9 +24,7 @@ from navseg_keras.lite.errors import UserError
 from navseg_keras.lite.labels import VOID
 
 GROUND, NOT_GROUND = "ground", "not_ground"
-FORMATS = ("labelme", "cvat", "coco")
 OUTSIDE_TOLERANCE = 1.0  # pixels: tools place vertices on the border, or just past it
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp")
 
 
 class AnnotationError(UserError):

@@ -19,14 +19,13 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from navseg_keras.lite.datasets import read_bgr
+from navseg_keras.lite.datasets import IMAGE_SUFFIXES, read_bgr
 from navseg_keras.lite.errors import UserError
 
 STRATEGIES = ("random", "diverse", "diverse_uncertain")
 MAX_CANDIDATES = 400
 THUMBNAIL = (8, 16)  # rows, columns of the embedding's thumbnails
 TIME_WEIGHT = 0.5  # the timeline's share of an embedding, against the thumbnails' spread
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp")
 
 
 class SelectionError(UserError):
