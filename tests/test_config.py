@@ -61,6 +61,39 @@ def test_packaged_configs_resolve_and_load():
         resolve_config_path("nope")
 
 
+def test_base_configs_merge_in_order_under_the_file(tmp_path):
+    (tmp_path / "data.yaml").write_text("data:\n  input_size: 64x32\n  ground_ids: [1]\n")
+    (tmp_path / "recipe.yaml").write_text("train:\n  epochs: 3\ndata:\n  input_size: 128x64\n")
+    (tmp_path / "run.yaml").write_text("base: [recipe.yaml, data.yaml]\ntrain:\n  epochs: 5\n")
+    config = load_config(tmp_path / "run.yaml")
+    assert config.data.input_size == "64x32" and config.data.ground_ids == [1] and config.train.epochs == 5
+    (tmp_path / "loop.yaml").write_text("base: [data.yaml, loop.yaml]\n")
+    with pytest.raises(ConfigError, match="loop.yaml: its base: chain comes back to itself"):
+        load_config(tmp_path / "loop.yaml")
+    (tmp_path / "bad.yaml").write_text("base: []\n")
+    with pytest.raises(ConfigError, match="bad.yaml: base must name a config or a list of configs"):
+        load_config(tmp_path / "bad.yaml")
+
+
+@pytest.mark.parametrize("left_out, kept", [("dhcn", {"camvid", "lums_campus"}),
+                                            ("lums", {"camvid", "dhcn_indoor"}),
+                                            ("camvid", {"lums_campus", "dhcn_indoor"})])
+def test_leave_one_domain_out_recipes_are_the_general_ones_on_two_datasets(left_out, kept):
+    from navseg_keras.lite.datasets import dataset_specs
+
+    for step in ("navseg128", "navseg_pruned", "navseg_pruned_512"):
+        general = load_config(resolve_config_path(f"general_{step}"))
+        loo = load_config(resolve_config_path(f"general_without_{left_out}_{step}"))
+        specs = dataset_specs(loo.data.dataset, loo.data.ground_ids, loo.data.void_ids)
+        assert {spec.name for spec in specs} == kept
+        assert f"without_{left_out}/" in loo.train.run_dir
+        for parent in (loo.train.init_from, loo.train.finetune_from):
+            assert parent is None or f"without_{left_out}/" in parent
+        assert (loo.train.epochs, loo.train.learning_rate, loo.data.input_size, loo.prune, loo.data.augment) == \
+            (general.train.epochs, general.train.learning_rate, general.data.input_size, general.prune,
+             general.data.augment)
+
+
 def test_every_shipped_model_names_the_config_it_was_trained_with():
     """Each card in saved_models/ names a configs/ file that loads, at the model's own input size."""
     import re

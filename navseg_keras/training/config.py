@@ -258,8 +258,9 @@ def resolve_config_path(name_or_path):
 def _read_yaml(path, chain=()):
     """A config file's values, with the file its ``base:`` key names merged under them first.
 
-    ``base`` is a shipped config's name or a path relative to the file, so a recipe states only
-    what it changes (the datasets of the general mix are listed once, in general_data.yaml).
+    ``base`` is a shipped config's name or a path relative to the file, or a list of them merged in
+    order, so a recipe states only what it changes (the datasets of the general mix are listed
+    once, in general_data.yaml; a leave-one-domain-out recipe is a general recipe over a data file).
     """
     path = Path(path)
     if not path.exists():
@@ -278,10 +279,14 @@ def _read_yaml(path, chain=()):
     base = values.pop("base", None)
     if base is None:
         return [values]
-    if not isinstance(base, str):
-        raise ConfigError(f"{path}: base must name one config, got {base!r}")
-    base_path = path.parent / base if (path.parent / base).is_file() else resolve_config_path(base)
-    return [*_read_yaml(base_path, (*chain, path.resolve())), values]
+    bases = [base] if isinstance(base, str) else base
+    if not isinstance(bases, list) or not bases or not all(isinstance(b, str) for b in bases):
+        raise ConfigError(f"{path}: base must name a config or a list of configs, got {base!r}")
+    layers = []
+    for name in bases:
+        base_path = path.parent / name if (path.parent / name).is_file() else resolve_config_path(name)
+        layers += _read_yaml(base_path, (*chain, path.resolve()))
+    return [*layers, values]
 
 
 def load_config(path=None, overrides=()):

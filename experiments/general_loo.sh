@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Leave-one-domain-out: the navseg_general recipe (experiments/general.sh) trained on two of the three
+# datasets, then every model scored on all three val splits (the left-out one is the estimate of a
+# new site). Domains to leave out as arguments, in order (default: dhcn lums camvid):
+#   bash experiments/general_loo.sh dhcn
+# Interrupted? Run it again: every training run resumes after its last finished epoch, and a
+# finished evaluation is not redone.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PY:-.venv/bin/python}
+CAMVID=${CAMVID:-../shared/datasets/camvid}
+LUMS=${LUMS:-../shared/datasets/lums_campus}
+DHCN=${DHCN:-../shared/datasets/dhcn_indoor}
+domains=("$@"); [ $# -gt 0 ] || domains=(dhcn lums camvid)
+for left_out in "${domains[@]}"; do
+  for step in navseg128 navseg_pruned navseg_pruned_512; do
+    $PY -m navseg_keras.train --config "configs/general_without_${left_out}_$step.yaml"
+  done
+  RUN=runs/general/without_$left_out/navseg_general_512x256
+  # Calibrated on the two datasets it learned from: the left-out domain stays unseen in every way.
+  case $left_out in
+    dhcn) seen=("camvid:$CAMVID" "folder:$LUMS") ;;
+    lums) seen=("camvid:$CAMVID" "folder:$DHCN") ;;
+    camvid) seen=("folder:$LUMS" "folder:$DHCN") ;;
+    *) echo "error: unknown domain $left_out (dhcn, lums, camvid)" >&2; exit 2 ;;
+  esac
+  if [ ! -f "$RUN/tflite/best_int8.tflite" ]; then
+    $PY -m navseg_keras.export --model "$RUN/best.keras" --out "$RUN/tflite" --quant fp32,int8 --calib-n 240 \
+        --calib-data "${seen[0]}" --calib-data "${seen[1]}" --verify-n 120
+  fi
+  for model in "$RUN/best.keras" "$RUN/tflite/best_int8.tflite"; do
+    out=runs/general/eval/without_${left_out}_$(basename "$model" | tr . _)
+    [ -f "$out/report.json" ] || \
+      $PY -m navseg_keras.evaluate --model "$model" --datasets-from configs/general_data.yaml --out "$out"
+  done
+done
