@@ -15,6 +15,7 @@ COMMANDS = {
     "prune": ("navseg_keras.prune", "L1 filter statistics of a model (analyze), or prune one (apply)"),
     "profile": ("navseg_keras.profile", "latency, memory, size, parameters and MACs side by side (Table 3)"),
     "stream": ("navseg_keras.stream", "segment a video, stream URL, camera or image folder in real time"),
+    "bag": ("navseg_keras.bag", "segment a ROS 1 or ROS 2 bag's image topic into a new ROS 2 bag (MCAP)"),
     "robustness": ("navseg_keras.robustness", "scores under ImageNet-C's and a site robot's corruptions, with mCE"),
     "adapt": ("navseg_keras.adapt", "site adaptation: select frames to label, import the labels"),
     "summary": ("navseg_keras.summary", "parameters, MACs and sizes of the model family at an input size"),
