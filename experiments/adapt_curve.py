@@ -53,7 +53,7 @@ def main():
     from navseg_keras.lite.selection import candidate_frames, select
     from navseg_keras.lite.selection import score as score_candidates
     from navseg_keras.predictors import load_predictor
-    from navseg_keras.training.adaptation import adapt
+    from navseg_keras.training.adaptation import RECIPE, adapt
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--parent", required=True, help="the .keras model adapted")
@@ -64,11 +64,20 @@ def main():
     parser.add_argument("--counts", default="10")
     parser.add_argument("--seeds", default="0")
     parser.add_argument("--strategies", default="diverse_uncertain")
+    parser.add_argument("--recipe", default="",
+                        help="changes to the adaptation recipe, e.g. epochs=4,batch_size=4 (default: the shipped "
+                             "RECIPE); cells of another recipe are kept apart")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--out", default="runs/adapt_curve")
     args = parser.parse_args()
     ground_ids = [int(v) for v in args.ground_ids.split(",") if v]
     void_ids = [int(v) for v in args.void_ids.split(",") if v]
+    recipe = {key: (float(value) if key == "learning_rate" else int(value))
+              for key, value in (item.split("=") for item in args.recipe.split(",") if item)}
+    unknown = set(recipe) - set(RECIPE)
+    if unknown:
+        parser.error(f"--recipe: unknown keys {sorted(unknown)}; known: {sorted(RECIPE)}")
+    tag = "".join(f"_{key}{value}" for key, value in sorted(recipe.items()))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     pool = find_split(args.domain, "train", ground_ids, void_ids)
@@ -85,16 +94,19 @@ def main():
     for strategy in args.strategies.split(","):
         for count in (int(c) for c in args.counts.split(",")):
             for seed in (int(s) for s in args.seeds.split(",")):
-                cell = out / f"{strategy}_{count}_{seed}"
+                cell = out / f"{strategy}_{count}_{seed}{tag}"
                 result = cell / "result.json"
                 if not result.exists():
                     started = time.perf_counter()
                     chosen = [c.name for c in select(candidates, count, strategy, seed)]
                     site_folder(chosen, pool, cell / "site", ground_ids, void_ids)
-                    adapt(cell / "site", args.parent, cell / "adapted", holdout=0, seed=seed, threads=args.threads)
+                    adapt(cell / "site", args.parent, cell / "adapted", holdout=0, seed=seed, threads=args.threads,
+                          recipe=recipe)
+                    trained = time.perf_counter() - started
                     iou = score(cell / "adapted" / "adapted.keras", args.domain, ground_ids, void_ids, args.threads)
                     result.write_text(json.dumps({"strategy": strategy, "count": count, "seed": seed, "frames": chosen,
-                                                  "ground_iou": iou,
+                                                  "recipe": {**RECIPE, **recipe}, "ground_iou": iou,
+                                                  "train_seconds": round(trained, 1),
                                                   "seconds": round(time.perf_counter() - started, 1)}))
                 row = json.loads(result.read_text())
                 results.append(row)
@@ -108,6 +120,7 @@ def main():
     for (strategy, count), values in summary.items():
         lines.append(f"| {strategy} | {count} | {len(values)} | {np.mean(values):.4f} | "
                      f"{min(values):.4f}-{max(values):.4f} |")
+    lines += ["", f"Recipe: {({**RECIPE, **recipe})}."]
     (out / "curve.json").write_text(json.dumps({"parent_ground_iou": parent_iou, "cells": results}, indent=2))
     (out / "curve.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

@@ -8,7 +8,8 @@ file; TOPIC a ``sensor_msgs/msg/Image`` (bgr8, rgb8, mono8, yuv422 and the like)
 ground / 1 ground, the input's size and header), /navseg/overlay (bgr8) and /navseg/freespace
 (geometry_msgs/msg/PolygonStamped, x = column, y = boundary row); ``--copy-all`` passes every
 input topic through. The bag is readable at any point: Ctrl-C or SIGTERM end it cleanly, a kill
-loses at most the last ``--segment-frames`` frames. Needs ``pip install 'navseg-keras[ros]'``.
+loses at most the last ``--segment-frames`` frames. ``--foxglove HOST:PORT`` serves a live
+Foxglove view while it runs, ``--foxglove-mcap FILE`` records that view. Needs ``pip install 'navseg-keras[ros]'``.
 The engine is :func:`navseg_keras.lite.bagrun.run_bag`.
 """
 
@@ -19,8 +20,10 @@ import sys
 from navseg_keras.lite.cli import (
     ArgumentParser,
     add_backend_flag,
+    add_foxglove_flags,
     add_threads_flag,
     check_threads,
+    open_foxglove_view,
     run_main,
 )
 from navseg_keras.lite.outputs import check_output_file, write_text_atomic
@@ -53,6 +56,7 @@ def _main(argv):
     parser.add_argument("--copy-all", action="store_true", help="pass every input topic through unchanged")
     parser.add_argument("--segment-frames", type=int, default=50,
                         help="frames per MCAP file of the output: what a kill may lose (default 50)")
+    add_foxglove_flags(parser)
     parser.add_argument("--max-frames", type=int)
     parser.add_argument("--summary-json", help="also write the summary here")
     add_threads_flag(parser)
@@ -67,14 +71,20 @@ def _main(argv):
         check_output_file(args.summary_json, "--summary-json", (".json",))
     open_bag(args.input).close()  # a bad bag is named before the model loads
     predictor = load_predictor(args.model, args.threads, backend=args.backend, announce=False)
+    view = open_foxglove_view(args)
+    on_frame = None if view is None else view.offer
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         summary = run_bag(predictor, args.input, args.topic, args.output, args.copy_all, args.segment_frames,
-                          args.max_frames, on_progress=_progress())
+                          args.max_frames, on_progress=_progress(), on_frame=on_frame)
     finally:
         signal.signal(signal.SIGTERM, previous)
+        if view is not None:
+            view.close()
     summary["runtime"] = predictor.kind
     print(format_summary(summary))
+    if view is not None:
+        print(f"foxglove: {view.published} frames published, {view.dropped} dropped (the view keeps the newest)")
     print(f"model {args.model} ({predictor.kind}); bag {args.output}")
     if args.summary_json:
         write_text_atomic(args.summary_json, json.dumps(summary, indent=2))

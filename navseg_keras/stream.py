@@ -2,14 +2,15 @@
 
 ``python -m navseg_keras.stream --model M.tflite --source SOURCE [--output out.mkv]
 [--masks DIR] [--freespace out.jsonl] [--show] [--realtime] [--smooth ALPHA] [--threads N]
-[--reconnect [--reconnect-timeout SECONDS]]``
+[--reconnect [--reconnect-timeout SECONDS]] [--foxglove HOST:PORT] [--foxglove-mcap FILE]``
 
 SOURCE is a video file, a stream URL (rtsp://, http:// MJPEG), a camera index (``0``), an image
 folder or a glob (``'frames/*.png'``). The overlay video is Matroska (or AVI), which stays
 playable when the stream is killed. Bad frames are counted, named and skipped; Ctrl-C ends
 cleanly and prints the summary. A source that stops delivering is named in one line; the stream
 ends with its outputs closed (exit 2), or with ``--reconnect`` waits for it and resumes. A ``.tflite``
-model runs on LiteRT without TensorFlow; a ``.keras`` model is accepted too. The engine is
+model runs on LiteRT without TensorFlow; a ``.keras`` model is accepted too. ``--foxglove``
+serves a live Foxglove view (navseg_keras.lite.foxglove_view), ``--foxglove-mcap`` records it. The engine is
 :func:`navseg_keras.lite.stream.run_stream`.
 """
 
@@ -20,10 +21,12 @@ from navseg_keras.lite.cli import (
     ArgumentParser,
     UserError,
     add_backend_flag,
+    add_foxglove_flags,
     add_no_amx_flag,
     add_threads_flag,
     apply_no_amx_flag,
     check_threads,
+    open_foxglove_view,
 )
 from navseg_keras.lite.outputs import check_output_file, write_text_atomic
 from navseg_keras.lite.stream import Reconnect, StreamError, format_summary, run_stream
@@ -47,6 +50,7 @@ def main(argv=None) -> int:
                              "(0.5 s doubling to 8 s) and resume when it returns; the gap is counted")
     parser.add_argument("--reconnect-timeout", type=float, metavar="SECONDS",
                         help="with --reconnect: give up when the source has been gone this long (default: never)")
+    add_foxglove_flags(parser)
     parser.add_argument("--max-frames", type=int)
     parser.add_argument("--summary-json", help="also write the summary here")
     parser.add_argument("--fp16", action="store_true",
@@ -62,9 +66,18 @@ def main(argv=None) -> int:
         reconnect = Reconnect(args.reconnect_timeout) if args.reconnect else None
         apply_no_amx_flag(args)
         predictor = load_predictor(args.model, args.threads, args.fp16, args.backend, announce=False)
-        summary = run_stream(predictor, args.source, args.output, args.masks, args.freespace, args.smooth,
-                             args.realtime, args.show, args.max_frames, reconnect=reconnect,
-                             on_event=lambda message: print(f"source: {message}", file=sys.stderr, flush=True))
+        view = open_foxglove_view(args)
+        on_frame = None if view is None else (
+            lambda index, frame, prediction, boundary: view.offer(frame, prediction.mask, boundary))
+        try:
+            summary = run_stream(predictor, args.source, args.output, args.masks, args.freespace, args.smooth,
+                                 args.realtime, args.show, args.max_frames, on_frame=on_frame, reconnect=reconnect,
+                                 on_event=lambda message: print(f"source: {message}", file=sys.stderr, flush=True))
+        finally:
+            if view is not None:
+                view.close()
+        if view is not None:
+            summary["foxglove"] = {"published": view.published, "dropped": view.dropped}
     except (StreamError, UserError) as error:
         if getattr(error, "summary", None):
             print(format_summary(error.summary))
@@ -72,6 +85,9 @@ def main(argv=None) -> int:
         return 2
     summary["runtime"] = predictor.kind
     print(format_summary(summary))
+    if "foxglove" in summary:
+        print(f"foxglove: {summary['foxglove']['published']} frames published, {summary['foxglove']['dropped']} dropped "
+              "(the view keeps the newest)")
     print(f"model {args.model} ({predictor.kind})")
     if args.summary_json:
         try:

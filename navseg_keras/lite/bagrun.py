@@ -89,14 +89,15 @@ def _copied_topics(reader, connections, stats):
 
 
 def run_bag(predictor, input_path, topic, output, copy_all=False, segment_frames=50, max_frames=None,
-            on_progress=None, stats=None, queue_size=4):
+            on_progress=None, stats=None, queue_size=4, on_frame=None):
     """Segments ``topic`` of the bag at ``input_path`` with ``predictor`` into the ROS 2 bag ``output``.
 
     Writes :data:`MASK_TOPIC`, :data:`OVERLAY_TOPIC` and :data:`BOUNDARY_TOPIC` with each input
     message's header and log time; ``copy_all`` passes every input topic through (the image topic
     too). Reading and decoding run in one thread, encoding and writing in another, so that bag I/O
     overlaps the model; queues of ``queue_size`` keep memory bounded. ``on_progress(done, total)``
-    after each frame. Returns the summary dict; Ctrl-C ends the run with the output closed
+    after each frame; ``on_frame(frame_bgr, mask, boundary, timestamp_ns, frame_id)`` hears each
+    segmented frame (a live view). Returns the summary dict; Ctrl-C ends the run with the output closed
     (``summary["interrupted"]``).
     """
     if segment_frames < 1:
@@ -126,7 +127,7 @@ def run_bag(predictor, input_path, topic, output, copy_all=False, segment_frames
         for thread in threads:
             thread.start()
         try:
-            _segment(predictor, decoded, encoded, total, on_progress, stats)
+            _segment(predictor, decoded, encoded, total, on_progress, on_frame, stats)
         except KeyboardInterrupt:
             stats.interrupted = True
         finally:
@@ -206,7 +207,7 @@ def _read(reader, images, copied, topic, max_frames, decoded, stop, stats):
         _put(decoded, _END, stop) or decoded.put(_END)
 
 
-def _segment(predictor, decoded, encoded, total, on_progress, stats):
+def _segment(predictor, decoded, encoded, total, on_progress, on_frame, stats):
     while stats.failure is None:
         item = decoded.get()
         if item is _END:
@@ -222,6 +223,8 @@ def _segment(predictor, decoded, encoded, total, on_progress, stats):
         stats.model_s += time.perf_counter() - start
         encoded.put(("frame", timestamp, message, prediction.mask, overlay, boundary))
         stats.segmented += 1
+        if on_frame is not None:
+            on_frame(frame_bgr, prediction.mask, boundary, timestamp, message.header.frame_id)
         if on_progress is not None:
             on_progress(stats.frames, total)
 

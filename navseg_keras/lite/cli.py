@@ -100,3 +100,23 @@ def check_positive(value, option):
     if value < 1:
         raise UserError(f"{option} {value}: must be at least 1")
     return value
+
+
+def add_foxglove_flags(parser):
+    parser.add_argument("--foxglove", metavar="HOST:PORT",
+                        help="serve a live Foxglove view (frame, mask, free-space boundary) over WebSocket, e.g. "
+                             "127.0.0.1:8765 (pip install 'navseg-keras[foxglove]')")
+    parser.add_argument("--foxglove-mcap", metavar="FILE", help="also record that view to an MCAP file Foxglove opens")
+
+
+def open_foxglove_view(args):
+    """The :class:`~navseg_keras.lite.foxglove_view.FoxgloveView` that ``--foxglove`` and
+    ``--foxglove-mcap`` ask for, or None."""
+    if not (args.foxglove or args.foxglove_mcap):
+        return None
+    from navseg_keras.lite.foxglove_view import FoxgloveView
+    from navseg_keras.lite.outputs import check_output_file
+
+    if args.foxglove_mcap:
+        check_output_file(args.foxglove_mcap, "--foxglove-mcap", (".mcap",))
+    return FoxgloveView(args.foxglove, args.foxglove_mcap)

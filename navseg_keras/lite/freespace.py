@@ -29,6 +29,14 @@ def freespace_boundary(mask):
     return (height - run).astype(np.int32)
 
 
+def boundary_vertices(boundary):
+    """The columns where the boundary's row changes (and the two ends): the vertices of the polyline
+    that passes through every column's point, a few dozen instead of one per column."""
+    boundary = np.asarray(boundary)
+    change = np.flatnonzero(np.diff(boundary))
+    return np.unique(np.concatenate([[0], change, change + 1, [len(boundary) - 1]]))
+
+
 def flicker(previous_mask, mask):
     """Fraction of pixels whose class differs between two consecutive masks."""
     previous_mask, mask = check_mask(previous_mask, "previous_mask"), check_mask(mask)

@@ -25,6 +25,7 @@ import cv2
 import numpy as np
 
 from navseg_keras.lite.errors import UserError
+from navseg_keras.lite.freespace import boundary_vertices
 
 MASK_TOPIC = "/navseg/mask"
 OVERLAY_TOPIC = "/navseg/overlay"
@@ -148,14 +149,6 @@ def image_message(image, encoding, header, typestore):
     return typestore.types["sensor_msgs/msg/Image"](
         header=header, height=height, width=width, encoding=encoding, is_bigendian=0, step=width * channels,
         data=image.reshape(-1))
-
-
-def boundary_vertices(boundary):
-    """The columns where the boundary's row changes (and the two ends): the vertices of the polyline
-    that passes through every column's point, a few dozen instead of one per column."""
-    boundary = np.asarray(boundary)
-    change = np.flatnonzero(np.diff(boundary))
-    return np.unique(np.concatenate([[0], change, change + 1, [len(boundary) - 1]]))
 
 
 def boundary_message(boundary, header, typestore):

@@ -16,13 +16,12 @@ from conftest import REPO, SHIPPED_INT8
 pytest.importorskip("rosbags.image", reason="navseg-bag needs the ROS extra: pip install 'navseg-keras[ros]'")
 
 from navseg_keras.lite.bagrun import run_bag  # noqa: E402
-from navseg_keras.lite.freespace import freespace_boundary  # noqa: E402
+from navseg_keras.lite.freespace import boundary_vertices, freespace_boundary  # noqa: E402
 from navseg_keras.lite.rosbag import (  # noqa: E402
     BOUNDARY_TOPIC,
     MASK_TOPIC,
     OVERLAY_TOPIC,
     BagError,
-    boundary_vertices,
     decode_image,
     open_bag,
     output_typestore,
@@ -92,9 +91,12 @@ def test_boundary_vertices_hold_every_columns_point():
 
 def test_copy_all_passes_every_input_topic_through(tmp_path, runtime):
     source = tmp_path / "in"
-    write_image_bag(source, frames(3), TOPIC, "mcap", "jpeg")
-    run_bag(runtime, source, TOPIC, tmp_path / "out", copy_all=True)
+    write_image_bag(source, frames(3), TOPIC, "mcap", "jpeg", frame_id="cam")
+    heard = []  # what a live view (--foxglove) is handed: frame, mask, boundary, stamp, frame id
+    run_bag(runtime, source, TOPIC, tmp_path / "out", copy_all=True,
+            on_frame=lambda frame, mask, boundary, stamp, frame_id: heard.append((mask.shape, stamp, frame_id)))
     outputs = read_topics(tmp_path / "out")
+    assert heard == [((120, 160), stamp, "cam") for stamp, _ in outputs[MASK_TOPIC]]
     assert len(outputs[TOPIC]) == 3 and len(outputs[MASK_TOPIC]) == 3
     assert bytes(outputs[TOPIC][0][1].data) == bytes(read_topics(source)[TOPIC][0][1].data)
 
