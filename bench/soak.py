@@ -43,17 +43,6 @@ COLUMNS = ("minute", "rss_mb", "fds", "threads", "delivered", "processed", "drop
            "latency_p50_ms", "latency_p99_ms", "inference_p50_ms")
 
 
-def cpu_name():
-    try:
-        with open("/proc/cpuinfo") as info:
-            for line in info:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return "unknown CPU"
-
-
 def process_status():
     """Resident memory in MB, open file descriptors and OS threads of this process (Linux /proc)."""
     fields = {}
@@ -197,6 +186,7 @@ def plot(rows, path):
 
 def main(argv=None):
     from navseg_keras.lite.cli import UserError, check_threads
+    from navseg_keras.lite.machine import cpu_name
     from navseg_keras.lite.outputs import check_output_dir
     from navseg_keras.lite.runtime import SegmentationRuntime
     from navseg_keras.lite.stream import StreamStats, run_stream

@@ -1,0 +1,90 @@
+"""What bag I/O costs navseg-bag at model speed: the model alone against the whole bag run, in one process.
+
+    python bench/bag_io.py [--model saved_models/navseg_general_int8.tflite]
+                           [--video ../shared/videos/solidWhiteRight.mp4] [--frames 100] [--threads 2]
+
+The real video's first ``--frames`` frames are written as a ROS 2 bag (MCAP) twice: as JPEG
+``CompressedImage`` messages (what a camera driver records) and as raw ``bgr8`` ``Image``
+messages. For each, it times the model alone on the decoded frames (the predictor, the
+free-space boundary and the overlay: what segmenting costs) and then ``navseg-bag``'s engine
+(:func:`navseg_keras.lite.bagrun.run_bag`) on the bag, alternating the two three times, and prints
+ms per frame, the ratio and the share of the bag run's time beyond segmenting. The target:
+bag I/O at most 10% of the time at model speed.
+"""
+
+import argparse
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+
+REPO = Path(__file__).resolve().parents[1]
+TARGET_SHARE = 0.10
+
+
+def video_frames(path, count):
+    capture = cv2.VideoCapture(str(path))
+    for _ in range(count):
+        ok, frame = capture.read()
+        if not ok:
+            break
+        yield frame
+    capture.release()
+
+
+def main():
+    from navseg_keras.lite.bagrun import run_bag
+    from navseg_keras.lite.freespace import freespace_boundary
+    from navseg_keras.lite.machine import machine_line
+    from navseg_keras.lite.overlay import draw_overlay
+    from navseg_keras.lite.rosbag import write_image_bag
+    from navseg_keras.predictors import load_predictor
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--model", default=str(REPO / "saved_models" / "navseg_general_int8.tflite"))
+    parser.add_argument("--video", default=str(REPO.parent / "shared" / "videos" / "solidWhiteRight.mp4"))
+    parser.add_argument("--frames", type=int, default=100)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--rounds", type=int, default=3)
+    args = parser.parse_args()
+    if not Path(args.video).exists():
+        parser.error(f"--video {args.video}: no such file (it ships in ../shared beside the checkout)")
+    predictor = load_predictor(args.model, args.threads, backend="litert", announce=False)
+    frames = list(video_frames(args.video, args.frames))
+    height, width = frames[0].shape[:2]
+    print(f"machine: {machine_line()}; model {Path(args.model).name} on {predictor.kind}, {args.threads} threads; "
+          f"{len(frames)} frames of {Path(args.video).name} at {width}x{height}")
+    work = Path(tempfile.mkdtemp(prefix="bag_io_"))
+    failed = False
+    try:
+        for encoding in ("jpeg", "bgr8"):
+            bag = work / f"in_{encoding}"
+            write_image_bag(bag, frames, "/camera/image_raw", "mcap", encoding)
+            model_ms, bag_ms = [], []
+            for round_ in range(args.rounds):
+                start = time.perf_counter()
+                for frame in frames:
+                    mask = predictor.predict(frame[..., ::-1]).mask
+                    draw_overlay(frame, mask, freespace_boundary(mask))
+                model_ms.append(1000 * (time.perf_counter() - start) / len(frames))
+                out = work / f"out_{encoding}_{round_}"
+                start = time.perf_counter()
+                run_bag(predictor, bag, "/camera/image_raw", out)
+                bag_ms.append(1000 * (time.perf_counter() - start) / len(frames))
+                shutil.rmtree(out)
+            model, whole = min(model_ms), min(bag_ms)
+            share = max(0.0, 1 - model / whole)
+            verdict = "met" if share <= TARGET_SHARE else "missed"
+            failed |= share > TARGET_SHARE
+            print(f"{encoding:>5} input: model alone {model:6.2f} ms/frame, navseg-bag {whole:6.2f} ms/frame "
+                  f"(x{whole / model:.3f}); bag I/O {100 * share:.1f}% of the time "
+                  f"(target <= {100 * TARGET_SHARE:.0f}%: {verdict}); best of {args.rounds}")
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
