@@ -1,4 +1,4 @@
-"""Checks that the base install, [train], [openvino], [adapt], [ros] and [foxglove] resolve to wheels for linux aarch64 (Jetson, Raspberry Pi).
+"""Checks that the base install, [train], [openvino], [adapt], [ros], [zenoh] and [foxglove] resolve to wheels for linux aarch64 (Jetson, Raspberry Pi).
 
 pip evaluates environment markers against the machine it runs on, so this script evaluates
 pyproject.toml's markers for the target first, then asks pip to resolve the result with
@@ -53,7 +53,7 @@ def resolve(python, requirements):
 
 def main():
     failed = False
-    for extra in (None, "train", "openvino", "adapt", "ros", "foxglove"):
+    for extra in (None, "train", "openvino", "adapt", "ros", "zenoh", "foxglove"):
         for python in PYTHONS:
             requirements = requirements_for(python, extra)
             wheels, error = resolve(python, requirements)

@@ -4,6 +4,9 @@
 [--masks DIR] [--freespace out.jsonl] [--show] [--realtime] [--smooth ALPHA] [--threads N]
 [--reconnect [--reconnect-timeout SECONDS]] [--foxglove HOST:PORT] [--foxglove-mcap FILE]``
 
+``... --ros2 zenoh --input-topic /camera/image_raw [--zenoh-router tcp/127.0.0.1:7447]`` runs on a
+live ROS 2 topic instead, beside nodes on rmw_zenoh (navseg_keras.lite.ros2_zenoh, docs/ros2.md).
+
 SOURCE is a video file, a stream URL (rtsp://, http:// MJPEG), a camera index (``0``), an image
 folder or a glob (``'frames/*.png'``). The overlay video is Matroska (or AVI), which stays
 playable when the stream is killed. Bad frames are counted, named and skipped; Ctrl-C ends
@@ -15,6 +18,7 @@ serves a live Foxglove view (navseg_keras.lite.foxglove_view), ``--foxglove-mcap
 """
 
 import json
+import os
 import sys
 
 from navseg_keras.lite.cli import (
@@ -29,6 +33,7 @@ from navseg_keras.lite.cli import (
     open_foxglove_view,
 )
 from navseg_keras.lite.outputs import check_output_file, write_text_atomic
+from navseg_keras.lite.ros2_zenoh import DEFAULT_ROUTER
 from navseg_keras.lite.stream import Reconnect, StreamError, format_summary, run_stream
 from navseg_keras.predictors import load_predictor
 
@@ -36,7 +41,19 @@ from navseg_keras.predictors import load_predictor
 def main(argv=None) -> int:
     parser = ArgumentParser(prog="python -m navseg_keras.stream", description=__doc__.splitlines()[0])
     parser.add_argument("--model", required=True, help=".tflite (LiteRT, no TensorFlow) or .keras")
-    parser.add_argument("--source", required=True, help="video file, stream URL, camera index, image folder or glob")
+    parser.add_argument("--source", help="video file, stream URL, camera index, image folder or glob")
+    parser.add_argument("--ros2", choices=("zenoh",),
+                        help="instead of --source: subscribe to a live ROS 2 image topic and publish /navseg/mask, "
+                             "/navseg/overlay and /navseg/freespace, as rmw_zenoh does (ROS 2 Jazzy and later; "
+                             "pip install 'navseg-keras[zenoh]')")
+    parser.add_argument("--input-topic", default="/camera/image_raw", help="with --ros2: the image topic")
+    parser.add_argument("--input-type", default="Image", choices=("Image", "CompressedImage"),
+                        help="with --ros2: its sensor_msgs type (both are received; this one is declared)")
+    parser.add_argument("--zenoh-router", default=DEFAULT_ROUTER, help=f"with --ros2: the router (default {DEFAULT_ROUTER})")
+    parser.add_argument("--ros-domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", 0)),
+                        help="with --ros2: the ROS domain (default: $ROS_DOMAIN_ID, else 0)")
+    parser.add_argument("--wait-for-router", type=float, nargs="?", const=float("inf"), metavar="SECONDS",
+                        help="with --ros2: retry with growing pauses until the router answers (for SECONDS)")
     parser.add_argument("--output", help="overlay video (.mkv or .avi: playable even if the stream is killed)")
     parser.add_argument("--masks", help="folder for one mask PNG per frame")
     parser.add_argument("--freespace", help="JSON-lines file: per frame, the free-space boundary per column")
@@ -63,21 +80,46 @@ def main(argv=None) -> int:
             check_output_file(args.summary_json, "--summary-json", (".json",))
         if args.reconnect_timeout is not None and not args.reconnect:
             raise UserError("--reconnect-timeout acts with --reconnect only: add --reconnect")
+        if (args.source is None) == (args.ros2 is None):
+            raise UserError("give one of --source (a video, URL, camera or folder) or --ros2 zenoh (a live topic)")
         reconnect = Reconnect(args.reconnect_timeout) if args.reconnect else None
         apply_no_amx_flag(args)
         predictor = load_predictor(args.model, args.threads, args.fp16, args.backend, announce=False)
-        view = open_foxglove_view(args)
-        on_frame = None if view is None else (
-            lambda index, frame, prediction, boundary: view.offer(frame, prediction.mask, boundary))
+        listeners, closers = [], []
         try:
-            summary = run_stream(predictor, args.source, args.output, args.masks, args.freespace, args.smooth,
-                                 args.realtime, args.show, args.max_frames, on_frame=on_frame, reconnect=reconnect,
+            source = args.source
+            if args.ros2:
+                from navseg_keras.lite.ros2_zenoh import ImageSubscription, Ros2Node, Ros2Outputs
+
+                node = Ros2Node(args.zenoh_router, args.ros_domain_id, wait=args.wait_for_router)
+                closers.append(node.close)
+                source = ImageSubscription(node, args.input_topic, f"sensor_msgs/msg/{args.input_type}")
+                closers.insert(0, source.close)
+                ros_outputs = Ros2Outputs(node, source.header)
+                closers.insert(0, ros_outputs.close)
+                listeners.append(ros_outputs.offer)
+            view = open_foxglove_view(args)
+            if view is not None:
+                closers.insert(0, view.close)
+                listeners.append(lambda index, frame, prediction, boundary: view.offer(frame, prediction.mask, boundary))
+
+            def on_frame(*heard):
+                for listener in listeners:
+                    listener(*heard)
+
+            summary = run_stream(predictor, source, args.output, args.masks, args.freespace, args.smooth,
+                                 args.realtime, args.show, args.max_frames, on_frame=on_frame if listeners else None,
+                                 reconnect=reconnect,
                                  on_event=lambda message: print(f"source: {message}", file=sys.stderr, flush=True))
         finally:
-            if view is not None:
-                view.close()
+            for close in closers:
+                close()
         if view is not None:
             summary["foxglove"] = {"published": view.published, "dropped": view.dropped}
+        if args.ros2:
+            summary["ros2"] = {"received": source.received, "dropped_before_model": source.dropped,
+                               "without_attachment": source.no_attachment, "other_types": source.wrong_type,
+                               "published": ros_outputs.published, "dropped_publishing": ros_outputs.dropped}
     except (StreamError, UserError) as error:
         if getattr(error, "summary", None):
             print(format_summary(error.summary))
@@ -85,6 +127,8 @@ def main(argv=None) -> int:
         return 2
     summary["runtime"] = predictor.kind
     print(format_summary(summary))
+    if "ros2" in summary:
+        print("ros2: " + ", ".join(f"{key.replace('_', ' ')} {value}" for key, value in summary["ros2"].items()))
     if "foxglove" in summary:
         print(f"foxglove: {summary['foxglove']['published']} frames published, {summary['foxglove']['dropped']} dropped "
               "(the view keeps the newest)")

@@ -102,7 +102,7 @@ def image_connections(reader, topic, path):
     return found
 
 
-class FrameError(ValueError):
+class FrameError(UserError):
     """One message that does not decode to an image (counted, named and skipped)."""
 
 

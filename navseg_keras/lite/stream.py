@@ -118,12 +118,14 @@ def open_source(source, reconnect=None, stop=None):
     :class:`StreamError` for a source that cannot be opened, before any frame is read.
 
     ``source`` is a video path, a stream URL, a camera index, a folder of images, a glob, or any
-    iterable of frames (numpy BGR arrays; used by the tests to inject bad frames). ``reconnect``
+    iterable of frames (numpy BGR arrays, used by the tests to inject bad frames, or :class:`Frame`
+    objects, e.g. a live ROS 2 subscription). ``reconnect``
     (a :class:`Reconnect`) retries a video, URL or camera that stops delivering; ``stop`` (a
     ``threading.Event``) ends the retries early.
     """
     if not isinstance(source, (str, int, Path)):
-        return (Frame(f, f"frame {i}") if _is_good_frame(f) else Frame(None, f"frame {i}", reason=_describe_bad(f))
+        return (f if isinstance(f, (Frame, SourceEvent)) else
+                Frame(f, f"frame {i}") if _is_good_frame(f) else Frame(None, f"frame {i}", reason=_describe_bad(f))
                 for i, f in enumerate(source))
     text = str(source)
     if not text.strip():

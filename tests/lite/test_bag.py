@@ -181,9 +181,16 @@ def _command(*args):
                              *args], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
+def _segments_listed(out):
+    try:
+        return (out / "metadata.yaml").read_text().count("- out_")  # the relative_file_paths
+    except OSError:
+        return 0
+
+
 def _wait_for_segments(out, count, process, timeout=120):
     deadline = time.monotonic() + timeout
-    while len(list(out.glob("*.mcap"))) < count:
+    while _segments_listed(out) < count:
         assert process.poll() is None and time.monotonic() < deadline, process.communicate()
         time.sleep(0.05)
 
