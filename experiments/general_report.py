@@ -2,6 +2,12 @@
 
     python experiments/general_report.py --run runs/general/navseg_general_512x256 --evals runs/general/eval \
         --command "bash experiments/general.sh"
+    # a leave-one-domain-out model (experiments/general_loo.sh), shipped as navseg_general_without_dhcn:
+    python experiments/general_report.py --run runs/general/without_dhcn/navseg_general_512x256 \
+        --evals runs/general/eval --command "bash experiments/general_loo.sh dhcn" --left-out dhcn
+
+The leave-one-domain-out rows of the doc are every ``without_<domain>_best_int8_tflite`` report
+under ``--evals``.
 
 Every figure comes from an ``evaluate --datasets-from configs/general_data.yaml`` report under
 ``--evals`` (one folder per model: ``<run or folder>_<file>``) and the run's metrics.json.
@@ -46,6 +52,10 @@ def _cells(report):
     return " | ".join(f"{s:.4f}" for s in scores) + f" | {sum(scores) / len(scores):.4f}"
 
 
+# the --left-out short name: (domain, its name in the table)
+LEFT_OUT = {"dhcn": ("dhcn_indoor", "DHCN indoor"), "lums": ("lums_campus", "LUMS campus"), "camvid": ("camvid", "CamVid")}
+
+
 def table(evals):
     lines = ["| model | trained on | CamVid val | LUMS campus val | DHCN indoor val | mean |",
              "|---|---|---|---|---|---|"]
@@ -56,15 +66,34 @@ def table(evals):
     return "\n".join(lines)
 
 
-def card(run, evals, command):
+def loo_table(evals):
+    """Rows of the leave-one-domain-out models, the left-out domain's cell in bold; and the runs missing."""
+    lines = ["| model (int8) | trained on | CamVid val | LUMS campus val | DHCN indoor val |", "|---|---|---|---|---|"]
+    missing = []
+    for short, (domain, name) in LEFT_OUT.items():
+        report = _report(evals, f"without_{short}_best_int8_tflite")
+        if report is None:
+            missing.append(short)
+            continue
+        cells = [f"**{report['datasets'][d]['scores']['ground_iou']:.4f}**" if d == domain else
+                 f"{report['datasets'][d]['scores']['ground_iou']:.4f}" for d in DOMAINS]
+        kept = " + ".join(n for s_, (d, n) in LEFT_OUT.items() if s_ != short)
+        lines.append(f"| navseg_general recipe without {name} | {kept} | {' | '.join(cells)} |")
+    return "\n".join(lines), missing
+
+
+def card(run, evals, command, left_out=None):
     config = yaml.safe_load((Path(run) / "config.yaml").read_text())
     metrics = json.loads((Path(run) / "metrics.json").read_text())
     c = metrics["complexity"]
     rows = []
-    for folder, label in (("navseg_general_512x256_best_keras", "fp32 `.keras`"),
-                          ("tflite_best_int8_tflite", "int8 `.tflite`")):
+    folders = ((f"without_{left_out}_best_keras", f"without_{left_out}_best_int8_tflite") if left_out else
+               ("navseg_general_512x256_best_keras", "tflite_best_int8_tflite"))
+    for folder, label in zip(folders, ("fp32 `.keras`", "int8 `.tflite`"), strict=True):
         report = _report(evals, folder)
         rows.append(f"| {label} | {_cells(report)} |")
+    if left_out:
+        return _loo_card(config, c, rows, command, left_out)
     data = "\n".join(f"  - {text}" for text in DATA.values())
     return f"""# navseg_general: the general model (city streets, campus roads, indoor floors)
 
@@ -100,6 +129,59 @@ docs/generalization.md says what is known of unseen sites. Never use the mask as
 """
 
 
+def _loo_card(config, c, rows, command, left_out):
+    domain, name = LEFT_OUT[left_out]
+    data = "\n".join(f"  - {text}" for d, text in DATA.items() if d != domain)
+    stem = f"navseg_general_without_{left_out}"
+    return f"""# {stem}: the general recipe without {name} (leave-one-domain-out)
+
+- Files: `{stem}.keras`, `{stem}_int8.tflite` (as navseg_general's; int8 calibrated on the two
+  datasets it learned from).
+- What it is for: the honest estimate of a site the general recipe never saw. It learned from two
+  of the three datasets and never saw {name}, so its {name} score is a new-site score, and it is
+  the parent model of the site-adaptation measurements on {name} (docs/adapt.md).
+- Input: RGB, {config['data']['input_size']} (width x height); output: 2-class logits (0 not ground, 1 ground).
+- Parameters: {c['total_params']:,}; {c['macs'] / 1e9:.3f} GMACs (navseg_general's layout).
+- Training data, each dataset an equal share of the batches:
+{data}
+- Config: `configs/general_without_{left_out}_navseg_pruned_512.yaml` (built on navseg_general's recipe and
+  `configs/general_without_{left_out}_data.yaml`). Reproduce: `{command}`.
+
+## Validation (each dataset's val split, scored at its labels' resolution; ground IoU; {name} unseen)
+
+| file | CamVid (101) | LUMS campus (174) | DHCN indoor (120) | mean |
+|---|---|---|---|---|
+{chr(10).join(rows)}
+
+## Intended use and limits
+
+A measurement model: use navseg_general on a robot, and this one to judge what a new site costs.
+Never use the mask as the only safety layer.
+"""
+
+
+def ship_loo(run, evals, command, left_out, models):
+    from navseg_keras.model.io import load_keras_model
+
+    domain, name = LEFT_OUT[left_out]
+    stem = f"navseg_general_without_{left_out}"
+    load_keras_model(run / "best.keras", compile=False).save(models / f"{stem}.keras")
+    shutil.copy(run / "tflite" / "best_int8.tflite", models / f"{stem}_int8.tflite")
+    (models / f"{stem}.md").write_text(card(run, evals, command, left_out))
+    index = (models / "README.md").read_text()
+    row = (f"| {stem}: navseg_general's recipe without {name} (leave-one-domain-out; a new-site estimate and "
+           f"the parent of the adaptation measurements) | `{stem}.keras`, `{stem}_int8.tflite` | [{stem}.md]({stem}.md) |")
+    if f"{stem}.md" not in index:
+        (models / "README.md").write_text(index.rstrip("\n") + "\n" + row + "\n")
+
+
+def write_doc(evals, command, doc):
+    loo, missing = loo_table(evals)
+    rerun = (f"Not run yet: {', '.join(f'without {LEFT_OUT[m][1]}' for m in missing)} "
+             f"(`bash experiments/general_loo.sh {' '.join(missing)}`, about an hour each here)." if missing else "")
+    Path(doc).write_text(DOC.format(table=table(evals), command=command, loo=loo, rerun=rerun))
+
+
 def main():
     from navseg_keras.model.io import load_keras_model
 
@@ -109,8 +191,17 @@ def main():
     parser.add_argument("--command", required=True)
     parser.add_argument("--models", default=str(REPO / "saved_models"))
     parser.add_argument("--doc", default=str(REPO / "docs" / "generalization.md"))
+    parser.add_argument("--left-out", choices=sorted(LEFT_OUT), help="ship the leave-one-domain-out model of --run")
+    parser.add_argument("--doc-only", action="store_true", help="rewrite the doc, ship nothing")
     args = parser.parse_args()
     run, models = Path(args.run), Path(args.models)
+    general_command = "bash experiments/general.sh"
+    if args.doc_only or args.left_out:
+        if args.left_out:
+            ship_loo(run, args.evals, args.command, args.left_out, models)
+        write_doc(args.evals, general_command, args.doc)
+        print(f"wrote {args.doc}")
+        return
     load_keras_model(run / "best.keras", compile=False).save(models / "navseg_general.keras")  # no optimizer state
     shutil.copy(run / "tflite" / "best_int8.tflite", models / "navseg_general_int8.tflite")
     (models / "navseg_general.md").write_text(card(run, args.evals, args.command))
@@ -119,9 +210,8 @@ def main():
            "`navseg_general.keras`, `navseg_general_int8.tflite` | [navseg_general.md](navseg_general.md) |")
     if "navseg_general.md" not in index:
         (models / "README.md").write_text(index.rstrip("\n") + "\n" + row + "\n")
-    doc = Path(args.doc)
-    doc.write_text(DOC.format(table=table(args.evals), command=args.command))
-    print(f"wrote {models / 'navseg_general.md'} and {doc}")
+    write_doc(args.evals, args.command, args.doc)
+    print(f"wrote {models / 'navseg_general.md'} and {args.doc}")
 
 
 DOC = """# Generalization: one model for streets, campus roads and indoor floors
@@ -140,20 +230,17 @@ together buys. Printed by `{command}` (experiments/general_report.py reads the
   pruning) and fine-tuned one epoch at 512x256 (configs/general_*.yaml). Its CamVid score is below the
   CamVid-only models': a shorter schedule at a quarter of the pixels, and a third of the batches.
 
-## What this does not say
+## A site the model never saw: leave one domain out
 
-These val splits come from the same places as their train splits (DHCN's are frames of the same
-video), so every row but the CamVid ones is an in-domain score. The honest estimate of a new site
-is a leave-one-domain-out run: train on two datasets, score on the third. Those runs are not in
-this table yet; each is one config away:
+The val splits above come from the same places as their train splits (DHCN's are frames of the
+same video), so every row but the CamVid ones is an in-domain score. The honest estimate of a new
+site is a leave-one-domain-out run: navseg_general's recipe trained on two datasets, scored on the
+third (in bold), int8. Printed by `bash experiments/general_loo.sh` (configs/general_without_*;
+the same report script).
 
-```bash
-python -m navseg_keras.train --config configs/general_navseg128.yaml \\
-    --set "data.dataset=[camvid:../shared/datasets/camvid, {{spec: folder:../shared/datasets/lums_campus, ground_ids: [1]}}]" \\
-    --set train.run_dir=runs/general/without_dhcn
-python -m navseg_keras.evaluate --model runs/general/without_dhcn/best.keras \\
-    --datasets-from configs/general_data.yaml
-```
+{loo}
+
+{rerun}
 """
 
 
