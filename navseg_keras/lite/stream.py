@@ -35,7 +35,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from navseg_keras.lite.datasets import read_bgr
+from navseg_keras.lite.datasets import IMAGE_SUFFIXES, read_bgr
 from navseg_keras.lite.errors import UserError
 from navseg_keras.lite.freespace import flicker, freespace_boundary
 from navseg_keras.lite.outputs import OutputError, check_output_dir, check_output_file
@@ -45,7 +45,6 @@ from navseg_keras.lite.quiet import stderr_silenced
 
 STAGES = ("decode", "preprocess", "inference", "postprocess", "write")
 VIDEO_SUFFIXES = (".mkv", ".avi")  # containers that stay playable when the writer is killed
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp")
 MAX_NAMED = 20  # bad frames and source events named in the summary
 SAMPLES_KEPT = 10_000  # per statistic: the window its percentiles are taken over
 MAX_FAILED_READS = 25  # failed reads in a row after which a video source counts as stopped
