@@ -11,8 +11,10 @@ picks the frames from the domain's train images with the selector model
 pre-labels), ``train`` fine-tunes the parent on all of them with the measured recipe
 (navseg_keras.training.adaptation, ``holdout=0``), and the adapted model is scored on the
 domain's val split at the labels' resolution, beside the parent. A cell whose result.json exists
-is not run again, so a killed run resumes. Prints the table (mean and spread over seeds) and
-writes OUT/curve.json and OUT/curve.md.
+is not run again, so a killed run resumes. With ``--export`` each adapted model is also exported
+to int8 as ``navseg-adapt export`` does (calibrated on its site frames), train plus export is
+timed, and the int8 file is scored too. Prints the table (mean and spread over seeds) and writes
+OUT/curve.json and OUT/curve.md.
 """
 
 import argparse
@@ -67,6 +69,9 @@ def main():
     parser.add_argument("--recipe", default="",
                         help="changes to the adaptation recipe, e.g. epochs=4,batch_size=4 (default: the shipped "
                              "RECIPE); cells of another recipe are kept apart")
+    parser.add_argument("--export", action="store_true",
+                        help="also export each adapted model to int8 (navseg-adapt export, calibrated on its site "
+                             "frames), time train plus export, and score the int8 file (the number a board sees)")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--out", default="runs/adapt_curve")
     args = parser.parse_args()
@@ -88,8 +93,14 @@ def main():
     if not parent_file.exists():
         parent_file.write_text(json.dumps({"ground_iou": score(args.parent, args.domain, ground_ids, void_ids,
                                                                args.threads)}))
-    parent_iou = json.loads(parent_file.read_text())["ground_iou"]
-    print(f"parent {args.parent} on {args.domain} val: ground IoU {parent_iou:.4f}", flush=True)
+    parent_scores = json.loads(parent_file.read_text())
+    if args.selector and args.selector.endswith(".tflite") and "selector_ground_iou" not in parent_scores:
+        parent_scores["selector_ground_iou"] = score(args.selector, args.domain, ground_ids, void_ids, args.threads)
+        parent_file.write_text(json.dumps(parent_scores))
+    parent_iou = parent_scores["ground_iou"]
+    selector_note = (f"; its int8 file {args.selector}: {parent_scores['selector_ground_iou']:.4f}"
+                     if "selector_ground_iou" in parent_scores else "")
+    print(f"parent {args.parent} on {args.domain} val: ground IoU {parent_iou:.4f}{selector_note}", flush=True)
     results = []
     for strategy in args.strategies.split(","):
         for count in (int(c) for c in args.counts.split(",")):
@@ -103,25 +114,43 @@ def main():
                     adapt(cell / "site", args.parent, cell / "adapted", holdout=0, seed=seed, threads=args.threads,
                           recipe=recipe)
                     trained = time.perf_counter() - started
+                    extra = {}
+                    if args.export:
+                        from navseg_keras.adapt import main as adapt_command
+
+                        if adapt_command(["export", "--run", str(cell / "adapted"), "--quant", "int8"]) != 0:
+                            raise SystemExit(f"navseg-adapt export failed for {cell}")
+                        int8 = cell / "adapted" / "export" / "adapted_int8.tflite"
+                        extra = {"train_and_export_seconds": round(time.perf_counter() - started, 1),
+                                 "ground_iou_int8": score(int8, args.domain, ground_ids, void_ids, args.threads)}
                     iou = score(cell / "adapted" / "adapted.keras", args.domain, ground_ids, void_ids, args.threads)
                     result.write_text(json.dumps({"strategy": strategy, "count": count, "seed": seed, "frames": chosen,
-                                                  "recipe": {**RECIPE, **recipe}, "ground_iou": iou,
+                                                  "recipe": {**RECIPE, **recipe}, "ground_iou": iou, **extra,
                                                   "train_seconds": round(trained, 1),
                                                   "seconds": round(time.perf_counter() - started, 1)}))
                 row = json.loads(result.read_text())
                 results.append(row)
-                print(f"{strategy:<18} {count:>3} frames, seed {seed}: ground IoU {row['ground_iou']:.4f} "
-                      f"({row['seconds']} s)", flush=True)
+                int8 = f", int8 {row['ground_iou_int8']:.4f}" if "ground_iou_int8" in row else ""
+                timing = (f"train + export {row['train_and_export_seconds']} s" if "train_and_export_seconds" in row
+                          else f"train {row.get('train_seconds', '?')} s")
+                print(f"{strategy:<18} {count:>3} frames, seed {seed}: ground IoU {row['ground_iou']:.4f}{int8} "
+                      f"({timing}; {row['seconds']} s in all)", flush=True)
     lines = [f"Parent `{args.parent}` on `{args.domain}` val: ground IoU {parent_iou:.4f} (fp32 .keras, label "
-             "resolution).", "", "| strategy | frames | seeds | ground IoU mean | spread (min-max) |", "|---|---|---|---|---|"]
+             f"resolution){selector_note}.", "", "| strategy | frames | seeds | ground IoU mean | spread (min-max) | int8 mean | "
+             "int8 spread | train + export (s) |", "|---|---|---|---|---|---|---|---|"]
     summary = {}
     for row in results:
-        summary.setdefault((row["strategy"], row["count"]), []).append(row["ground_iou"])
-    for (strategy, count), values in summary.items():
+        summary.setdefault((row["strategy"], row["count"]), []).append(row)
+    for (strategy, count), rows in summary.items():
+        values = [r["ground_iou"] for r in rows]
+        int8 = [r["ground_iou_int8"] for r in rows if "ground_iou_int8" in r]
+        seconds = [r["train_and_export_seconds"] for r in rows if "train_and_export_seconds" in r]
+        int8_cells = f"{np.mean(int8):.4f} | {min(int8):.4f}-{max(int8):.4f}" if int8 else "- | -"
         lines.append(f"| {strategy} | {count} | {len(values)} | {np.mean(values):.4f} | "
-                     f"{min(values):.4f}-{max(values):.4f} |")
+                     f"{min(values):.4f}-{max(values):.4f} | {int8_cells} | "
+                     f"{f'{np.mean(seconds):.0f}' if seconds else '-'} |")
     lines += ["", f"Recipe: {({**RECIPE, **recipe})}."]
-    (out / "curve.json").write_text(json.dumps({"parent_ground_iou": parent_iou, "cells": results}, indent=2))
+    (out / "curve.json").write_text(json.dumps({"parent": parent_scores, "cells": results}, indent=2))
     (out / "curve.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
