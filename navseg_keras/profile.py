@@ -24,6 +24,7 @@ from navseg_keras.lite import amx
 from navseg_keras.lite.cli import (
     ArgumentParser,
     UserError,
+    add_models_flag,
     add_no_amx_flag,
     apply_no_amx_flag,
     check_positive,
@@ -326,7 +327,7 @@ def parse_backends(text):
 
 def _main(argv):
     parser = ArgumentParser(prog="python -m navseg_keras.profile", description=__doc__.splitlines()[0])
-    parser.add_argument("--models", nargs="+", required=True, help=".tflite, OpenVINO .xml and/or .keras files")
+    add_models_flag(parser, required=True)
     parser.add_argument("--threads", default="1,2", help="comma-separated thread counts")
     parser.add_argument("--runs", type=int, default=200)
     parser.add_argument("--warmup", type=int, default=20)
@@ -334,7 +335,7 @@ def _main(argv):
     parser.add_argument("--out", default="runs/profile", help="folder for profile.json and profile.png")
     parser.add_argument("--fp16", action="store_true",
                         help="also run each fp16 export with fp16 arithmetic (XNNPACK), as extra rows")
-    parser.add_argument("--backends", default="litert",
+    parser.add_argument("--backend", "--backends", dest="backends", default="litert",
                         help="comma-separated runtimes for .tflite files (litert, openvino) or 'installed'; "
                              "the rows of each follow the first's, in the same rounds")
     parser.add_argument("--load", type=int, default=0, metavar="N",

@@ -19,6 +19,7 @@ from navseg_keras.lite.cli import (
     ArgumentParser,
     UserError,
     add_backend_flag,
+    add_models_flag,
     add_no_amx_flag,
     add_threads_flag,
     apply_no_amx_flag,
@@ -40,7 +41,7 @@ def _names(paths):
 
 def _main(argv):
     parser = ArgumentParser(prog="python -m navseg_keras.robustness", description=__doc__.splitlines()[0])
-    parser.add_argument("--model", action="append", help=".tflite or .keras; repeat for several")
+    add_models_flag(parser, help=".tflite or .keras files")
     parser.add_argument("--data", help="dataset spec KIND:PATH, e.g. camvid:../shared/datasets/camvid")
     parser.add_argument("--split", default="val")
     parser.add_argument("--corruptions", default="all", help="names and groups: all, imagenet-c, imagenet-c-extra, robot")
@@ -58,7 +59,7 @@ def _main(argv):
     args = parser.parse_args(argv)
     if args.from_json:
         return _rewrite(Path(args.from_json), Path(args.out))
-    if not args.model or not args.data:
+    if not args.models or not args.data:
         raise UserError("--model and --data are required (or --from-json to rewrite earlier reports)")
     args.threads = check_threads(args.threads)
     out = check_output_dir(args.out, "--out")  # before the benchmark's hours, not after them
@@ -75,9 +76,9 @@ def _main(argv):
         check_positive(args.images, "--images")
         picks = np.linspace(0, len(split.pairs) - 1, min(args.images, len(split.pairs))).round().astype(int)
         split.pairs = [split.pairs[i] for i in picks]
-    names = _names(args.model)
+    names = _names(args.models)
     predictors = {name: load_predictor(path, args.threads, backend=args.backend)
-                  for name, path in zip(names, args.model, strict=True)}
+                  for name, path in zip(names, args.models, strict=True)}
     baseline = args.baseline or next((n for n in names if "enet" in n.lower()), None)
     if baseline is not None and baseline not in predictors:
         raise UserError(f"--baseline {baseline}: not one of the models ({', '.join(names)})")
@@ -94,7 +95,7 @@ def _main(argv):
               f"each label's own resolution; mCE against {baseline or 'no baseline'}.")
     payload = {"command": command, "header": header, "data": args.data, "split": args.split,
                "images": len(split.pairs), "severities": severities, "baseline": baseline,
-               "models": dict(zip(names, args.model, strict=True)), "results": results}
+               "models": dict(zip(names, args.models, strict=True)), "results": results}
     return _write(payload, out)
 
 

@@ -60,6 +60,13 @@ def run_main(body, argv):
         return 130
 
 
+def add_models_flag(parser, required=False, help=".tflite, OpenVINO .xml or .keras files"):
+    """``--model M`` for commands that compare models: repeat it, or give several after one
+    (``--models`` is the same flag); ``args.models`` is the list."""
+    parser.add_argument("--model", "--models", dest="models", action="extend", nargs="+", required=required,
+                        metavar="MODEL", help=f"{help}; repeat --model or give several")
+
+
 def add_threads_flag(parser, default=2):
     parser.add_argument("--threads", type=int, default=default, help="CPU threads for the model (LiteRT/XNNPACK)")
 

@@ -222,3 +222,16 @@ def test_one_entry_point_runs_every_command():
     _one_line_error(_command("navseg_keras", "streem"), "unknown command 'streem'", "stream")
     _one_line_error(_command("navseg_keras", "stream", "--model", str(SHIPPED_INT8), "--source", "7"),
                     "no camera with index 7")
+
+
+def test_one_flag_grammar_for_several_models():
+    """--model repeated, several after one --model, and --models are the same flag on every command that compares."""
+    from navseg_keras.lite.cli import ArgumentParser, add_models_flag
+
+    parser = ArgumentParser(prog="p")
+    add_models_flag(parser)
+    for argv in (["--model", "a", "--model", "b"], ["--model", "a", "b"], ["--models", "a", "b"]):
+        assert parser.parse_args(argv).models == ["a", "b"]
+    for module in ("navseg_keras.profile", "navseg_keras.robustness"):
+        shown = _command(module, "--help")
+        assert shown.returncode == 0 and "--model MODEL [MODEL ...]" in shown.stdout, shown.stdout
