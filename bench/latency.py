@@ -86,7 +86,7 @@ def main():
     args = parser.parse_args()
     from navseg_keras.lite import amx
     from navseg_keras.lite.cli import parse_size
-    from navseg_keras.profile import profile_models
+    from navseg_keras.profiling import profile_models
 
     apply_no_amx_flag(args)
 
@@ -111,7 +111,7 @@ def main():
 
 def report(rows, threads):
     from navseg_keras.lite import amx
-    from navseg_keras.profile import format_table
+    from navseg_keras.profiling import format_table
 
     print(format_table(rows))
     print()

@@ -43,7 +43,7 @@ def main():
     parser.add_argument("--backend", default="litert")
     parser.add_argument("--out", default="runs/pareto")
     args = parser.parse_args()
-    from navseg_keras.profile import profile_models
+    from navseg_keras.profiling import profile_models
 
     entries = collect(args.runs)
     if not entries:

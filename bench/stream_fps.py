@@ -27,7 +27,7 @@ REPO = Path(__file__).resolve().parents[1]
 PROBE = """
 import json, sys, time
 start = time.perf_counter()
-from navseg_keras.profile import own_peak_rss_kb
+from navseg_keras.profiling import own_peak_rss_kb
 from navseg_keras.lite.stream import run_stream
 from navseg_keras.predictors import load_predictor
 predictor = load_predictor(sys.argv[1], 2)
@@ -106,7 +106,7 @@ def compare_backends(model, video, backends, threads, load, repeats):
 
     from navseg_keras.lite.stream import run_stream
     from navseg_keras.predictors import load_predictor
-    from navseg_keras.profile import busy_cores
+    from navseg_keras.profiling import busy_cores
 
     predictors = {b: load_predictor(model, threads, backend=b) for b in backends}
     runs = {b: [] for b in backends}

@@ -35,7 +35,7 @@ def main():
     from navseg_keras.export import convert
     from navseg_keras.lite import amx
     from navseg_keras.model.io import load_keras_model
-    from navseg_keras.profile import profile_models
+    from navseg_keras.profiling import profile_models
 
     keras_files = [Path(m) for m in args.models]
     for path in keras_files:

@@ -259,7 +259,7 @@ def test_one_predictor_interface_for_keras_and_tflite(small_model, tmp_path):
 
 def test_openvino_int8_by_nncf_is_verified_and_profiled(small_model, tmp_path):
     pytest.importorskip("nncf", reason="NNCF quantizes for OpenVINO: pip install nncf")
-    from navseg_keras.profile import profile_models
+    from navseg_keras.profiling import profile_models
 
     report = export_model(small_model, tmp_path, ("fp32",), calib_spec=f"synthetic:{tmp_path / 'syn'}",
                           calib_n=8, verify_n=6, formats=("tflite", "openvino"))

@@ -14,7 +14,7 @@ from navseg_keras.lite.runtime import RuntimeModelError, SegmentationRuntime, de
 from navseg_keras.lite.synthetic import generate_scene
 from navseg_keras.model.io import load_keras_model
 from navseg_keras.predictors import load_predictor
-from navseg_keras.profile import profile_models
+from navseg_keras.profiling import profile_models
 
 SIZE = (64, 128)
 

@@ -7,7 +7,8 @@ import pytest
 from navseg_keras.export import convert
 from navseg_keras.model.builders import build_enet, build_navseg
 from navseg_keras.model.complexity import complexity
-from navseg_keras.profile import format_table, main, profile_models, tflite_params_and_macs
+from navseg_keras.profile import main
+from navseg_keras.profiling import format_table, profile_models, tflite_params_and_macs
 
 
 @pytest.fixture(scope="module")

@@ -43,7 +43,7 @@ def main():
     from navseg_keras.lite.runtime import delegation_report
     from navseg_keras.lite.synthetic import generate_scene
     from navseg_keras.model.builders import build_enet, build_navseg
-    from navseg_keras.profile import format_table, profile_models
+    from navseg_keras.profiling import format_table, profile_models
 
     height, width = parse_size(args.size, "--size")
     calib = np.stack([generate_scene(i, height, width)[0] for i in range(16)]).astype(np.float32) / 255.0

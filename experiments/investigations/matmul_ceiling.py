@@ -61,7 +61,7 @@ def graph_layers(path):
 
 
 def macs_of(key):
-    from navseg_keras.profile import conv_op_macs
+    from navseg_keras.profiling import conv_op_macs
 
     op, inp, kernel, out = key
     return conv_op_macs(op, [inp, kernel], out) if op in CONV_OPS else 0

@@ -69,7 +69,7 @@ def main():
     from latency import build_models  # a sibling script: Python puts the script's folder first on the path
 
     from navseg_keras.lite.cli import parse_size
-    from navseg_keras.profile import busy_cores, format_table, profile_models
+    from navseg_keras.profiling import busy_cores, format_table, profile_models
 
     threads = tuple(int(t) for t in args.threads.split(","))
     with tempfile.TemporaryDirectory() as tmp:

@@ -16,7 +16,9 @@ TF_FREE_ENTRY_POINTS = ("navseg_keras", "navseg_keras.lite.runtime", "navseg_ker
                         "navseg_keras.lite.robustness", "navseg_keras.predictors", "navseg_keras.evaluate",
                         "navseg_keras.profile", "navseg_keras.stream", "navseg_keras.robustness",
                         "navseg_keras.adapt", "navseg_keras.__main__", "navseg_keras.lite.annotations",
-                        "navseg_keras.lite.selection")
+                        "navseg_keras.lite.selection", "navseg_keras.profiling", "navseg_keras.bag",
+                        "navseg_keras.lite.rosbag", "navseg_keras.lite.bagrun", "navseg_keras.lite.ros2_zenoh",
+                        "navseg_keras.lite.foxglove_view")
 
 
 def _modules():
