@@ -17,7 +17,6 @@ Needs the ``[ros]`` extra (rosbags, rosbags-image); TensorFlow-free.
 """
 
 import os
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -175,18 +174,23 @@ class SegmentedBagWriter:
 
     ``write(topic, timestamp_ns, data)`` takes CDR bytes; ``end_segment()`` closes the current file,
     moves it into the bag and rewrites metadata.yaml (atomically), so the bag on disk is always
-    readable and holds every finished segment. ``close()`` ends the last segment.
+    readable and holds every finished segment. ``close()`` ends the last segment. The MCAP files
+    are written by foxglove-sdk's native writer (rosbags' pure-Python one copies each message
+    several times under the GIL: 27 against 4 ms per 960x540 frame of mask and overlay here).
     """
 
     def __init__(self, path, topics, typestore):
-        rosbags = _rosbags()
         self.path = Path(path)
         self.topics, self.typestore = list(topics), typestore
-        self.segments = []  # the rosbag2_bagfile_information of each finished segment
-        self.writer = self.connections = None
-        self.partial = self.path / ".partial"  # the segment in progress: lost to a SIGKILL, nothing else
-        self._plugin = rosbags.rosbag2.StoragePlugin.MCAP
-        self._writer_type = rosbags.rosbag2.Writer
+        self.segments = []  # the rosbag2 file information of each finished segment, with its topic counts
+        self.writer = self.channels = self.context = None
+        self.partial = self.path / ".partial.mcap"  # the segment in progress: lost to a SIGKILL, nothing else
+        self._foxglove = _foxglove_mcap()
+        self._schemas = {}
+        for topic in self.topics:
+            msgdef = topic.msgdef if topic.msgdef is not None else typestore.generate_msgdef(topic.msgtype,
+                                                                                            ros_version=2)[0]
+            self._schemas[topic.topic] = (msgdef, topic.digest or typestore.hash_rihs01(topic.msgtype))
         try:
             self.path.mkdir(parents=True)
         except FileExistsError:
@@ -197,53 +201,52 @@ class SegmentedBagWriter:
         self._write_metadata()  # an empty bag that reads, before the first message
 
     def _open_segment(self):
-        shutil.rmtree(self.partial, ignore_errors=True)
-        self.writer = self._writer_type(self.partial, version=9, storage_plugin=self._plugin)
-        self.writer.open()
-        self.connections = {}
+        foxglove, mcap = self._foxglove
+        self.partial.unlink(missing_ok=True)
+        self.context = context = foxglove.Context()  # held: a context that is collected closes its channels
+        self.writer = foxglove.open_mcap(str(self.partial), context=context,
+                                         writer_options=mcap.MCAPWriteOptions(compression=None, profile="ros2"))
+        self.channels = {}
         for topic in self.topics:
-            if topic.msgdef is not None and topic.digest:
-                connection = self.writer.add_connection(topic.topic, topic.msgtype, msgdef=topic.msgdef,
-                                                        rihs01=topic.digest)
-            else:
-                connection = self.writer.add_connection(topic.topic, topic.msgtype, typestore=self.typestore)
-            self.connections[topic.topic] = connection
+            msgdef, digest = self._schemas[topic.topic]
+            schema = foxglove.Schema(name=topic.msgtype, encoding="ros2msg", data=msgdef.encode())
+            self.channels[topic.topic] = foxglove.Channel(
+                topic.topic, schema=schema, message_encoding="cdr", context=context,
+                metadata={"offered_qos_profiles": "[]", "topic_type_hash": digest})
+        self.counts = {topic.topic: 0 for topic in self.topics}
+        self.first = self.last = None
 
     def write(self, topic, timestamp, data):
         if self.writer is None:
             self._open_segment()
-        self.writer.write(self.connections[topic], int(timestamp), data)
+        timestamp = int(timestamp)
+        self.channels[topic].log(bytes(data), log_time=timestamp)
+        self.counts[topic] += 1
+        self.first = timestamp if self.first is None else min(self.first, timestamp)
+        self.last = timestamp if self.last is None else max(self.last, timestamp)
 
     def end_segment(self):
         if self.writer is None:
             return
         self.writer.close()
         self.writer = None
-        from ruamel.yaml import YAML  # rosbags' own YAML library: the metadata reads back as it wrote it
-
-        yaml = YAML(typ="safe")
-        info = yaml.load((self.partial / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
         name = f"{self.path.name}_{len(self.segments)}.mcap"
-        os.replace(self.partial / f"{self.partial.name}.mcap", self.path / name)
-        shutil.rmtree(self.partial, ignore_errors=True)
-        info["relative_file_paths"] = [name]
-        for file in info.get("files", []):
-            file["path"] = name
-        self.segments.append(info)
+        os.replace(self.partial, self.path / name)
+        self.segments.append({"path": name, "start": self.first or 0, "end": self.last or 0,
+                              "counts": dict(self.counts)})
         self._write_metadata()
 
     def _write_metadata(self):
         from io import StringIO
 
-        from ruamel.yaml import YAML
+        from ruamel.yaml import YAML  # rosbags' own YAML library: the metadata reads back as it wrote it
 
         from navseg_keras.lite.outputs import write_text_atomic
 
         stream = StringIO()
         yaml = YAML(typ="safe")
         yaml.default_flow_style = False
-        yaml.dump({"rosbag2_bagfile_information": merged_metadata(self.segments, self.topics, self.typestore)},
-                  stream)
+        yaml.dump({"rosbag2_bagfile_information": bag_metadata(self.segments, self.topics, self._schemas)}, stream)
         write_text_atomic(self.path / "metadata.yaml", stream.getvalue())
 
     def close(self):
@@ -257,36 +260,37 @@ class SegmentedBagWriter:
             except Exception:  # noqa: BLE001 - the segment is dropped either way
                 pass
             self.writer = None
-        shutil.rmtree(self.partial, ignore_errors=True)
+        self.partial.unlink(missing_ok=True)
 
 
-def merged_metadata(segments, topics, typestore):
-    """One rosbag2 metadata (version 9) for the bag made of ``segments`` (each segment's metadata)."""
-    counts = {topic.topic: 0 for topic in topics}
-    described = {}
-    for info in segments:
-        for entry in info["topics_with_message_count"]:
-            name = entry["topic_metadata"]["name"]
-            counts[name] = counts.get(name, 0) + entry["message_count"]
-            described.setdefault(name, entry["topic_metadata"])
-    files = [file for info in segments for file in info.get("files", [])]
-    starts = [info["starting_time"]["nanoseconds_since_epoch"] for info in segments if info["message_count"]]
-    ends = [info["starting_time"]["nanoseconds_since_epoch"] + info["duration"]["nanoseconds"]
-            for info in segments if info["message_count"]]
-    start = min(starts) if starts else 0
-    topics_metadata = []
-    for topic in topics:
-        metadata = described.get(topic.topic) or {
-            "name": topic.topic, "type": topic.msgtype, "serialization_format": "cdr",
-            "offered_qos_profiles": _rosbags().rosbag2.metadata.dump_qos_v9([]),
-            "type_description_hash": topic.digest or typestore.hash_rihs01(topic.msgtype)}
-        topics_metadata.append({"topic_metadata": metadata, "message_count": counts[topic.topic]})
+def _foxglove_mcap():
+    try:
+        import foxglove
+        import foxglove.mcap
+    except ImportError:
+        raise BagError(f"writing ROS 2 bags needs foxglove-sdk (its MCAP writer): {EXTRA_HINT}") from None
+    return foxglove, foxglove.mcap
+
+
+def bag_metadata(segments, topics, schemas):
+    """The rosbag2 metadata (version 9) of a bag made of ``segments`` (path, start, end, counts each)."""
+    counts = {topic.topic: sum(segment["counts"].get(topic.topic, 0) for segment in segments) for topic in topics}
+    files = [{"path": s["path"], "starting_time": {"nanoseconds_since_epoch": s["start"]},
+              "duration": {"nanoseconds": s["end"] - s["start"]}, "message_count": sum(s["counts"].values())}
+             for s in segments]
+    written = [s for s in segments if sum(s["counts"].values())]
+    start = min((s["start"] for s in written), default=0)
+    end = max((s["end"] for s in written), default=0)
     return {
         "version": 9, "storage_identifier": "mcap",
-        "relative_file_paths": [name for info in segments for name in info["relative_file_paths"]],
-        "duration": {"nanoseconds": (max(ends) - start) if ends else 0},
+        "relative_file_paths": [s["path"] for s in segments],
+        "duration": {"nanoseconds": end - start},
         "starting_time": {"nanoseconds_since_epoch": start},
-        "message_count": sum(counts.values()), "topics_with_message_count": topics_metadata,
+        "message_count": sum(counts.values()),
+        "topics_with_message_count": [
+            {"topic_metadata": {"name": topic.topic, "type": topic.msgtype, "serialization_format": "cdr",
+                                "offered_qos_profiles": [], "type_description_hash": schemas[topic.topic][1]},
+             "message_count": counts[topic.topic]} for topic in topics],
         "compression_format": "", "compression_mode": "", "files": files, "custom_data": {},
         "ros_distro": "rosbags",
     }
