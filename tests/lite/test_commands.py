@@ -235,3 +235,9 @@ def test_one_flag_grammar_for_several_models():
     for module in ("navseg_keras.profile", "navseg_keras.robustness"):
         shown = _command(module, "--help")
         assert shown.returncode == 0 and "--model MODEL [MODEL ...]" in shown.stdout, shown.stdout
+
+
+def test_stream_takes_one_source_a_video_or_a_live_topic():
+    for extra in ([], ["--source", "x.mkv", "--ros2", "zenoh"]):
+        _one_line_error(_command("navseg_keras.stream", "--model", str(SHIPPED_INT8), *extra),
+                        "give one of --source", "or --ros2 zenoh")
