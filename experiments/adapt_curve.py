@@ -40,6 +40,12 @@ def site_folder(chosen, split, root, ground_ids, void_ids):
     (root / "labels.json").write_text(json.dumps({"ground_ids": ground_ids, "void_ids": void_ids}))
 
 
+def _recipe_note(row, default):
+    """`` (batch_size 4)`` for a cell whose recipe differs from ``default``, else ``""``."""
+    changed = {k: v for k, v in row.get("recipe", default).items() if default.get(k) != v}
+    return f" ({', '.join(f'{k} {v}' for k, v in sorted(changed.items()))})" if changed else ""
+
+
 def score(model, spec, ground_ids, void_ids, threads):
     from navseg_keras.lite.datasets import find_split, validate_split
     from navseg_keras.lite.evaluation import evaluate_predictor
@@ -72,6 +78,8 @@ def main():
     parser.add_argument("--export", action="store_true",
                         help="also export each adapted model to int8 (navseg-adapt export, calibrated on its site "
                              "frames), time train plus export, and score the int8 file (the number a board sees)")
+    parser.add_argument("--report-only", action="store_true",
+                        help="table every finished cell under --out (any strategy, count, seed, recipe); run none")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--out", default="runs/adapt_curve")
     args = parser.parse_args()
@@ -87,8 +95,10 @@ def main():
     out.mkdir(parents=True, exist_ok=True)
     pool = find_split(args.domain, "train", ground_ids, void_ids)
     images_dir = Path(pool.pairs[0][0]).parent
-    selector = load_predictor(args.selector or args.parent, args.threads, announce=False)
-    candidates = score_candidates(candidate_frames(images_dir), selector)
+    candidates = None
+    if not args.report_only:
+        selector = load_predictor(args.selector or args.parent, args.threads, announce=False)
+        candidates = score_candidates(candidate_frames(images_dir), selector)
     parent_file = out / "parent.json"
     if not parent_file.exists():
         parent_file.write_text(json.dumps({"ground_iou": score(args.parent, args.domain, ground_ids, void_ids,
@@ -102,7 +112,10 @@ def main():
                      if "selector_ground_iou" in parent_scores else "")
     print(f"parent {args.parent} on {args.domain} val: ground IoU {parent_iou:.4f}{selector_note}", flush=True)
     results = []
-    for strategy in args.strategies.split(","):
+    if args.report_only:
+        results = [json.loads(path.read_text()) for path in sorted(out.glob("*/result.json"))]
+        results.sort(key=lambda r: (_recipe_note(r, RECIPE), r["strategy"], r["count"], r["seed"]))
+    for strategy in ([] if args.report_only else args.strategies.split(",")):
         for count in (int(c) for c in args.counts.split(",")):
             for seed in (int(s) for s in args.seeds.split(",")):
                 cell = out / f"{strategy}_{count}_{seed}{tag}"
@@ -140,16 +153,16 @@ def main():
              "int8 spread | train + export (s) |", "|---|---|---|---|---|---|---|---|"]
     summary = {}
     for row in results:
-        summary.setdefault((row["strategy"], row["count"]), []).append(row)
-    for (strategy, count), rows in summary.items():
+        summary.setdefault((row["strategy"], row["count"], _recipe_note(row, RECIPE)), []).append(row)
+    for (strategy, count, note), rows in summary.items():
         values = [r["ground_iou"] for r in rows]
         int8 = [r["ground_iou_int8"] for r in rows if "ground_iou_int8" in r]
         seconds = [r["train_and_export_seconds"] for r in rows if "train_and_export_seconds" in r]
         int8_cells = f"{np.mean(int8):.4f} | {min(int8):.4f}-{max(int8):.4f}" if int8 else "- | -"
-        lines.append(f"| {strategy} | {count} | {len(values)} | {np.mean(values):.4f} | "
+        lines.append(f"| {strategy}{note} | {count} | {len(values)} | {np.mean(values):.4f} | "
                      f"{min(values):.4f}-{max(values):.4f} | {int8_cells} | "
                      f"{f'{np.mean(seconds):.0f}' if seconds else '-'} |")
-    lines += ["", f"Recipe: {({**RECIPE, **recipe})}."]
+    lines += ["", f"Recipe: {RECIPE} unless a row names a change."]
     (out / "curve.json").write_text(json.dumps({"parent": parent_scores, "cells": results}, indent=2))
     (out / "curve.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
