@@ -7,9 +7,9 @@ The real video's first ``--frames`` frames are written as a ROS 2 bag (MCAP) twi
 ``CompressedImage`` messages (what a camera driver records) and as raw ``bgr8`` ``Image``
 messages. For each, it times the model alone on the decoded frames (the predictor, the
 free-space boundary and the overlay: what segmenting costs) and then ``navseg-bag``'s engine
-(:func:`navseg_keras.lite.bagrun.run_bag`) on the bag, alternating the two three times, and prints
-ms per frame, the ratio and the share of the bag run's time beyond segmenting. The target:
-bag I/O at most 10% of the time at model speed.
+(:func:`navseg_keras.lite.bagrun.run_bag`) on the bag, alternating the two ``--rounds`` times, and
+prints the median ms per frame, the median of the rounds' ratios and the share of the bag run's
+time beyond segmenting. The target: bag I/O at most 10% of the time at model speed.
 """
 
 import argparse
@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 import cv2
+import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 TARGET_SHARE = 0.10
@@ -47,7 +48,7 @@ def main():
     parser.add_argument("--video", default=str(REPO.parent / "shared" / "videos" / "solidWhiteRight.mp4"))
     parser.add_argument("--frames", type=int, default=100)
     parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--rounds", type=int, default=5)
     args = parser.parse_args()
     if not Path(args.video).exists():
         parser.error(f"--video {args.video}: no such file (it ships in ../shared beside the checkout)")
@@ -74,13 +75,15 @@ def main():
                 run_bag(predictor, bag, "/camera/image_raw", out)
                 bag_ms.append(1000 * (time.perf_counter() - start) / len(frames))
                 shutil.rmtree(out)
-            model, whole = min(model_ms), min(bag_ms)
-            share = max(0.0, 1 - model / whole)
+            # each round's two runs are neighbours in time: the median of their ratios resists a noisy host
+            ratio = float(np.median([b / m for b, m in zip(bag_ms, model_ms, strict=True)]))
+            model, whole = float(np.median(model_ms)), float(np.median(bag_ms))
+            share = max(0.0, 1 - 1 / ratio)
             verdict = "met" if share <= TARGET_SHARE else "missed"
             failed |= share > TARGET_SHARE
             print(f"{encoding:>5} input: model alone {model:6.2f} ms/frame, navseg-bag {whole:6.2f} ms/frame "
-                  f"(x{whole / model:.3f}); bag I/O {100 * share:.1f}% of the time "
-                  f"(target <= {100 * TARGET_SHARE:.0f}%: {verdict}); best of {args.rounds}")
+                  f"(x{ratio:.3f}, the median of {args.rounds} rounds' ratios); bag I/O {100 * share:.1f}% of the "
+                  f"time (target <= {100 * TARGET_SHARE:.0f}%: {verdict})")
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return 1 if failed else 0
