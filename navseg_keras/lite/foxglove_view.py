@@ -14,13 +14,13 @@ dropped. The server keeps a bounded backlog per client, so a slow viewer costs i
 Needs the ``[foxglove]`` extra (foxglove-sdk); TensorFlow-free.
 """
 
-import threading
 import time
 
 import cv2
 
 from navseg_keras.lite.errors import UserError
 from navseg_keras.lite.freespace import boundary_vertices
+from navseg_keras.lite.newest import NewestWorker
 
 IMAGE_TOPIC = "/navseg/image"
 MASK_TOPIC = "/navseg/mask"
@@ -61,7 +61,7 @@ class FoxgloveView:
             raise ViewError("FoxgloveView needs an endpoint (HOST:PORT), an MCAP file, or both")
         self.context = foxglove.Context()
         self.server = self.writer = None
-        self.published = self.dropped = 0
+        self.published = 0
         if endpoint is not None:
             host, port = parse_endpoint(endpoint)
             try:
@@ -81,9 +81,7 @@ class FoxgloveView:
         self.mask = channels.RawImageChannel(MASK_TOPIC, context=self.context)
         self.boundary = channels.ImageAnnotationsChannel(BOUNDARY_TOPIC, context=self.context)
         self._messages = foxglove.messages
-        self._pending, self._ready, self._stop = None, threading.Condition(), False
-        self._thread = threading.Thread(target=self._run, daemon=True)
-        self._thread.start()
+        self._worker = NewestWorker(self._publish)
 
     @property
     def port(self):
@@ -92,22 +90,13 @@ class FoxgloveView:
 
     def offer(self, frame_bgr, mask, boundary, timestamp_ns=None, frame_id="camera"):
         """Hands one frame to the publishing thread; never waits."""
-        item = (frame_bgr, mask, boundary, time.time_ns() if timestamp_ns is None else int(timestamp_ns), frame_id)
-        with self._ready:
-            if self._pending is not None:
-                self.dropped += 1
-            self._pending = item
-            self._ready.notify()
+        self._worker.offer(frame_bgr, mask, boundary, time.time_ns() if timestamp_ns is None else int(timestamp_ns),
+                           frame_id)
 
-    def _run(self):
-        while True:
-            with self._ready:
-                while self._pending is None and not self._stop:
-                    self._ready.wait()
-                if self._pending is None:
-                    return
-                item, self._pending = self._pending, None
-            self._publish(*item)
+    @property
+    def dropped(self):
+        """Frames of the view replaced by a newer one before they were published."""
+        return self._worker.dropped
 
     def _publish(self, frame_bgr, mask, boundary, timestamp_ns, frame_id):
         m = self._messages
@@ -126,12 +115,9 @@ class FoxgloveView:
 
     def close(self):
         """Publishes the pending frame, then closes the MCAP file and stops the server."""
-        thread = getattr(self, "_thread", None)
-        if thread is not None:
-            with self._ready:
-                self._stop = True
-                self._ready.notify()
-            thread.join(timeout=10)
+        worker = getattr(self, "_worker", None)  # absent when the server or file could not be opened
+        if worker is not None:
+            worker.close()
         if self.writer is not None:
             self.writer.close()
             self.writer = None

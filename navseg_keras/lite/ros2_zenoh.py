@@ -29,6 +29,7 @@ import threading
 import time
 
 from navseg_keras.lite.errors import UserError
+from navseg_keras.lite.newest import NewestWorker
 from navseg_keras.lite.overlay import draw_overlay
 from navseg_keras.lite.rosbag import (
     BOUNDARY_TOPIC,
@@ -274,29 +275,18 @@ class Ros2Outputs:
         self.publishers = {MASK_TOPIC: node.publisher(MASK_TOPIC, "sensor_msgs/msg/Image"),
                            OVERLAY_TOPIC: node.publisher(OVERLAY_TOPIC, "sensor_msgs/msg/Image"),
                            BOUNDARY_TOPIC: node.publisher(BOUNDARY_TOPIC, "geometry_msgs/msg/PolygonStamped")}
-        self.published = self.dropped = 0
-        self._pending, self._ready, self._stop = None, threading.Condition(), False
-        self._thread = threading.Thread(target=self._run, daemon=True)
-        self._thread.start()
+        self.published = 0
+        self._worker = NewestWorker(self._publish)
 
     def offer(self, index, frame_bgr, prediction, boundary):
         """``run_stream``'s ``on_frame``: hands the frame's outputs to the publishing thread."""
         header = self.header_of(index) if self.header_of is not None else None
-        with self._ready:
-            if self._pending is not None:
-                self.dropped += 1
-            self._pending = (frame_bgr, prediction.mask, boundary, header)
-            self._ready.notify()
+        self._worker.offer(frame_bgr, prediction.mask, boundary, header)
 
-    def _run(self):
-        while True:
-            with self._ready:
-                while self._pending is None and not self._stop:
-                    self._ready.wait()
-                if self._pending is None:
-                    return
-                item, self._pending = self._pending, None
-            self._publish(*item)
+    @property
+    def dropped(self):
+        """Results replaced by a newer one before they were published."""
+        return self._worker.dropped
 
     def _publish(self, frame_bgr, mask, boundary, header):
         store = self.typestore
@@ -313,7 +303,4 @@ class Ros2Outputs:
         self.published += 1
 
     def close(self):
-        with self._ready:
-            self._stop = True
-            self._ready.notify()
-        self._thread.join(timeout=10)
+        self._worker.close()

@@ -175,13 +175,13 @@ class SegmentedBagWriter:
     ``write(topic, timestamp_ns, data)`` takes CDR bytes; ``end_segment()`` closes the current file,
     moves it into the bag and rewrites metadata.yaml (atomically), so the bag on disk is always
     readable and holds every finished segment. ``close()`` ends the last segment. The MCAP files
-    are written by foxglove-sdk's native writer (rosbags' pure-Python one copies each message
-    several times under the GIL: 27 against 4 ms per 960x540 frame of mask and overlay here).
+    are written by foxglove-sdk's native writer: rosbags' pure-Python one copies each message
+    several times while holding the GIL, which the model's thread needs.
     """
 
     def __init__(self, path, topics, typestore):
         self.path = Path(path)
-        self.topics, self.typestore = list(topics), typestore
+        self.topics = list(topics)
         self.segments = []  # the rosbag2 file information of each finished segment, with its topic counts
         self.writer = self.channels = self.context = None
         self.partial = self.path / ".partial.mcap"  # the segment in progress: lost to a SIGKILL, nothing else
