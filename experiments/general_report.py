@@ -135,8 +135,9 @@ def _loo_card(config, c, rows, command, left_out):
     stem = f"navseg_general_without_{left_out}"
     return f"""# {stem}: the general recipe without {name} (leave-one-domain-out)
 
-- Files: `{stem}.keras`, `{stem}_int8.tflite` (as navseg_general's; int8 calibrated on the two
-  datasets it learned from).
+- Files: `{stem}.keras` (Keras 3, load with `navseg_keras.load_keras_model(path)`),
+  `{stem}_int8.tflite` (full-integer, run with `navseg_keras.lite.runtime.SegmentationRuntime`;
+  int8 calibrated on the two datasets it learned from).
 - What it is for: the honest estimate of a site the general recipe never saw. It learned from two
   of the three datasets and never saw {name}, so its {name} score is a new-site score, and it is
   the parent model of the site-adaptation measurements on {name} (docs/adapt.md).
