@@ -8,12 +8,8 @@ import sys
 from pathlib import Path
 
 from navseg_keras.lite.errors import UserError
-from navseg_keras.lite.runtime import (
-    OPENVINO_IR_SUFFIX,
-    RuntimeModelError,
-    SegmentationRuntime,
-    fastest_runtime,
-)
+from navseg_keras.lite.modelfile import OPENVINO_IR_SUFFIX, RuntimeModelError
+from navseg_keras.lite.runtime import SegmentationRuntime, fastest_runtime
 
 MODEL_SUFFIXES = (".tflite", OPENVINO_IR_SUFFIX, ".keras")
 

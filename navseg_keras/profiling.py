@@ -21,7 +21,7 @@ import numpy as np
 
 from navseg_keras.lite import amx
 from navseg_keras.lite.errors import UserError
-from navseg_keras.lite.runtime import OPENVINO_IR_SUFFIX, model_file_kb
+from navseg_keras.lite.modelfile import OPENVINO_IR_SUFFIX, model_file_kb
 from navseg_keras.predictors import load_predictor
 
 
@@ -76,8 +76,8 @@ def _bias_values(conv):
 
 def tflite_params_and_macs(path):
     """Stored weight values and multiply-accumulates counted from a .tflite graph's conv ops."""
+    from navseg_keras.lite.backends import litert_interpreter
     from navseg_keras.lite.quiet import stderr_silenced
-    from navseg_keras.lite.runtime import litert_interpreter
 
     with stderr_silenced():
         interpreter = litert_interpreter(path)
@@ -171,8 +171,8 @@ def own_peak_rss_kb():
 
 
 def _is_fp16_tflite(path):
+    from navseg_keras.lite.backends import describing_interpreter, has_fp16_weights
     from navseg_keras.lite.quiet import stderr_silenced
-    from navseg_keras.lite.runtime import describing_interpreter, has_fp16_weights
 
     if Path(path).suffix != ".tflite" or not Path(path).is_file():
         return False
@@ -303,7 +303,7 @@ def busy_cores(count):
 
 def parse_backends(text):
     """``litert,openvino`` or ``installed`` (every runtime importable here) into a tuple."""
-    from navseg_keras.lite.runtime import BACKENDS, installed_backends
+    from navseg_keras.lite.backends import BACKENDS, installed_backends
 
     if text == "installed":
         return installed_backends()

@@ -11,7 +11,8 @@ from conftest import CAMVID, REPO, random_navseg64, require
 from navseg_keras.backend import keras, tf
 from navseg_keras.export import ExportError, builtin_op_problems, convert, export_model
 from navseg_keras.export.rewrites import subpixel_transposed_convs
-from navseg_keras.lite.runtime import RuntimeModelError, SegmentationRuntime, delegation_report
+from navseg_keras.lite.delegation import delegation_report
+from navseg_keras.lite.runtime import RuntimeModelError, SegmentationRuntime
 from navseg_keras.model.builders import build_enet, build_navseg
 from navseg_keras.model.layers import InitialBlock
 from navseg_keras.model.layers.unpooling import MaxUnpooling2D

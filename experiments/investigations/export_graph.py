@@ -40,7 +40,7 @@ def main():
     args = parser.parse_args()
     from navseg_keras.export import convert
     from navseg_keras.lite.cli import parse_size
-    from navseg_keras.lite.runtime import delegation_report
+    from navseg_keras.lite.delegation import delegation_report
     from navseg_keras.lite.synthetic import generate_scene
     from navseg_keras.model.builders import build_enet, build_navseg
     from navseg_keras.profiling import format_table, profile_models

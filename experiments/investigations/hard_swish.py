@@ -59,7 +59,7 @@ def build(folder, size):
 
 def main():
     from navseg_keras.lite.cli import parse_size
-    from navseg_keras.lite.runtime import delegation_report
+    from navseg_keras.lite.delegation import delegation_report
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", default="512x256")

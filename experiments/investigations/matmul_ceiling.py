@@ -45,7 +45,7 @@ def graph_layers(path):
     """``{(op, input shape, kernel or second input shape, output shape): count}`` of a .tflite
     file's convolutions and of its element-wise ops between two tensors of the output's shape
     (residual adds, the unpooling mask's SUB, MUL, MAXIMUM; not broadcasts against constants)."""
-    from navseg_keras.lite.runtime import litert_interpreter
+    from navseg_keras.lite.backends import litert_interpreter
 
     interpreter = litert_interpreter(path)
     interpreter.allocate_tensors()
@@ -120,7 +120,7 @@ def time_in_rounds(fns, rounds, burst=10, settle_s=0.03):
 
 
 def interpreter_for(path, threads):
-    from navseg_keras.lite.runtime import litert_interpreter
+    from navseg_keras.lite.backends import litert_interpreter
 
     interpreter = litert_interpreter(path, threads)
     interpreter.allocate_tensors()

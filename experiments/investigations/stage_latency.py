@@ -44,7 +44,7 @@ OWN_SECTION = "stage 3 (encoder, 64 ch)"  # navseg's only section unlike ENet's:
 def time_interleaved(paths, threads, runs, warmup=10):
     """p50 ms per file, interleaved. Not profile.profile_models: its SegmentationRuntime refuses
     the cuts, whose outputs are feature maps, not (1, H, W, classes) logits."""
-    from navseg_keras.lite.runtime import litert_interpreter
+    from navseg_keras.lite.backends import litert_interpreter
 
     interpreters = []
     for path in paths:

@@ -37,7 +37,8 @@ def export_model(model_path, out_dir, quants=("fp32", "int8"), calib_spec=None, 
     renamed into place only when it agrees with Keras on at least ``min_agreement`` of the pixels,
     so a verified export is never replaced by one that failed.
     """
-    from navseg_keras.lite.runtime import delegation_report, openvino_version
+    from navseg_keras.lite.backends import openvino_version
+    from navseg_keras.lite.delegation import delegation_report
     from navseg_keras.model.io import load_keras_model
 
     if "int8" in quants and not calib_spec:
@@ -96,7 +97,7 @@ def export_model(model_path, out_dir, quants=("fp32", "int8"), calib_spec=None, 
 
 def _export_openvino_int8(model, model_path, out_dir, report, calib, verify_images, verify_labels):
     """NNCF's int8 of the fp32 export (the one just written, else a temporary one), verified on OpenVINO."""
-    from navseg_keras.lite.runtime import model_file_kb
+    from navseg_keras.lite.modelfile import model_file_kb
 
     path = out_dir / f"{Path(model_path).stem}_openvino_int8.xml"
     with tempfile.TemporaryDirectory() as tmp:

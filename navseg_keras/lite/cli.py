@@ -72,7 +72,7 @@ def add_threads_flag(parser, default=2):
 
 
 def add_backend_flag(parser, default=None):
-    from navseg_keras.lite.runtime import BACKENDS
+    from navseg_keras.lite.backends import BACKENDS
 
     default = default or BACKENDS[0]
     parser.add_argument("--backend", default=default, choices=(*BACKENDS, "auto"),
@@ -86,7 +86,7 @@ def check_threads(threads, option="--threads"):
     """The thread counts to run with: counts below 1 are refused (LiteRT would read them as 'choose
     for me'); counts above this process's cores are capped at them, with a note on stderr (more
     threads than cores only contend). Takes and returns one count or a tuple (without repeats)."""
-    from navseg_keras.lite.runtime import available_cores
+    from navseg_keras.lite.backends import available_cores
 
     counts = tuple(threads) if isinstance(threads, (tuple, list)) else (threads,)
     if not counts:

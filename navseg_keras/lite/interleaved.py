@@ -20,8 +20,8 @@ def write_numbered(folder, files):
 
 def time_all(folder, threads, runs):
     """Median microseconds of one invoke of every ``.tflite`` file in ``folder``, by stem, interleaved."""
+    from navseg_keras.lite.backends import litert_interpreter
     from navseg_keras.lite.quiet import stderr_silenced
-    from navseg_keras.lite.runtime import litert_interpreter
 
     interpreters = {}
     for path in sorted(Path(folder).glob("*.tflite")):

@@ -3,8 +3,8 @@
 import numpy as np
 
 from navseg_keras.backend import set_tf_threads, tf
+from navseg_keras.lite.backends import capped_threads
 from navseg_keras.lite.predictor import Predictor
-from navseg_keras.lite.runtime import capped_threads
 from navseg_keras.model.io import load_keras_model
 
 

@@ -151,3 +151,11 @@ def test_every_error_class_of_the_package_derives_from_the_one_user_error():
                 if not bases & {"UserError", "DatasetError", "ConfigError", "OutputError", "ExportError"}:
                     offenders.append(f"{path.relative_to(REPO)}: {node.name}({', '.join(sorted(bases))})")
     assert not offenders, offenders
+
+
+def test_no_module_grows_past_what_one_reader_holds():
+    """A module past 600 lines is split by what its parts do (lite/runtime.py became modelfile,
+    backends, delegation and runtime at 440)."""
+    long = [f"{path.relative_to(REPO)}: {n} lines" for _, path, _ in _modules()
+            if (n := len(path.read_text().splitlines())) > 600]
+    assert not long, long
