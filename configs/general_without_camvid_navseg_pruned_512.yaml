@@ -1,5 +1,5 @@
 # general_navseg_pruned_512.yaml's recipe on the general mix less CamVid
-# (leave-one-domain-out): the parent model of the site-adaptation measurements (docs/adapt.md).
+# (leave-one-domain-out): the parent model of the site-adaptation measurements (docs/guides/adapt.md).
 base: [general_navseg_pruned_512, general_without_camvid_data]
 train:
   finetune_from: runs/general/without_camvid/navseg_pruned_256x128/best.keras

@@ -2,7 +2,7 @@
 # Site adaptation measured as a user meets it: navseg_general_without_dhcn (the general recipe that never saw
 # DHCN's indoor floors) adapted to DHCN with frames chosen by navseg-adapt select, scored on DHCN's val split,
 # fp32 and int8 (each adapted model exported as navseg-adapt export does), train + export timed.
-#   bash experiments/adapt_loo.sh            # writes runs/adapt_loo/curve.md; docs/adapt.md quotes it
+#   bash experiments/adapt_loo.sh            # writes runs/adapt_loo/curve.md; docs/reports/adaptation.md quotes it
 # Cells in order of value; a killed run resumes (finished cells are skipped).
 set -euo pipefail
 cd "$(dirname "$0")/.."

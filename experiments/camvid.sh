@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
-# The CamVid comparison of docs/results.md, end to end: ENet, navseg-128 and navseg pruned to 64
+# The CamVid comparison of docs/reports/results.md, end to end: ENet, navseg-128 and navseg pruned to 64
 # by L1 and fine-tuned with ENet as its distillation teacher, the same data, size, seed and epoch
 # budget for each; fp32 and int8 exports calibrated on CamVid train; Table 2 on CamVid val;
 # Table 3 on LiteRT; the report. It also trains the pruned model once more with the lighter skip
-# decoder (model.decoder=skip, not the paper's) for its model card and docs/skip_decoder.md; the
+# decoder (model.decoder=skip, not the paper's) for its model card and docs/reports/skip_decoder.md; the
 # report's tables keep to the paper's three.
 #   CAMVID=../shared/datasets/camvid SIZE=512x256 EPOCHS=30 PRUNE_AT=10 bash experiments/camvid.sh
 # Interrupted? Run it again: every training run resumes from its last finished epoch. A larger
@@ -16,7 +16,7 @@ EPOCHS=${EPOCHS:-30}
 PRUNE_AT=${PRUNE_AT:-10}
 PY=${PY:-.venv/bin/python}
 OUT=${OUT:-runs/camvid_$SIZE}
-REPORT=${REPORT:-docs/results.md}  # another size: REPORT=docs/results_240x176.md IMG_PREFIX=camvid_240x176 CARDS=0
+REPORT=${REPORT:-docs/reports/results.md}  # another size: REPORT=docs/reports/results_240x176.md IMG_PREFIX=camvid_240x176 CARDS=0
 IMG_PREFIX=${IMG_PREFIX:-camvid}
 CARDS=${CARDS:-1}  # 1: copy the models and their cards into saved_models/
 EXTENDED_FROM=${EXTENDED_FROM:-}  # the EPOCHS of an earlier call these runs were extended from (for the report)
@@ -28,7 +28,7 @@ common=(--set "data.dataset=camvid:$CAMVID" --set "data.input_size=$SIZE" --set 
 # below only carry this script's CAMVID, SIZE, EPOCHS, PRUNE_AT and OUT, which default to the configs'.
 # ENet first: the pruned models learn from it as well as from the labels (navseg_keras.training.distill).
 $PY -m navseg_keras.train --config camvid512_enet "${common[@]}" --set "train.run_dir=$OUT/enet"
-# the zoo's pruned navseg of docs/results.md's tables (pruned during training, ENet as teacher); the
+# the zoo's pruned navseg of docs/reports/results.md's tables (pruned during training, ENet as teacher); the
 # shipped navseg_pruned is pruned from the finished navseg-128 instead (experiments/prune_trained.sh)
 $PY -m navseg_keras.train --config camvid_navseg_prune "${common[@]}" --set "prune.epoch=$PRUNE_AT" \
     --set "distill.teacher=$OUT/enet/best.keras" --set "train.run_dir=$OUT/navseg_pruned"
@@ -53,7 +53,7 @@ if $PY -c "from navseg_keras.lite.amx import has_amx; raise SystemExit(0 if has_
       --threads 1,2 --runs 100 --out "$OUT/profile_no_amx"
 fi
 command="CAMVID=$CAMVID SIZE=$SIZE EPOCHS=$EPOCHS PRUNE_AT=$PRUNE_AT bash experiments/camvid.sh"
-if [ "$REPORT" != docs/results.md ]; then command="REPORT=$REPORT IMG_PREFIX=$IMG_PREFIX CARDS=$CARDS $command"; fi
+if [ "$REPORT" != docs/reports/results.md ]; then command="REPORT=$REPORT IMG_PREFIX=$IMG_PREFIX CARDS=$CARDS $command"; fi
 if [ -n "$EXTENDED_FROM" ]; then command="EXTENDED_FROM=$EXTENDED_FROM $command"; fi
 if [ "$OUT" != "runs/camvid_$SIZE" ]; then command="OUT=$OUT $command"; fi  # another run folder is part of it
 if [ "$ABLATION" != runs/prune_ablation/ablation.json ]; then command="ABLATION=$ABLATION $command"; fi

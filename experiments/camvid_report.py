@@ -1,4 +1,4 @@
-"""Writes docs/results.md from the CamVid runs of experiments/camvid.sh (no number typed by hand).
+"""Writes docs/reports/results.md from the CamVid runs of experiments/camvid.sh (no number typed by hand).
 
     python experiments/camvid_report.py --runs runs/camvid_240x176 --command "..."
 
@@ -221,7 +221,7 @@ def augment_text(runs):
     if not augment.get("enabled"):
         return "No augmentation."
     return ("Every model trains with the robustness augmentation (navseg_keras.data.augment: scale, flip, "
-            "colour, dusk and night, sensor noise, blur, JPEG, camera roll and pitch; docs/robustness.md).")
+            "colour, dusk and night, sensor noise, blur, JPEG, camera roll and pitch; docs/reports/robustness.md).")
 
 
 def extension_text(extended_from, epochs):
@@ -319,9 +319,9 @@ Latencies are measured interleaved in one process after warm-up; peak RSS is eac
 in a fresh process. "weights" counts stored values after batch-norm folding. "no AMX" rows come
 from a second profile process run with `--no-amx` (on CPUs with Intel AMX only): XNNPACK's int8
 AMX kernels are 64 output channels wide, and these networks' high-resolution layers have 4 to 16
-(docs/latency.md, "Why int8 needs `--no-amx` here"); their ratio is to that process's ENet fp32.
+(docs/reports/latency.md, "Why int8 needs `--no-amx` here"); their ratio is to that process's ENet fp32.
 
-![latency and size](img/{prefix}_profile.png)
+![latency and size](../img/{prefix}_profile.png)
 
 ## Export verification (CamVid val, all 101 frames)
 
@@ -331,7 +331,7 @@ AMX kernels are 64 output channels wide, and these networks' high-resolution lay
 
 {prune_table}
 
-![L1 distributions per stage before pruning](img/{prefix}_l1_distributions.png)
+![L1 distributions per stage before pruning](../img/{prefix}_l1_distributions.png)
 
 ### Ablation: which filters to remove, and pruning against training the small model
 
@@ -339,13 +339,13 @@ AMX kernels are 64 output channels wide, and these networks' high-resolution lay
 
 ## Training curves
 
-![training curves](img/{prefix}_training_curves.png)
+![training curves](../img/{prefix}_training_curves.png)
 
 ## Examples (navseg pruned, int8, CamVid val)
 
 Green: ground found; red: ground missed; yellow: predicted ground that is not.
 
-![overlays](img/{prefix}_overlays.png)
+![overlays](../img/{prefix}_overlays.png)
 """
     Path(args.out).write_text(text)
     print(f"wrote {args.out}")

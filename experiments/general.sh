@@ -2,7 +2,7 @@
 # navseg_general, end to end: navseg-128 on the general mix at 256x128, pruned by L1 and
 # self-distilled at 256x128, fine-tuned at 512x256; fp32 and int8 exports calibrated on the three
 # datasets' train frames and verified on their val frames; each val split scored at its labels'
-# resolution; the card and docs/generalization.md. Every recipe is a config file under configs/.
+# resolution; the card and docs/reports/generalization.md. Every recipe is a config file under configs/.
 #   bash experiments/general.sh
 # Interrupted? Run it again: every training run resumes after its last finished epoch.
 set -euo pipefail

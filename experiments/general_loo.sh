@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Leave-one-domain-out: the navseg_general recipe (experiments/general.sh) trained on two of the three
 # datasets, then every model scored on all three val splits (the left-out one is the estimate of a
-# new site), shipped as saved_models/navseg_general_without_<domain> and tabled in docs/generalization.md. Domains to leave out as arguments, in order (default: dhcn lums camvid):
+# new site), shipped as saved_models/navseg_general_without_<domain> and tabled in docs/reports/generalization.md. Domains to leave out as arguments, in order (default: dhcn lums camvid):
 #   bash experiments/general_loo.sh dhcn
 # Interrupted? Run it again: every training run resumes after its last finished epoch, and a
 # finished evaluation is not redone.
@@ -33,7 +33,7 @@ for left_out in "${domains[@]}"; do
     [ -f "$out/report.json" ] || \
       $PY -m navseg_keras.evaluate --model "$model" --datasets-from configs/general_data.yaml --out "$out"
   done
-  # ships saved_models/navseg_general_without_$left_out* with its card; rewrites docs/generalization.md
+  # ships saved_models/navseg_general_without_$left_out* with its card; rewrites docs/reports/generalization.md
   $PY experiments/general_report.py --run "$RUN" --evals runs/general/eval \
       --command "bash experiments/general_loo.sh $left_out" --left-out "$left_out"
 done

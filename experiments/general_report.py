@@ -1,4 +1,4 @@
-"""Ships navseg_general (model files and card) and writes docs/generalization.md from the evaluations.
+"""Ships navseg_general (model files and card) and writes docs/reports/generalization.md from the evaluations.
 
     python experiments/general_report.py --run runs/general/navseg_general_512x256 --evals runs/general/eval \
         --command "bash experiments/general.sh"
@@ -125,7 +125,7 @@ def card(run, evals, command, left_out=None):
 A navigable-ground mask for a ground robot's camera on roads, pavements and indoor floors, and the
 starting point to adapt to a new site from a few labelled frames. DHCN's val frames come from the
 same building and video as its train frames, so its score says little about a new building;
-docs/generalization.md says what is known of unseen sites. Never use the mask as the only safety layer.
+docs/reports/generalization.md says what is known of unseen sites. Never use the mask as the only safety layer.
 """
 
 
@@ -140,7 +140,7 @@ def _loo_card(config, c, rows, command, left_out):
   int8 calibrated on the two datasets it learned from).
 - What it is for: the honest estimate of a site the general recipe never saw. It learned from two
   of the three datasets and never saw {name}, so its {name} score is a new-site score, and it is
-  the parent model of the site-adaptation measurements on {name} (docs/adapt.md).
+  the parent model of the site-adaptation measurements on {name} (docs/reports/adaptation.md).
 - Input: RGB, {config['data']['input_size']} (width x height); output: 2-class logits (0 not ground, 1 ground).
 - Parameters: {c['total_params']:,}; {c['macs'] / 1e9:.3f} GMACs (navseg_general's layout).
 - Training data, each dataset an equal share of the batches:

@@ -49,7 +49,7 @@ def pruned_title(config):
 def card(name, title, run, command, config):
     size = config["data"]["input_size"]
     augment = (", with the robustness augmentation (dusk and night, noise, blur, JPEG, camera roll and pitch; "
-               "docs/robustness.md)" if config["data"].get("augment", {}).get("enabled", False) else "")
+               "docs/reports/robustness.md)" if config["data"].get("augment", {}).get("enabled", False) else "")
     metrics = json.loads((run / "metrics.json").read_text())
     source = pruned_from(config)
     epochs = (f"{metrics['epochs']} epochs of fine-tuning after pruning `{source}`" if source

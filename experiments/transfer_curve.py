@@ -2,7 +2,7 @@
 
     python experiments/transfer_curve.py [--camvid ../shared/datasets/camvid] [--size 240x176]
         [--counts 10,25,50,100,0] [--seeds 0,1] [--steps 600] [--epochs 10] [--source-epochs 30]
-        [--reverse] [--out runs/transfer] [--report docs/transfer.md]
+        [--reverse] [--out runs/transfer] [--report docs/reports/transfer.md]
 
 Arms, each an ordinary ``navseg_keras.train`` run (so the script resumes when repeated):
 
@@ -100,7 +100,7 @@ def main():
     parser.add_argument("--source-epochs", type=int, default=30)
     parser.add_argument("--reverse", action="store_true", help="also CamVid -> synthetic")
     parser.add_argument("--out", default="runs/transfer")
-    parser.add_argument("--report", default="docs/transfer.md")
+    parser.add_argument("--report", default="docs/reports/transfer.md")
     args = parser.parse_args()
     counts = [int(c) for c in args.counts.split(",")]
     seeds = [int(s) for s in args.seeds.split(",")]
@@ -150,7 +150,7 @@ Command: `{command}`
 
 {sections}
 
-![val ground IoU against labelled frames](img/transfer_curve.png)
+![val ground IoU against labelled frames](../img/transfer_curve.png)
 """
 
 

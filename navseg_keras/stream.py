@@ -5,7 +5,7 @@
 [--reconnect [--reconnect-timeout SECONDS]] [--foxglove HOST:PORT] [--foxglove-mcap FILE]``
 
 ``... --ros2 zenoh --input-topic /camera/image_raw [--zenoh-router tcp/127.0.0.1:7447]`` runs on a
-live ROS 2 topic instead, beside nodes on rmw_zenoh (navseg_keras.lite.ros2_zenoh, docs/ros2.md).
+live ROS 2 topic instead, beside nodes on rmw_zenoh (navseg_keras.lite.ros2_zenoh, docs/guides/ros2.md).
 
 SOURCE is a video file, a stream URL (rtsp://, http:// MJPEG), a camera index (``0``), an image
 folder or a glob (``'frames/*.png'``). The overlay video is Matroska (or AVI), which stays

@@ -44,7 +44,7 @@ def test_table1_has_the_paper_block_counts(navseg128):
 
 
 def test_parameter_counts():
-    # Exact counts of this implementation; docs/architecture.md explains the gap to 227,393.
+    # Exact counts of this implementation; docs/guides/architecture.md explains the gap to 227,393.
     assert complexity(build_navseg(width=128)).total_params == 198_341
     assert complexity(build_navseg(width=64)).total_params == 75_173
     enet = complexity(build_enet())

@@ -22,7 +22,7 @@ milliseconds. Each floor line also gives the whole of navseg-64 without its unpo
 against ENet fp32 with its mask: how far dropping the argmax unpooling from navseg alone
 would go.
 
-``--decoder skip`` cuts navseg-64 with the lighter skip decoder instead (docs/skip_decoder.md):
+``--decoder skip`` cuts navseg-64 with the lighter skip decoder instead (docs/reports/skip_decoder.md):
 its stage 5 ends at its entry block, and it has no unpooling mask to measure.
 """
 

@@ -2,7 +2,7 @@
 or MCAP), the segmentation written as a ROS 2 bag in MCAP storage that ``ros2 bag``, Foxglove and
 rosbags open.
 
-The output topics (docs/ros2.md): :data:`MASK_TOPIC` (``sensor_msgs/msg/Image``, mono8, 0 not
+The output topics (docs/guides/ros2.md): :data:`MASK_TOPIC` (``sensor_msgs/msg/Image``, mono8, 0 not
 ground / 1 ground, at the input's resolution, the input's header), :data:`OVERLAY_TOPIC`
 (bgr8) and :data:`BOUNDARY_TOPIC` (``geometry_msgs/msg/PolygonStamped`` in pixels: x = column,
 y = the row where the ground reaching the bottom edge ends; the polyline's vertices, where the

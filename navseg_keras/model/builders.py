@@ -56,7 +56,7 @@ NAVSEG_TABLE = (
 # SkipUpsampleBlock (1x1 conv, nearest 2x, plus the encoder tensor, as in LinkNet) instead of
 # ENet's unpooling bottleneck, and the 16-channel stage has no standard block. ENet's decoder,
 # memory-bound at twice the resolution, was half of navseg-64's LiteRT time (experiments/investigations/stage_latency.py,
-# docs/skip_decoder.md).
+# docs/reports/skip_decoder.md).
 SKIP_DECODER = (
     Stage("stage4", "skip", 2, 64),
     Stage("stage5", "skip", 0, 16),

@@ -30,7 +30,7 @@ def cluster_role():
     raw = os.environ.get("TF_CONFIG")
     if not raw:
         raise UserError("train.distribution=multi_worker needs TF_CONFIG (the cluster and this worker's task); "
-                        "see docs/distributed.md")
+                        "see docs/guides/distributed.md")
     try:
         spec = json.loads(raw)
         task_type, task_id = spec["task"]["type"], int(spec["task"]["index"])

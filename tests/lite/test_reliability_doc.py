@@ -1,4 +1,4 @@
-"""docs/reliability.md is checked against the tests: every test it names exists, and every bad-input
+"""docs/guides/reliability.md is checked against the tests: every test it names exists, and every bad-input
 test is named there."""
 
 import ast

@@ -1,6 +1,6 @@
 """bench/soak.py for two minutes on the real video: every sample written, every delivered frame
 accounted for, file descriptors and threads constant. Its latency targets are a benchmark's
-(docs/reliability.md), not asserted here."""
+(docs/guides/reliability.md), not asserted here."""
 
 import csv
 import json

@@ -1,6 +1,6 @@
 """Checks before work, atomic writes, one way to read images, true counts, damaged run state.
 
-The patterns of docs/reliability.md's "Checked before any work": each command refuses an output
+The patterns of docs/guides/reliability.md's "Checked before any work": each command refuses an output
 it cannot write before it starts, writes through a temporary name, decodes images one way, and
 says what it did.
 """
