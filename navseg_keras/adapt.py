@@ -18,10 +18,16 @@
     writes RUN/export/adapted_fp32.tflite and adapted_int8.tflite, calibrated on the site's frames
     and verified against the adapted model, with a card RUN/export/adapted.md.
 
-select and import run without TensorFlow (the base install); train and export need the
+``python -m navseg_keras.adapt run --source VIDEO_OR_DIR --model M.keras --out DIR``
+    all four in DIR/select, DIR/data and DIR/train, with a pause for labelling: it stops after
+    select (or waits at a terminal) until the labels are corrected, and each rerun of the same
+    command goes on from the first stage not yet done.
+
+select and import run without TensorFlow (the base install); train, export and run need the
 [train] extra.
 """
 
+import argparse
 import json
 import shutil
 import sys
@@ -93,7 +99,8 @@ def run_select(args):
     print(f"selected {len(chosen)} of {len(candidates)} candidate frames ({args.strategy}); mean uncertainty "
           f"{picked:.4f} against {everyone:.4f} for all candidates")
     print(f"wrote {images}/ (frames and LabelMe pre-labels), {out / 'cvat_annotations.xml'}, {out / 'coco.json'}")
-    print(f"correct the masks, then: python -m navseg_keras.adapt import --labels {images} --ground ground --out DIR")
+    if getattr(args, "hint", True):
+        print(f"correct the masks, then: python -m navseg_keras.adapt import --labels {images} --ground ground --out DIR")
     return 0
 
 
@@ -177,6 +184,56 @@ def run_export(args):
     return 0
 
 
+def run_all(args):
+    """select, a pause for labelling, import, train and export, in ``--out``'s subfolders; a stage
+    whose output is there is not run again, so the same command goes on where it stopped."""
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out}: is a file; give a folder")
+    if Path(args.model).suffix != ".keras":
+        raise UserError(f"--model {args.model}: run fine-tunes the parent, so it needs the .keras model "
+                        "(--selector may name its .tflite export for select)")
+    chosen, data, run = out / "select", out / "data", out / "train"
+    if not (chosen / "selection.json").is_file():
+        if chosen.exists():  # a select killed before its record: its frames are incomplete
+            shutil.rmtree(chosen)
+        run_select(argparse.Namespace(source=args.source, model=args.selector or args.model, count=args.count,
+                                      candidates=args.candidates, strategy=args.strategy, seed=args.seed,
+                                      threads=args.threads, out=chosen, hint=False))
+    if not (data / "labels.json").is_file():
+        labels = Path(args.labels) if args.labels else chosen / "images"
+        if not args.labels and not _labelled(chosen, args.yes):
+            print(f"label the frames, then run the same command again with --labels FILE_OR_DIR (a CVAT XML or "
+                  f"COCO JSON you exported), or with --yes when the LabelMe files in {chosen / 'images'} are "
+                  f"corrected in place", file=sys.stderr)
+            return 0
+        if data.exists():  # an import killed before labels.json
+            shutil.rmtree(data)
+        run_import(argparse.Namespace(labels=labels, images=None if args.labels is None else chosen / "images",
+                                      ground=args.ground, not_ground=args.not_ground, void=args.void, out=data))
+    if not (run / "adapted.keras").is_file() or not (run / "adapt_report.json").is_file():
+        run_train(argparse.Namespace(data=data, model=args.model, out=run, holdout=args.holdout, seed=args.seed,
+                                     epochs=args.epochs, steps=args.steps, learning_rate=args.learning_rate,
+                                     threads=args.threads))
+    if not (run / "export" / "adapted.md").is_file():
+        run_export(argparse.Namespace(run=run, quant=args.quant))
+    print(f"adapted model for the board: {run / 'export'} (card adapted.md)")
+    return 0
+
+
+def _labelled(chosen, yes):
+    """Whether the user says the pre-labels are corrected: --yes, or Enter at a terminal."""
+    if yes:
+        return True
+    if not sys.stdin.isatty():
+        return False
+    print(f"correct the masks of {chosen / 'images'} in LabelMe (or load {chosen / 'cvat_annotations.xml'} or "
+          f"{chosen / 'coco.json'} in CVAT and rerun with --labels), then press Enter here; Ctrl-C stops, and the "
+          "same command goes on later", file=sys.stderr)
+    input()
+    return True
+
+
 def _main(argv):
     parser = ArgumentParser(prog="python -m navseg_keras.adapt", description=__doc__.splitlines()[0])
     stages = parser.add_subparsers(dest="stage", required=True)
@@ -213,8 +270,31 @@ def _main(argv):
     exporter = stages.add_parser("export", help="fp32 and int8 .tflite of the adapted model, with a card")
     exporter.add_argument("--run", required=True, help="the folder navseg-adapt train wrote")
     exporter.add_argument("--quant", default="fp32,int8")
+    everything = stages.add_parser("run", help="all four stages, with a pause for labelling; rerun to go on")
+    everything.add_argument("--source", required=True, help="a site video or image folder")
+    everything.add_argument("--model", required=True, help="the parent .keras model, e.g. saved_models/navseg_general.keras")
+    everything.add_argument("--selector", help="the model select scores frames with (default --model; its .tflite "
+                                               "export is faster)")
+    everything.add_argument("--out", required=True, help="folder for select/, data/ and train/")
+    everything.add_argument("--count", type=int, default=10, help="frames to label (default 10)")
+    everything.add_argument("--strategy", default="diverse_uncertain", choices=STRATEGIES)
+    everything.add_argument("--candidates", type=int, default=MAX_CANDIDATES)
+    everything.add_argument("--labels", help="the corrected labels, if not the LabelMe files in OUT/select/images")
+    everything.add_argument("--yes", action="store_true", help="the LabelMe files in OUT/select/images are corrected")
+    everything.add_argument("--ground", default="ground", help="comma-separated label names that mean ground "
+                                                              "(default: ground, as the pre-labels name it)")
+    everything.add_argument("--not-ground", default="not_ground,background")
+    everything.add_argument("--void", default="")
+    everything.add_argument("--holdout", type=float, default=0.2)
+    everything.add_argument("--epochs", type=int)
+    everything.add_argument("--steps", type=int)
+    everything.add_argument("--learning-rate", type=float)
+    everything.add_argument("--seed", type=int, default=0)
+    everything.add_argument("--quant", default="fp32,int8")
+    add_threads_flag(everything)
     args = parser.parse_args(argv)
-    stage = {"select": run_select, "import": run_import, "train": run_train, "export": run_export}[args.stage]
+    stage = {"select": run_select, "import": run_import, "train": run_train, "export": run_export,
+             "run": run_all}[args.stage]
     return stage(args)
 
 

@@ -49,3 +49,30 @@ def test_train_refuses_a_tflite_parent_and_a_folder_without_frames(tmp_path, cap
     assert code == 2 and "needs the .keras model" in capsys.readouterr().err
     code = adapt(["export", "--run", str(tmp_path / "nothing")])
     assert code == 2 and "run navseg-adapt train first" in capsys.readouterr().err
+
+
+def test_run_stops_for_labelling_then_goes_on_from_the_first_stage_not_done(tmp_path, capsys):
+    from navseg_keras.model.builders import build_navseg
+
+    parent = tmp_path / "parent.keras"
+    build_navseg((64, 128, 3), width=64).save(parent)
+    source = tmp_path / "video_frames"
+    for i in range(8):
+        write_png(source / f"frame_{i:03d}.png", scene(300 + i, 64, 128)[0])
+    out = tmp_path / "site"
+    command = ["run", "--source", str(source), "--model", str(parent), "--out", str(out), "--count", "4",
+               "--candidates", "8", "--epochs", "1", "--steps", "2", "--threads", "1"]
+    assert adapt(command) == 0  # not a terminal: select, then stop for the labels
+    assert "--yes" in capsys.readouterr().err
+    assert len(list((out / "select" / "images").glob("*.json"))) == 4 and not (out / "data").exists()
+    assert adapt(command + ["--yes"]) == 0
+    assert len(list((out / "data" / "masks").glob("*.png"))) == 4
+    report = json.loads((out / "train" / "adapt_report.json").read_text())
+    assert len(report["trained_on"]) == 3 and len(report["held_back"]) == 1
+    assert (out / "train" / "export" / "adapted_int8.tflite").is_file()
+    assert "adapted model for the board" in capsys.readouterr().out
+    stamp = (out / "train" / "adapted.keras").stat().st_mtime_ns
+    assert adapt(command + ["--yes"]) == 0  # everything done: nothing is run again
+    assert (out / "train" / "adapted.keras").stat().st_mtime_ns == stamp
+    code = adapt(["run", "--source", str(source), "--model", "m.tflite", "--out", str(tmp_path / "x")])
+    assert code == 2 and "needs the .keras model" in capsys.readouterr().err
