@@ -11,7 +11,7 @@ A=($PY experiments/adapt_curve.py --parent saved_models/navseg_general_without_d
    --selector saved_models/navseg_general_without_dhcn_int8.tflite --domain folder:../shared/datasets/dhcn_indoor
    --ground-ids 1 --void-ids 255 --export --out runs/adapt_loo)
 "${A[@]}" --counts 10 --seeds 0 --strategies diverse_uncertain,random
-"${A[@]}" --counts 10 --seeds 0 --strategies diverse_uncertain --recipe batch_size=4
+"${A[@]}" --counts 10 --seeds 0,1,2 --strategies diverse_uncertain,random --recipe batch_size=4
 "${A[@]}" --counts 10 --seeds 0 --strategies diverse
 "${A[@]}" --counts 10 --seeds 1,2 --strategies diverse_uncertain,random,diverse
 "${A[@]}" --counts 5,20,50 --seeds 0,1,2 --strategies diverse_uncertain

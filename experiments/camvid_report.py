@@ -207,7 +207,7 @@ def size_text(size):
                 "for the network; its mask is scored back at 480x360)."
                 + (" The earlier comparison at 240x176, without the robustness augmentation and with the "
                    "pruning ablation, is [results_240x176.md](results_240x176.md)."
-                   if (REPO / "docs" / "results_240x176.md").exists() else ""))
+                   if (REPO / "docs" / "reports" / "results_240x176.md").exists() else ""))
     return (f"Input size: CamVid frames are 480x360; the CPU budget of this machine trains at {size} (the "
             "same 4:3 aspect, a quarter of the pixels). `SIZE=512x256 bash experiments/camvid.sh` runs the "
             "paper's size with the same code.")
@@ -251,7 +251,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", required=True)
     parser.add_argument("--command", required=True, help="the command that produced the runs")
-    parser.add_argument("--out", default=str(REPO / "docs" / "results.md"))
+    parser.add_argument("--out", default=str(REPO / "docs" / "reports" / "results.md"))
     parser.add_argument("--img-prefix", default="camvid", help="file name prefix of the plots in docs/img/")
     parser.add_argument("--extended-from", type=int, default=0,
                         help="the epochs the runs had before an extension (experiments/camvid.sh's EXTENDED_FROM)")

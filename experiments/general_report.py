@@ -191,7 +191,7 @@ def main():
     parser.add_argument("--evals", required=True)
     parser.add_argument("--command", required=True)
     parser.add_argument("--models", default=str(REPO / "saved_models"))
-    parser.add_argument("--doc", default=str(REPO / "docs" / "generalization.md"))
+    parser.add_argument("--doc", default=str(REPO / "docs" / "reports" / "generalization.md"))
     parser.add_argument("--left-out", choices=sorted(LEFT_OUT), help="ship the leave-one-domain-out model of --run")
     parser.add_argument("--doc-only", action="store_true", help="rewrite the doc, ship nothing")
     args = parser.parse_args()

@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 from fixtures import scene, write_png
 
 from navseg_keras.adapt import main as adapt
@@ -18,6 +19,7 @@ def _site(root, count=6):
     return root
 
 
+@pytest.mark.slow
 def test_train_scores_before_and_after_on_held_back_frames_and_export_writes_a_card(tmp_path, capsys):
     from navseg_keras.model.builders import build_navseg
 
@@ -51,6 +53,7 @@ def test_train_refuses_a_tflite_parent_and_a_folder_without_frames(tmp_path, cap
     assert code == 2 and "run navseg-adapt train first" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_run_stops_for_labelling_then_goes_on_from_the_first_stage_not_done(tmp_path, capsys):
     from navseg_keras.model.builders import build_navseg
 

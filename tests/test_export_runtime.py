@@ -29,6 +29,7 @@ def small_model(tmp_path_factory):
     return path
 
 
+@pytest.mark.slow
 def test_export_every_quantization_and_verify(small_model, tmp_path):
     report = export_model(small_model, tmp_path, ("fp32", "fp16", "dynamic", "int8"), calib_spec=
                           f"synthetic:{tmp_path / 'syn'}", calib_n=8, verify_n=6)
@@ -55,7 +56,8 @@ def test_export_every_quantization_and_verify(small_model, tmp_path):
     assert zero_point == -128 and scale == pytest.approx(1 / 255, rel=1e-6)
 
 
-@pytest.mark.parametrize("io_type", ["int8", "uint8", "float"])
+@pytest.mark.parametrize("io_type", ["int8", pytest.param("uint8", marks=pytest.mark.slow),
+                                     pytest.param("float", marks=pytest.mark.slow)])
 def test_uint8_frames_feed_every_int8_io_type_alike(small_model, tmp_path, io_type):
     model = keras.saving.load_model(small_model)
     calib = np.random.default_rng(0).uniform(0.1, 0.9, (4, *SIZE, 3)).astype(np.float32)
@@ -232,6 +234,7 @@ def test_runtime_imports_without_tensorflow():
     assert result.returncode == 0, result.stdout + result.stderr
 
 
+@pytest.mark.slow
 def test_onnx_export_matches_keras(small_model, tmp_path):
     pytest.importorskip("tf2onnx")
     report = export_model(small_model, tmp_path, (), calib_spec=f"synthetic:{tmp_path / 'syn'}", verify_n=4,
@@ -258,6 +261,7 @@ def test_one_predictor_interface_for_keras_and_tflite(small_model, tmp_path):
         assert np.abs(a.ground_probability - b.ground_probability).max() < 1e-3
 
 
+@pytest.mark.slow
 def test_openvino_int8_by_nncf_is_verified_and_profiled(small_model, tmp_path):
     pytest.importorskip("nncf", reason="NNCF quantizes for OpenVINO: pip install nncf")
     from navseg_keras.profiling import profile_models
@@ -284,6 +288,7 @@ def test_openvino_export_needs_calibration_frames(small_model, tmp_path):
         export_model(small_model, tmp_path, (), formats=("openvino",))
 
 
+@pytest.mark.slow
 def test_openvino_int8_of_the_shipped_model_keeps_its_masks(tmp_path):
     """NNCF's int8 of the trained model, calibrated on CamVid train, agrees with Keras on CamVid val."""
     pytest.importorskip("nncf", reason="NNCF quantizes for OpenVINO: pip install nncf")

@@ -57,6 +57,7 @@ def test_fp16_runtime_stays_free_of_tensorflow(model_and_scenes, tmp_path):
     assert result.returncode == 0 and result.stdout.strip().splitlines()[-1] == "[]", result.stdout + result.stderr
 
 
+@pytest.mark.slow
 def test_profile_adds_fp16_runs_of_fp16_exports_only(model_and_scenes, tmp_path):
     model, scenes = model_and_scenes
     paths = {quant: tmp_path / f"m_{quant}.tflite" for quant in ("fp32", "fp16", "int8")}

@@ -132,6 +132,7 @@ def test_bad_pair_in_a_mix_names_the_dataset_and_the_file(tmp_path):
         find_dataset_split(dataset_specs([f"folder:{tmp_path / 'b'}"])[0], "train")
 
 
+@pytest.mark.slow
 def test_a_mixed_run_scores_each_dataset_and_keeps_the_best_mean(tmp_path):
     from navseg_keras.train import main
 

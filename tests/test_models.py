@@ -193,6 +193,7 @@ def test_twinlitenet_plus_sizes_match_the_published_counts_and_save(tmp_path):
     np.testing.assert_allclose(load_keras_model(path, compile=False)(image), nano(image), atol=1e-5)
 
 
+@pytest.mark.slow
 def test_every_registered_model_loads_in_a_fresh_process(tmp_path):
     """load_keras_model registers every custom class itself: the export and evaluate commands run
     in processes that never built the model (TwinLiteNet+'s MatMul was unknown there once)."""
@@ -210,6 +211,7 @@ def test_every_registered_model_loads_in_a_fresh_process(tmp_path):
     assert done.returncode == 0, done.stderr[-2000:]
 
 
+@pytest.mark.slow
 def test_model_cards_load_instruction_works_in_a_fresh_process():
     """Each shipped card's "load with `...(path)`" is run as written, in a process that imported
     nothing else: `keras.saving.load_model` after `import navseg_keras` failed there once (the

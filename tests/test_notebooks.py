@@ -37,7 +37,12 @@ def test_notebooks_are_stored_without_outputs():
         assert any("parameters" in c.metadata.get("tags", []) for c in book.cells), path.name
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+# The training, pruning and export notebooks train and convert models: the slow set (CI runs it).
+HEAVY = ("02", "03", "04")
+
+
+@pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow) if p.stem[:2] in HEAVY else p
+                                  for p in NOTEBOOKS], ids=lambda p: p.stem)
 def test_notebook_runs(path, tmp_path):
     from nbclient import NotebookClient
 

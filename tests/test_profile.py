@@ -59,6 +59,7 @@ def test_profile_cli_writes_json_and_chart(two_models, tmp_path):
     assert main(["--models", str(corrupt), "--runs", "1", "--fp16"]) == 2
 
 
+@pytest.mark.slow
 def test_keras_rows_name_the_thread_count_tensorflow_runs_with(tmp_path):
     """TensorFlow fixes its threads once per process: a .keras row asked for 1 and then 2 threads
     says what TF really used, not what was asked."""

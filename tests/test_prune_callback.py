@@ -25,6 +25,7 @@ def _compiled(model):
     return model
 
 
+@pytest.mark.slow
 def test_callback_prunes_in_fit_keeps_zeros_and_compacts_to_the_narrow_layout(tmp_path):
     keras.utils.set_random_seed(0)
     model = _compiled(build_navseg(SHAPE, width=128))
@@ -45,6 +46,7 @@ def test_callback_prunes_in_fit_keeps_zeros_and_compacts_to_the_narrow_layout(tm
         assert (tmp_path / name).stat().st_size > 0
 
 
+@pytest.mark.slow
 def test_callback_prunes_a_resumed_fit_that_starts_past_at_epoch():
     model = _compiled(build_navseg(SHAPE, width=128))
     pruning = L1FilterPruning(at_epoch=1)

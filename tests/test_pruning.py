@@ -113,6 +113,7 @@ def test_l1_statistics_cover_every_stage():
     assert filter_l1(np.ones((1, 1, 4, 3))).tolist() == [4.0, 4.0, 4.0]
 
 
+@pytest.mark.slow
 def test_training_run_prunes_and_fine_tunes_distilling_the_model_before_pruning(tmp_path, capsys):
     """One run covers pruning inside training, distillation in fine-tuning, and resuming it."""
     from navseg_keras.train import main
@@ -146,6 +147,7 @@ def test_training_run_prunes_and_fine_tunes_distilling_the_model_before_pruning(
     assert "already finished 2 epochs" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_prune_cli_analyze_and_apply(tmp_path, capsys):
     from navseg_keras.prune import main
 

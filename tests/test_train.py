@@ -9,6 +9,7 @@ import sys
 import time
 
 import numpy as np
+import pytest
 from conftest import REPO
 from fixtures import tiny_train_args
 
@@ -45,6 +46,7 @@ def test_training_writes_the_run_folder(tmp_path, capsys):
     assert saved["config"]["decay_steps"] == 12
 
 
+@pytest.mark.slow
 def test_resume_after_sigkill(tmp_path):
     run, cache = tmp_path / "run", tmp_path / "cache"
     command = [sys.executable, "-m", "navseg_keras.train", *_args(run, cache, "train.epochs=6")]
@@ -81,6 +83,7 @@ def test_transfer_learning_reports_mismatches(tmp_path):
                                   source.get_layer("stage3_block05").get_weights()[0])
 
 
+@pytest.mark.slow
 def test_finetune_from_keeps_a_pruned_layout_at_another_size(tmp_path, capsys):
     """A pruned model's channel map is layout, not weights: init_from into model.* would lose it."""
     from navseg_keras.model.builders import build_navseg

@@ -38,6 +38,19 @@ def save_atomic(model, path):
         raise _write_failed(path, error) from None
 
 
+def copy_atomic(source, path):
+    """Copies a saved checkpoint through a temporary file: a second ``model.save`` of the same
+    weights costs seconds for a navseg model, a copy milliseconds."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.tmp.keras")
+    try:
+        shutil.copyfile(source, tmp)
+        os.replace(tmp, path)
+    except OSError as error:
+        tmp.unlink(missing_ok=True)
+        raise _write_failed(path, error) from None
+
+
 def write_json(path, payload):
     """Writes JSON through a temporary file and a rename."""
     path = Path(path)
@@ -217,10 +230,10 @@ def make_run_state_callback(run_dir, phase, best_so_far):
                 return
             run = Path(run_dir)
             score = float(logs.get(MONITOR, logs.get("ground_iou", 0.0)))
+            save_atomic(self.model, run / "last.keras")
             if self.best is None or score > self.best:
                 self.best = score
-                save_atomic(self.model, run / "best.keras")
-            save_atomic(self.model, run / "last.keras")
+                copy_atomic(run / "last.keras", run / "best.keras")
             write_json(run / STATE_FILE, {"epoch": epoch + 1, "phase": phase, "best": self.best})
 
     return RunState()

@@ -117,7 +117,9 @@ def test_reconnect_resumes_when_the_stream_returns_and_counts_the_gap(mjpeg, tmp
     assert summary["frames_processed"] == 40 and summary["source_outages"] == 1
     assert summary["source_stopped"] is None
     assert [event.split()[1:4] for event in events] == [["stopped", "delivering", "after"], ["is", "back", "after"]]
-    assert 1.0 <= summary["source_gap_seconds"] < 20
+    # The gap runs from the first failed read to the reopen: frames FFmpeg had buffered before the
+    # server stopped are processed first, so under load it is shorter than the 1.5 s the server was gone.
+    assert 0 < summary["source_gap_seconds"] < 20
     # the stream's frame rate is unknown to FFmpeg's MJPEG reader: the frames missed are counted where known
     assert summary["source_gap_frames"] >= 0
 

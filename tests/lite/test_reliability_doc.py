@@ -6,7 +6,7 @@ import re
 
 from conftest import REPO
 
-DOC = REPO / "docs" / "reliability.md"
+DOC = REPO / "docs" / "guides" / "reliability.md"
 
 
 def _defined(path):

@@ -20,6 +20,7 @@ def _one_line(err):
     return lines[0]
 
 
+@pytest.mark.slow
 def test_a_second_run_into_a_locked_run_dir_fails_at_once_naming_the_holder(tmp_path, capsys):
     run = tmp_path / "run"
     run.mkdir()
@@ -43,6 +44,7 @@ def test_a_second_run_into_a_locked_run_dir_fails_at_once_naming_the_holder(tmp_
         capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_a_full_disk_mid_run_is_one_line_and_the_rerun_resumes(tmp_path, capsys, monkeypatch):
     from navseg_keras.backend import keras
 

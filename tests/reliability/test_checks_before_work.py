@@ -7,6 +7,7 @@ says what it did.
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 
@@ -104,6 +105,7 @@ def test_a_failed_write_keeps_the_previous_file_and_leaves_no_temporary(tmp_path
     assert json.loads(target.read_text()) == {"new": 1} and os.listdir(tmp_path) == ["report.json"]
 
 
+@pytest.mark.slow
 def test_a_verified_export_is_not_replaced_by_one_that_fails_verification(tmp_path):
     from conftest import random_navseg64
 
@@ -209,17 +211,27 @@ def test_the_stream_resizes_frames_of_another_size_counts_them_and_replaces_old_
 
 # -- 7. resume survives damaged run state ---------------------------------------------------------
 
+@pytest.fixture(scope="module")
+def one_epoch_run(tmp_path_factory):
+    """A finished one-epoch tiny run, trained once and copied by each test that damages it."""
+    from navseg_keras.train import main
+
+    root = tmp_path_factory.mktemp("one_epoch")
+    assert main(tiny_train_args(root / "run", root / "cache", "train.epochs=1")) == 0
+    return root / "run"
+
+
 @pytest.mark.parametrize("content, fragment", [
     ('{"epoch": 2, "pha', "is damaged"),
     ('{"epoch": "two", "phase": "train", "best": null}', "unexpected content"),
     ("", "is damaged"),
 ])
-def test_a_damaged_state_file_says_how_to_recover(tmp_path, capsys, content, fragment):
+def test_a_damaged_state_file_says_how_to_recover(one_epoch_run, tmp_path, capsys, content, fragment):
     from navseg_keras.train import main
 
     run = tmp_path / "run"
-    args = tiny_train_args(run, tmp_path / "cache", "train.epochs=1")
-    assert main(args) == 0
+    shutil.copytree(one_epoch_run, run)
+    args = tiny_train_args(run, one_epoch_run.parent / "cache", "train.epochs=1")
     (run / "state.json").write_text(content)
     capsys.readouterr()
     assert main(args) == 2
@@ -227,13 +239,14 @@ def test_a_damaged_state_file_says_how_to_recover(tmp_path, capsys, content, fra
     assert len(err.splitlines()) == 1 and fragment in err and '"phase": "train"' in err and "log.csv records 1" in err
 
 
-def test_a_damaged_log_is_kept_aside_and_the_run_resumes(tmp_path, capsys):
+@pytest.mark.slow
+def test_a_damaged_log_is_kept_aside_and_the_run_resumes(one_epoch_run, tmp_path, capsys):
     from navseg_keras.train import main
 
     run = tmp_path / "run"
-    assert main(tiny_train_args(run, tmp_path / "cache", "train.epochs=1")) == 0
+    shutil.copytree(one_epoch_run, run)
     (run / "log.csv").write_bytes(b"epoch,loss\n\xff\xfe garbage,,\n")
-    assert main(tiny_train_args(run, tmp_path / "cache", "train.epochs=2")) == 0
+    assert main(tiny_train_args(run, one_epoch_run.parent / "cache", "train.epochs=2")) == 0
     assert (run / "log.csv.damaged").read_bytes().startswith(b"epoch,loss")
     assert "moved it to" in capsys.readouterr().out
     assert json.loads((run / "state.json").read_text())["epoch"] == 2

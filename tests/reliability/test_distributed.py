@@ -29,6 +29,7 @@ np.savez(sys.argv[1], *[np.asarray(w) for w in model.weights])
 """
 
 
+@pytest.mark.slow
 def test_mirrored_strategy_trains_on_one_machine(tmp_path):
     sets = [*TINY, "train.epochs=1", "train.distribution=mirrored", f"train.run_dir={tmp_path / 'run'}",
             f"data.dataset=synthetic:{tmp_path / 'cache'}"]

@@ -128,6 +128,7 @@ def test_the_runtime_refuses_empty_frames_and_sizes_and_handles_odd_ones():
 NAMES = ["site données é", "frames 1 ü"]
 
 
+@pytest.mark.slow
 def test_paths_with_spaces_and_non_ascii_names_work_in_every_command(tmp_path, capsys):
     from navseg_keras.lite.stream import run_stream
 

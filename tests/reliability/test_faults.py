@@ -65,6 +65,7 @@ def test_full_disk_is_reported_before_training(tmp_path, capsys, monkeypatch):
     assert "has only 1 MB free" in err and not (tmp_path / "run" / "last.keras").exists()
 
 
+@pytest.mark.slow
 def test_nan_loss_stops_training_with_a_clear_message(tmp_path, capsys):
     # A learning rate of 1e30 drives the weights to infinity within the first epoch.
     assert main(_args(tmp_path / "run", tmp_path / "cache", "train.epochs=3", "train.learning_rate=1e30",
