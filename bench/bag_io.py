@@ -7,7 +7,7 @@ The real video's first ``--frames`` frames are written as a ROS 2 bag (MCAP) twi
 ``CompressedImage`` messages (what a camera driver records) and as raw ``bgr8`` ``Image``
 messages. For each, it times the model alone on the decoded frames (the predictor, the
 free-space boundary and the overlay: what segmenting costs) and then ``navseg-bag``'s engine
-(:func:`navseg_keras.lite.bagrun.run_bag`) on the bag, alternating the two ``--rounds`` times, and
+(:func:`navseg_keras.lite.ros.bagrun.run_bag`) on the bag, alternating the two ``--rounds`` times, and
 prints the median ms per frame, the median of the rounds' ratios and the share of the bag run's
 time beyond segmenting. The target: bag I/O at most 10% of the time at model speed.
 """
@@ -36,11 +36,11 @@ def video_frames(path, count):
 
 
 def main():
-    from navseg_keras.lite.bagrun import run_bag
     from navseg_keras.lite.freespace import freespace_boundary
     from navseg_keras.lite.machine import machine_line
     from navseg_keras.lite.overlay import draw_overlay
-    from navseg_keras.lite.rosbag import write_image_bag
+    from navseg_keras.lite.ros.bagrun import run_bag
+    from navseg_keras.lite.ros.rosbag import write_image_bag
     from navseg_keras.predictors import load_predictor
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

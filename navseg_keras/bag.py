@@ -10,7 +10,7 @@ ground / 1 ground, the input's size and header), /navseg/overlay (bgr8) and /nav
 input topic through. The bag is readable at any point: Ctrl-C or SIGTERM end it cleanly, a kill
 loses at most the last ``--segment-frames`` frames. ``--foxglove HOST:PORT`` serves a live
 Foxglove view while it runs, ``--foxglove-mcap FILE`` records that view. Needs ``pip install 'navseg-keras[ros]'``.
-The engine is :func:`navseg_keras.lite.bagrun.run_bag`.
+The engine is :func:`navseg_keras.lite.ros.bagrun.run_bag`.
 """
 
 import json
@@ -62,8 +62,8 @@ def _main(argv):
     add_threads_flag(parser)
     add_backend_flag(parser, default="auto")
     args = parser.parse_args(argv)
-    from navseg_keras.lite.bagrun import format_summary, run_bag
-    from navseg_keras.lite.rosbag import open_bag
+    from navseg_keras.lite.ros.bagrun import format_summary, run_bag
+    from navseg_keras.lite.ros.rosbag import open_bag
     from navseg_keras.predictors import load_predictor
 
     args.threads = check_threads(args.threads)

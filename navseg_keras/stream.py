@@ -5,7 +5,7 @@
 [--reconnect [--reconnect-timeout SECONDS]] [--foxglove HOST:PORT] [--foxglove-mcap FILE]``
 
 ``... --ros2 zenoh --input-topic /camera/image_raw [--zenoh-router tcp/127.0.0.1:7447]`` runs on a
-live ROS 2 topic instead, beside nodes on rmw_zenoh (navseg_keras.lite.ros2_zenoh, docs/guides/ros2.md).
+live ROS 2 topic instead, beside nodes on rmw_zenoh (navseg_keras.lite.ros.ros2_zenoh, docs/guides/ros2.md).
 
 SOURCE is a video file, a stream URL (rtsp://, http:// MJPEG), a camera index (``0``), an image
 folder or a glob (``'frames/*.png'``). The overlay video is Matroska (or AVI), which stays
@@ -13,7 +13,7 @@ playable when the stream is killed. Bad frames are counted, named and skipped; C
 cleanly and prints the summary. A source that stops delivering is named in one line; the stream
 ends with its outputs closed (exit 2), or with ``--reconnect`` waits for it and resumes. A ``.tflite``
 model runs on LiteRT without TensorFlow; a ``.keras`` model is accepted too. ``--foxglove``
-serves a live Foxglove view (navseg_keras.lite.foxglove_view), ``--foxglove-mcap`` records it. The engine is
+serves a live Foxglove view (navseg_keras.lite.ros.foxglove_view), ``--foxglove-mcap`` records it. The engine is
 :func:`navseg_keras.lite.stream.run_stream`.
 """
 
@@ -33,7 +33,7 @@ from navseg_keras.lite.cli import (
     open_foxglove_view,
 )
 from navseg_keras.lite.outputs import check_output_file, write_text_atomic
-from navseg_keras.lite.ros2_zenoh import DEFAULT_ROUTER
+from navseg_keras.lite.ros.ros2_zenoh import DEFAULT_ROUTER
 from navseg_keras.lite.stream import Reconnect, StreamError, format_summary, run_stream
 from navseg_keras.predictors import load_predictor
 
@@ -89,7 +89,7 @@ def main(argv=None) -> int:
         try:
             source = args.source
             if args.ros2:
-                from navseg_keras.lite.ros2_zenoh import ImageSubscription, Ros2Node, Ros2Outputs
+                from navseg_keras.lite.ros.ros2_zenoh import ImageSubscription, Ros2Node, Ros2Outputs
 
                 node = Ros2Node(args.zenoh_router, args.ros_domain_id, wait=args.wait_for_router)
                 closers.append(node.close)

@@ -117,12 +117,12 @@ def add_foxglove_flags(parser):
 
 
 def open_foxglove_view(args):
-    """The :class:`~navseg_keras.lite.foxglove_view.FoxgloveView` that ``--foxglove`` and
+    """The :class:`~navseg_keras.lite.ros.foxglove_view.FoxgloveView` that ``--foxglove`` and
     ``--foxglove-mcap`` ask for, or None."""
     if not (args.foxglove or args.foxglove_mcap):
         return None
-    from navseg_keras.lite.foxglove_view import FoxgloveView
     from navseg_keras.lite.outputs import check_output_file
+    from navseg_keras.lite.ros.foxglove_view import FoxgloveView
 
     if args.foxglove_mcap:
         check_output_file(args.foxglove_mcap, "--foxglove-mcap", (".mcap",))

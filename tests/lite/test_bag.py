@@ -15,9 +15,9 @@ from conftest import REPO, SHIPPED_INT8
 
 pytest.importorskip("rosbags.image", reason="navseg-bag needs the ROS extra: pip install 'navseg-keras[ros]'")
 
-from navseg_keras.lite.bagrun import run_bag  # noqa: E402
 from navseg_keras.lite.freespace import boundary_vertices, freespace_boundary  # noqa: E402
-from navseg_keras.lite.rosbag import (  # noqa: E402
+from navseg_keras.lite.ros.bagrun import run_bag  # noqa: E402
+from navseg_keras.lite.ros.rosbag import (  # noqa: E402
     BOUNDARY_TOPIC,
     MASK_TOPIC,
     OVERLAY_TOPIC,

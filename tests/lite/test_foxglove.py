@@ -17,7 +17,7 @@ from conftest import REPO, SHIPPED_INT8
 pytest.importorskip("foxglove", reason="the Foxglove view needs foxglove-sdk: pip install 'navseg-keras[foxglove]'")
 websockets = pytest.importorskip("websockets", reason="the test's WebSocket client: pip install websockets")
 
-from navseg_keras.lite.foxglove_view import (  # noqa: E402
+from navseg_keras.lite.ros.foxglove_view import (  # noqa: E402
     BOUNDARY_TOPIC,
     IMAGE_TOPIC,
     MASK_TOPIC,

@@ -16,7 +16,7 @@ from conftest import REPO, SHIPPED_INT8
 zenoh = pytest.importorskip("zenoh", reason="live ROS 2 topics need eclipse-zenoh: pip install 'navseg-keras[zenoh]'")
 pytest.importorskip("rosbags", reason="ROS messages need rosbags: pip install 'navseg-keras[ros]'")
 
-from navseg_keras.lite.ros2_zenoh import (  # noqa: E402
+from navseg_keras.lite.ros.ros2_zenoh import (  # noqa: E402
     Ros2Error,
     attachment,
     dds_type_name,
@@ -26,7 +26,7 @@ from navseg_keras.lite.ros2_zenoh import (  # noqa: E402
     ros_type_name,
     topic_key,
 )
-from navseg_keras.lite.rosbag import image_message, output_typestore  # noqa: E402
+from navseg_keras.lite.ros.rosbag import image_message, output_typestore  # noqa: E402
 from navseg_keras.lite.runtime import SegmentationRuntime  # noqa: E402
 from navseg_keras.lite.synthetic import generate_scene  # noqa: E402
 

@@ -1,7 +1,7 @@
 """Segments one image topic of a ROS bag into a new ROS 2 bag: the engine of ``navseg-bag``.
 
 Messages stream through in the bag's time order, one at a time (memory stays bounded whatever the
-bag's length); the output is a :class:`~navseg_keras.lite.rosbag.SegmentedBagWriter`, readable at
+bag's length); the output is a :class:`~navseg_keras.lite.ros.rosbag.SegmentedBagWriter`, readable at
 any point. A frame that does not decode is counted, named and skipped.
 """
 
@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 from navseg_keras.lite.freespace import freespace_boundary
 from navseg_keras.lite.overlay import draw_overlay
-from navseg_keras.lite.rosbag import (
+from navseg_keras.lite.ros.rosbag import (
     BOUNDARY_TOPIC,
     MASK_TOPIC,
     OVERLAY_TOPIC,

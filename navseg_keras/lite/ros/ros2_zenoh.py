@@ -31,7 +31,7 @@ import time
 from navseg_keras.lite.errors import UserError
 from navseg_keras.lite.newest import NewestWorker
 from navseg_keras.lite.overlay import draw_overlay
-from navseg_keras.lite.rosbag import (
+from navseg_keras.lite.ros.rosbag import (
     BOUNDARY_TOPIC,
     IMAGE_TYPES,
     MASK_TOPIC,
