@@ -73,6 +73,9 @@ def test_run_stops_for_labelling_then_goes_on_from_the_first_stage_not_done(tmp_
     report = json.loads((out / "train" / "adapt_report.json").read_text())
     assert len(report["trained_on"]) == 3 and len(report["held_back"]) == 1
     assert (out / "train" / "export" / "adapted_int8.tflite").is_file()
+    # train.validate=false: adapt scores the held-back frames itself, so the run scores no val split
+    assert "val" not in json.loads((out / "train" / "run" / "metrics.json").read_text())
+    assert "val_loss" not in (out / "train" / "run" / "log.csv").read_text()
     assert "adapted model for the board" in capsys.readouterr().out
     stamp = (out / "train" / "adapted.keras").stat().st_mtime_ns
     assert adapt(command + ["--yes"]) == 0  # everything done: nothing is run again

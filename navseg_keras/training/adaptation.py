@@ -111,7 +111,7 @@ def adapt(data_dir, parent, out, holdout=0.2, seed=0, recipe=None, threads=2):
                  f"data.input_size={width}x{height}", f"train.finetune_from={parent}", f"train.run_dir={run}",
                  f"train.epochs={recipe['epochs']}", f"train.steps_per_epoch={recipe['steps_per_epoch']}",
                  f"train.learning_rate={recipe['learning_rate']}", f"train.batch_size={recipe['batch_size']}",
-                 f"train.seed={seed}", "train.tensorboard=false"]
+                 f"train.seed={seed}", "train.tensorboard=false", "train.validate=false"]  # adapt scores it itself
     train(load_config(None, overrides))
     shutil.copyfile(run / "last.keras", out / "adapted.keras")
     report = {"parent": str(parent), "data": str(data_dir), "input_size": f"{width}x{height}",

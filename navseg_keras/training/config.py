@@ -84,6 +84,9 @@ class TrainConfig:
     init_from: str | None = None  # .keras model for transfer learning (weights by layer name)
     finetune_from: str | None = None  # .keras model to fine-tune as it is (its layout and weights; model.* unused)
     tensorboard: bool = True
+    # false: no val split is scored, per epoch or at the end (a few-label fine-tune that scores itself,
+    # as navseg-adapt does); best.keras is then the epoch of the best training ground IoU
+    validate: bool = True
     distribution: str = "none"  # none | mirrored | multi_worker (TF_CONFIG; navseg_keras.training.distributed)
 
 
@@ -346,6 +349,12 @@ def validate(config):
     if d.teacher == "before_prune" and not config.prune.enabled:
         raise ConfigError("distill.teacher=before_prune needs prune.enabled=true (it distills the model "
                           "before pruning into the pruned one); give a .keras teacher instead")
+    if config.prune.enabled and not config.train.validate:
+        raise ConfigError("train.validate=false does not combine with prune.enabled (the prune report scores the "
+                          "model before and after pruning on the val split)")
+    if config.train.distribution == "multi_worker" and not config.train.validate:
+        raise ConfigError("train.validate=false does not combine with train.distribution=multi_worker (it scores "
+                          "every epoch); train with none or mirrored")
     if config.train.distribution == "multi_worker" and (config.train.init_from or config.train.finetune_from
                                                          or config.train.tensorboard):
         raise ConfigError("train.distribution=multi_worker does not read train.init_from, train.finetune_from or "

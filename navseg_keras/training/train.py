@@ -43,11 +43,11 @@ def fit_phase(model, config, data, run_dir, first_epoch, last_epoch, phase, best
                                     shares=data.shares)
     if teacher is not None:
         train_ds = with_teacher_logits(train_ds, teacher)
-    val_sets = {split.dataset: eval_dataset(split, data.size, t.batch_size) for split in data.val}
+    val_sets = {split.dataset: eval_dataset(split, data.size, t.batch_size) for split in data.val} if t.validate else {}
     # One dataset: Keras's own validation. Several: each scored on its own, the best checkpoint
     # chosen on their mean (val_ground_iou), so a large dataset does not outvote a small one.
     per_dataset = [make_dataset_validation_callback(val_sets)] if len(val_sets) > 1 else []
-    val_ds = None if per_dataset else next(iter(val_sets.values()))
+    val_ds = None if per_dataset else next(iter(val_sets.values()), None)
     state = make_run_state_callback(run_dir, phase, best_so_far)
     csv_path = Path(run_dir) / "log.csv"
     trim_csv(csv_path, first_epoch)
@@ -149,11 +149,12 @@ def _train(config, run_dir):
             return _nan_exit(run_dir, result)
     else:
         print(f"{run_dir} already finished {first_epoch} epochs; nothing to train")
-    metrics = final_metrics(run_dir, data, config, time.time() - started)
+    metrics = final_metrics(run_dir, data, config, time.time() - started, model)
     for name, scores in metrics.get("val_datasets", {}).items():
         print(f"val {name} " + "  ".join(f"{k} {v:.4f}" for k, v in scores.items()))
-    print(("val mean over datasets " if "val_datasets" in metrics else "val ")
-          + "  ".join(f"{k} {v:.4f}" for k, v in metrics["val"].items()))
+    if "val" in metrics:
+        print(("val mean over datasets " if "val_datasets" in metrics else "val ")
+              + "  ".join(f"{k} {v:.4f}" for k, v in metrics["val"].items()))
     return metrics
 
 
@@ -171,18 +172,26 @@ def _nan_exit(run_dir, state):
     raise UserError(f"loss became NaN or infinite in epoch {state.nan_epoch + 1}; training stopped; {kept}")
 
 
-def final_metrics(run_dir, data, config, seconds):
-    """Evaluates best.keras on the validation split and writes metrics.json."""
+def final_metrics(run_dir, data, config, seconds, model=None):
+    """Evaluates best.keras on the validation split (unless ``train.validate`` is false) and writes metrics.json."""
     from navseg_keras.model.complexity import complexity
     from navseg_keras.model.io import load_keras_model
     from navseg_keras.training.validation import evaluate_datasets
 
-    best = load_keras_model(Path(run_dir) / "best.keras")
-    report = evaluate_datasets(best, data.val, config.train.batch_size)
     state = read_state(run_dir) or {}
     payload = {"model": config.model.name, "dataset": config.data.dataset, "split": config.data.val_split,
-               "epochs": state.get("epoch"), "train_seconds_this_call": round(seconds, 1),
-               "val": report["scores"], "complexity": complexity(best).as_dict()}
+               "epochs": state.get("epoch"), "train_seconds_this_call": round(seconds, 1)}
+    if not config.train.validate and model is not None:  # the layout's counts need no reload of best.keras
+        payload["complexity"] = complexity(model).as_dict()
+        write_json(Path(run_dir) / "metrics.json", payload)
+        return payload
+    best = load_keras_model(Path(run_dir) / "best.keras")
+    payload["complexity"] = complexity(best).as_dict()
+    if not config.train.validate:
+        write_json(Path(run_dir) / "metrics.json", payload)
+        return payload
+    report = evaluate_datasets(best, data.val, config.train.batch_size)
+    payload["val"] = report["scores"]
     if len(data.val) > 1:
         payload["val_datasets"] = report["datasets"]  # "val" is their mean
     write_json(Path(run_dir) / "metrics.json", payload)
