@@ -85,12 +85,13 @@ def main():
     args = parser.parse_args()
     ground_ids = [int(v) for v in args.ground_ids.split(",") if v]
     void_ids = [int(v) for v in args.void_ids.split(",") if v]
-    recipe = {key: (float(value) if key == "learning_rate" else int(value))
+    # freeze takes layer prefixes joined by "+" (the items are comma-separated): freeze=initial+stage2
+    recipe = {key: (float(value) if key == "learning_rate" else value.split("+") if key == "freeze" else int(value))
               for key, value in (item.split("=") for item in args.recipe.split(",") if item)}
     unknown = set(recipe) - set(RECIPE)
     if unknown:
         parser.error(f"--recipe: unknown keys {sorted(unknown)}; known: {sorted(RECIPE)}")
-    tag = "".join(f"_{key}{value}" for key, value in sorted(recipe.items()))
+    tag = "".join(f"_{key}{'+'.join(value) if isinstance(value, list) else value}" for key, value in sorted(recipe.items()))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     pool = find_split(args.domain, "train", ground_ids, void_ids)

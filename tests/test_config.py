@@ -50,6 +50,10 @@ def test_type_errors_and_bad_values():
         load_config(None, ["model.name=fast_scnn", "model.encoder=shallow"])
     with pytest.raises(ConfigError, match="key=value"):
         parse_override("train.epochs")
+    with pytest.raises(ConfigError, match="train.freeze does not combine with prune.enabled"):
+        load_config(None, ["train.freeze=[stage2]", "prune.enabled=true", "prune.epoch=1", "train.epochs=2"])
+    with pytest.raises(ConfigError, match="train.freeze expects a list"):
+        load_config(None, ["train.freeze=stage2"])
     with pytest.raises(ConfigError, match="train.validate=false does not combine with prune.enabled"):
         load_config(None, ["train.validate=false", "prune.enabled=true", "prune.epoch=1", "train.epochs=2"])
     with pytest.raises(ConfigError, match="train.validate=false does not combine with train.distribution=multi_worker"):

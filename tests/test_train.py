@@ -143,3 +143,18 @@ def test_unwritable_run_dir_is_reported_before_training(tmp_path, capsys):
     blocker.write_text("x")
     assert main(_args(blocker / "run", tmp_path / "c", "train.epochs=1")) == 2
     assert "cannot be written" in capsys.readouterr().err
+
+
+def test_freeze_fixes_the_named_layers_and_refuses_a_prefix_that_names_none():
+    from navseg_keras.lite.errors import UserError
+    from navseg_keras.model.builders import build_navseg
+    from navseg_keras.training.train import freeze_layers
+
+    model = build_navseg((64, 128, 3), width=64)
+    trainable_before = sum(int(np.prod(w.shape)) for w in model.trainable_weights)
+    frozen = freeze_layers(model, ["initial", "stage2"])
+    assert frozen[0] == "initial" and all(n == "initial" or n.startswith("stage2") for n in frozen) and len(frozen) == 6
+    assert all(not model.get_layer(n).trainable for n in frozen) and model.get_layer("stage3_block00").trainable
+    assert 0 < sum(int(np.prod(w.shape)) for w in model.trainable_weights) < trainable_before
+    with pytest.raises(UserError, match="stage9 names no layer of .*its layers: image, initial, stage2_block00"):
+        freeze_layers(model, ["stage9"])

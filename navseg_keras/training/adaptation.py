@@ -23,7 +23,7 @@ from navseg_keras.lite.overlay import overlay
 from navseg_keras.lite.scores import confusion_matrix, ground_iou, scores
 
 # The README's manual fine-tune recipe: 8 epochs of 20 batches at a learning rate of 5e-4.
-RECIPE = {"epochs": 8, "steps_per_epoch": 20, "learning_rate": 5e-4, "batch_size": 8}
+RECIPE = {"epochs": 8, "steps_per_epoch": 20, "learning_rate": 5e-4, "batch_size": 8, "freeze": []}
 OVERLAYS = 4  # frames shown, those whose ground IoU changed most
 
 
@@ -111,7 +111,8 @@ def adapt(data_dir, parent, out, holdout=0.2, seed=0, recipe=None, threads=2):
                  f"data.input_size={width}x{height}", f"train.finetune_from={parent}", f"train.run_dir={run}",
                  f"train.epochs={recipe['epochs']}", f"train.steps_per_epoch={recipe['steps_per_epoch']}",
                  f"train.learning_rate={recipe['learning_rate']}", f"train.batch_size={recipe['batch_size']}",
-                 f"train.seed={seed}", "train.tensorboard=false", "train.validate=false"]  # adapt scores it itself
+                 f"train.seed={seed}", "train.tensorboard=false", "train.validate=false",  # adapt scores it itself
+                 f"train.freeze=[{','.join(recipe['freeze'])}]"]
     train(load_config(None, overrides))
     shutil.copyfile(run / "last.keras", out / "adapted.keras")
     report = {"parent": str(parent), "data": str(data_dir), "input_size": f"{width}x{height}",

@@ -84,6 +84,9 @@ class TrainConfig:
     init_from: str | None = None  # .keras model for transfer learning (weights by layer name)
     finetune_from: str | None = None  # .keras model to fine-tune as it is (its layout and weights; model.* unused)
     tensorboard: bool = True
+    # layer-name prefixes kept fixed, e.g. [initial, stage2]: no gradients through them (faster steps)
+    # and their batch norms in inference mode; for fine-tunes on a few frames
+    freeze: list = field(default_factory=list)
     # false: no val split is scored, per epoch or at the end (a few-label fine-tune that scores itself,
     # as navseg-adapt does); best.keras is then the epoch of the best training ground IoU
     validate: bool = True
@@ -352,6 +355,12 @@ def validate(config):
     if config.prune.enabled and not config.train.validate:
         raise ConfigError("train.validate=false does not combine with prune.enabled (the prune report scores the "
                           "model before and after pruning on the val split)")
+    if not (isinstance(config.train.freeze, list) and all(isinstance(n, str) and n for n in config.train.freeze)):
+        raise ConfigError(f"train.freeze must be a list of layer-name prefixes, e.g. [initial, stage2]; got "
+                          f"{config.train.freeze!r}")
+    if config.train.freeze and (config.prune.enabled or config.train.distribution == "multi_worker"):
+        raise ConfigError("train.freeze does not combine with prune.enabled or train.distribution=multi_worker; "
+                          "freeze in a plain fine-tune")
     if config.train.distribution == "multi_worker" and not config.train.validate:
         raise ConfigError("train.validate=false does not combine with train.distribution=multi_worker (it scores "
                           "every epoch); train with none or mirrored")

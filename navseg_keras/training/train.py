@@ -129,6 +129,9 @@ def _train(config, run_dir):
             copied, mismatched, missing = transfer_weights(model, config.train.init_from)
             print(f"init from {config.train.init_from}: {len(copied)} layers copied; "
                   f"shape mismatch: {mismatched or 'none'}; not in source: {missing or 'none'}")
+        if config.train.freeze:
+            frozen = freeze_layers(model, config.train.freeze)
+            print(f"frozen: {', '.join(frozen)}")
         end = prune_at if prune_at else config.train.epochs
         compile_model(model, config, data.class_weights, end * steps, distill=_distills(config, "train"))
     if prune_at is not None and phase == "train" and first_epoch <= prune_at:
@@ -156,6 +159,21 @@ def _train(config, run_dir):
         print(("val mean over datasets " if "val_datasets" in metrics else "val ")
               + "  ".join(f"{k} {v:.4f}" for k, v in metrics["val"].items()))
     return metrics
+
+
+def freeze_layers(model, prefixes):
+    """Marks the top-level layers whose names start with one of ``prefixes`` untrainable (saved with
+    the checkpoint, so a resumed run keeps them fixed); returns their names. A prefix that names no
+    layer is refused with the layers there are."""
+    names = [layer.name for layer in model.layers]
+    unmatched = [p for p in prefixes if not any(n.startswith(p) for n in names)]
+    if unmatched:
+        raise UserError(f"train.freeze: {', '.join(unmatched)} names no layer of {model.name}; its layers: "
+                        f"{', '.join(names)}")
+    frozen = [layer for layer in model.layers if layer.name.startswith(tuple(prefixes))]
+    for layer in frozen:
+        layer.trainable = False
+    return [layer.name for layer in frozen]
 
 
 def _distills(config, phase):
