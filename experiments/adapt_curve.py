@@ -40,6 +40,10 @@ def site_folder(chosen, split, root, ground_ids, void_ids):
     (root / "labels.json").write_text(json.dumps({"ground_ids": ground_ids, "void_ids": void_ids}))
 
 
+# The recipe of the first cells (batch 8, nothing frozen): their folders carry no recipe tag.
+FIRST_RECIPE = {"epochs": 8, "steps_per_epoch": 20, "learning_rate": 5e-4, "batch_size": 8, "freeze": []}
+
+
 def _recipe_note(row, default):
     """`` (batch_size 4)`` for a cell whose recipe differs from ``default``, else ``""``."""
     changed = {k: v for k, v in row.get("recipe", default).items() if default.get(k) != v}
@@ -91,7 +95,11 @@ def main():
     unknown = set(recipe) - set(RECIPE)
     if unknown:
         parser.error(f"--recipe: unknown keys {sorted(unknown)}; known: {sorted(RECIPE)}")
-    tag = "".join(f"_{key}{'+'.join(value) if isinstance(value, list) else value}" for key, value in sorted(recipe.items()))
+    # A cell's folder names how its recipe differs from the first measured one (FIRST_RECIPE), so the
+    # folders of earlier cells keep their meaning when the shipped RECIPE changes.
+    full = {**RECIPE, **recipe}
+    tag = "".join(f"_{key}{'+'.join(value) if isinstance(value, list) else value}"
+                  for key, value in sorted(full.items()) if FIRST_RECIPE.get(key) != value)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     pool = find_split(args.domain, "train", ground_ids, void_ids)

@@ -10,8 +10,12 @@ PY=${PY:-.venv/bin/python}
 A=($PY experiments/adapt_curve.py --parent saved_models/navseg_general_without_dhcn.keras
    --selector saved_models/navseg_general_without_dhcn_int8.tflite --domain folder:../shared/datasets/dhcn_indoor
    --ground-ids 1 --void-ids 255 --export --out runs/adapt_loo)
-"${A[@]}" --counts 10 --seeds 0 --strategies diverse_uncertain,random
-"${A[@]}" --counts 10 --seeds 0,1,2 --strategies diverse_uncertain,random --recipe batch_size=4
-"${A[@]}" --counts 10 --seeds 0 --strategies diverse
-"${A[@]}" --counts 10 --seeds 1,2 --strategies diverse_uncertain,random,diverse
+# the shipped recipe (batch 4): selection against random draws, three seeds each
+"${A[@]}" --counts 10 --seeds 0,1,2 --strategies diverse_uncertain,random
+# the first recipe (batch 8), and one frozen encoder front (faster steps, lower IoU): kept as measured
+"${A[@]}" --counts 10 --seeds 0 --strategies diverse_uncertain,random,diverse --recipe batch_size=8
+"${A[@]}" --counts 10 --seeds 1 --strategies diverse_uncertain --recipe batch_size=8
+"${A[@]}" --counts 10 --seeds 0 --strategies random --recipe freeze=initial+stage2
+# still to run
+"${A[@]}" --counts 10 --seeds 0,1,2 --strategies diverse
 "${A[@]}" --counts 5,20,50 --seeds 0,1,2 --strategies diverse_uncertain

@@ -1,5 +1,6 @@
 """navseg-adapt train and export on a tiny parent model and six labelled synthetic frames."""
 
+import csv
 import json
 
 import numpy as np
@@ -75,7 +76,8 @@ def test_run_stops_for_labelling_then_goes_on_from_the_first_stage_not_done(tmp_
     assert (out / "train" / "export" / "adapted_int8.tflite").is_file()
     # train.validate=false: adapt scores the held-back frames itself, so the run scores no val split
     assert "val" not in json.loads((out / "train" / "run" / "metrics.json").read_text())
-    assert "val_loss" not in (out / "train" / "run" / "log.csv").read_text()
+    with open(out / "train" / "run" / "log.csv", newline="") as handle:  # Keras's CSVLogger keeps NA columns
+        assert {row.get("val_loss", "NA") for row in csv.DictReader(handle)} == {"NA"}
     assert "adapted model for the board" in capsys.readouterr().out
     stamp = (out / "train" / "adapted.keras").stat().st_mtime_ns
     assert adapt(command + ["--yes"]) == 0  # everything done: nothing is run again

@@ -1,5 +1,6 @@
 """Config: defaults, YAML overrides, strict keys, --set last."""
 
+import json
 from pathlib import Path
 
 import pytest
@@ -105,9 +106,9 @@ def test_leave_one_domain_out_recipes_are_the_general_ones_on_two_datasets(left_
 def test_every_shipped_model_names_the_config_it_was_trained_with():
     """Each card in saved_models/ names a configs/ file that loads, at the model's own input size."""
     import re
+    import zipfile
 
     from navseg_keras.lite.cli import parse_size
-    from navseg_keras.model.io import load_keras_model
 
     repo = Path(__file__).resolve().parents[1]
     cards = sorted(p for p in (repo / "saved_models").glob("*.md") if p.name != "README.md")
@@ -116,8 +117,10 @@ def test_every_shipped_model_names_the_config_it_was_trained_with():
         names = re.findall(r"^- Config: `configs/(\w+)\.yaml`", card.read_text(), re.MULTILINE)
         assert len(names) == 1, f"{card.name} names no configs/ file on a '- Config:' line"
         config = load_config(resolve_config_path(names[0]))
-        model = load_keras_model(card.with_suffix(".keras"), compile=False)
-        assert tuple(model.input_shape[1:3]) == parse_size(config.data.input_size), card.name
+        # the input size from the .keras archive's config.json: no model needs building for it
+        layers = json.loads(zipfile.ZipFile(card.with_suffix(".keras")).read("config.json"))["config"]["layers"]
+        shape = next(layer["config"]["batch_shape"] for layer in layers if layer["class_name"] == "InputLayer")
+        assert tuple(shape[1:3]) == parse_size(config.data.input_size), card.name
 
 
 def test_train_limit_takes_a_seeded_nested_subset(tmp_path):

@@ -23,7 +23,9 @@ from navseg_keras.lite.overlay import overlay
 from navseg_keras.lite.scores import confusion_matrix, ground_iou, scores
 
 # The README's manual fine-tune recipe: 8 epochs of 20 batches at a learning rate of 5e-4.
-RECIPE = {"epochs": 8, "steps_per_epoch": 20, "learning_rate": 5e-4, "batch_size": 8, "freeze": []}
+# Measured on a building the parent never saw (docs/reports/adaptation.md): batch 4 scored as well as
+# batch 8 over three seeds in 60% of the time; freezing the encoder's front cost 2 points.
+RECIPE = {"epochs": 8, "steps_per_epoch": 20, "learning_rate": 5e-4, "batch_size": 4, "freeze": []}
 OVERLAYS = 4  # frames shown, those whose ground IoU changed most
 
 

@@ -53,7 +53,7 @@ def test_a_full_disk_mid_run_is_one_line_and_the_rerun_resumes(tmp_path, capsys,
 
     def save(model, path, *args, **kwargs):
         saves.append(path)
-        if len(saves) > 2:  # epoch 1 writes best and last; the disk fills in epoch 2
+        if len(saves) > 1:  # epoch 1 saves last.keras (best.keras is a copy of it); the disk fills in epoch 2
             open(path, "wb").write(b"partial")
             raise OSError(errno.ENOSPC, "No space left on device")
         return real_save(model, path, *args, **kwargs)

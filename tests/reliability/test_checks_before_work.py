@@ -221,6 +221,7 @@ def one_epoch_run(tmp_path_factory):
     return root / "run"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("content, fragment", [
     ('{"epoch": 2, "pha', "is damaged"),
     ('{"epoch": "two", "phase": "train", "best": null}', "unexpected content"),
