@@ -34,6 +34,12 @@ def test_training_writes_the_run_folder(tmp_path, capsys):
     # Running the finished command again trains nothing and keeps the log.
     assert main(_args(run, tmp_path / "cache", "train.epochs=2")) == 0
     assert _csv_epochs(run / "log.csv") == [0, 1]
+
+
+@pytest.mark.slow
+def test_more_epochs_extend_a_finished_run_and_stretch_its_schedule(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(_args(run, tmp_path / "cache", "train.epochs=2")) == 0
     # Extending the epochs continues the same run, its cosine schedule stretched to the new
     # length (16 pairs / batch 4 = 4 steps an epoch) instead of staying at its floor.
     capsys.readouterr()
