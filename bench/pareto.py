@@ -2,6 +2,7 @@
 
     python bench/pareto.py --runs runs/camvid_512x256 [--threads 2] [--runs-per-model 100]
                            [--backend litert] [--out runs/pareto]
+    python bench/pareto.py --runs runs/general --evals runs/general/eval   # the models of the general mix
 
 Reads every run folder under ``--runs`` that experiments/camvid.sh (or experiments/peers.sh)
 finished: ``tflite/best_fp32.tflite`` and ``tflite/best_int8.tflite``, and the CamVid val ground
@@ -10,6 +11,12 @@ int8, scored at the labels' resolution). Times all the files side by side in thi
 (navseg_keras.profile), prints a table with parameters, MACs, latency, its ratio to ENet fp32 and
 the IoU, names the models on the front (no other model is both faster and more accurate), and
 plots latency against IoU.
+
+With ``--evals``, the models of the general mix instead (experiments/general.sh and general_peers.sh):
+every ``<name>_512x256`` run folder under ``--runs`` with ``tflite/best_*.tflite``, scored by the
+``evaluate --datasets-from`` reports ``<name>_best_keras`` (fp32) and ``<name>_best_int8_tflite``
+(int8) under ``--evals``; the front is drawn on the mean over the datasets, and CamVid's column is
+printed beside it.
 """
 
 import argparse
@@ -28,11 +35,30 @@ def collect(runs):
     return entries
 
 
+def collect_general(runs, evals):
+    """The general mix's runs, each scored by the mean ground IoU over the datasets (and CamVid's)."""
+    entries = []
+    for run in sorted(p for p in Path(runs).glob("*_512x256") if p.is_dir()):
+        name = run.name.removesuffix("_512x256")
+        for quant, report in (("fp32", f"{name}_best_keras"), ("int8", f"{name}_best_int8_tflite")):
+            model, scores = run / "tflite" / f"best_{quant}.tflite", Path(evals) / report / "report.json"
+            if model.exists() and scores.exists():
+                domains = json.loads(scores.read_text())["datasets"]
+                ious = [d["scores"]["ground_iou"] for d in domains.values()]
+                entries.append({"run": name, "quant": quant, "path": str(model), "ground_iou": sum(ious) / len(ious),
+                                "camvid_iou": domains["camvid"]["scores"]["ground_iou"] if "camvid" in domains else None})
+    return entries
+
+
 def front(entries):
     """Entries no other entry beats on both latency and IoU (ties kept)."""
     return [e for e in entries if not any(o["ms"] <= e["ms"] and o["ground_iou"] >= e["ground_iou"]
                                           and (o["ms"] < e["ms"] or o["ground_iou"] > e["ground_iou"])
                                           for o in entries)]
+
+
+def camvid_cell(entry):
+    return f"  {entry['camvid_iou']:.4f}" if entry["camvid_iou"] is not None else "     n/a"
 
 
 def main():
@@ -42,23 +68,27 @@ def main():
     parser.add_argument("--runs-per-model", type=int, default=100)
     parser.add_argument("--backend", default="litert")
     parser.add_argument("--out", default="runs/pareto")
+    parser.add_argument("--evals", help="the general mix: the evaluate --datasets-from reports (runs/general/eval)")
     args = parser.parse_args()
     from navseg_keras.profiling import profile_models
 
-    entries = collect(args.runs)
+    entries = collect_general(args.runs, args.evals) if args.evals else collect(args.runs)
     if not entries:
         raise SystemExit(f"error: no finished runs with tflite/best_*.tflite and eval reports under {args.runs}")
     rows = profile_models([e["path"] for e in entries], (args.threads,), args.runs_per_model, warmup=10,
                           measure_memory=False, backends=(args.backend,))
     for entry, row in zip(entries, rows, strict=True):
         entry.update(ms=row.mean_ms, params=row.params, macs=row.macs, kind=row.kind)
-    enet = next((e["ms"] for e in entries if e["run"] == "enet" and e["quant"] == "fp32"), None)
+    enet = next((e["ms"] for e in entries if e["run"] in ("enet", "enet_general") and e["quant"] == "fp32"), None)
     on_front = {id(e) for e in front(entries)}
-    print(f"{'run':<22} {'quant':<5} {'params':>9} {'GMACs':>6} {'ms':>7} {'/ENet fp32':>10} {'ground IoU':>10}  front")
+    print(f"{'run':<38} {'quant':<5} {'params':>9} {'GMACs':>6} {'ms':>7} {'GMAC/s':>6} {'/ENet fp32':>10} "
+          f"{'ground IoU':>10}{'  CamVid' if args.evals else ''}  front")
     for e in sorted(entries, key=lambda e: e["ms"]):
         ratio = f"{e['ms'] / enet:.3f}" if enet else "n/a"
-        print(f"{e['run']:<22} {e['quant']:<5} {e['params']:>9,} {e['macs'] / 1e9:>6.3f} {e['ms']:>7.2f} {ratio:>10} "
-              f"{e['ground_iou']:>10.4f}  {'yes' if id(e) in on_front else ''}")
+        e["gmac_per_s"] = round(e["macs"] / 1e6 / e["ms"], 1)  # the rate the CPU sustains on this model
+        print(f"{e['run']:<38} {e['quant']:<5} {e['params']:>9,} {e['macs'] / 1e9:>6.3f} {e['ms']:>7.2f} "
+              f"{e['gmac_per_s']:>6.1f} {ratio:>10} "
+              f"{e['ground_iou']:>10.4f}{camvid_cell(e) if args.evals else ''}  {'yes' if id(e) in on_front else ''}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "pareto.json").write_text(json.dumps({"threads": args.threads, "backend": args.backend,
@@ -79,7 +109,7 @@ def main():
     ax.plot([e["ms"] for e in line], [e["ground_iou"] for e in line], "k--", lw=0.8, label="Pareto front")
     ax.set_xscale("log")  # int8 files on reference kernels run 5x slower than the rest
     ax.set(xlabel=f"ms per 512x256 frame ({args.backend}, {args.threads} threads; log scale)",
-           ylabel="CamVid val ground IoU")
+           ylabel="mean val ground IoU over the mix" if args.evals else "CamVid val ground IoU")
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "pareto.png", dpi=120)

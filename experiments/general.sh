@@ -24,7 +24,10 @@ $PY -m navseg_keras.export --model "$RUN/best.keras" --out "$RUN/tflite" --quant
 for model in "$RUN/best.keras" "$RUN/tflite/best_int8.tflite" runs/general/navseg_pruned_256x128/at_512x256.keras \
              saved_models/navseg_pruned_int8.tflite \
              saved_models/navseg128_int8.tflite saved_models/enet_int8.tflite; do
-  name=$(basename "$(dirname "$model")")_$(basename "$model" | tr . _)
+  case $model in  # the run's own files under the shipped name, as experiments/general_peers.sh names its peers'
+    "$RUN"/*) name=navseg_general_$(basename "$model" | tr . _) ;;
+    *) name=$(basename "$(dirname "$model")")_$(basename "$model" | tr . _) ;;
+  esac
   $PY -m navseg_keras.evaluate --model "$model" --datasets-from configs/general_data.yaml --out "runs/general/eval/$name"
 done
 $PY experiments/general_report.py --run "$RUN" --evals runs/general/eval --command "bash experiments/general.sh"

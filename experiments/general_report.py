@@ -2,12 +2,15 @@
 
     python experiments/general_report.py --run runs/general/navseg_general_512x256 --evals runs/general/eval \
         --command "bash experiments/general.sh"
+    # a peer on the mix (experiments/general_peers.sh), shipped as lraspp_general:
+    python experiments/general_report.py --run runs/general/lraspp_general_512x256 --evals runs/general/eval \
+        --command "bash experiments/general_peers.sh lraspp" --peer lraspp
     # a leave-one-domain-out model (experiments/general_loo.sh), shipped as navseg_general_without_dhcn:
     python experiments/general_report.py --run runs/general/without_dhcn/navseg_general_512x256 \
         --evals runs/general/eval --command "bash experiments/general_loo.sh dhcn" --left-out dhcn
 
 The leave-one-domain-out rows of the doc are every ``without_<domain>_best_int8_tflite`` report
-under ``--evals``.
+under ``--evals``; the peers' rows every ``<peer>_general_best_keras`` and ``_best_int8_tflite`` one.
 
 Every figure comes from an ``evaluate --datasets-from configs/general_data.yaml`` report under
 ``--evals`` (one folder per model: ``<run or folder>_<file>``) and the run's metrics.json.
@@ -37,9 +40,26 @@ ROWS = (
     ("saved_models_navseg128_int8_tflite", "navseg-128 int8 (saved_models/navseg128)", "CamVid"),
     ("saved_models_navseg_pruned_int8_tflite", "navseg pruned int8 (saved_models/navseg_pruned)", "CamVid"),
     ("navseg_pruned_256x128_at_512x256_keras", "navseg_general before its 512x256 fine-tuning, fp32", "mix"),
-    ("navseg_general_512x256_best_keras", "navseg_general fp32 (saved_models/navseg_general)", "mix"),
-    ("tflite_best_int8_tflite", "navseg_general int8 (saved_models/navseg_general)", "mix"),
+    ("navseg_general_best_keras", "navseg_general fp32 (saved_models/navseg_general)", "mix"),
+    ("navseg_general_best_int8_tflite", "navseg_general int8 (saved_models/navseg_general)", "mix"),
 )
+
+# --peer: (what it is, for the card and the table) of each model experiments/general_peers.sh trains on the mix
+PEERS = {
+    "lraspp": "LR-ASPP on MobileNetV3-Small (Howard et al. 2019)",
+    "lraspp_minimalistic": "LR-ASPP on the minimalistic MobileNetV3-Small (ReLU, no squeeze-excite)",
+    "fast_scnn": "Fast-SCNN (Poudel et al. 2019)",
+    "enet": "ENet (Paszke et al. 2016), the paper's baseline",
+    "navseg_v2": "navseg v2 (navseg_keras/model/navseg_v2.py: factorized blocks at 1/8 and 1/16, LR-ASPP's head)",
+}
+
+
+def table_rows(evals):
+    """ROWS, then each peer on the mix that has been evaluated."""
+    peers = tuple((f"{peer}_general_best_keras" if quant == "fp32" else f"{peer}_general_best_int8_tflite",
+                   f"{what.split(' (')[0]} {quant} (saved_models/{peer}_general)", "mix")
+                  for peer, what in PEERS.items() for quant in ("fp32", "int8"))
+    return ROWS + tuple(row for row in peers if _report(evals, row[0]) is not None)
 
 
 def _report(evals, folder):
@@ -59,7 +79,7 @@ LEFT_OUT = {"dhcn": ("dhcn_indoor", "DHCN indoor"), "lums": ("lums_campus", "LUM
 def table(evals):
     lines = ["| model | trained on | CamVid val | LUMS campus val | DHCN indoor val | mean |",
              "|---|---|---|---|---|---|"]
-    for folder, label, trained in ROWS:
+    for folder, label, trained in table_rows(evals):
         report = _report(evals, folder)
         if report is not None:
             lines.append(f"| {label} | {trained} | {_cells(report)} |")
@@ -88,7 +108,7 @@ def card(run, evals, command, left_out=None):
     c = metrics["complexity"]
     rows = []
     folders = ((f"without_{left_out}_best_keras", f"without_{left_out}_best_int8_tflite") if left_out else
-               ("navseg_general_512x256_best_keras", "tflite_best_int8_tflite"))
+               ("navseg_general_best_keras", "navseg_general_best_int8_tflite"))
     for folder, label in zip(folders, ("fp32 `.keras`", "int8 `.tflite`"), strict=True):
         report = _report(evals, folder)
         rows.append(f"| {label} | {_cells(report)} |")
@@ -127,6 +147,57 @@ starting point to adapt to a new site from a few labelled frames. DHCN's val fra
 same building and video as its train frames, so its score says little about a new building;
 docs/reports/generalization.md says what is known of unseen sites. Never use the mask as the only safety layer.
 """
+
+
+def peer_card(run, evals, command, peer):
+    config = yaml.safe_load((Path(run) / "config.yaml").read_text())
+    c = json.loads((Path(run) / "metrics.json").read_text())["complexity"]
+    rows = [f"| {label} | {_cells(_report(evals, folder))} |" for folder, label in
+            ((f"{peer}_general_best_keras", "fp32 `.keras`"), (f"{peer}_general_best_int8_tflite", "int8 `.tflite`"))]
+    stem, data = f"{peer}_general", "\n".join(f"  - {text}" for text in DATA.values())
+    return f"""# {stem}: {PEERS[peer]} on the general mix
+
+- Files: `{stem}.keras` (Keras 3, load with `navseg_keras.load_keras_model(path)`), `{stem}_fp32.tflite` and
+  `{stem}_int8.tflite` (full-integer, int8 input and output; int8 calibrated on the three datasets' train
+  frames); run either with `navseg_keras.lite.runtime.SegmentationRuntime`, no TensorFlow needed.
+- What it is: {PEERS[peer].split(' (')[0]} on navseg_general's data and schedule, trained from scratch
+  (`model.name: {config['model']['name']}`; no pretrained weights), to compare and pick on the same
+  harness as navseg_general (bench/pareto.py).
+- Input: RGB, {config['data']['input_size']} (width x height), values in [0, 1] for `.keras`; any frame size
+  through the runtime, which resizes. Output: 2-class logits (0 not ground, 1 ground).
+- Parameters: {c['total_params']:,} (trainable {c['trainable_params']:,}); {c['macs'] / 1e9:.3f} GMACs.
+- Training data, each dataset an equal share of the batches (`data.mix: balanced`):
+{data}
+- Config: `configs/general_{peer}_512.yaml` (`python -m navseg_keras.train --config general_{peer}_512` trains
+  this last step, fine-tuned at 512x256 from `configs/general_{peer}.yaml`'s 256x128 run); the mix and its
+  augmentation in `configs/general_data.yaml`. Reproduce: `{command}`.
+
+## Validation (each dataset's val split, scored at its labels' resolution; ground IoU)
+
+| file | CamVid (101) | LUMS campus (174) | DHCN indoor (120) | mean |
+|---|---|---|---|---|
+{chr(10).join(rows)}
+
+## Intended use and limits
+
+As navseg_general: a navigable-ground mask on roads, pavements and indoor floors; DHCN's val frames
+come from the same building as its train frames. Never use the mask as the only safety layer.
+"""
+
+
+def ship_peer(run, evals, command, peer, models):
+    from navseg_keras.model.io import load_keras_model
+
+    stem = f"{peer}_general"
+    load_keras_model(run / "best.keras", compile=False).save(models / f"{stem}.keras")  # no optimizer state
+    for quant in ("fp32", "int8"):
+        shutil.copy(run / "tflite" / f"best_{quant}.tflite", models / f"{stem}_{quant}.tflite")
+    (models / f"{stem}.md").write_text(peer_card(run, evals, command, peer))
+    index = (models / "README.md").read_text()
+    row = (f"| {stem}: {PEERS[peer]}, trained on the general mix | `{stem}.keras`, "
+           f"`{stem}_fp32.tflite`, `{stem}_int8.tflite` | [{stem}.md]({stem}.md) |")
+    if f"{stem}.md" not in index:
+        (models / "README.md").write_text(index.rstrip("\n") + "\n" + row + "\n")
 
 
 def _loo_card(config, c, rows, command, left_out):
@@ -193,13 +264,16 @@ def main():
     parser.add_argument("--models", default=str(REPO / "saved_models"))
     parser.add_argument("--doc", default=str(REPO / "docs" / "reports" / "generalization.md"))
     parser.add_argument("--left-out", choices=sorted(LEFT_OUT), help="ship the leave-one-domain-out model of --run")
+    parser.add_argument("--peer", choices=sorted(PEERS), help="ship the peer trained on the mix in --run")
     parser.add_argument("--doc-only", action="store_true", help="rewrite the doc, ship nothing")
     args = parser.parse_args()
     run, models = Path(args.run), Path(args.models)
     general_command = "bash experiments/general.sh"
-    if args.doc_only or args.left_out:
+    if args.doc_only or args.left_out or args.peer:
         if args.left_out:
             ship_loo(run, args.evals, args.command, args.left_out, models)
+        if args.peer:
+            ship_peer(run, args.evals, args.command, args.peer, models)
         write_doc(args.evals, general_command, args.doc)
         print(f"wrote {args.doc}")
         return
@@ -227,6 +301,8 @@ together buys. Printed by `{command}` (experiments/general_report.py reads the
 - The CamVid models learned from one city; navseg_general learned from the three datasets together,
   each an equal share of the batches (`data.mix: balanced`, so LUMS's 420 frames are not drowned by
   the others), its best epoch chosen on the mean over the three val splits.
+- The peers on the mix (experiments/general_peers.sh) learned from the same data on the same schedule,
+  from scratch; their cards are in saved_models/.
 - navseg_general has navseg_pruned's layout; trained at 256x128 (12 epochs of navseg-128, 3 after
   pruning) and fine-tuned one epoch at 512x256 (configs/general_*.yaml). Its CamVid score is below the
   CamVid-only models': a shorter schedule at a quarter of the pixels, and a third of the batches.

@@ -147,7 +147,8 @@ def test_shipped_models_load_safely_and_match_their_int8_files(name, params):
     assert agreement >= 0.97, agreement
 
 
-@pytest.mark.parametrize("name", ["fast_scnn", "lraspp_mobilenetv3_small", "twinlitenet_plus_nano"])
+@pytest.mark.parametrize("name", ["fast_scnn", "lraspp_mobilenetv3_small", "lraspp_mobilenetv3_small_minimalistic",
+                                  "twinlitenet_plus_nano", "navseg_v2"])
 def test_peers_give_logits_at_the_input_size_and_refuse_odd_sizes(name):
     from navseg_keras.model.builders import MODEL_BUILDERS
 
@@ -155,6 +156,43 @@ def test_peers_give_logits_at_the_input_size_and_refuse_odd_sizes(name):
     assert model.output_shape == (None, 64, 128, 2)
     with pytest.raises(ValueError, match="multiples of"):
         MODEL_BUILDERS[name]((36, 128, 3))
+
+
+def test_navseg_v2_puts_its_depth_at_one_sixteenth_and_takes_the_config_keys_it_reads():
+    """Stage 4 (1/16) holds most blocks, stage 3 (1/8) feeds the head's low branch, nothing runs
+    a block above 1/8; model.width sets stage 4, and a key v2 ignores is refused."""
+    from navseg_keras.model.builders import build_from_config
+    from navseg_keras.training.config import ConfigError, load_config
+
+    config = load_config(None, ["model.name=navseg_v2", "model.width=96", "data.input_size=128x64"])
+    model = build_from_config(config.model, (64, 128))
+    blocks = {}
+    for layer in model.layers:
+        if "_block" in layer.name:
+            blocks.setdefault(layer.name.split("_block")[0], []).append(layer.output.shape)
+    assert sorted(blocks) == ["stage3", "stage4"] and len(blocks["stage4"]) > 2 * len(blocks["stage3"])
+    assert all(shape[1:] == (8, 16, 64) for shape in blocks["stage3"])
+    assert all(shape[1:] == (4, 8, 96) for shape in blocks["stage4"])
+    with pytest.raises(ConfigError, match="model.decoder=skip is not used by model.name=navseg_v2"):
+        load_config(None, ["model.name=navseg_v2", "model.decoder=skip"])
+
+
+def test_minimalistic_lraspp_has_no_hard_swish_and_no_squeeze_excite():
+    """The minimalistic backbone: ReLU throughout and no squeeze-excite gates, so its only
+    multiply is the LR-ASPP head's pooled gate; the full backbone has both."""
+    from navseg_keras.model.builders import MODEL_BUILDERS
+
+    def multiplies_and_hard_swish(name):
+        model = MODEL_BUILDERS[name]((64, 128, 3))
+        multiplies = [layer.name for layer in model.layers if type(layer).__name__ == "Multiply"]
+        hard_swish = [layer.name for layer in model.layers
+                      if type(layer).__name__ == "Activation" and layer.get_config()["activation"] == "hard_silu"]
+        return multiplies, hard_swish
+
+    multiplies, hard_swish = multiplies_and_hard_swish("lraspp_mobilenetv3_small_minimalistic")
+    assert multiplies == ["lraspp_scale"] and hard_swish == []
+    multiplies, hard_swish = multiplies_and_hard_swish("lraspp_mobilenetv3_small")
+    assert len(multiplies) > 1 and hard_swish
 
 
 def test_lraspp_moving_statistics_keep_up_when_trained_from_scratch():

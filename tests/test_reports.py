@@ -78,3 +78,52 @@ def test_model_card_titles_say_how_each_pruned_model_was_made():
     skip = cards.pruned_title(config(10, None, None, decoder="skip"))
     assert skip.startswith("navseg-128 with the skip decoder (not the paper's), trained for 10 epochs")
     assert skip.endswith("fine-tuned on the labels")
+
+
+def _domain_report(path, ious):
+    path.mkdir(parents=True)
+    path.joinpath("report.json").write_text(json.dumps(
+        {"datasets": {d: {"scores": {"ground_iou": v}} for d, v in ious.items()}}))
+
+
+def test_pareto_on_the_general_mix_scores_each_run_by_its_mean_over_the_domains(tmp_path):
+    """bench/pareto.py --evals: each <name>_512x256 run with exported files, fp32 scored by its
+    .keras report and int8 by its int8 report, ranked on the mean over the datasets; a run
+    without reports is left out."""
+    spec = importlib.util.spec_from_file_location("pareto", EXPERIMENTS.parent / "bench" / "pareto.py")
+    pareto = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(pareto)
+    runs, evals = tmp_path / "runs", tmp_path / "eval"
+    for run in ("lraspp_general_512x256", "navseg_v2_general_512x256", "lraspp_256x128"):
+        (runs / run / "tflite").mkdir(parents=True)
+        for quant in ("fp32", "int8"):
+            (runs / run / "tflite" / f"best_{quant}.tflite").write_bytes(b"")
+    _domain_report(evals / "lraspp_general_best_keras", {"camvid": 0.90, "lums_campus": 0.96, "dhcn_indoor": 0.93})
+    _domain_report(evals / "lraspp_general_best_int8_tflite", {"camvid": 0.89, "lums_campus": 0.95, "dhcn_indoor": 0.92})
+    _domain_report(evals / "navseg_v2_general_best_keras", {"camvid": 0.93, "lums_campus": 0.96, "dhcn_indoor": 0.96})
+    entries = pareto.collect_general(runs, evals)
+    assert [(e["run"], e["quant"]) for e in entries] == [
+        ("lraspp_general", "fp32"), ("lraspp_general", "int8"), ("navseg_v2_general", "fp32")]
+    assert entries[0]["ground_iou"] == pytest.approx(0.93) and entries[0]["camvid_iou"] == 0.90
+    for entry, ms in zip(entries, (4.0, 9.0, 5.0), strict=True):
+        entry["ms"] = ms
+    assert [(e["run"], e["quant"]) for e in pareto.front(entries)] == [("lraspp_general", "fp32"),
+                                                                       ("navseg_v2_general", "fp32")]
+
+
+def test_a_peer_on_the_mix_gets_a_card_with_its_scores_data_and_config(tmp_path):
+    report = load_script("general_report")
+    run, evals = tmp_path / "run", tmp_path / "eval"
+    run.mkdir()
+    run.joinpath("config.yaml").write_text("model: {name: lraspp_mobilenetv3_small}\ndata: {input_size: 512x256}\n")
+    run.joinpath("metrics.json").write_text(json.dumps(
+        {"complexity": {"total_params": 208380, "trainable_params": 200000, "macs": 95_000_000}}))
+    _domain_report(evals / "lraspp_general_best_keras", {"camvid": 0.9, "lums_campus": 0.96, "dhcn_indoor": 0.93})
+    _domain_report(evals / "lraspp_general_best_int8_tflite", {"camvid": 0.89, "lums_campus": 0.95, "dhcn_indoor": 0.92})
+    card = report.peer_card(run, evals, "bash experiments/general_peers.sh lraspp", "lraspp")
+    assert "| int8 `.tflite` | 0.8900 | 0.9500 | 0.9200 | 0.9200 |" in card
+    assert "- Config: `configs/general_lraspp_512.yaml`" in card and "CC BY 4.0" in card
+    assert "load with `navseg_keras.load_keras_model(path)`" in card
+    assert (EXPERIMENTS.parent / "configs" / "general_lraspp_512.yaml").is_file()
+    rows = [label for _, label, _ in report.table_rows(evals)]
+    assert "LR-ASPP on MobileNetV3-Small int8 (saved_models/lraspp_general)" in rows

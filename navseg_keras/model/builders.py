@@ -14,9 +14,11 @@ from navseg_keras.model.layers import (
     SkipUpsampleBlock,
     UpsampleBlock,
 )
+from navseg_keras.model.navseg_v2 import build_navseg_v2
 from navseg_keras.model.peers import (
     build_fast_scnn,
     build_lraspp_mobilenetv3_small,
+    build_lraspp_mobilenetv3_small_minimalistic,
     build_twinlitenet_plus_nano,
     build_twinlitenet_plus_small,
 )
@@ -231,11 +233,13 @@ def build_enet(input_shape=(256, 512, 3), num_classes=2, width=128, internal_rat
 
 # The model registry: every name a config's model.name may take, listed once. The peers
 # (navseg_keras.model.peers) take only the input shape and the number of classes.
-MODEL_BUILDERS = {"navseg": build_navseg, "enet": build_enet, "fast_scnn": build_fast_scnn,
+MODEL_BUILDERS = {"navseg": build_navseg, "navseg_v2": build_navseg_v2, "enet": build_enet, "fast_scnn": build_fast_scnn,
                   "lraspp_mobilenetv3_small": build_lraspp_mobilenetv3_small,
+                  "lraspp_mobilenetv3_small_minimalistic": build_lraspp_mobilenetv3_small_minimalistic,
                   "twinlitenet_plus_nano": build_twinlitenet_plus_nano,
                   "twinlitenet_plus_small": build_twinlitenet_plus_small}
-PEERS = ("fast_scnn", "lraspp_mobilenetv3_small", "twinlitenet_plus_nano", "twinlitenet_plus_small")
+PEERS = ("fast_scnn", "lraspp_mobilenetv3_small", "lraspp_mobilenetv3_small_minimalistic", "twinlitenet_plus_nano",
+         "twinlitenet_plus_small")
 
 
 def build_model(name, **kwargs):
@@ -254,5 +258,7 @@ def build_from_config(model_config, size):
     own = {} if m.activation is None else {"activation": m.activation}  # None: the model's own activation
     if m.name == "enet":
         return build_enet(shape, width=m.width, internal_ratio=m.internal_ratio, **own)
+    if m.name == "navseg_v2":
+        return build_navseg_v2(shape, width=m.width, internal_ratio=m.internal_ratio, **own)
     return build_navseg(shape, width=m.width, internal_ratio=m.internal_ratio, dilated=m.dilated, decoder=m.decoder,
                         encoder=m.encoder, **own)

@@ -103,11 +103,15 @@ def build_fast_scnn(input_shape=(256, 512, 3), num_classes=2, name=None):
     return keras.Model(inputs, logits, name=name or "fast_scnn")
 
 
-def build_lraspp_mobilenetv3_small(input_shape=(256, 512, 3), num_classes=2, name=None):
-    """LR-ASPP (Howard et al. 2019) on MobileNetV3-Small from ``keras.applications``, from scratch."""
+def build_lraspp_mobilenetv3_small(input_shape=(256, 512, 3), num_classes=2, name=None, minimalistic=False):
+    """LR-ASPP (Howard et al. 2019) on MobileNetV3-Small from ``keras.applications``, from scratch.
+
+    ``minimalistic``: the paper's minimalistic backbone (ReLU, no squeeze-excite, 3x3 kernels only),
+    whose int8 graph XNNPACK delegates whole (no HARD_SWISH).
+    """
     _check_shape(input_shape, 16, "LR-ASPP MobileNetV3-Small")
     backbone = keras.applications.MobileNetV3Small(input_shape=input_shape, include_top=False, weights=None,
-                                                   include_preprocessing=False)
+                                                   include_preprocessing=False, minimalistic=minimalistic)
     # keras.applications builds its batch norms with momentum 0.999 (for fine-tuning ImageNet weights):
     # from scratch on 45 steps an epoch their moving statistics stay near the initial ones for
     # thousands of steps, and inference gave a constant mask (val ground IoU 0 after 5 epochs).
@@ -124,7 +128,12 @@ def build_lraspp_mobilenetv3_small(input_shape=(256, 512, 3), num_classes=2, nam
     x = layers.Add(name="lraspp_add")([layers.Conv2D(num_classes, 1, name="lraspp_high_logits")(x),
                                        layers.Conv2D(num_classes, 1, name="lraspp_low_logits")(low)])
     logits = layers.UpSampling2D(8, interpolation="bilinear", name="logits_up")(x)
-    return keras.Model(backbone.input, logits, name=name or "lraspp_mobilenetv3_small")
+    default = "lraspp_mobilenetv3_small_minimalistic" if minimalistic else "lraspp_mobilenetv3_small"
+    return keras.Model(backbone.input, logits, name=name or default)
+
+
+def build_lraspp_mobilenetv3_small_minimalistic(input_shape=(256, 512, 3), num_classes=2, name=None):
+    return build_lraspp_mobilenetv3_small(input_shape, num_classes, name, minimalistic=True)
 
 
 # TwinLiteNet+ sizes (Che et al. 2024, Table 1; the authors' configuration): ESP blocks at 1/4

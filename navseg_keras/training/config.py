@@ -185,7 +185,8 @@ CHOICES = {
 }
 # What each model family reads from the model section; any other key must keep its default.
 MODEL_KEYS = {"navseg": ("width", "internal_ratio", "activation", "dilated", "decoder", "encoder"),
-              "enet": ("width", "internal_ratio", "activation")}
+              "enet": ("width", "internal_ratio", "activation"),
+              "navseg_v2": ("width", "internal_ratio", "activation")}
 
 
 def _in_range(value, low, high, low_in, high_in):

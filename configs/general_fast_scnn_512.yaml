@@ -1,0 +1,15 @@
+# fast_scnn_general, step 2 (the shipped saved_models/fast_scnn_general*): general_fast_scnn.yaml's model
+# fine-tuned as it is at the paper's 512x256 on the general mix, as general_navseg_pruned_512.yaml.
+base: general_data
+model:
+  name: fast_scnn
+data:
+  input_size: 512x256
+train:
+  epochs: 1
+  batch_size: 8
+  learning_rate: 0.0003
+  lr_schedule: cosine
+  seed: 0
+  finetune_from: runs/general/fast_scnn_256x128/best.keras
+  run_dir: runs/general/fast_scnn_general_512x256

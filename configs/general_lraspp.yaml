@@ -1,0 +1,15 @@
+# LR-ASPP on MobileNetV3-Small (the light peer, navseg_keras/model/peers.py, from scratch) on the
+# general mix (general_data.yaml), trained at 256x128 as general_navseg128.yaml, the same schedule;
+# general_lraspp_512.yaml fine-tunes it at 512x256 (the shipped saved_models/lraspp_general*).
+base: general_data
+model:
+  name: lraspp_mobilenetv3_small
+data:
+  input_size: 256x128
+train:
+  epochs: 12
+  batch_size: 8
+  learning_rate: 0.002
+  lr_schedule: cosine
+  seed: 0
+  run_dir: runs/general/lraspp_256x128

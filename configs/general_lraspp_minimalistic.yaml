@@ -1,0 +1,14 @@
+# LR-ASPP on the minimalistic MobileNetV3-Small (ReLU, no squeeze-excite) on the general mix (general_data.yaml), trained at 256x128 on general_navseg128.yaml's
+# schedule; general_lraspp_minimalistic_512.yaml fine-tunes it at 512x256 (the shipped saved_models/lraspp_minimalistic_general*).
+base: general_data
+model:
+  name: lraspp_mobilenetv3_small_minimalistic
+data:
+  input_size: 256x128
+train:
+  epochs: 12
+  batch_size: 8
+  learning_rate: 0.002
+  lr_schedule: cosine
+  seed: 0
+  run_dir: runs/general/lraspp_minimalistic_256x128

@@ -1,0 +1,15 @@
+# navseg_v2_general, step 2 (the shipped saved_models/navseg_v2_general*): general_navseg_v2.yaml's model
+# fine-tuned as it is at the paper's 512x256 on the general mix, as general_navseg_pruned_512.yaml.
+base: general_data
+model:
+  name: navseg_v2
+data:
+  input_size: 512x256
+train:
+  epochs: 1
+  batch_size: 8
+  learning_rate: 0.0003
+  lr_schedule: cosine
+  seed: 0
+  finetune_from: runs/general/navseg_v2_256x128/best.keras
+  run_dir: runs/general/navseg_v2_general_512x256
