@@ -293,8 +293,9 @@ DOC = """# Generalization: one model for streets, campus roads and indoor floors
 
 What it shows: how well each shipped model finds the ground on three real domains, scored on each
 domain's own val split (ground IoU at the labels' resolution), and what training on all three
-together buys. Printed by `{command}` (experiments/general_report.py reads the
-`evaluate --datasets-from configs/general_data.yaml` reports it writes).
+together buys. Printed by `{command}`, and for the peers and navseg v2 on the mix by
+`bash experiments/general_peers.sh` (experiments/general_report.py reads the
+`evaluate --datasets-from configs/general_data.yaml` reports they write).
 
 {table}
 
