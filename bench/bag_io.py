@@ -67,7 +67,7 @@ def main():
             for round_ in range(args.rounds):
                 start = time.perf_counter()
                 for frame in frames:
-                    mask = predictor.predict(frame[..., ::-1]).mask
+                    mask = predictor.predict(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)).mask
                     draw_overlay(frame, mask, freespace_boundary(mask))
                 model_ms.append(1000 * (time.perf_counter() - start) / len(frames))
                 out = work / f"out_{encoding}_{round_}"

@@ -10,6 +10,8 @@ import threading
 import time
 from dataclasses import dataclass, field
 
+import cv2
+
 from navseg_keras.lite.freespace import freespace_boundary
 from navseg_keras.lite.overlay import draw_overlay
 from navseg_keras.lite.ros.rosbag import (
@@ -217,7 +219,8 @@ def _segment(predictor, decoded, encoded, total, on_progress, on_frame, stats):
             continue
         _, timestamp, message, frame_bgr = item
         start = time.perf_counter()
-        prediction = predictor.predict(frame_bgr[..., ::-1])
+        # cvtColor, not a [..., ::-1] view: resizing the reversed view cost 6 ms a 960x540 frame
+        prediction = predictor.predict(cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2RGB))
         boundary = freespace_boundary(prediction.mask)
         overlay = draw_overlay(frame_bgr, prediction.mask, boundary)
         stats.model_s += time.perf_counter() - start
