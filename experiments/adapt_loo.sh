@@ -16,6 +16,9 @@ A=($PY experiments/adapt_curve.py --parent saved_models/navseg_general_without_d
 "${A[@]}" --counts 10 --seeds 0 --strategies diverse_uncertain,random,diverse --recipe batch_size=8
 "${A[@]}" --counts 10 --seeds 1 --strategies diverse_uncertain --recipe batch_size=8
 "${A[@]}" --counts 10 --seeds 0 --strategies random --recipe freeze=initial+stage2
+# longer schedules, timed alone on a 2-core AMD EPYC (docs/reports/adaptation.md, "On an AMD EPYC")
+"${A[@]}" --counts 10 --seeds 0 --strategies diverse_uncertain --recipe epochs=16
+"${A[@]}" --counts 10 --seeds 0 --strategies diverse_uncertain --recipe epochs=12,learning_rate=0.001
 # still to run
 "${A[@]}" --counts 10 --seeds 0,1,2 --strategies diverse
 "${A[@]}" --counts 5,20,50 --seeds 0,1,2 --strategies diverse_uncertain
