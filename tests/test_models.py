@@ -178,6 +178,18 @@ def test_navseg_v2_puts_its_depth_at_one_sixteenth_and_takes_the_config_keys_it_
         load_config(None, ["model.name=navseg_v2", "model.decoder=skip"])
 
 
+def test_navseg_v2_saves_and_loads_in_safe_mode(tmp_path):
+    """Its batch norms outside any block are navseg's FusedBatchNormalization: unregistered, the
+    first trained navseg v2 saved but did not load."""
+    from navseg_keras.model.io import load_keras_model
+    from navseg_keras.model.navseg_v2 import build_navseg_v2
+
+    model = build_navseg_v2((64, 128, 3))
+    model.save(tmp_path / "v2.keras")
+    image = np.random.default_rng(0).uniform(size=(1, 64, 128, 3)).astype(np.float32)
+    np.testing.assert_allclose(load_keras_model(tmp_path / "v2.keras")(image), model(image), atol=1e-5)
+
+
 def test_minimalistic_lraspp_has_no_hard_swish_and_no_squeeze_excite():
     """The minimalistic backbone: ReLU throughout and no squeeze-excite gates, so its only
     multiply is the LR-ASPP head's pooled gate; the full backbone has both."""

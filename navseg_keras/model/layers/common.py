@@ -39,6 +39,7 @@ def make_activation(kind, name):
     return layers.Activation(kind, name=name)
 
 
+@keras.saving.register_keras_serializable(package=SERIALIZATION_PACKAGE)  # navseg v2 uses it outside a block
 class FusedBatchNormalization(layers.BatchNormalization):
     """Keras's BatchNormalization, whose training steps run TensorFlow's fused kernel.
 
