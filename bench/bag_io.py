@@ -8,8 +8,8 @@ The real video's first ``--frames`` frames are written as a ROS 2 bag (MCAP) twi
 messages. For each, it times the model alone on the decoded frames (the predictor, the
 free-space boundary and the overlay: what segmenting costs) and then ``navseg-bag``'s engine
 (:func:`navseg_keras.lite.ros.bagrun.run_bag`) on the bag, alternating the two ``--rounds`` times, and
-prints the median ms per frame, the median of the rounds' ratios and the share of the bag run's
-time beyond segmenting. The target: bag I/O at most 10% of the time at model speed.
+prints the median ms per frame, the median of the rounds' ratios, the share of the bag run's
+time beyond segmenting and the time the reader and writer threads spend per frame. The target: bag I/O at most 10% of the time at model speed.
 """
 
 import argparse
@@ -63,7 +63,7 @@ def main():
         for encoding in ("jpeg", "bgr8"):
             bag = work / f"in_{encoding}"
             write_image_bag(bag, frames, "/camera/image_raw", "mcap", encoding)
-            model_ms, bag_ms = [], []
+            model_ms, bag_ms, io_ms = [], [], []
             for round_ in range(args.rounds):
                 start = time.perf_counter()
                 for frame in frames:
@@ -72,7 +72,8 @@ def main():
                 model_ms.append(1000 * (time.perf_counter() - start) / len(frames))
                 out = work / f"out_{encoding}_{round_}"
                 start = time.perf_counter()
-                run_bag(predictor, bag, "/camera/image_raw", out)
+                summary = run_bag(predictor, bag, "/camera/image_raw", out)
+                io_ms.append(summary["io_ms_per_frame"])
                 bag_ms.append(1000 * (time.perf_counter() - start) / len(frames))
                 shutil.rmtree(out)
             # each round's two runs are neighbours in time: the median of their ratios resists a noisy host
@@ -83,7 +84,8 @@ def main():
             failed |= share > TARGET_SHARE
             print(f"{encoding:>5} input: model alone {model:6.2f} ms/frame, navseg-bag {whole:6.2f} ms/frame "
                   f"(x{ratio:.3f}, the median of {args.rounds} rounds' ratios); bag I/O {100 * share:.1f}% of the "
-                  f"time (target <= {100 * TARGET_SHARE:.0f}%: {verdict})")
+                  f"time (target <= {100 * TARGET_SHARE:.0f}%: {verdict}); the reader and writer threads busy "
+                  f"{float(np.median(io_ms)):.2f} ms/frame")
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return 1 if failed else 0
