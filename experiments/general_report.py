@@ -185,19 +185,24 @@ come from the same building as its train frames. Never use the mask as the only 
 """
 
 
-def ship_peer(run, evals, command, peer, models):
+def ship(run, models, stem, card_text, quants, what):
+    """``run``'s best.keras (without optimizer state) and its ``quants`` .tflite files as
+    saved_models/``stem``*, the card, and a row of saved_models/README.md saying ``what`` it is."""
     from navseg_keras.model.io import load_keras_model
 
-    stem = f"{peer}_general"
-    load_keras_model(run / "best.keras", compile=False).save(models / f"{stem}.keras")  # no optimizer state
-    for quant in ("fp32", "int8"):
+    load_keras_model(run / "best.keras", compile=False).save(models / f"{stem}.keras")
+    for quant in quants:
         shutil.copy(run / "tflite" / f"best_{quant}.tflite", models / f"{stem}_{quant}.tflite")
-    (models / f"{stem}.md").write_text(peer_card(run, evals, command, peer))
+    (models / f"{stem}.md").write_text(card_text)
     index = (models / "README.md").read_text()
-    row = (f"| {stem}: {PEERS[peer]}, trained on the general mix | `{stem}.keras`, "
-           f"`{stem}_fp32.tflite`, `{stem}_int8.tflite` | [{stem}.md]({stem}.md) |")
+    files = ", ".join(f"`{name}`" for name in [f"{stem}.keras"] + [f"{stem}_{quant}.tflite" for quant in quants])
     if f"{stem}.md" not in index:
-        (models / "README.md").write_text(index.rstrip("\n") + "\n" + row + "\n")
+        (models / "README.md").write_text(index.rstrip("\n") + f"\n| {stem}: {what} | {files} | [{stem}.md]({stem}.md) |\n")
+
+
+def ship_peer(run, evals, command, peer, models):
+    ship(run, models, f"{peer}_general", peer_card(run, evals, command, peer), ("fp32", "int8"),
+         f"{PEERS[peer]}, trained on the general mix")
 
 
 def _loo_card(config, c, rows, command, left_out):
@@ -233,18 +238,9 @@ Never use the mask as the only safety layer.
 
 
 def ship_loo(run, evals, command, left_out, models):
-    from navseg_keras.model.io import load_keras_model
-
-    domain, name = LEFT_OUT[left_out]
-    stem = f"navseg_general_without_{left_out}"
-    load_keras_model(run / "best.keras", compile=False).save(models / f"{stem}.keras")
-    shutil.copy(run / "tflite" / "best_int8.tflite", models / f"{stem}_int8.tflite")
-    (models / f"{stem}.md").write_text(card(run, evals, command, left_out))
-    index = (models / "README.md").read_text()
-    row = (f"| {stem}: navseg_general's recipe without {name} (leave-one-domain-out; a new-site estimate and "
-           f"the parent of the adaptation measurements) | `{stem}.keras`, `{stem}_int8.tflite` | [{stem}.md]({stem}.md) |")
-    if f"{stem}.md" not in index:
-        (models / "README.md").write_text(index.rstrip("\n") + "\n" + row + "\n")
+    ship(run, models, f"navseg_general_without_{left_out}", card(run, evals, command, left_out), ("int8",),
+         f"navseg_general's recipe without {LEFT_OUT[left_out][1]} (leave-one-domain-out; a new-site estimate and "
+         "the parent of the adaptation measurements)")
 
 
 def write_doc(evals, command, doc):
@@ -255,7 +251,6 @@ def write_doc(evals, command, doc):
 
 
 def main():
-    from navseg_keras.model.io import load_keras_model
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run", required=True)
@@ -277,14 +272,8 @@ def main():
         write_doc(args.evals, general_command, args.doc)
         print(f"wrote {args.doc}")
         return
-    load_keras_model(run / "best.keras", compile=False).save(models / "navseg_general.keras")  # no optimizer state
-    shutil.copy(run / "tflite" / "best_int8.tflite", models / "navseg_general_int8.tflite")
-    (models / "navseg_general.md").write_text(card(run, args.evals, args.command))
-    index = (models / "README.md").read_text()
-    row = ("| navseg_general: navseg pruned, trained on city streets, campus roads and indoor floors | "
-           "`navseg_general.keras`, `navseg_general_int8.tflite` | [navseg_general.md](navseg_general.md) |")
-    if "navseg_general.md" not in index:
-        (models / "README.md").write_text(index.rstrip("\n") + "\n" + row + "\n")
+    ship(run, models, "navseg_general", card(run, args.evals, args.command), ("int8",),
+         "navseg pruned, trained on city streets, campus roads and indoor floors")
     write_doc(args.evals, args.command, args.doc)
     print(f"wrote {models / 'navseg_general.md'} and {args.doc}")
 

@@ -127,3 +127,20 @@ def test_a_peer_on_the_mix_gets_a_card_with_its_scores_data_and_config(tmp_path)
     assert (EXPERIMENTS.parent / "configs" / "general_lraspp_512.yaml").is_file()
     rows = [label for _, label, _ in report.table_rows(evals)]
     assert "LR-ASPP on MobileNetV3-Small int8 (saved_models/lraspp_general)" in rows
+
+    from navseg_keras.model.builders import build_model
+
+    build_model("lraspp_mobilenetv3_small", input_shape=(64, 128, 3)).save(run / "best.keras")
+    (run / "tflite").mkdir()
+    for quant in ("fp32", "int8"):
+        (run / "tflite" / f"best_{quant}.tflite").write_bytes(quant.encode())
+    models = tmp_path / "models"
+    models.mkdir()
+    models.joinpath("README.md").write_text("| model | files | card |\n|---|---|---|\n")
+    for _ in range(2):  # shipping again replaces the files and keeps one index row
+        report.ship_peer(run, evals, "bash experiments/general_peers.sh lraspp", "lraspp", models)
+    assert (models / "lraspp_general_int8.tflite").read_bytes() == b"int8" and (models / "lraspp_general.keras").is_file()
+    index = models.joinpath("README.md").read_text().splitlines()
+    assert index[2:] == ["| lraspp_general: LR-ASPP on MobileNetV3-Small (Howard et al. 2019), trained on the general mix "
+                         "| `lraspp_general.keras`, `lraspp_general_fp32.tflite`, `lraspp_general_int8.tflite` "
+                         "| [lraspp_general.md](lraspp_general.md) |"]
