@@ -3,6 +3,8 @@
 # datasets, then every model scored on all three val splits (the left-out one is the estimate of a
 # new site), shipped as saved_models/navseg_general_without_<domain> and tabled in docs/reports/generalization.md. Domains to leave out as arguments, in order (default: dhcn lums camvid):
 #   bash experiments/general_loo.sh dhcn
+#   MODEL=lraspp bash experiments/general_loo.sh dhcn   # LR-ASPP's recipe (configs/general_without_dhcn_lraspp*.yaml),
+#                                                      # shipped as saved_models/lraspp_general_without_dhcn
 # Interrupted? Run it again: every training run resumes after its last finished epoch, and a
 # finished evaluation is not redone.
 set -euo pipefail
@@ -11,12 +13,20 @@ PY=${PY:-.venv/bin/python}
 CAMVID=${CAMVID:-../shared/datasets/camvid}
 LUMS=${LUMS:-../shared/datasets/lums_campus}
 DHCN=${DHCN:-../shared/datasets/dhcn_indoor}
+MODEL=${MODEL:-navseg}
+case $MODEL in
+  navseg) steps=(navseg128 navseg_pruned navseg_pruned_512) run=navseg_general_512x256 tag= prefix= ;;
+  lraspp) steps=(lraspp lraspp_512) run=lraspp_general_512x256 tag=lraspp_ prefix="MODEL=lraspp " ;;
+  *) echo "error: MODEL=$MODEL: expected navseg or lraspp" >&2; exit 2 ;;
+esac
 domains=("$@"); [ $# -gt 0 ] || domains=(dhcn lums camvid)
 for left_out in "${domains[@]}"; do
-  for step in navseg128 navseg_pruned navseg_pruned_512; do
-    $PY -m navseg_keras.train --config "configs/general_without_${left_out}_$step.yaml"
+  for step in "${steps[@]}"; do
+    config=configs/general_without_${left_out}_$step.yaml
+    [ -f "$config" ] || { echo "error: no $config (MODEL=$MODEL without $left_out)" >&2; exit 2; }
+    $PY -m navseg_keras.train --config "$config"
   done
-  RUN=runs/general/without_$left_out/navseg_general_512x256
+  RUN=runs/general/without_$left_out/$run
   # Calibrated on the two datasets it learned from: the left-out domain stays unseen in every way.
   case $left_out in
     dhcn) seen=("camvid:$CAMVID" "folder:$LUMS") ;;
@@ -29,11 +39,11 @@ for left_out in "${domains[@]}"; do
         --calib-data "${seen[0]}" --calib-data "${seen[1]}" --verify-n 120
   fi
   for model in "$RUN/best.keras" "$RUN/tflite/best_int8.tflite"; do
-    out=runs/general/eval/without_${left_out}_$(basename "$model" | tr . _)
+    out=runs/general/eval/${tag}without_${left_out}_$(basename "$model" | tr . _)
     [ -f "$out/report.json" ] || \
       $PY -m navseg_keras.evaluate --model "$model" --datasets-from configs/general_data.yaml --out "$out"
   done
-  # ships saved_models/navseg_general_without_$left_out* with its card; rewrites docs/reports/generalization.md
+  # ships saved_models/{lraspp_,navseg_}general_without_$left_out* with its card; rewrites docs/reports/generalization.md
   $PY experiments/general_report.py --run "$RUN" --evals runs/general/eval \
-      --command "bash experiments/general_loo.sh $left_out" --left-out "$left_out"
+      --command "${prefix}bash experiments/general_loo.sh $left_out" --left-out "$left_out" --model "$MODEL"
 done

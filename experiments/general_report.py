@@ -74,6 +74,9 @@ def _cells(report):
 
 # the --left-out short name: (domain, its name in the table)
 LEFT_OUT = {"dhcn": ("dhcn_indoor", "DHCN indoor"), "lums": ("lums_campus", "LUMS campus"), "camvid": ("camvid", "CamVid")}
+# --model of a leave-one-domain-out run: (its evaluations' folder prefix, shipped name prefix, recipe name, its last config)
+LOO_MODELS = {"navseg": ("", "navseg_general", "navseg_general", "navseg_pruned_512"),
+              "lraspp": ("lraspp_", "lraspp_general", "lraspp_general (LR-ASPP MobileNetV3-Small)", "lraspp_512")}
 
 
 def table(evals):
@@ -87,33 +90,35 @@ def table(evals):
 
 
 def loo_table(evals):
-    """Rows of the leave-one-domain-out models, the left-out domain's cell in bold; and the runs missing."""
+    """Rows of the leave-one-domain-out models, the left-out domain's cell in bold; and the navseg runs missing."""
     lines = ["| model (int8) | trained on | CamVid val | LUMS campus val | DHCN indoor val |", "|---|---|---|---|---|"]
     missing = []
-    for short, (domain, name) in LEFT_OUT.items():
-        report = _report(evals, f"without_{short}_best_int8_tflite")
-        if report is None:
-            missing.append(short)
-            continue
-        cells = [f"**{report['datasets'][d]['scores']['ground_iou']:.4f}**" if d == domain else
-                 f"{report['datasets'][d]['scores']['ground_iou']:.4f}" for d in DOMAINS]
-        kept = " + ".join(n for s_, (d, n) in LEFT_OUT.items() if s_ != short)
-        lines.append(f"| navseg_general recipe without {name} | {kept} | {' | '.join(cells)} |")
+    for model, (tag, _, recipe, _) in LOO_MODELS.items():
+        for short, (domain, name) in LEFT_OUT.items():
+            report = _report(evals, f"{tag}without_{short}_best_int8_tflite")
+            if report is None:
+                missing += [short] if model == "navseg" else []
+                continue
+            cells = [f"**{report['datasets'][d]['scores']['ground_iou']:.4f}**" if d == domain else
+                     f"{report['datasets'][d]['scores']['ground_iou']:.4f}" for d in DOMAINS]
+            kept = " + ".join(n for s_, (d, n) in LEFT_OUT.items() if s_ != short)
+            lines.append(f"| {recipe} recipe without {name} | {kept} | {' | '.join(cells)} |")
     return "\n".join(lines), missing
 
 
-def card(run, evals, command, left_out=None):
+def card(run, evals, command, left_out=None, model="navseg"):
     config = yaml.safe_load((Path(run) / "config.yaml").read_text())
     metrics = json.loads((Path(run) / "metrics.json").read_text())
     c = metrics["complexity"]
     rows = []
-    folders = ((f"without_{left_out}_best_keras", f"without_{left_out}_best_int8_tflite") if left_out else
+    tag = LOO_MODELS[model][0]
+    folders = ((f"{tag}without_{left_out}_best_keras", f"{tag}without_{left_out}_best_int8_tflite") if left_out else
                ("navseg_general_best_keras", "navseg_general_best_int8_tflite"))
     for folder, label in zip(folders, ("fp32 `.keras`", "int8 `.tflite`"), strict=True):
         report = _report(evals, folder)
         rows.append(f"| {label} | {_cells(report)} |")
     if left_out:
-        return _loo_card(config, c, rows, command, left_out)
+        return _loo_card(config, c, rows, command, left_out, model)
     data = "\n".join(f"  - {text}" for text in DATA.values())
     return f"""# navseg_general: the general model (city streets, campus roads, indoor floors)
 
@@ -205,11 +210,12 @@ def ship_peer(run, evals, command, peer, models):
          f"{PEERS[peer]}, trained on the general mix")
 
 
-def _loo_card(config, c, rows, command, left_out):
+def _loo_card(config, c, rows, command, left_out, model="navseg"):
     domain, name = LEFT_OUT[left_out]
     data = "\n".join(f"  - {text}" for d, text in DATA.items() if d != domain)
-    stem = f"navseg_general_without_{left_out}"
-    return f"""# {stem}: the general recipe without {name} (leave-one-domain-out)
+    _, shipped, recipe, last = LOO_MODELS[model]
+    stem = f"{shipped}_without_{left_out}"
+    return f"""# {stem}: the {recipe} recipe without {name} (leave-one-domain-out)
 
 - Files: `{stem}.keras` (Keras 3, load with `navseg_keras.load_keras_model(path)`),
   `{stem}_int8.tflite` (full-integer, run with `navseg_keras.lite.runtime.SegmentationRuntime`;
@@ -218,10 +224,10 @@ def _loo_card(config, c, rows, command, left_out):
   of the three datasets and never saw {name}, so its {name} score is a new-site score, and it is
   the parent model of the site-adaptation measurements on {name} (docs/reports/adaptation.md).
 - Input: RGB, {config['data']['input_size']} (width x height); output: 2-class logits (0 not ground, 1 ground).
-- Parameters: {c['total_params']:,}; {c['macs'] / 1e9:.3f} GMACs (navseg_general's layout).
+- Parameters: {c['total_params']:,}; {c['macs'] / 1e9:.3f} GMACs ({shipped}'s layout).
 - Training data, each dataset an equal share of the batches:
 {data}
-- Config: `configs/general_without_{left_out}_navseg_pruned_512.yaml` (built on navseg_general's recipe and
+- Config: `configs/general_without_{left_out}_{last}.yaml` (built on {shipped}'s recipe and
   `configs/general_without_{left_out}_data.yaml`). Reproduce: `{command}`.
 
 ## Validation (each dataset's val split, scored at its labels' resolution; ground IoU; {name} unseen)
@@ -232,14 +238,15 @@ def _loo_card(config, c, rows, command, left_out):
 
 ## Intended use and limits
 
-A measurement model: use navseg_general on a robot, and this one to judge what a new site costs.
+A measurement model: use {shipped} on a robot, and this one to judge what a new site costs.
 Never use the mask as the only safety layer.
 """
 
 
-def ship_loo(run, evals, command, left_out, models):
-    ship(run, models, f"navseg_general_without_{left_out}", card(run, evals, command, left_out), ("int8",),
-         f"navseg_general's recipe without {LEFT_OUT[left_out][1]} (leave-one-domain-out; a new-site estimate and "
+def ship_loo(run, evals, command, left_out, models, model="navseg"):
+    shipped = LOO_MODELS[model][1]
+    ship(run, models, f"{shipped}_without_{left_out}", card(run, evals, command, left_out, model), ("int8",),
+         f"{shipped}'s recipe without {LEFT_OUT[left_out][1]} (leave-one-domain-out; a new-site estimate and "
          "the parent of the adaptation measurements)")
 
 
@@ -259,6 +266,7 @@ def main():
     parser.add_argument("--models", default=str(REPO / "saved_models"))
     parser.add_argument("--doc", default=str(REPO / "docs" / "reports" / "generalization.md"))
     parser.add_argument("--left-out", choices=sorted(LEFT_OUT), help="ship the leave-one-domain-out model of --run")
+    parser.add_argument("--model", choices=sorted(LOO_MODELS), default="navseg", help="the recipe of --left-out's run")
     parser.add_argument("--peer", choices=sorted(PEERS), help="ship the peer trained on the mix in --run")
     parser.add_argument("--doc-only", action="store_true", help="rewrite the doc, ship nothing")
     args = parser.parse_args()
@@ -266,7 +274,7 @@ def main():
     general_command = "bash experiments/general.sh"
     if args.doc_only or args.left_out or args.peer:
         if args.left_out:
-            ship_loo(run, args.evals, args.command, args.left_out, models)
+            ship_loo(run, args.evals, args.command, args.left_out, models, args.model)
         if args.peer:
             ship_peer(run, args.evals, args.command, args.peer, models)
         write_doc(args.evals, general_command, args.doc)
