@@ -22,10 +22,11 @@ from navseg_keras.lite.errors import UserError
 from navseg_keras.lite.overlay import overlay
 from navseg_keras.lite.scores import confusion_matrix, ground_iou, scores
 
-# The README's manual fine-tune recipe: 8 epochs of 20 batches at a learning rate of 5e-4.
-# Measured on a building the parent never saw (docs/reports/adaptation.md): batch 4 scored as well as
-# batch 8 over three seeds in 60% of the time; freezing the encoder's front cost 2 points.
-RECIPE = {"epochs": 8, "steps_per_epoch": 20, "learning_rate": 5e-4, "batch_size": 4, "freeze": []}
+# Measured on a building the parent never saw (docs/reports/adaptation.md): batches of 4 scored as well
+# as batches of 8 in 60% of the time; freezing the encoder's front cost 2 points; 24 epochs of 20
+# steps (the README's manual recipe had 8) took LR-ASPP's general model from 0.78 to 0.95-0.96 in
+# about 3 minutes of training and export on 2 cores.
+RECIPE = {"epochs": 24, "steps_per_epoch": 20, "learning_rate": 5e-4, "batch_size": 4, "freeze": []}
 OVERLAYS = 4  # frames shown, those whose ground IoU changed most
 
 
