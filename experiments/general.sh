@@ -5,12 +5,7 @@
 # resolution; the card and docs/reports/generalization.md. Every recipe is a config file under configs/.
 #   bash experiments/general.sh
 # Interrupted? Run it again: every training run resumes after its last finished epoch.
-set -euo pipefail
-cd "$(dirname "$0")/.."
-PY=${PY:-.venv/bin/python}
-CAMVID=${CAMVID:-../shared/datasets/camvid}
-LUMS=${LUMS:-../shared/datasets/lums_campus}
-DHCN=${DHCN:-../shared/datasets/dhcn_indoor}
+source "$(dirname "$0")/general_env.sh"
 for config in general_navseg128 general_navseg_pruned general_navseg_pruned_512; do
   $PY -m navseg_keras.train --config "configs/$config.yaml"
 done

@@ -7,12 +7,7 @@
 #                                                      # shipped as saved_models/lraspp_general_without_dhcn
 # Interrupted? Run it again: every training run resumes after its last finished epoch, and a
 # finished evaluation is not redone.
-set -euo pipefail
-cd "$(dirname "$0")/.."
-PY=${PY:-.venv/bin/python}
-CAMVID=${CAMVID:-../shared/datasets/camvid}
-LUMS=${LUMS:-../shared/datasets/lums_campus}
-DHCN=${DHCN:-../shared/datasets/dhcn_indoor}
+source "$(dirname "$0")/general_env.sh"
 MODEL=${MODEL:-navseg}
 case $MODEL in
   navseg) steps=(navseg128 navseg_pruned navseg_pruned_512) run=navseg_general_512x256 tag= prefix= ;;

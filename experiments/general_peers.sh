@@ -8,12 +8,7 @@
 #   bash experiments/general_peers.sh lraspp
 # Interrupted? Run it again: every training run resumes after its last finished epoch, and a
 # finished export or evaluation is not redone.
-set -euo pipefail
-cd "$(dirname "$0")/.."
-PY=${PY:-.venv/bin/python}
-CAMVID=${CAMVID:-../shared/datasets/camvid}
-LUMS=${LUMS:-../shared/datasets/lums_campus}
-DHCN=${DHCN:-../shared/datasets/dhcn_indoor}
+source "$(dirname "$0")/general_env.sh"
 peers=("$@"); [ $# -gt 0 ] || peers=(lraspp navseg_v2 lraspp_minimalistic fast_scnn enet)
 bash experiments/general_shipped_evals.sh  # the rows of the shipped models, where runs/general/eval lacks them
 for peer in "${peers[@]}"; do
