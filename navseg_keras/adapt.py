@@ -47,7 +47,7 @@ from navseg_keras.lite.annotations import (
 )
 from navseg_keras.lite.cli import ArgumentParser, UserError, add_threads_flag, check_threads, run_main
 from navseg_keras.lite.outputs import check_output_dir
-from navseg_keras.lite.selection import MAX_CANDIDATES, STRATEGIES, candidate_frames, score, select
+from navseg_keras.lite.selection import DEFAULT_STRATEGY, MAX_CANDIDATES, STRATEGIES, candidate_frames, score, select
 
 
 def _empty_out(out, option="--out"):
@@ -242,7 +242,7 @@ def _main(argv):
     chooser.add_argument("--model", required=True, help="the current model (.tflite or .keras)")
     chooser.add_argument("--count", type=int, default=10, help="frames to label (default 10)")
     chooser.add_argument("--out", required=True, help="folder for the frames and the labelling tasks")
-    chooser.add_argument("--strategy", default="diverse_uncertain", choices=STRATEGIES)
+    chooser.add_argument("--strategy", default=DEFAULT_STRATEGY, choices=STRATEGIES)
     chooser.add_argument("--candidates", type=int, default=MAX_CANDIDATES,
                          help=f"frames considered, evenly spaced over the source (default {MAX_CANDIDATES})")
     chooser.add_argument("--seed", type=int, default=0, help="for --strategy random")
@@ -277,7 +277,7 @@ def _main(argv):
                                                "export is faster)")
     everything.add_argument("--out", required=True, help="folder for select/, data/ and train/")
     everything.add_argument("--count", type=int, default=10, help="frames to label (default 10)")
-    everything.add_argument("--strategy", default="diverse_uncertain", choices=STRATEGIES)
+    everything.add_argument("--strategy", default=DEFAULT_STRATEGY, choices=STRATEGIES)
     everything.add_argument("--candidates", type=int, default=MAX_CANDIDATES)
     everything.add_argument("--labels", help="the corrected labels, if not the LabelMe files in OUT/select/images")
     everything.add_argument("--yes", action="store_true", help="the LabelMe files in OUT/select/images are corrected")

@@ -9,8 +9,12 @@ ground probability. Strategies:
 - ``random``: a seeded draw, the baseline;
 - ``diverse``: k-center greedy on the embeddings (each pick the candidate farthest from those
   picked), which covers the site's looks and its timeline;
-- ``diverse_uncertain`` (the default): k-center greedy with each distance weighted by the
-  candidate's uncertainty, so of two equally new frames the one the model is less sure of wins.
+- ``diverse_uncertain``: k-center greedy with each distance weighted by the
+  candidate's uncertainty, so of two equally new frames the one the model is less sure of wins;
+- ``spread_uncertain`` (the default): ``diverse_uncertain`` held to one frame from each of K
+  equal stretches of the timeline. Unheld, the look of a site changes most in one stretch and
+  k-center takes most of its frames there; held, the frames cover the whole walk as a random
+  draw does, and within each stretch the newest-looking, least sure frame wins.
 """
 
 from dataclasses import dataclass, field
@@ -22,7 +26,8 @@ import numpy as np
 from navseg_keras.lite.datasets import IMAGE_SUFFIXES, read_bgr
 from navseg_keras.lite.errors import UserError
 
-STRATEGIES = ("random", "diverse", "diverse_uncertain")
+STRATEGIES = ("random", "diverse", "diverse_uncertain", "spread_uncertain")
+DEFAULT_STRATEGY = "spread_uncertain"
 MAX_CANDIDATES = 400
 THUMBNAIL = (8, 16)  # rows, columns of the embedding's thumbnails
 TIME_WEIGHT = 0.5  # the timeline's share of an embedding, against the thumbnails' spread
@@ -105,23 +110,27 @@ def score(candidates, predictor):
     return candidates
 
 
-def k_center(embeddings, count, weights=None):
+def k_center(embeddings, count, weights=None, groups=None):
     """Indices of ``count`` rows picked greedily, each the farthest (times its weight) from those
-    already picked; the first is the one farthest from the mean (times its weight)."""
+    already picked; the first is the one farthest from the mean (times its weight). With
+    ``groups`` (a label per row), a group that has given a row gives no other."""
     embeddings = np.asarray(embeddings, np.float64)
     weights = np.ones(len(embeddings)) if weights is None else np.asarray(weights, np.float64)
+    groups = np.arange(len(embeddings)) if groups is None else np.asarray(groups)
+    if count > len(np.unique(groups)):
+        raise ValueError(f"{count} picks from {len(np.unique(groups))} groups: give at most one per group")
     distance = np.linalg.norm(embeddings - embeddings.mean(0), axis=1)
     picked = []
     for _ in range(min(count, len(embeddings))):
         gain = distance * weights
-        gain[picked] = -np.inf
+        gain[np.isin(groups, groups[picked])] = -np.inf
         choice = int(np.argmax(gain))
         picked.append(choice)
         distance = np.minimum(distance, np.linalg.norm(embeddings - embeddings[choice], axis=1))
     return picked
 
 
-def select(candidates, count, strategy="diverse_uncertain", seed=0):
+def select(candidates, count, strategy=DEFAULT_STRATEGY, seed=0):
     """The chosen candidates (scored by :func:`score`), in the order they were picked."""
     if strategy not in STRATEGIES:
         raise SelectionError(f"--strategy {strategy}: use one of {', '.join(STRATEGIES)}")
@@ -134,9 +143,12 @@ def select(candidates, count, strategy="diverse_uncertain", seed=0):
     looks = np.stack([c.embedding for c in candidates])
     spread = float(np.linalg.norm(looks - looks.mean(0), axis=1).mean()) or 1.0
     timeline = np.array([[c.position * spread * TIME_WEIGHT] for c in candidates])
-    weights = None
-    if strategy == "diverse_uncertain":
+    weights = groups = None
+    if strategy in ("diverse_uncertain", "spread_uncertain"):
         uncertainty = np.array([c.uncertainty for c in candidates])
         ranks = uncertainty.argsort().argsort() / max(1, len(candidates) - 1)
         weights = 0.5 + ranks  # the surest frame counts half, the least sure one and a half
-    return [candidates[i] for i in k_center(np.hstack([looks, timeline]), count, weights)]
+    if strategy == "spread_uncertain":
+        # candidates are in time order: K stretches of (nearly) equal counts, each non-empty
+        groups = np.arange(len(candidates)) * count // len(candidates)
+    return [candidates[i] for i in k_center(np.hstack([looks, timeline]), count, weights, groups)]

@@ -21,7 +21,7 @@ from navseg_keras.lite.annotations import (
     write_labelme,
 )
 from navseg_keras.lite.datasets import find_split
-from navseg_keras.lite.selection import k_center
+from navseg_keras.lite.selection import Candidate, k_center, select
 from navseg_keras.lite.synthetic import generate_scene
 
 NAMES = LabelNames(("ground",))
@@ -82,6 +82,19 @@ def test_k_center_takes_one_frame_from_each_group_before_a_second():
     rng = np.random.default_rng(0)
     groups = np.repeat(np.eye(4) * 10, 25, axis=0) + rng.normal(0, 0.1, (100, 4))
     assert sorted(i // 25 for i in k_center(groups, 4)) == [0, 1, 2, 3]
+
+
+def test_spread_uncertain_takes_one_frame_from_each_stretch_where_k_center_crowds_one():
+    # 100 frames in time order; the look changes only over frames 60-79, elsewhere it stands still
+    looks = np.zeros((100, 3))
+    looks[60:80] = np.random.default_rng(0).normal(0, 5.0, (20, 3))
+    candidates = [Candidate(f"f{i}", i / 99, None, uncertainty=float(i % 7), embedding=looks[i]) for i in range(100)]
+    crowded = [int(c.name[1:]) // 20 for c in select(candidates, 5, "diverse_uncertain")]
+    assert crowded.count(3) >= 3  # what spread_uncertain is for
+    spread = [int(c.name[1:]) // 20 for c in select(candidates, 5, "spread_uncertain")]
+    assert sorted(spread) == [0, 1, 2, 3, 4]
+    with pytest.raises(ValueError, match="at most one per group"):
+        k_center(looks, 3, groups=np.repeat([0, 1], 50))
 
 
 def _one_line(capsys, code, *fragments):
