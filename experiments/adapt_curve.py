@@ -3,7 +3,7 @@
     python experiments/adapt_curve.py --parent saved_models/navseg_pruned.keras \
         --selector saved_models/navseg_pruned_int8.tflite --domain folder:../shared/datasets/dhcn_indoor \
         --ground-ids 1 --void-ids 255 --counts 5,10,20,50 --seeds 0,1,2 \
-        --strategies random,diverse,diverse_uncertain --out runs/adapt_curve
+        --strategies random,even,spread_uncertain --out runs/adapt_curve
 
 For every strategy, frame count and seed it does what a user does with navseg-adapt: ``select``
 picks the frames from the domain's train images with the selector model
@@ -75,7 +75,7 @@ def main():
     parser.add_argument("--void-ids", default="")
     parser.add_argument("--counts", default="10")
     parser.add_argument("--seeds", default="0")
-    parser.add_argument("--strategies", default="diverse_uncertain")
+    parser.add_argument("--strategies", default="spread_uncertain")
     parser.add_argument("--recipe", default="",
                         help="changes to the adaptation recipe, e.g. epochs=4,batch_size=4 (default: the shipped "
                              "RECIPE); cells of another recipe are kept apart")

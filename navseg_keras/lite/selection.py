@@ -7,6 +7,8 @@ makes of it), plus its position in time; its uncertainty is the mean binary entr
 ground probability. Strategies:
 
 - ``random``: a seeded draw, the baseline;
+- ``even``: the frame nearest the middle of each of K equal stretches of the timeline, what one
+  labels by hand without the model;
 - ``diverse``: k-center greedy on the embeddings (each pick the candidate farthest from those
   picked), which covers the site's looks and its timeline;
 - ``diverse_uncertain``: k-center greedy with each distance weighted by the
@@ -26,7 +28,7 @@ import numpy as np
 from navseg_keras.lite.datasets import IMAGE_SUFFIXES, read_bgr
 from navseg_keras.lite.errors import UserError
 
-STRATEGIES = ("random", "diverse", "diverse_uncertain", "spread_uncertain")
+STRATEGIES = ("random", "even", "diverse", "diverse_uncertain", "spread_uncertain")
 DEFAULT_STRATEGY = "spread_uncertain"
 MAX_CANDIDATES = 400
 THUMBNAIL = (8, 16)  # rows, columns of the embedding's thumbnails
@@ -140,6 +142,10 @@ def select(candidates, count, strategy=DEFAULT_STRATEGY, seed=0):
         raise SelectionError(f"--count {count}: the source gives only {len(candidates)} candidate frames")
     if strategy == "random":
         return [candidates[i] for i in np.random.default_rng(seed).choice(len(candidates), count, replace=False)]
+    if strategy == "even":
+        positions = np.array([c.position for c in candidates])
+        middles = (np.arange(count) + 0.5) / count * (positions.max() - positions.min()) + positions.min()
+        return [candidates[int(np.argmin(np.abs(positions - m)))] for m in middles]
     looks = np.stack([c.embedding for c in candidates])
     spread = float(np.linalg.norm(looks - looks.mean(0), axis=1).mean()) or 1.0
     timeline = np.array([[c.position * spread * TIME_WEIGHT] for c in candidates])

@@ -93,6 +93,7 @@ def test_spread_uncertain_takes_one_frame_from_each_stretch_where_k_center_crowd
     assert crowded.count(3) >= 3  # what spread_uncertain is for
     spread = [int(c.name[1:]) // 20 for c in select(candidates, 5, "spread_uncertain")]
     assert sorted(spread) == [0, 1, 2, 3, 4]
+    assert [c.name for c in select(candidates, 5, "even")] == ["f10", "f30", "f49", "f69", "f89"]
     with pytest.raises(ValueError, match="at most one per group"):
         k_center(looks, 3, groups=np.repeat([0, 1], 50))
 
