@@ -11,13 +11,15 @@ A=($PY experiments/adapt_curve.py --parent saved_models/navseg_general_without_d
    --selector saved_models/navseg_general_without_dhcn_int8.tflite --domain folder:../shared/datasets/dhcn_indoor
    --ground-ids 1 --void-ids 255 --export --out runs/adapt_loo)
 # LR-ASPP's general recipe without DHCN (MODEL=lraspp bash experiments/general_loo.sh dhcn) on the shipped
-# recipe (24 epochs): selection against random draws, three seeds each; then 8 and 16 epochs
+# recipe (24 epochs): the selection strategies (spread_uncertain, the default; diverse_uncertain; even)
+# against random draws, three seeds each; then 8 and 16 epochs; then the curve of 5, 20 and 50 frames
 L=($PY experiments/adapt_curve.py --parent saved_models/lraspp_general_without_dhcn.keras
    --selector saved_models/lraspp_general_without_dhcn_int8.tflite --domain folder:../shared/datasets/dhcn_indoor
    --ground-ids 1 --void-ids 255 --export --out runs/adapt_loo_lraspp)
-"${L[@]}" --counts 10 --seeds 0,1,2 --strategies diverse_uncertain,random
+"${L[@]}" --counts 10 --seeds 0,1,2 --strategies spread_uncertain,diverse_uncertain,random,even
 "${L[@]}" --counts 10 --seeds 0 --strategies diverse_uncertain --recipe epochs=8
 "${L[@]}" --counts 10 --seeds 0 --strategies diverse_uncertain --recipe epochs=16
+"${L[@]}" --counts 5,20,50 --seeds 0,1,2 --strategies spread_uncertain
 # navseg_general's recipe without DHCN: the recipe of 8 epochs (batch 4), selection against random draws,
 # three seeds each
 "${A[@]}" --counts 10 --seeds 0,1,2 --strategies diverse_uncertain,random --recipe epochs=8
@@ -30,4 +32,3 @@ L=($PY experiments/adapt_curve.py --parent saved_models/lraspp_general_without_d
 "${A[@]}" --counts 10 --seeds 0 --strategies diverse_uncertain --recipe epochs=12,learning_rate=0.001
 # still to run
 "${A[@]}" --counts 10 --seeds 0,1,2 --strategies diverse --recipe epochs=8
-"${L[@]}" --counts 5,20,50 --seeds 0,1,2 --strategies diverse_uncertain
