@@ -315,6 +315,11 @@ the same report script).
 
 {loo}
 
+- A new site that looks like a domain the model learned from costs a few points against the
+  in-domain score above: streets without CamVid (learned from campus roads and floors), campus
+  roads without LUMS. Indoor floors cost far more: a model that saw only outdoor roads misses much
+  of a building's floor. Ten labelled frames of the building close that gap (docs/reports/adaptation.md).
+
 {rerun}
 """
 
