@@ -75,7 +75,7 @@ def main():
     parser.add_argument("--void-ids", default="")
     parser.add_argument("--counts", default="10")
     parser.add_argument("--seeds", default="0")
-    parser.add_argument("--strategies", default="spread_uncertain")
+    parser.add_argument("--strategies", default="even")
     parser.add_argument("--recipe", default="",
                         help="changes to the adaptation recipe, e.g. epochs=4,batch_size=4 (default: the shipped "
                              "RECIPE); cells of another recipe are kept apart")

@@ -11,7 +11,7 @@ A=($PY experiments/adapt_curve.py --parent saved_models/navseg_general_without_d
    --selector saved_models/navseg_general_without_dhcn_int8.tflite --domain folder:../shared/datasets/dhcn_indoor
    --ground-ids 1 --void-ids 255 --export --out runs/adapt_loo)
 # LR-ASPP's general recipe without DHCN (MODEL=lraspp bash experiments/general_loo.sh dhcn) on the shipped
-# recipe (24 epochs): the selection strategies (spread_uncertain, the default; diverse_uncertain; diverse; even)
+# recipe (24 epochs): the selection strategies (even, the default; spread_uncertain; diverse_uncertain; diverse)
 # against random draws, three seeds each; then 8 and 16 epochs; then the curve of 5, 20 and 50 frames
 L=($PY experiments/adapt_curve.py --parent saved_models/lraspp_general_without_dhcn.keras
    --selector saved_models/lraspp_general_without_dhcn_int8.tflite --domain folder:../shared/datasets/dhcn_indoor

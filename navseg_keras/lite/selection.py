@@ -7,13 +7,15 @@ makes of it), plus its position in time; its uncertainty is the mean binary entr
 ground probability. Strategies:
 
 - ``random``: a seeded draw, the baseline;
-- ``even``: the frame nearest the middle of each of K equal stretches of the timeline, what one
-  labels by hand without the model;
+- ``even`` (the default): the frame nearest the middle of each of K equal stretches of the
+  timeline. Measured best on a building the model never saw (docs/reports/adaptation.md): the
+  spread over the walk is what beats random frames, and the model's choice within a stretch
+  did not add to it;
 - ``diverse``: k-center greedy on the embeddings (each pick the candidate farthest from those
   picked), which covers the site's looks and its timeline;
 - ``diverse_uncertain``: k-center greedy with each distance weighted by the
   candidate's uncertainty, so of two equally new frames the one the model is less sure of wins;
-- ``spread_uncertain`` (the default): ``diverse_uncertain`` held to one frame from each of K
+- ``spread_uncertain``: ``diverse_uncertain`` held to one frame from each of K
   equal stretches of the timeline. Unheld, the look of a site changes most in one stretch and
   k-center takes most of its frames there; held, the frames cover the whole walk as a random
   draw does, and within each stretch the newest-looking, least sure frame wins.
@@ -29,7 +31,7 @@ from navseg_keras.lite.datasets import IMAGE_SUFFIXES, read_bgr
 from navseg_keras.lite.errors import UserError
 
 STRATEGIES = ("random", "even", "diverse", "diverse_uncertain", "spread_uncertain")
-DEFAULT_STRATEGY = "spread_uncertain"
+DEFAULT_STRATEGY = "even"
 MAX_CANDIDATES = 400
 THUMBNAIL = (8, 16)  # rows, columns of the embedding's thumbnails
 TIME_WEIGHT = 0.5  # the timeline's share of an embedding, against the thumbnails' spread
