@@ -120,9 +120,11 @@ def k_center(embeddings, count, weights=None, groups=None):
     ``groups`` (a label per row), a group that has given a row gives no other."""
     embeddings = np.asarray(embeddings, np.float64)
     weights = np.ones(len(embeddings)) if weights is None else np.asarray(weights, np.float64)
-    groups = np.arange(len(embeddings)) if groups is None else np.asarray(groups)
-    if count > len(np.unique(groups)):
+    if groups is None:
+        groups = np.arange(len(embeddings))
+    elif count > len(np.unique(groups)):
         raise ValueError(f"{count} picks from {len(np.unique(groups))} groups: give at most one per group")
+    groups = np.asarray(groups)
     distance = np.linalg.norm(embeddings - embeddings.mean(0), axis=1)
     picked = []
     for _ in range(min(count, len(embeddings))):
