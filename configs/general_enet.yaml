@@ -1,5 +1,5 @@
-# ENet (the paper's baseline) on the general mix (general_data.yaml), trained at 256x128 on general_navseg128.yaml's
-# schedule; general_enet_512.yaml fine-tunes it at 512x256 (the shipped saved_models/enet_general*).
+# ENet (the paper's baseline) on the general mix (general_data.yaml), trained from scratch at 256x128 for 12 epochs (the peers'
+# schedule); general_enet_512.yaml fine-tunes it at 512x256 (the shipped saved_models/enet_general*).
 base: general_data
 model:
   name: enet

@@ -1,5 +1,5 @@
 # enet_general, step 2 (the shipped saved_models/enet_general*): general_enet.yaml's model
-# fine-tuned as it is at the paper's 512x256 on the general mix, as general_navseg_pruned_512.yaml.
+# fine-tuned as it is at the paper's 512x256 on the general mix, one epoch.
 base: general_data
 model:
   name: enet

@@ -1,5 +1,5 @@
-# Fast-SCNN on the general mix (general_data.yaml), trained at 256x128 on general_navseg128.yaml's
-# schedule; general_fast_scnn_512.yaml fine-tunes it at 512x256 (the shipped saved_models/fast_scnn_general*).
+# Fast-SCNN on the general mix (general_data.yaml), trained from scratch at 256x128 for 12 epochs (the peers'
+# schedule); general_fast_scnn_512.yaml fine-tunes it at 512x256 (the shipped saved_models/fast_scnn_general*).
 base: general_data
 model:
   name: fast_scnn

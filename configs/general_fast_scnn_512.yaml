@@ -1,5 +1,5 @@
 # fast_scnn_general, step 2 (the shipped saved_models/fast_scnn_general*): general_fast_scnn.yaml's model
-# fine-tuned as it is at the paper's 512x256 on the general mix, as general_navseg_pruned_512.yaml.
+# fine-tuned as it is at the paper's 512x256 on the general mix, one epoch.
 base: general_data
 model:
   name: fast_scnn

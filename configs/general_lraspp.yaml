@@ -1,5 +1,5 @@
 # LR-ASPP on MobileNetV3-Small (the light peer, navseg_keras/model/peers.py, from scratch) on the
-# general mix (general_data.yaml), trained at 256x128 as general_navseg128.yaml, the same schedule;
+# general mix (general_data.yaml), trained from scratch at 256x128 for 12 epochs (the peers' schedule);
 # general_lraspp_512.yaml fine-tunes it at 512x256 (the shipped saved_models/lraspp_general*).
 base: general_data
 model:

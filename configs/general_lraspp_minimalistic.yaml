@@ -1,5 +1,5 @@
-# LR-ASPP on the minimalistic MobileNetV3-Small (ReLU, no squeeze-excite) on the general mix (general_data.yaml), trained at 256x128 on general_navseg128.yaml's
-# schedule; general_lraspp_minimalistic_512.yaml fine-tunes it at 512x256 (the shipped saved_models/lraspp_minimalistic_general*).
+# LR-ASPP on the minimalistic MobileNetV3-Small (ReLU, no squeeze-excite) on the general mix (general_data.yaml), trained from scratch at 256x128 for 12 epochs (the peers'
+# schedule); general_lraspp_minimalistic_512.yaml fine-tunes it at 512x256 (the shipped saved_models/lraspp_minimalistic_general*).
 base: general_data
 model:
   name: lraspp_mobilenetv3_small_minimalistic

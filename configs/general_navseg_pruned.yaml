@@ -1,22 +1,21 @@
-# navseg_general, step 1: the finished general navseg-128 (general_navseg128.yaml) pruned by L1
-# to 64 channels in stage 3 before any fine-tuning (the paper's order), then fine-tuned on the
-# general mix with itself as the teacher (distill.teacher=before_prune), as the CamVid
-# navseg_pruned (experiments/prune_trained.sh). At 256x128; general_navseg_pruned_512.yaml
-# fine-tunes the result at 512x256.
+# navseg_general (the shipped saved_models/navseg_general*): the general navseg-128
+# (general_navseg128.yaml) pruned by L1 to 64 channels in stage 3 before any fine-tuning (the
+# paper's order), then fine-tuned at 512x256 on the general mix with itself as the teacher
+# (distill.teacher=before_prune), as the CamVid navseg_pruned (experiments/prune_trained.sh).
 base: general_data
 model:
   name: navseg
   width: 128
 data:
-  input_size: 256x128
+  input_size: 512x256
 train:
   epochs: 3
   batch_size: 8
   learning_rate: 0.001
   lr_schedule: cosine
   seed: 0
-  init_from: runs/general/navseg128_256x128/best.keras
-  run_dir: runs/general/navseg_pruned_256x128
+  init_from: runs/general/navseg128_512x256/best.keras
+  run_dir: runs/general/navseg_general_512x256
 prune:
   enabled: true
   epoch: 0

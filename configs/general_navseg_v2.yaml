@@ -1,5 +1,5 @@
 # navseg v2 (navseg_keras/model/navseg_v2.py) on the general mix (general_data.yaml), trained at
-# 256x128 on general_navseg128.yaml's schedule; general_navseg_v2_512.yaml fine-tunes it at 512x256 (the
+# 256x128 from scratch for 12 epochs (the peers' schedule); general_navseg_v2_512.yaml fine-tunes it at 512x256 (the
 # shipped saved_models/navseg_v2_general*).
 base: general_data
 model:

@@ -1,5 +1,5 @@
 # general_navseg_pruned.yaml's recipe on the general mix less LUMS campus (leave-one-domain-out).
 base: [general_navseg_pruned, general_without_lums_data]
 train:
-  init_from: runs/general/without_lums/navseg128_256x128/best.keras
-  run_dir: runs/general/without_lums/navseg_pruned_256x128
+  init_from: runs/general/without_lums/navseg128_512x256/best.keras
+  run_dir: runs/general/without_lums/navseg_general_512x256

@@ -21,7 +21,9 @@ L=($PY experiments/adapt_curve.py --parent saved_models/lraspp_general_without_d
 "${L[@]}" --counts 10 --seeds 0 --strategies diverse_uncertain --recipe epochs=16
 "${L[@]}" --counts 5,20,50 --seeds 0,1,2 --strategies spread_uncertain
 # navseg_general's recipe without DHCN: the recipe of 8 epochs (batch 4), selection against random draws,
-# three seeds each
+# three seeds each. The A cells of docs/reports/adaptation.md were measured on the earlier, from-scratch
+# navseg_general_without_dhcn (git show dcfe8ab:saved_models/navseg_general_without_dhcn.keras); rerun
+# (with --out elsewhere), they measure the shipped one
 "${A[@]}" --counts 10 --seeds 0,1,2 --strategies diverse_uncertain,random --recipe epochs=8
 # the first recipe (batch 8), and one frozen encoder front (faster steps, lower IoU): kept as measured
 "${A[@]}" --counts 10 --seeds 0 --strategies diverse_uncertain,random,diverse --recipe epochs=8,batch_size=8

@@ -1,23 +1,19 @@
 #!/usr/bin/env bash
-# navseg_general, end to end: navseg-128 on the general mix at 256x128, pruned by L1 and
-# self-distilled at 256x128, fine-tuned at 512x256; fp32 and int8 exports calibrated on the three
+# navseg_general, end to end: the CamVid navseg-128 (saved_models/navseg128) fine-tuned on the general
+# mix at 512x256, then pruned by L1 and self-distilled at 512x256; fp32 and int8 exports calibrated on the three
 # datasets' train frames and verified on their val frames; each val split scored at its labels'
 # resolution; the card and docs/reports/generalization.md. Every recipe is a config file under configs/.
 #   bash experiments/general.sh
 # Interrupted? Run it again: every training run resumes after its last finished epoch.
 source "$(dirname "$0")/general_env.sh"
-for config in general_navseg128 general_navseg_pruned general_navseg_pruned_512; do
+for config in general_navseg128 general_navseg_pruned; do
   $PY -m navseg_keras.train --config "configs/$config.yaml"
 done
 RUN=runs/general/navseg_general_512x256
-# The 256x128 model run at 512x256 as it is (fully convolutional): what the fine-tuning at 512x256 adds.
-$PY -c "from navseg_keras.training.transfer import model_at_size
-model_at_size('runs/general/navseg_pruned_256x128/best.keras', (256, 512)).save('runs/general/navseg_pruned_256x128/at_512x256.keras')"
 data=(--calib-data "camvid:$CAMVID" --calib-data "folder:$LUMS" --calib-data "folder:$DHCN")
 $PY -m navseg_keras.export --model "$RUN/best.keras" --out "$RUN/tflite" --quant fp32,int8 --calib-n 240 \
     "${data[@]}" --verify-data "camvid:$CAMVID" --verify-data "folder:$LUMS" --verify-data "folder:$DHCN" --verify-n 120
-for model in "$RUN/best.keras" "$RUN/tflite/best_int8.tflite" runs/general/navseg_pruned_256x128/at_512x256.keras \
-             saved_models/navseg_pruned_int8.tflite \
+for model in "$RUN/best.keras" "$RUN/tflite/best_int8.tflite" saved_models/navseg_pruned_int8.tflite \
              saved_models/navseg128_int8.tflite saved_models/enet_int8.tflite; do
   case $model in  # the run's own files under the shipped name, as experiments/general_peers.sh names its peers'
     "$RUN"/*) name=navseg_general_$(basename "$model" | tr . _) ;;

@@ -39,7 +39,6 @@ ROWS = (
     ("saved_models_enet_int8_tflite", "ENet int8 (saved_models/enet)", "CamVid"),
     ("saved_models_navseg128_int8_tflite", "navseg-128 int8 (saved_models/navseg128)", "CamVid"),
     ("saved_models_navseg_pruned_int8_tflite", "navseg pruned int8 (saved_models/navseg_pruned)", "CamVid"),
-    ("navseg_pruned_256x128_at_512x256_keras", "navseg_general before its 512x256 fine-tuning, fp32", "mix"),
     ("navseg_general_best_keras", "navseg_general fp32 (saved_models/navseg_general)", "mix"),
     ("navseg_general_best_int8_tflite", "navseg_general int8 (saved_models/navseg_general)", "mix"),
 )
@@ -74,9 +73,18 @@ def _cells(report):
 
 # the --left-out short name: (domain, its name in the table)
 LEFT_OUT = {"dhcn": ("dhcn_indoor", "DHCN indoor"), "lums": ("lums_campus", "LUMS campus"), "camvid": ("camvid", "CamVid")}
-# --model of a leave-one-domain-out run: (its evaluations' folder prefix, shipped name prefix, recipe name, its last config)
-LOO_MODELS = {"navseg": ("", "navseg_general", "navseg_general", "navseg_pruned_512"),
-              "lraspp": ("lraspp_", "lraspp_general", "lraspp_general (LR-ASPP MobileNetV3-Small)", "lraspp_512")}
+# --model of a leave-one-domain-out run: (its evaluations' folder prefix, shipped name prefix, recipe name)
+LOO_MODELS = {"navseg": ("", "navseg_general", "navseg_general"),
+              "lraspp": ("lraspp_", "lraspp_general", "lraspp_general (LR-ASPP MobileNetV3-Small)")}
+
+
+def config_of(run):
+    """The file under configs/ whose train.run_dir is ``run``: the recipe's last step, for the card."""
+    for path in sorted((REPO / "configs").glob("*.yaml")):
+        train = (yaml.safe_load(path.read_text()) or {}).get("train") or {}
+        if train.get("run_dir") == Path(run).as_posix():
+            return path.relative_to(REPO).as_posix()
+    raise SystemExit(f"error: no file under configs/ has train.run_dir: {run}")
 
 
 def table(evals):
@@ -93,7 +101,7 @@ def loo_table(evals):
     """Rows of the leave-one-domain-out models, the left-out domain's cell in bold; and the navseg runs missing."""
     lines = ["| model (int8) | trained on | CamVid val | LUMS campus val | DHCN indoor val |", "|---|---|---|---|---|"]
     missing = []
-    for model, (tag, _, recipe, _) in LOO_MODELS.items():
+    for model, (tag, _, recipe) in LOO_MODELS.items():
         for short, (domain, name) in LEFT_OUT.items():
             report = _report(evals, f"{tag}without_{short}_best_int8_tflite")
             if report is None:
@@ -118,8 +126,10 @@ def card(run, evals, command, left_out=None, model="navseg"):
         report = _report(evals, folder)
         rows.append(f"| {label} | {_cells(report)} |")
     if left_out:
-        return _loo_card(config, c, rows, command, left_out, model)
+        return _loo_card(config, c, rows, command, left_out, model, config_of(run))
     data = "\n".join(f"  - {text}" for text in DATA.values())
+    teacher_run = REPO / Path(config["train"]["init_from"]).parent  # the unpruned general navseg-128's run
+    teacher_epochs = yaml.safe_load((teacher_run / "config.yaml").read_text())["train"]["epochs"]
     return f"""# navseg_general: the general model (city streets, campus roads, indoor floors)
 
 - Files: `navseg_general.keras` (Keras 3, load with `navseg_keras.load_keras_model(path)`),
@@ -131,11 +141,11 @@ def card(run, evals, command, left_out=None, model="navseg"):
   layout of the CamVid navseg_pruned (navseg-128 with stage 3 pruned to 64 channels).
 - Training data, each dataset an equal share of the batches (`data.mix: balanced`):
 {data}
-- Config: `configs/general_navseg_pruned_512.yaml` (`python -m navseg_keras.train --config general_navseg_pruned_512`
+- Config: `configs/general_navseg_pruned.yaml` (`python -m navseg_keras.train --config general_navseg_pruned`
   trains this last step).
-- Recipe: `configs/general_navseg128.yaml` (navseg-128, 256x128), then `configs/general_navseg_pruned.yaml`
-  (L1-pruned before fine-tuning, taught by the model before pruning, 256x128), then
-  `configs/general_navseg_pruned_512.yaml` (this file: fine-tuned at 512x256); the mix and its augmentation in
+- Recipe: `configs/general_navseg128.yaml` (the CamVid navseg-128 of saved_models/navseg128, fine-tuned
+  {teacher_epochs} epochs on the mix at 512x256), then `configs/general_navseg_pruned.yaml` (this file: L1-pruned
+  before fine-tuning, then {config['train']['epochs']} epochs at 512x256 taught by the model before pruning); the mix and its augmentation in
   `configs/general_data.yaml` (the robustness set and the camera changes: aspect ratio, white balance, gamma,
   vignetting, lens distortion). Reproduce: `{command}`.
 
@@ -210,10 +220,10 @@ def ship_peer(run, evals, command, peer, models):
          f"{PEERS[peer]}, trained on the general mix")
 
 
-def _loo_card(config, c, rows, command, left_out, model="navseg"):
+def _loo_card(config, c, rows, command, left_out, model, config_file):
     domain, name = LEFT_OUT[left_out]
     data = "\n".join(f"  - {text}" for d, text in DATA.items() if d != domain)
-    _, shipped, recipe, last = LOO_MODELS[model]
+    _, shipped, recipe = LOO_MODELS[model]
     stem = f"{shipped}_without_{left_out}"
     return f"""# {stem}: the {recipe} recipe without {name} (leave-one-domain-out)
 
@@ -221,14 +231,14 @@ def _loo_card(config, c, rows, command, left_out, model="navseg"):
   `{stem}_int8.tflite` (full-integer, run with `navseg_keras.lite.runtime.SegmentationRuntime`;
   int8 calibrated on the two datasets it learned from).
 - What it is for: the honest estimate of a site the general recipe never saw. It learned from two
-  of the three datasets and never saw {name}, so its {name} score is a new-site score, and it is
-  the parent model of the site-adaptation measurements on {name} (docs/reports/adaptation.md).
+  of the three datasets and never saw {name}, so its {name} score is a new-site score, and a
+  parent to measure site adaptation on {name} with (experiments/adapt_loo.sh).
 - Input: RGB, {config['data']['input_size']} (width x height); output: 2-class logits (0 not ground, 1 ground).
 - Parameters: {c['total_params']:,}; {c['macs'] / 1e9:.3f} GMACs ({shipped}'s layout).
 - Training data, each dataset an equal share of the batches:
 {data}
-- Config: `configs/general_without_{left_out}_{last}.yaml` (built on {shipped}'s recipe and
-  `configs/general_without_{left_out}_data.yaml`). Reproduce: `{command}`.
+- Config: `{config_file}` (the last step; the data in `configs/general_without_{left_out}_data.yaml`).
+  Reproduce: `{command}`.
 
 ## Validation (each dataset's val split, scored at its labels' resolution; ground IoU; {name} unseen)
 
@@ -246,8 +256,7 @@ Never use the mask as the only safety layer.
 def ship_loo(run, evals, command, left_out, models, model="navseg"):
     shipped = LOO_MODELS[model][1]
     ship(run, models, f"{shipped}_without_{left_out}", card(run, evals, command, left_out, model), ("int8",),
-         f"{shipped}'s recipe without {LEFT_OUT[left_out][1]} (leave-one-domain-out; a new-site estimate and "
-         "the parent of the adaptation measurements)")
+         f"{shipped}'s recipe without {LEFT_OUT[left_out][1]} (leave-one-domain-out: a new-site estimate)")
 
 
 def write_doc(evals, command, doc):
@@ -299,11 +308,18 @@ together buys. Printed by `{command}`, and for the peers and navseg v2 on the mi
 - The CamVid models learned from one city; navseg_general learned from the three datasets together,
   each an equal share of the batches (`data.mix: balanced`, so LUMS's 420 frames are not drowned by
   the others), its best epoch chosen on the mean over the three val splits.
-- The peers on the mix (experiments/general_peers.sh) learned from the same data on the same schedule,
-  from scratch; their cards are in saved_models/.
-- navseg_general has navseg_pruned's layout; trained at 256x128 (12 epochs of navseg-128, 3 after
-  pruning) and fine-tuned one epoch at 512x256 (configs/general_*.yaml). Its CamVid score is below the
-  CamVid-only models': a shorter schedule at a quarter of the pixels, and a third of the batches.
+- navseg_general has navseg_pruned's layout. It starts from the CamVid navseg-128
+  (saved_models/navseg128: 30 epochs at 512x256 on CamVid's train split), fine-tuned two epochs on
+  the mix at 512x256 (configs/general_navseg128.yaml), then pruned and self-distilled three epochs
+  at 512x256 (configs/general_navseg_pruned.yaml). The earlier recipe, from scratch (12 epochs at
+  256x128, 3 after pruning, one at 512x256), gave 0.9212 / 0.9462 / 0.9607 int8: the CamVid start
+  buys 0.8 points on CamVid and 5.7 on the unseen building below, for 0.4 on LUMS and 2.2 on DHCN's
+  val split, whose frames come from the train video. The from-scratch recipe stays that of the
+  leave-CamVid-out row below, which must not start from a CamVid model.
+- The peers on the mix (experiments/general_peers.sh) learned from the same data from scratch (12
+  epochs at 256x128, one at 512x256); their cards are in saved_models/. navseg_general had 30
+  CamVid epochs at 512x256 before the mix, so beside them it had more training: the peers started
+  from CamVid models were not run.
 
 ## A site the model never saw: leave one domain out
 
@@ -311,14 +327,17 @@ The val splits above come from the same places as their train splits (DHCN's are
 same video), so every row but the CamVid ones is an in-domain score. The honest estimate of a new
 site is a leave-one-domain-out run: navseg_general's recipe trained on two datasets, scored on the
 third (in bold), int8. Printed by `bash experiments/general_loo.sh` (configs/general_without_*;
-the same report script).
+the same report script). Without CamVid the recipe trains from scratch (its CamVid start would
+leak the left-out domain).
 
 {loo}
 
 - A new site that looks like a domain the model learned from costs a few points against the
   in-domain score above: streets without CamVid (learned from campus roads and floors), campus
   roads without LUMS. Indoor floors cost far more: a model that saw only outdoor roads misses much
-  of a building's floor. Ten labelled frames of the building close that gap (docs/reports/adaptation.md).
+  of a building's floor. Starting from the CamVid navseg-128 lifted the unseen building from 0.7660
+  (the from-scratch recipe) to 0.8225; the CamVid-only navseg_pruned, trained longest at 512x256,
+  scores 0.8702 there. Ten labelled frames of the building close the gap (docs/reports/adaptation.md).
 
 {rerun}
 """

@@ -1,20 +1,18 @@
 #!/usr/bin/env bash
 # The general models under corruption (docs/reports/robustness.md, "The general models"): navseg_general
-# against the unpruned navseg-128 of its recipe (configs/general_navseg128.yaml, retrained here when
-# runs/ lacks it, run at 512x256 as it is), and lraspp_general; severities 1-3 on 50 CamVid val frames.
+# against the unpruned navseg-128 it was pruned from (configs/general_navseg128.yaml, trained here when
+# runs/ lacks it), and lraspp_general; severities 1-3 on 50 CamVid val frames, int8.
 #   bash experiments/general_robustness.sh
 # Interrupted? Run it again: the training resumes, and a finished export or benchmark is not redone.
 source "$(dirname "$0")/general_env.sh"
-RUN=runs/general/navseg128_256x128
+RUN=runs/general/navseg128_512x256
 $PY -m navseg_keras.train --config configs/general_navseg128.yaml
-[ -f $RUN/at_512x256.keras ] || $PY -c "from navseg_keras.training.transfer import model_at_size
-model_at_size('$RUN/best.keras', (256, 512)).save('$RUN/at_512x256.keras')"
-[ -f $RUN/tflite/at_512x256_int8.tflite ] || \
-  $PY -m navseg_keras.export --model $RUN/at_512x256.keras --out $RUN/tflite --quant int8 --calib-n 240 \
+[ -f $RUN/tflite/best_int8.tflite ] || \
+  $PY -m navseg_keras.export --model $RUN/best.keras --out $RUN/tflite --quant int8 --calib-n 240 \
       --calib-data "camvid:$CAMVID" --calib-data "folder:$LUMS" --calib-data "folder:$DHCN" \
       --verify-data "camvid:$CAMVID" --verify-n 120
 [ -f runs/robustness_general/robustness.json ] || \
-  $PY -m navseg_keras.robustness --model $RUN/tflite/at_512x256_int8.tflite \
+  $PY -m navseg_keras.robustness --model $RUN/tflite/best_int8.tflite \
       --model saved_models/navseg_general_int8.tflite --model saved_models/lraspp_general_int8.tflite \
       --data "camvid:$CAMVID" --split val --images 50 --corruptions all --severities 1-3 \
       --out runs/robustness_general --threads 1

@@ -144,3 +144,12 @@ def test_a_peer_on_the_mix_gets_a_card_with_its_scores_data_and_config(tmp_path)
     assert index[2:] == ["| lraspp_general: LR-ASPP on MobileNetV3-Small (Howard et al. 2019), trained on the general mix "
                          "| `lraspp_general.keras`, `lraspp_general_fp32.tflite`, `lraspp_general_int8.tflite` "
                          "| [lraspp_general.md](lraspp_general.md) |"]
+
+
+def test_each_general_card_names_the_config_that_trains_its_run():
+    report = load_script("general_report")
+    assert report.config_of("runs/general/navseg_general_512x256") == "configs/general_navseg_pruned.yaml"
+    assert report.config_of("runs/general/without_camvid/navseg_general_512x256") == \
+        "configs/general_without_camvid_navseg_pruned_512.yaml"
+    with pytest.raises(SystemExit, match="no file under configs/ has train.run_dir: runs/nowhere"):
+        report.config_of("runs/nowhere")
