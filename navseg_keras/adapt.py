@@ -47,7 +47,14 @@ from navseg_keras.lite.annotations import (
 )
 from navseg_keras.lite.cli import ArgumentParser, UserError, add_threads_flag, check_threads, run_main
 from navseg_keras.lite.outputs import check_output_dir
-from navseg_keras.lite.selection import DEFAULT_STRATEGY, MAX_CANDIDATES, STRATEGIES, candidate_frames, score, select
+from navseg_keras.lite.selection import (
+    DEFAULT_STRATEGY,
+    MAX_CANDIDATES,
+    STRATEGIES,
+    candidate_frames,
+    score,
+    select,
+)
 
 
 def _empty_out(out, option="--out"):
