@@ -24,8 +24,8 @@ from navseg_keras.lite.scores import confusion_matrix, ground_iou, scores
 
 # Measured on a building the parent never saw (docs/reports/adaptation.md): batches of 4 scored as well
 # as batches of 8 in 60% of the time; freezing the encoder's front cost 2 points; 24 epochs of 20
-# steps (the README's manual recipe had 8) took LR-ASPP's general model from 0.78 to 0.94-0.98, by
-# which ten frames, in about 3 minutes of training and export on 2 cores.
+# steps (the README's manual recipe had 8) took LR-ASPP's general model from 0.78 to 0.94-0.98 with
+# ten frames (the range is the choice of frames), in about 3 minutes of training and export on 2 cores.
 RECIPE = {"epochs": 24, "steps_per_epoch": 20, "learning_rate": 5e-4, "batch_size": 4, "freeze": []}
 OVERLAYS = 4  # frames shown, those whose ground IoU changed most
 
