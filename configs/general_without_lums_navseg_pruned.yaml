@@ -1,5 +1,4 @@
 # general_navseg_pruned.yaml's recipe on the general mix less LUMS campus (leave-one-domain-out).
 base: [general_navseg_pruned, general_without_lums_data]
 train:
-  init_from: runs/general/without_lums/navseg128_512x256/best.keras
   run_dir: runs/general/without_lums/navseg_general_512x256

@@ -1,14 +1,12 @@
 #!/usr/bin/env bash
-# navseg_general, end to end: the CamVid navseg-128 (saved_models/navseg128) fine-tuned on the general
-# mix at 512x256, then pruned by L1 and self-distilled at 512x256; fp32 and int8 exports calibrated on the three
+# navseg_general, end to end: the CamVid navseg_pruned (saved_models/navseg_pruned: navseg-128 pruned by L1
+# and self-distilled on CamVid) fine-tuned on the general mix at 512x256; fp32 and int8 exports calibrated on the three
 # datasets' train frames and verified on their val frames; each val split scored at its labels'
 # resolution; the card and docs/reports/generalization.md. Every recipe is a config file under configs/.
 #   bash experiments/general.sh
 # Interrupted? Run it again: every training run resumes after its last finished epoch.
 source "$(dirname "$0")/general_env.sh"
-for config in general_navseg128 general_navseg_pruned; do
-  $PY -m navseg_keras.train --config "configs/$config.yaml"
-done
+$PY -m navseg_keras.train --config configs/general_navseg_pruned.yaml
 RUN=runs/general/navseg_general_512x256
 data=(--calib-data "camvid:$CAMVID" --calib-data "folder:$LUMS" --calib-data "folder:$DHCN")
 $PY -m navseg_keras.export --model "$RUN/best.keras" --out "$RUN/tflite" --quant fp32,int8 --calib-n 240 \

@@ -10,16 +10,16 @@
 source "$(dirname "$0")/general_env.sh"
 MODEL=${MODEL:-navseg}
 case $MODEL in
-  navseg) steps=(navseg128 navseg_pruned) run=navseg_general_512x256 tag= prefix= ;;
+  navseg) steps=(navseg_pruned) run=navseg_general_512x256 tag= prefix= ;;
   lraspp) steps=(lraspp lraspp_512) run=lraspp_general_512x256 tag=lraspp_ prefix="MODEL=lraspp " ;;
   *) echo "error: MODEL=$MODEL: expected navseg or lraspp" >&2; exit 2 ;;
 esac
 domains=("$@"); [ $# -gt 0 ] || domains=(dhcn lums camvid)
 for left_out in "${domains[@]}"; do
-  # Without CamVid the recipe cannot start from the CamVid navseg-128: that row trains from scratch
-  # (configs/general_without_camvid_navseg*.yaml), with a third step at 512x256.
-  extra=(); [ "$MODEL.$left_out" != navseg.camvid ] || extra=(navseg_pruned_512)
-  for step in "${steps[@]}" "${extra[@]}"; do
+  # Without CamVid the recipe cannot start from the CamVid navseg_pruned: that row trains from scratch
+  # (configs/general_without_camvid_navseg*.yaml): navseg-128 at 256x128, pruned, then 512x256.
+  row_steps=("${steps[@]}"); [ "$MODEL.$left_out" != navseg.camvid ] || row_steps=(navseg128 navseg_pruned navseg_pruned_512)
+  for step in "${row_steps[@]}"; do
     config=configs/general_without_${left_out}_$step.yaml
     [ -f "$config" ] || { echo "error: no $config (MODEL=$MODEL without $left_out)" >&2; exit 2; }
     $PY -m navseg_keras.train --config "$config"

@@ -128,8 +128,6 @@ def card(run, evals, command, left_out=None, model="navseg"):
     if left_out:
         return _loo_card(config, c, rows, command, left_out, model, config_of(run))
     data = "\n".join(f"  - {text}" for text in DATA.values())
-    teacher_run = REPO / Path(config["train"]["init_from"]).parent  # the unpruned general navseg-128's run
-    teacher_epochs = yaml.safe_load((teacher_run / "config.yaml").read_text())["train"]["epochs"]
     return f"""# navseg_general: the general model (city streets, campus roads, indoor floors)
 
 - Files: `navseg_general.keras` (Keras 3, load with `navseg_keras.load_keras_model(path)`),
@@ -142,12 +140,13 @@ def card(run, evals, command, left_out=None, model="navseg"):
 - Training data, each dataset an equal share of the batches (`data.mix: balanced`):
 {data}
 - Config: `configs/general_navseg_pruned.yaml` (`python -m navseg_keras.train --config general_navseg_pruned`
-  trains this last step).
-- Recipe: `configs/general_navseg128.yaml` (the CamVid navseg-128 of saved_models/navseg128, fine-tuned
-  {teacher_epochs} epochs on the mix at 512x256), then `configs/general_navseg_pruned.yaml` (this file: L1-pruned
-  before fine-tuning, then {config['train']['epochs']} epochs at 512x256 taught by the model before pruning); the mix and its augmentation in
-  `configs/general_data.yaml` (the robustness set and the camera changes: aspect ratio, white balance, gamma,
-  vignetting, lens distortion). Reproduce: `{command}`.
+  trains it).
+- Recipe: saved_models/navseg_pruned (the CamVid navseg-128 of saved_models/navseg128, L1-pruned to 64
+  channels in stage 3 and fine-tuned 20 epochs at 512x256 taught by itself before pruning;
+  `configs/camvid512_navseg_pruned.yaml`), fine-tuned as it is {config['train']['epochs']} epochs on the mix at 512x256
+  (`configs/general_navseg_pruned.yaml`); the mix and its augmentation in `configs/general_data.yaml` (the
+  robustness set and the camera changes: aspect ratio, white balance, gamma, vignetting, lens
+  distortion). Reproduce: `{command}`.
 
 ## Validation (each dataset's val split, scored at its labels' resolution; ground IoU)
 
@@ -263,7 +262,16 @@ def write_doc(evals, command, doc):
     loo, missing = loo_table(evals)
     rerun = (f"Not run yet: {', '.join(f'without {LEFT_OUT[m][1]}' for m in missing)} "
              f"(`bash experiments/general_loo.sh {' '.join(missing)}`, about an hour each here)." if missing else "")
-    Path(doc).write_text(DOC.format(table=table(evals), command=command, loo=loo, rerun=rerun))
+    epochs = yaml.safe_load((REPO / "configs" / "general_navseg_pruned.yaml").read_text())["train"]["epochs"]
+    Path(doc).write_text(DOC.format(table=table(evals), command=command, loo=loo, rerun=rerun, epochs=epochs,
+                                    loo_dhcn=_dhcn(evals, "without_dhcn_best_int8_tflite"),
+                                    pruned_dhcn=_dhcn(evals, "saved_models_navseg_pruned_int8_tflite")))
+
+
+def _dhcn(evals, folder):
+    """The DHCN indoor ground IoU of ``folder``'s report, for the doc's text ("not evaluated" without one)."""
+    report = _report(evals, folder)
+    return f"{report['datasets']['dhcn_indoor']['scores']['ground_iou']:.4f}" if report else "(not evaluated)"
 
 
 def main():
@@ -308,16 +316,14 @@ together buys. Printed by `{command}`, and for the peers and navseg v2 on the mi
 - The CamVid models learned from one city; navseg_general learned from the three datasets together,
   each an equal share of the batches (`data.mix: balanced`, so LUMS's 420 frames are not drowned by
   the others), its best epoch chosen on the mean over the three val splits.
-- navseg_general has navseg_pruned's layout. It starts from the CamVid navseg-128
-  (saved_models/navseg128: 30 epochs at 512x256 on CamVid's train split), fine-tuned two epochs on
-  the mix at 512x256 (configs/general_navseg128.yaml), then pruned and self-distilled three epochs
-  at 512x256 (configs/general_navseg_pruned.yaml). The earlier recipe, from scratch (12 epochs at
-  256x128, 3 after pruning, one at 512x256), gave 0.9212 / 0.9462 / 0.9607 int8: the CamVid start
-  buys 0.8 points on CamVid and 5.7 on the unseen building below, for 0.4 on LUMS and 2.2 on DHCN's
-  val split, whose frames come from the train video. The from-scratch recipe stays that of the
-  leave-CamVid-out row below, which must not start from a CamVid model.
+- navseg_general is the CamVid navseg_pruned (saved_models/navseg_pruned: navseg-128 trained 30
+  epochs at 512x256 on CamVid's train split, L1-pruned to 64 channels in stage 3, then 20 epochs
+  taught by itself before pruning) fine-tuned as it is {epochs} epochs on the mix at 512x256
+  (configs/general_navseg_pruned.yaml): pruning and distillation happen on CamVid, the mix only
+  fine-tunes the finished pruned model. The leave-CamVid-out row below must not start from a CamVid
+  model, so it trains from scratch (12 epochs at 256x128, pruned and self-distilled 3, one at 512x256).
 - The peers on the mix (experiments/general_peers.sh) learned from the same data from scratch (12
-  epochs at 256x128, one at 512x256); their cards are in saved_models/. navseg_general had 30
+  epochs at 256x128, one at 512x256); their cards are in saved_models/. navseg_general had 50
   CamVid epochs at 512x256 before the mix, so beside them it had more training: the peers started
   from CamVid models were not run.
 
@@ -334,10 +340,10 @@ leak the left-out domain).
 
 - A new site that looks like a domain the model learned from costs a few points against the
   in-domain score above: streets without CamVid (learned from campus roads and floors), campus
-  roads without LUMS. Indoor floors cost far more: a model that saw only outdoor roads misses much
-  of a building's floor. Starting from the CamVid navseg-128 lifted the unseen building from 0.7660
-  (the from-scratch recipe) to 0.8225; the CamVid-only navseg_pruned, trained longest at 512x256,
-  scores 0.8702 there. Ten labelled frames of the building close the gap (docs/reports/adaptation.md).
+  roads without LUMS. Indoor floors cost more: the recipe without DHCN scores {loo_dhcn} on the unseen
+  building, its CamVid-only start (saved_models/navseg_pruned) {pruned_dhcn}: the difference is what
+  fine-tuning on CamVid and campus roads does to a building neither shows. Ten labelled frames of
+  the building close the gap (docs/reports/adaptation.md).
 
 {rerun}
 """

@@ -5,7 +5,7 @@
 writes ``report.md`` and ``report.json``: recall, precision, accuracy (ground is the positive
 class), ground IoU, mean IoU, and the per-image ground IoU distribution, void pixels excluded.
 Several datasets give one row each and their mean (every dataset counts once). ``--datasets-from``
-takes the datasets, with their label groupings, from a run config (``configs/general_navseg128.yaml``
+takes the datasets, with their label groupings, from a run config (``configs/general_data.yaml``
 or a run folder's ``config.yaml``). Scores are computed at each label's own resolution
 (``--resolution input``: at the model's input size). A ``.tflite`` model runs on LiteRT without
 TensorFlow.

@@ -89,24 +89,23 @@ def test_base_configs_merge_in_order_under_the_file(tmp_path):
 def test_leave_one_domain_out_recipes_are_the_general_ones_on_two_datasets(left_out, kept):
     from navseg_keras.lite.datasets import dataset_specs
 
-    for step in ("navseg128", "navseg_pruned"):
-        general = load_config(resolve_config_path(f"general_{step}"))
-        loo = load_config(resolve_config_path(f"general_without_{left_out}_{step}"))
-        specs = dataset_specs(loo.data.dataset, loo.data.ground_ids, loo.data.void_ids)
-        assert {spec.name for spec in specs} == kept
-        assert f"without_{left_out}/" in loo.train.run_dir
-        # the general recipe's start (the CamVid navseg-128, which never saw this domain), or this run's own step
-        assert loo.train.finetune_from == general.train.finetune_from
-        assert loo.train.init_from is None or f"without_{left_out}/" in loo.train.init_from
-        assert (loo.train.epochs, loo.train.learning_rate, loo.data.input_size, loo.prune, loo.data.augment) == \
-            (general.train.epochs, general.train.learning_rate, general.data.input_size, general.prune,
-             general.data.augment)
+    general = load_config(resolve_config_path("general_navseg_pruned"))
+    loo = load_config(resolve_config_path(f"general_without_{left_out}_navseg_pruned"))
+    specs = dataset_specs(loo.data.dataset, loo.data.ground_ids, loo.data.void_ids)
+    assert {spec.name for spec in specs} == kept
+    assert f"without_{left_out}/" in loo.train.run_dir
+    # the general recipe's start: the CamVid navseg_pruned, which never saw this domain
+    assert loo.train.finetune_from == general.train.finetune_from and loo.train.init_from is None
+    assert (loo.train.epochs, loo.train.learning_rate, loo.data.input_size, loo.prune, loo.data.augment) == \
+        (general.train.epochs, general.train.learning_rate, general.data.input_size, general.prune,
+         general.data.augment)
 
 
 def test_leaving_camvid_out_starts_from_no_model_that_saw_camvid():
     from navseg_keras.lite.datasets import dataset_specs
 
     general = load_config(resolve_config_path("general_navseg_pruned"))
+    camvid_pruned = load_config(resolve_config_path("camvid512_navseg_pruned"))
     steps = [load_config(resolve_config_path(f"general_without_camvid_{step}"))
              for step in ("navseg128", "navseg_pruned", "navseg_pruned_512")]
     assert steps[0].train.init_from is None and steps[0].train.finetune_from is None
@@ -116,7 +115,8 @@ def test_leaving_camvid_out_starts_from_no_model_that_saw_camvid():
         for parent in (loo.train.init_from, loo.train.finetune_from):
             assert parent is None or "without_camvid/" in parent
         assert loo.data.augment == general.data.augment
-    assert steps[1].prune == general.prune and steps[-1].data.input_size == general.data.input_size
+    # the general recipe prunes on CamVid (its start, saved_models/navseg_pruned); this row prunes the same way
+    assert steps[1].prune == camvid_pruned.prune and steps[-1].data.input_size == general.data.input_size
 
 
 def test_every_shipped_model_names_the_config_it_was_trained_with():

@@ -153,3 +153,14 @@ def test_each_general_card_names_the_config_that_trains_its_run():
         "configs/general_without_camvid_navseg_pruned_512.yaml"
     with pytest.raises(SystemExit, match="no file under configs/ has train.run_dir: runs/nowhere"):
         report.config_of("runs/nowhere")
+
+
+def test_the_generalization_doc_quotes_the_unseen_building_from_the_evaluations(tmp_path):
+    report = load_script("general_report")
+    evals, doc = tmp_path / "eval", tmp_path / "generalization.md"
+    _domain_report(evals / "without_dhcn_best_int8_tflite", {"camvid": 0.93, "lums_campus": 0.95, "dhcn_indoor": 0.8531})
+    report.write_doc(evals, "bash experiments/general.sh", doc)
+    text = doc.read_text()
+    assert "| navseg_general recipe without DHCN indoor | LUMS campus + CamVid | 0.9300 | 0.9500 | **0.8531** |" in text
+    assert "without DHCN scores 0.8531" in text and "(saved_models/navseg_pruned) (not evaluated)" in text
+    assert "Not run yet: without LUMS campus, without CamVid" in text
