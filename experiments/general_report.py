@@ -8,6 +8,9 @@
     # a leave-one-domain-out model (experiments/general_loo.sh), shipped as navseg_general_without_dhcn:
     python experiments/general_report.py --run runs/general/without_dhcn/navseg_general_512x256 \
         --evals runs/general/eval --command "bash experiments/general_loo.sh dhcn" --left-out dhcn
+    # the unpruned control of experiments/general_robustness.sh, shipped as navseg128_general:
+    python experiments/general_report.py --run runs/general/navseg128_512x256 --evals runs/general/eval \
+        --command "bash experiments/general_robustness.sh" --control
 
 The leave-one-domain-out rows of the doc are every ``without_<domain>_best_int8_tflite`` report
 under ``--evals``; the peers' rows every ``<peer>_general_best_keras`` and ``_best_int8_tflite`` one.
@@ -258,6 +261,39 @@ def ship_loo(run, evals, command, left_out, models, model="navseg"):
          f"{shipped}'s recipe without {LEFT_OUT[left_out][1]} (leave-one-domain-out: a new-site estimate)")
 
 
+def control_card(run, evals, command):
+    """The card of the unpruned navseg-128 given navseg_general's mix fine-tuning (the robustness control)."""
+    config = yaml.safe_load((Path(run) / "config.yaml").read_text())
+    c = json.loads((Path(run) / "metrics.json").read_text())["complexity"]
+    rows = [f"| {label} | {_cells(_report(evals, folder))} |" for folder, label in
+            (("navseg128_general_best_keras", "fp32 `.keras`"), ("navseg128_general_best_int8_tflite", "int8 `.tflite`"))]
+    data = "\n".join(f"  - {text}" for text in DATA.values())
+    return f"""# navseg128_general: the unpruned navseg-128 given navseg_general's mix fine-tuning (a control)
+
+- Files: `navseg128_general.keras` (Keras 3, load with `navseg_keras.load_keras_model(path)`),
+  `navseg128_general_int8.tflite` (full-integer, run with `navseg_keras.lite.runtime.SegmentationRuntime`).
+- What it is for: the comparison that shows what pruning costs on the mix (docs/reports/robustness.md,
+  "The general models"). It is saved_models/navseg128 fine-tuned exactly as navseg_general is; use
+  navseg_general on a robot.
+- Input: RGB, {config['data']['input_size']} (width x height); output: 2-class logits (0 not ground, 1 ground).
+- Parameters: {c['total_params']:,}; {c['macs'] / 1e9:.3f} GMACs (navseg-128, unpruned).
+- Training data (saved_models/navseg128's CamVid, then the mix, each dataset an equal share of the batches):
+{data}
+- Config: `configs/general_navseg128.yaml` ({config['train']['epochs']} epochs at 512x256 from saved_models/navseg128).
+  Reproduce: `{command}`.
+
+## Validation (each dataset's val split, scored at its labels' resolution; ground IoU)
+
+| file | CamVid (101) | LUMS campus (174) | DHCN indoor (120) | mean |
+|---|---|---|---|---|
+{chr(10).join(rows)}
+
+## Intended use and limits
+
+A measurement model. Never use the mask as the only safety layer.
+"""
+
+
 def write_doc(evals, command, doc):
     loo, missing = loo_table(evals)
     rerun = (f"Not run yet: {', '.join(f'without {LEFT_OUT[m][1]}' for m in missing)} "
@@ -285,10 +321,17 @@ def main():
     parser.add_argument("--left-out", choices=sorted(LEFT_OUT), help="ship the leave-one-domain-out model of --run")
     parser.add_argument("--model", choices=sorted(LOO_MODELS), default="navseg", help="the recipe of --left-out's run")
     parser.add_argument("--peer", choices=sorted(PEERS), help="ship the peer trained on the mix in --run")
+    parser.add_argument("--control", action="store_true",
+                        help="ship --run as navseg128_general, the unpruned control of experiments/general_robustness.sh")
     parser.add_argument("--doc-only", action="store_true", help="rewrite the doc, ship nothing")
     args = parser.parse_args()
     run, models = Path(args.run), Path(args.models)
     general_command = "bash experiments/general.sh"
+    if args.control:
+        ship(run, models, "navseg128_general", control_card(run, args.evals, args.command), ("int8",),
+             "navseg-128 given navseg_general's mix fine-tuning, unpruned: the robustness control")
+        print(f"wrote {models / 'navseg128_general.md'}")
+        return
     if args.doc_only or args.left_out or args.peer:
         if args.left_out:
             ship_loo(run, args.evals, args.command, args.left_out, models, args.model)

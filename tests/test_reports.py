@@ -164,3 +164,17 @@ def test_the_generalization_doc_quotes_the_unseen_building_from_the_evaluations(
     assert "| navseg_general recipe without DHCN indoor | LUMS campus + CamVid | 0.9300 | 0.9500 | **0.8531** |" in text
     assert "without DHCN scores 0.8531" in text and "(saved_models/navseg_pruned) (not evaluated)" in text
     assert "Not run yet: without LUMS campus, without CamVid" in text
+
+
+def test_the_unpruned_control_gets_a_card_that_names_its_config_and_its_scores(tmp_path):
+    report = load_script("general_report")
+    run, evals = tmp_path / "run", tmp_path / "eval"
+    run.mkdir()
+    run.joinpath("config.yaml").write_text("data: {input_size: 512x256}\ntrain: {epochs: 3}\n")
+    run.joinpath("metrics.json").write_text(json.dumps(
+        {"complexity": {"total_params": 198341, "trainable_params": 190000, "macs": 300_000_000}}))
+    _domain_report(evals / "navseg128_general_best_keras", {"camvid": 0.938, "lums_campus": 0.945, "dhcn_indoor": 0.938})
+    _domain_report(evals / "navseg128_general_best_int8_tflite", {"camvid": 0.937, "lums_campus": 0.944, "dhcn_indoor": 0.936})
+    card = report.control_card(run, evals, "bash experiments/general_robustness.sh")
+    assert "| int8 `.tflite` | 0.9370 | 0.9440 | 0.9360 | 0.9390 |" in card
+    assert "- Config: `configs/general_navseg128.yaml` (3 epochs" in card and "CC BY 4.0" in card
