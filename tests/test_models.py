@@ -135,7 +135,7 @@ def test_bad_builder_arguments():
                                           ("navseg_skip_pruned", 69_617), ("navseg_general", 75_173),
                                           ("lraspp_general", 208_380), ("navseg_v2_general", 127_428),
                                           ("lraspp_minimalistic_general", 108_348), ("fast_scnn_general", 1_150_962),
-                                          ("enet_general", 371_558)])
+                                          ("enet_general", 371_558), ("navseg128_general", 198_341)])
 def test_shipped_models_load_safely_and_match_their_int8_files(name, params):
     model = keras.saving.load_model(REPO / "saved_models" / f"{name}.keras", safe_mode=True, compile=False)
     assert complexity(model).total_params == params
