@@ -111,15 +111,22 @@ def test_pareto_on_the_general_mix_scores_each_run_by_its_mean_over_the_domains(
                                                                        ("navseg_v2_general", "fp32")]
 
 
-def test_a_peer_on_the_mix_gets_a_card_with_its_scores_data_and_config(tmp_path):
-    report = load_script("general_report")
+def _shipped_run(tmp_path, config_text, params, stem, keras_scores, int8_scores):
+    """A run folder (config.yaml, metrics.json) and the fp32 and int8 evaluations of ``stem``."""
     run, evals = tmp_path / "run", tmp_path / "eval"
     run.mkdir()
-    run.joinpath("config.yaml").write_text("model: {name: lraspp_mobilenetv3_small}\ndata: {input_size: 512x256}\n")
+    run.joinpath("config.yaml").write_text(config_text)
     run.joinpath("metrics.json").write_text(json.dumps(
-        {"complexity": {"total_params": 208380, "trainable_params": 200000, "macs": 95_000_000}}))
-    _domain_report(evals / "lraspp_general_best_keras", {"camvid": 0.9, "lums_campus": 0.96, "dhcn_indoor": 0.93})
-    _domain_report(evals / "lraspp_general_best_int8_tflite", {"camvid": 0.89, "lums_campus": 0.95, "dhcn_indoor": 0.92})
+        {"complexity": {"total_params": params, "trainable_params": params - 8000, "macs": 95_000_000}}))
+    for folder, scores in ((f"{stem}_best_keras", keras_scores), (f"{stem}_best_int8_tflite", int8_scores)):
+        _domain_report(evals / folder, dict(zip(("camvid", "lums_campus", "dhcn_indoor"), scores, strict=True)))
+    return run, evals
+
+
+def test_a_peer_on_the_mix_gets_a_card_with_its_scores_data_and_config(tmp_path):
+    report = load_script("general_report")
+    run, evals = _shipped_run(tmp_path, "model: {name: lraspp_mobilenetv3_small}\ndata: {input_size: 512x256}\n",
+                              208380, "lraspp_general", (0.9, 0.96, 0.93), (0.89, 0.95, 0.92))
     card = report.peer_card(run, evals, "bash experiments/general_peers.sh lraspp", "lraspp")
     assert "| int8 `.tflite` | 0.8900 | 0.9500 | 0.9200 | 0.9200 |" in card
     assert "- Config: `configs/general_lraspp_512.yaml`" in card and "CC BY 4.0" in card
@@ -168,13 +175,8 @@ def test_the_generalization_doc_quotes_the_unseen_building_from_the_evaluations(
 
 def test_the_unpruned_control_gets_a_card_that_names_its_config_and_its_scores(tmp_path):
     report = load_script("general_report")
-    run, evals = tmp_path / "run", tmp_path / "eval"
-    run.mkdir()
-    run.joinpath("config.yaml").write_text("data: {input_size: 512x256}\ntrain: {epochs: 3}\n")
-    run.joinpath("metrics.json").write_text(json.dumps(
-        {"complexity": {"total_params": 198341, "trainable_params": 190000, "macs": 300_000_000}}))
-    _domain_report(evals / "navseg128_general_best_keras", {"camvid": 0.938, "lums_campus": 0.945, "dhcn_indoor": 0.938})
-    _domain_report(evals / "navseg128_general_best_int8_tflite", {"camvid": 0.937, "lums_campus": 0.944, "dhcn_indoor": 0.936})
+    run, evals = _shipped_run(tmp_path, "data: {input_size: 512x256}\ntrain: {epochs: 3}\n", 198341,
+                              "navseg128_general", (0.938, 0.945, 0.938), (0.937, 0.944, 0.936))
     card = report.control_card(run, evals, "bash experiments/general_robustness.sh")
     assert "| int8 `.tflite` | 0.9370 | 0.9440 | 0.9360 | 0.9390 |" in card
     assert "- Config: `configs/general_navseg128.yaml` (3 epochs" in card and "CC BY 4.0" in card
