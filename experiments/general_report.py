@@ -74,6 +74,12 @@ def _cells(report):
     return " | ".join(f"{s:.4f}" for s in scores) + f" | {sum(scores) / len(scores):.4f}"
 
 
+
+def file_rows(evals, stem):
+    """The card's fp32 and int8 rows, from the ``<stem>_best_keras`` and ``<stem>_best_int8_tflite`` reports."""
+    return [f"| {label} | {_cells(_report(evals, f'{stem}_{suffix}'))} |"
+            for suffix, label in (("best_keras", "fp32 `.keras`"), ("best_int8_tflite", "int8 `.tflite`"))]
+
 # the --left-out short name: (domain, its name in the table)
 LEFT_OUT = {"dhcn": ("dhcn_indoor", "DHCN indoor"), "lums": ("lums_campus", "LUMS campus"), "camvid": ("camvid", "CamVid")}
 # --model of a leave-one-domain-out run: (its evaluations' folder prefix, shipped name prefix, recipe name)
@@ -121,13 +127,8 @@ def card(run, evals, command, left_out=None, model="navseg"):
     config = yaml.safe_load((Path(run) / "config.yaml").read_text())
     metrics = json.loads((Path(run) / "metrics.json").read_text())
     c = metrics["complexity"]
-    rows = []
     tag = LOO_MODELS[model][0]
-    folders = ((f"{tag}without_{left_out}_best_keras", f"{tag}without_{left_out}_best_int8_tflite") if left_out else
-               ("navseg_general_best_keras", "navseg_general_best_int8_tflite"))
-    for folder, label in zip(folders, ("fp32 `.keras`", "int8 `.tflite`"), strict=True):
-        report = _report(evals, folder)
-        rows.append(f"| {label} | {_cells(report)} |")
+    rows = file_rows(evals, f"{tag}without_{left_out}" if left_out else "navseg_general")
     if left_out:
         return _loo_card(config, c, rows, command, left_out, model, config_of(run))
     data = "\n".join(f"  - {text}" for text in DATA.values())
@@ -169,8 +170,7 @@ docs/reports/generalization.md says what is known of unseen sites. Never use the
 def peer_card(run, evals, command, peer):
     config = yaml.safe_load((Path(run) / "config.yaml").read_text())
     c = json.loads((Path(run) / "metrics.json").read_text())["complexity"]
-    rows = [f"| {label} | {_cells(_report(evals, folder))} |" for folder, label in
-            ((f"{peer}_general_best_keras", "fp32 `.keras`"), (f"{peer}_general_best_int8_tflite", "int8 `.tflite`"))]
+    rows = file_rows(evals, f"{peer}_general")
     stem, data = f"{peer}_general", "\n".join(f"  - {text}" for text in DATA.values())
     return f"""# {stem}: {PEERS[peer]} on the general mix
 
@@ -265,8 +265,7 @@ def control_card(run, evals, command):
     """The card of the unpruned navseg-128 given navseg_general's mix fine-tuning (the robustness control)."""
     config = yaml.safe_load((Path(run) / "config.yaml").read_text())
     c = json.loads((Path(run) / "metrics.json").read_text())["complexity"]
-    rows = [f"| {label} | {_cells(_report(evals, folder))} |" for folder, label in
-            (("navseg128_general_best_keras", "fp32 `.keras`"), ("navseg128_general_best_int8_tflite", "int8 `.tflite`"))]
+    rows = file_rows(evals, "navseg128_general")
     data = "\n".join(f"  - {text}" for text in DATA.values())
     return f"""# navseg128_general: the unpruned navseg-128 given navseg_general's mix fine-tuning (a control)
 
