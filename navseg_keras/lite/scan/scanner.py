@@ -1,0 +1,33 @@
+"""One object per stream that turns each frame's boundary into its scan and grid, sized on the first frame."""
+
+from navseg_keras.lite.scan.grid import GroundGrid
+from navseg_keras.lite.scan.projection import GroundProjector
+
+
+class GroundScanner:
+    """The scan (:class:`~navseg_keras.lite.scan.projection.Scan`) and occupancy grid of each frame,
+    for ``camera`` (a :class:`~navseg_keras.lite.scan.camera.Camera`). The tables are built for the
+    first frame's size (the intrinsics scaled to it, or a one-line error when its shape differs from
+    the calibration's) and rebuilt if the size changes."""
+
+    def __init__(self, camera, grid=True):
+        self.camera, self.with_grid = camera, grid
+        self.projector = self.grid = None
+        self._size = None
+
+    def _tables_for(self, height, width):
+        if self._size != (height, width):
+            camera = self.camera.for_size(height, width)
+            self.projector = GroundProjector(camera)
+            self.grid = GroundGrid(camera) if self.with_grid else None
+            self._size = (height, width)
+
+    def update(self, mask_shape, boundary, column_confidence=None):
+        """``(scan, grid or None)`` of a frame whose mask has ``mask_shape`` and free-space ``boundary``."""
+        self._tables_for(*mask_shape[:2])
+        scan = self.projector.project(boundary, column_confidence)
+        return scan, (self.grid.occupancy(boundary, scan) if self.grid is not None else None)
+
+    @property
+    def frame_id(self):
+        return self.camera.frame_id
