@@ -6,7 +6,8 @@ BAG is a ROS 1 ``.bag``, a ROS 2 bag folder (sqlite3 or MCAP storage) or a ``.mc
 file; TOPIC a ``sensor_msgs/msg/Image`` (bgr8, rgb8, mono8, yuv422 and the like) or
 ``CompressedImage`` topic. DIR becomes a ROS 2 bag (MCAP) holding /navseg/mask (mono8, 0 not
 ground / 1 ground, the input's size and header), /navseg/overlay (bgr8) and /navseg/freespace
-(geometry_msgs/msg/PolygonStamped, x = column, y = boundary row); ``--copy-all`` passes every
+(geometry_msgs/msg/PolygonStamped, x = column, y = boundary row), and with ``--camera cam.yaml``
+/navseg/scan (LaserScan) and /navseg/grid (OccupancyGrid); ``--copy-all`` passes every
 input topic through. The bag is readable at any point: Ctrl-C or SIGTERM end it cleanly, a kill
 loses at most the last ``--segment-frames`` frames. ``--foxglove HOST:PORT`` serves a live
 Foxglove view while it runs, ``--foxglove-mcap FILE`` records that view. Needs ``pip install 'navseg-keras[ros]'``.
@@ -20,10 +21,12 @@ import sys
 from navseg_keras.lite.cli import (
     ArgumentParser,
     add_backend_flag,
+    add_camera_flag,
     add_foxglove_flags,
     add_threads_flag,
     check_threads,
     open_foxglove_view,
+    open_scanner,
     run_main,
 )
 from navseg_keras.lite.outputs import check_output_file, write_text_atomic
@@ -56,6 +59,7 @@ def _main(argv):
     parser.add_argument("--copy-all", action="store_true", help="pass every input topic through unchanged")
     parser.add_argument("--segment-frames", type=int, default=50,
                         help="frames per MCAP file of the output: what a kill may lose (default 50)")
+    add_camera_flag(parser)
     add_foxglove_flags(parser)
     parser.add_argument("--max-frames", type=int)
     parser.add_argument("--summary-json", help="also write the summary here")
@@ -69,14 +73,15 @@ def _main(argv):
     args.threads = check_threads(args.threads)
     if args.summary_json:
         check_output_file(args.summary_json, "--summary-json", (".json",))
-    open_bag(args.input).close()  # a bad bag is named before the model loads
+    open_bag(args.input).close()  # a bad bag or camera file is named before the model loads
+    scanner = open_scanner(args)
     predictor = load_predictor(args.model, args.threads, backend=args.backend, announce=False)
     view = open_foxglove_view(args)
     on_frame = None if view is None else view.offer
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         summary = run_bag(predictor, args.input, args.topic, args.output, args.copy_all, args.segment_frames,
-                          args.max_frames, on_progress=_progress(), on_frame=on_frame)
+                          args.max_frames, on_progress=_progress(), on_frame=on_frame, scanner=scanner)
     finally:
         signal.signal(signal.SIGTERM, previous)
         if view is not None:

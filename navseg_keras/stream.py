@@ -2,7 +2,8 @@
 
 ``python -m navseg_keras.stream --model M.tflite --source SOURCE [--output out.mkv]
 [--masks DIR] [--freespace out.jsonl] [--show] [--realtime] [--smooth ALPHA] [--threads N]
-[--reconnect [--reconnect-timeout SECONDS]] [--foxglove HOST:PORT] [--foxglove-mcap FILE]``
+[--reconnect [--reconnect-timeout SECONDS]] [--foxglove HOST:PORT] [--foxglove-mcap FILE]
+[--camera cam.yaml [--scan scan.jsonl]]``
 
 ``... --ros2 zenoh --input-topic /camera/image_raw [--zenoh-router tcp/127.0.0.1:7447]`` runs on a
 live ROS 2 topic instead, beside nodes on rmw_zenoh (navseg_keras.lite.ros.ros2_zenoh, docs/guides/ros2.md).
@@ -25,12 +26,14 @@ from navseg_keras.lite.cli import (
     ArgumentParser,
     UserError,
     add_backend_flag,
+    add_camera_flag,
     add_foxglove_flags,
     add_no_amx_flag,
     add_threads_flag,
     apply_no_amx_flag,
     check_threads,
     open_foxglove_view,
+    open_scanner,
 )
 from navseg_keras.lite.outputs import check_output_file, write_text_atomic
 from navseg_keras.lite.ros.ros2_zenoh import DEFAULT_ROUTER
@@ -57,6 +60,10 @@ def main(argv=None) -> int:
     parser.add_argument("--output", help="overlay video (.mkv or .avi: playable even if the stream is killed)")
     parser.add_argument("--masks", help="folder for one mask PNG per frame")
     parser.add_argument("--freespace", help="JSON-lines file: per frame, the free-space boundary per column")
+    add_camera_flag(parser)
+    parser.add_argument("--scan", metavar="FILE",
+                        help="with --camera: JSON-lines file, per frame the LaserScan (stamp, angle_min, "
+                             "angle_increment, ranges in metres, null for no return)")
     parser.add_argument("--show", action="store_true", help="show the overlay in a window")
     parser.add_argument("--realtime", action="store_true", help="drop frames rather than fall behind")
     parser.add_argument("--smooth", type=float, help="EMA factor ALPHA in [0, 1) for the ground probability")
@@ -83,6 +90,9 @@ def main(argv=None) -> int:
         if (args.source is None) == (args.ros2 is None):
             raise UserError("give one of --source (a video, URL, camera or folder) or --ros2 zenoh (a live topic)")
         reconnect = Reconnect(args.reconnect_timeout) if args.reconnect else None
+        if args.scan and not args.camera:
+            raise UserError("--scan needs --camera FILE: the calibration and mount that put the boundary in metres")
+        scanner = open_scanner(args)
         apply_no_amx_flag(args)
         predictor = load_predictor(args.model, args.threads, args.fp16, args.backend, announce=False)
         listeners, closers = [], []
@@ -95,13 +105,14 @@ def main(argv=None) -> int:
                 closers.append(node.close)
                 source = ImageSubscription(node, args.input_topic, f"sensor_msgs/msg/{args.input_type}")
                 closers.insert(0, source.close)
-                ros_outputs = Ros2Outputs(node, source.header)
+                ros_outputs = Ros2Outputs(node, source.header, ground=scanner is not None)
                 closers.insert(0, ros_outputs.close)
                 listeners.append(ros_outputs.offer)
             view = open_foxglove_view(args)
             if view is not None:
                 closers.insert(0, view.close)
-                listeners.append(lambda index, frame, prediction, boundary: view.offer(frame, prediction.mask, boundary))
+                listeners.append(lambda index, frame, prediction, boundary, ground:
+                                 view.offer(frame, prediction.mask, boundary, ground=ground))
 
             def on_frame(*heard):
                 for listener in listeners:
@@ -110,7 +121,8 @@ def main(argv=None) -> int:
             summary = run_stream(predictor, source, args.output, args.masks, args.freespace, args.smooth,
                                  args.realtime, args.show, args.max_frames, on_frame=on_frame if listeners else None,
                                  reconnect=reconnect,
-                                 on_event=lambda message: print(f"source: {message}", file=sys.stderr, flush=True))
+                                 on_event=lambda message: print(f"source: {message}", file=sys.stderr, flush=True),
+                                 scanner=scanner, scan=args.scan)
         finally:
             for close in closers:
                 close()

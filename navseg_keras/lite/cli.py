@@ -127,3 +127,21 @@ def open_foxglove_view(args):
     if args.foxglove_mcap:
         check_output_file(args.foxglove_mcap, "--foxglove-mcap", (".mcap",))
     return FoxgloveView(args.foxglove, args.foxglove_mcap)
+
+
+def add_camera_flag(parser):
+    parser.add_argument("--camera", metavar="FILE",
+                        help="camera calibration YAML (ROS camera_calibration, CameraInfo, Kalibr or OpenCV) with a "
+                             "mount: section (height_m, pitch_deg positive looking down, roll_deg): puts the free-space "
+                             "boundary on the ground as a LaserScan (/navseg/scan) and an OccupancyGrid (/navseg/grid); "
+                             "docs/guides/ros2.md")
+
+
+def open_scanner(args):
+    """The :class:`~navseg_keras.lite.scan.GroundScanner` that ``--camera`` asks for, or None; the
+    file is checked here, before any model loads."""
+    if not getattr(args, "camera", None):
+        return None
+    from navseg_keras.lite.scan import GroundScanner, load_camera
+
+    return GroundScanner(load_camera(args.camera))

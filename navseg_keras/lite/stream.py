@@ -42,6 +42,7 @@ from navseg_keras.lite.outputs import OutputError, check_output_dir, check_outpu
 from navseg_keras.lite.overlay import draw_overlay
 from navseg_keras.lite.predictor import Prediction, ground_probability, resize_to
 from navseg_keras.lite.quiet import stderr_silenced
+from navseg_keras.lite.scan.grid import with_inset
 
 STAGES = ("decode", "preprocess", "inference", "postprocess", "write")
 VIDEO_SUFFIXES = (".mkv", ".avi")  # containers that stay playable when the writer is killed
@@ -374,7 +375,7 @@ def format_summary(summary):
     return "\n".join(lines)
 
 
-def check_outputs(output=None, masks_dir=None, freespace=None):
+def check_outputs(output=None, masks_dir=None, freespace=None, scan=None):
     """Refuses, before any frame is read, outputs that cannot be written (naming the path and the fix)."""
     if output is not None:
         output = Path(output)
@@ -387,6 +388,8 @@ def check_outputs(output=None, masks_dir=None, freespace=None):
             check_output_file(output, "--output")
         if freespace is not None:
             check_output_file(freespace, "--freespace")
+        if scan is not None:
+            check_output_file(scan, "--scan")
         if masks_dir is not None:
             check_output_dir(masks_dir, "--masks")
     except OutputError as error:
@@ -401,12 +404,13 @@ def check_outputs(output=None, masks_dir=None, freespace=None):
 class _Writer(threading.Thread):
     """Writes overlays, masks and free-space lines; the first failure stops it and is reported."""
 
-    def __init__(self, items, stats, output=None, masks_dir=None, freespace=None, fps=25.0):
+    def __init__(self, items, stats, output=None, masks_dir=None, freespace=None, fps=25.0, scan=None):
         super().__init__(daemon=True)
         self.items, self.stats, self.fps = items, stats, fps
         self.output, self.video, self.video_size = output, None, None
         self.masks_dir = Path(masks_dir) if masks_dir else None
         self.freespace = open(freespace, "w") if freespace else None  # an earlier run's file is replaced
+        self.scan = open(scan, "w") if scan else None
         self.failure = None  # the first write error, as a message; the main loop stops on it
 
     def run(self):
@@ -427,8 +431,13 @@ class _Writer(threading.Thread):
             self.video.release()
         if self.freespace is not None:
             self.freespace.close()
+        if self.scan is not None:
+            self.scan.close()
 
-    def _write(self, index, timestamp, frame_bgr, mask, boundary, fps_now):
+    def _write(self, index, timestamp, frame_bgr, mask, boundary, fps_now, ground, stamp):
+        if self.scan is not None:
+            self.scan.write(json.dumps({"frame": index, **ground.scan.json_line(stamp)}) + "\n")
+            self.scan.flush()
         if self.freespace is not None:
             self.freespace.write(json.dumps({
                 "frame": index, "timestamp": timestamp, "boundary": boundary.tolist(),
@@ -440,6 +449,8 @@ class _Writer(threading.Thread):
                 raise OSError(f"cannot write {path}")
         if self.output is not None:
             drawn = draw_overlay(frame_bgr, mask, boundary, fps_now)
+            if ground is not None and ground.occupancy is not None:
+                with_inset(drawn, ground.occupancy)
             if self.video is not None and drawn.shape[:2] != self.video_size:
                 # OpenCV's writer drops a frame of another size without a word: fit it to the first one's
                 drawn = cv2.resize(drawn, self.video_size[::-1], interpolation=cv2.INTER_AREA)
@@ -491,7 +502,8 @@ def _reader(frames, slots, stats, realtime, stop, on_event):
 
 
 def run_stream(predictor, source, output=None, masks_dir=None, freespace=None, smooth=None, realtime=False,
-               show=False, max_frames=None, queue_size=4, on_frame=None, reconnect=None, on_event=None, stats=None):
+               show=False, max_frames=None, queue_size=4, on_frame=None, reconnect=None, on_event=None, stats=None,
+               scanner=None, scan=None):
     """Segments every frame of ``source`` with ``predictor`` (a :class:`~navseg_keras.lite.predictor.Predictor`).
 
     Returns the summary dict (see :class:`StreamStats`). Raises :class:`StreamError` for a source
@@ -500,18 +512,24 @@ def run_stream(predictor, source, output=None, masks_dir=None, freespace=None, s
     outputs are closed and hold every frame before it). ``reconnect`` (a :class:`Reconnect`)
     waits for a stopped source; ``on_event(message)`` hears each source event as it happens;
     ``stats`` (a :class:`StreamStats`) lets a caller watch the counts while the stream runs.
+    ``scanner`` (a :class:`~navseg_keras.lite.scan.GroundScanner`) puts each frame's boundary on the
+    ground plane: its scan is written to ``scan`` (JSON lines), its grid drawn into the overlay video's
+    corner, and both handed to ``on_frame(index, frame_bgr, prediction, boundary, ground)`` as
+    ``ground`` (a :class:`~navseg_keras.lite.scan.GroundView`; None without a scanner).
     """
     if smooth is not None and not 0.0 <= smooth < 1.0:
         raise StreamError(f"--smooth {smooth}: expected ALPHA in [0, 1)")
     if max_frames is not None and max_frames < 1:
         raise StreamError(f"--max-frames {max_frames}: give at least 1 (leave it out for every frame)")
-    check_outputs(output, masks_dir, freespace)
+    if scan is not None and scanner is None:
+        raise StreamError("--scan needs --camera: the camera's calibration and mount put the boundary in metres")
+    check_outputs(output, masks_dir, freespace, scan)
     stop = threading.Event()
     frames = open_source(source, reconnect, stop)
     stats = StreamStats() if stats is None else stats
     slots, outputs = queue.Queue(queue_size), queue.Queue(queue_size * 4)
     reader = threading.Thread(target=_reader, args=(frames, slots, stats, realtime, stop, on_event), daemon=True)
-    writer = _Writer(outputs, stats, output, masks_dir, freespace)
+    writer = _Writer(outputs, stats, output, masks_dir, freespace, scan=scan)
     reader.start()
     writer.start()
     smoothed, previous = None, None
@@ -536,14 +554,16 @@ def run_stream(predictor, source, output=None, masks_dir=None, freespace=None, s
             probability = resize_to(probability, frame_bgr.shape[:2])
             mask = (probability > 0.5).astype(np.uint8)
             boundary = freespace_boundary(mask)
+            ground = scanner.update(mask.shape, boundary) if scanner is not None else None
             if previous is not None and previous.shape == mask.shape:
                 stats.flicker.add(flicker(previous, mask))
             previous = mask
             t3 = time.perf_counter()
             fps_now = 1.0 / max(1e-9, t3 - window)
             window = t3
-            if output or masks_dir or freespace:
-                outputs.put((index, frame.timestamp, frame_bgr, mask, boundary, fps_now))
+            if output or masks_dir or freespace or scan:
+                stamp = frame.timestamp if frame.timestamp is not None else time.time()
+                outputs.put((index, frame.timestamp, frame_bgr, mask, boundary, fps_now, ground, stamp))
             # Counted once handed to the writer, so an interrupt never reports a frame it dropped.
             stats.stage_ms["preprocess"].add((t1 - t0) * 1000)
             stats.stage_ms["inference"].add((t2 - t1) * 1000)
@@ -553,9 +573,10 @@ def run_stream(predictor, source, output=None, masks_dir=None, freespace=None, s
             if stats.first_frame_s is None:
                 stats.first_frame_s = t3 - stats.started
             if on_frame is not None:
-                on_frame(index, frame_bgr, Prediction(mask, probability), boundary)
+                on_frame(index, frame_bgr, Prediction(mask, probability), boundary, ground)
             if show:
-                _show(draw_overlay(frame_bgr, mask, boundary, fps_now))
+                drawn = draw_overlay(frame_bgr, mask, boundary, fps_now)
+                _show(with_inset(drawn, ground.occupancy) if ground is not None else drawn)
             if max_frames is not None and stats.frames_processed >= max_frames:
                 break
     except KeyboardInterrupt:

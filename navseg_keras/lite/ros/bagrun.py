@@ -30,6 +30,8 @@ from navseg_keras.lite.ros.rosbag import (
     output_typestore,
     ros2_header,
 )
+from navseg_keras.lite.scan.grid import with_inset
+from navseg_keras.lite.scan.messages import GRID_TOPIC, GRID_TYPE, SCAN_TOPIC, SCAN_TYPE, ground_messages
 
 MAX_NAMED = 20  # bad frames named in the summary
 IMAGE = "sensor_msgs/msg/Image"
@@ -91,7 +93,7 @@ def _copied_topics(reader, connections, stats):
 
 
 def run_bag(predictor, input_path, topic, output, copy_all=False, segment_frames=50, max_frames=None,
-            on_progress=None, stats=None, queue_size=4, on_frame=None):
+            on_progress=None, stats=None, queue_size=4, on_frame=None, scanner=None):
     """Segments ``topic`` of the bag at ``input_path`` with ``predictor`` into the ROS 2 bag ``output``.
 
     Writes :data:`MASK_TOPIC`, :data:`OVERLAY_TOPIC` and :data:`BOUNDARY_TOPIC` with each input
@@ -99,8 +101,10 @@ def run_bag(predictor, input_path, topic, output, copy_all=False, segment_frames
     too). Reading and decoding run in one thread, encoding and writing in another, so that bag I/O
     overlaps the model; queues of ``queue_size`` keep memory bounded. ``on_progress(done, total)``
     after each frame; ``on_frame(frame_bgr, mask, boundary, timestamp_ns, frame_id)`` hears each
-    segmented frame (a live view). Returns the summary dict; Ctrl-C ends the run with the output closed
-    (``summary["interrupted"]``).
+    segmented frame (a live view), with the frame's ground view as a sixth argument when ``scanner``
+    (a :class:`~navseg_keras.lite.scan.GroundScanner`) adds /navseg/scan (LaserScan) and /navseg/grid
+    (OccupancyGrid) in the camera's ground frame. Returns the summary dict; Ctrl-C ends the run with
+    the output closed (``summary["interrupted"]``).
     """
     if segment_frames < 1:
         raise BagError(f"--segment-frames {segment_frames}: give at least 1")
@@ -115,6 +119,8 @@ def run_bag(predictor, input_path, topic, output, copy_all=False, segment_frames
         if max_frames is not None:
             total = min(total, max_frames)
         topics = [OutputTopic(MASK_TOPIC, IMAGE), OutputTopic(OVERLAY_TOPIC, IMAGE), OutputTopic(BOUNDARY_TOPIC, POLYGON)]
+        if scanner is not None:
+            topics += [OutputTopic(SCAN_TOPIC, SCAN_TYPE), OutputTopic(GRID_TOPIC, GRID_TYPE)]
         copied = []
         if copy_all:
             extra, copied = _copied_topics(reader, reader.connections, stats)
@@ -129,7 +135,7 @@ def run_bag(predictor, input_path, topic, output, copy_all=False, segment_frames
         for thread in threads:
             thread.start()
         try:
-            _segment(predictor, decoded, encoded, total, on_progress, on_frame, stats)
+            _segment(predictor, decoded, encoded, total, on_progress, on_frame, stats, scanner)
         except KeyboardInterrupt:
             stats.interrupted = True
         finally:
@@ -209,7 +215,7 @@ def _read(reader, images, copied, topic, max_frames, decoded, stop, stats):
         _put(decoded, _END, stop) or decoded.put(_END)
 
 
-def _segment(predictor, decoded, encoded, total, on_progress, on_frame, stats):
+def _segment(predictor, decoded, encoded, total, on_progress, on_frame, stats, scanner=None):
     while stats.failure is None:
         item = decoded.get()
         if item is _END:
@@ -222,12 +228,16 @@ def _segment(predictor, decoded, encoded, total, on_progress, on_frame, stats):
         # cvtColor, not a [..., ::-1] view: resizing the reversed view cost 6 ms a 960x540 frame
         prediction = predictor.predict(cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2RGB))
         boundary = freespace_boundary(prediction.mask)
+        ground = scanner.update(prediction.mask.shape, boundary) if scanner is not None else None
         overlay = draw_overlay(frame_bgr, prediction.mask, boundary)
+        if ground is not None:
+            with_inset(overlay, ground.occupancy)
         stats.model_s += time.perf_counter() - start
-        encoded.put(("frame", timestamp, message, prediction.mask, overlay, boundary))
+        encoded.put(("frame", timestamp, message, prediction.mask, overlay, boundary, ground))
         stats.segmented += 1
         if on_frame is not None:
-            on_frame(frame_bgr, prediction.mask, boundary, timestamp, message.header.frame_id)
+            on_frame(frame_bgr, prediction.mask, boundary, timestamp, message.header.frame_id,
+                     *(() if ground is None else (ground,)))
         if on_progress is not None:
             on_progress(stats.frames, total)
 
@@ -247,11 +257,12 @@ def _write(writer, typestore, segment_frames, encoded, stats):
                 writer.write(name, timestamp, data)
                 stats.copied += 1
             else:
-                _, timestamp, message, mask, overlay, boundary = item
+                _, timestamp, message, mask, overlay, boundary, ground = item
                 header = ros2_header(message, typestore)
                 for name, out in ((MASK_TOPIC, image_message(mask, "mono8", header, typestore)),
                                   (OVERLAY_TOPIC, image_message(overlay, "bgr8", header, typestore)),
-                                  (BOUNDARY_TOPIC, boundary_message(boundary, header, typestore))):
+                                  (BOUNDARY_TOPIC, boundary_message(boundary, header, typestore)),
+                                  *ground_messages(ground, header, typestore)):
                     writer.write(name, timestamp, typestore.serialize_cdr(out, out.__msgtype__))
                 since_segment += 1
                 if since_segment >= segment_frames:

@@ -4,7 +4,8 @@ Channels (Foxglove's own schemas, foxglove-sdk): :data:`IMAGE_TOPIC` (``foxglove
 the frame as JPEG), :data:`MASK_TOPIC` (``foxglove.RawImage`` mono8, 255 ground, 0 not ground:
 scaled for viewing, unlike the bag's 0 / 1 mask) and :data:`BOUNDARY_TOPIC`
 (``foxglove.ImageAnnotations``: the free-space boundary as a line strip in pixels, drawn over the
-image in Foxglove's Image panel). Served over Foxglove's WebSocket protocol at ``HOST:PORT`` and/or
+image in Foxglove's Image panel); with a camera, :data:`SCAN_TOPIC` (``foxglove.LaserScan``) and
+:data:`GRID_TOPIC` (``foxglove.Grid``, one uint8 ``occupancy`` field) in the ground frame, for the 3D panel. Served over Foxglove's WebSocket protocol at ``HOST:PORT`` and/or
 written to an MCAP file.
 
 Publishing never blocks segmentation: :meth:`FoxgloveView.offer` hands the frame to a thread that
@@ -21,10 +22,13 @@ import cv2
 from navseg_keras.lite.errors import UserError
 from navseg_keras.lite.freespace import boundary_vertices
 from navseg_keras.lite.newest import NewestWorker
+from navseg_keras.lite.scan.messages import foxglove_grid, foxglove_scan
 
 IMAGE_TOPIC = "/navseg/image"
 MASK_TOPIC = "/navseg/mask"
 BOUNDARY_TOPIC = "/navseg/boundary"
+SCAN_TOPIC = "/navseg/scan"
+GRID_TOPIC = "/navseg/grid"
 BACKLOG = 64  # messages buffered per WebSocket client before its oldest are dropped
 JPEG_QUALITY = 80
 
@@ -80,6 +84,8 @@ class FoxgloveView:
         self.image = channels.CompressedImageChannel(IMAGE_TOPIC, context=self.context)
         self.mask = channels.RawImageChannel(MASK_TOPIC, context=self.context)
         self.boundary = channels.ImageAnnotationsChannel(BOUNDARY_TOPIC, context=self.context)
+        self.scan = channels.LaserScanChannel(SCAN_TOPIC, context=self.context)
+        self.grid = channels.GridChannel(GRID_TOPIC, context=self.context)
         self._messages = foxglove.messages
         self._worker = NewestWorker(self._publish)
 
@@ -88,17 +94,18 @@ class FoxgloveView:
         """The port the server listens on (the one chosen when asked for port 0)."""
         return None if self.server is None else self.server.port
 
-    def offer(self, frame_bgr, mask, boundary, timestamp_ns=None, frame_id="camera"):
-        """Hands one frame to the publishing thread; never waits."""
+    def offer(self, frame_bgr, mask, boundary, timestamp_ns=None, frame_id="camera", ground=None):
+        """Hands one frame (and its :class:`~navseg_keras.lite.scan.GroundView`, with a camera) to the
+        publishing thread; never waits."""
         self._worker.offer(frame_bgr, mask, boundary, time.time_ns() if timestamp_ns is None else int(timestamp_ns),
-                           frame_id)
+                           frame_id, ground)
 
     @property
     def dropped(self):
         """Frames of the view replaced by a newer one before they were published."""
         return self._worker.dropped
 
-    def _publish(self, frame_bgr, mask, boundary, timestamp_ns, frame_id):
+    def _publish(self, frame_bgr, mask, boundary, timestamp_ns, frame_id, ground):
         m = self._messages
         stamp = m.Timestamp(sec=timestamp_ns // 10**9, nsec=timestamp_ns % 10**9)
         ok, jpeg = cv2.imencode(".jpg", frame_bgr, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
@@ -111,6 +118,11 @@ class FoxgloveView:
         line = m.PointsAnnotation(timestamp=stamp, type=m.PointsAnnotationType.LineStrip, points=points,
                                   outline_color=m.Color(r=1.0, g=0.1, b=0.1, a=1.0), thickness=3.0)
         self.boundary.log(m.ImageAnnotations(points=[line]), log_time=timestamp_ns)
+        if ground is not None:
+            self.scan.log(foxglove_scan(m, ground.scan, stamp), log_time=timestamp_ns)
+            if ground.occupancy is not None:
+                self.grid.log(foxglove_grid(m, ground.occupancy, ground.grid, stamp, ground.scan.frame_id),
+                              log_time=timestamp_ns)
         self.published += 1
 
     def close(self):

@@ -43,6 +43,7 @@ from navseg_keras.lite.ros.rosbag import (
     image_message,
     output_typestore,
 )
+from navseg_keras.lite.scan.messages import GRID_TOPIC, GRID_TYPE, SCAN_TOPIC, SCAN_TYPE, ground_messages
 
 ADMIN_SPACE = "@ros2_lv"
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
@@ -267,28 +268,33 @@ class ImageSubscription:
 
 class Ros2Outputs:
     """Publishes /navseg/mask, /navseg/overlay and /navseg/freespace (the bag's topics and types)
-    from a thread that keeps the newest frame; ``offer`` never waits."""
+    from a thread that keeps the newest frame; ``offer`` never waits. With ``ground`` (a camera
+    was given) also /navseg/scan (``sensor_msgs/msg/LaserScan``) and /navseg/grid
+    (``nav_msgs/msg/OccupancyGrid``), in the camera's ground frame."""
 
-    def __init__(self, node, header_of=None):
+    def __init__(self, node, header_of=None, ground=False):
         self.node, self.header_of = node, header_of
         self.typestore = node.typestore
         self.publishers = {MASK_TOPIC: node.publisher(MASK_TOPIC, "sensor_msgs/msg/Image"),
                            OVERLAY_TOPIC: node.publisher(OVERLAY_TOPIC, "sensor_msgs/msg/Image"),
                            BOUNDARY_TOPIC: node.publisher(BOUNDARY_TOPIC, "geometry_msgs/msg/PolygonStamped")}
+        if ground:
+            self.publishers[SCAN_TOPIC] = node.publisher(SCAN_TOPIC, SCAN_TYPE)
+            self.publishers[GRID_TOPIC] = node.publisher(GRID_TOPIC, GRID_TYPE)
         self.published = 0
         self._worker = NewestWorker(self._publish)
 
-    def offer(self, index, frame_bgr, prediction, boundary):
+    def offer(self, index, frame_bgr, prediction, boundary, ground=None):
         """``run_stream``'s ``on_frame``: hands the frame's outputs to the publishing thread."""
         header = self.header_of(index) if self.header_of is not None else None
-        self._worker.offer(frame_bgr, prediction.mask, boundary, header)
+        self._worker.offer(frame_bgr, prediction.mask, boundary, header, ground)
 
     @property
     def dropped(self):
         """Results replaced by a newer one before they were published."""
         return self._worker.dropped
 
-    def _publish(self, frame_bgr, mask, boundary, header):
+    def _publish(self, frame_bgr, mask, boundary, header, ground):
         store = self.typestore
         if header is None:
             now = time.time_ns()
@@ -298,7 +304,8 @@ class Ros2Outputs:
         for topic, message in ((MASK_TOPIC, image_message(mask, "mono8", header, store)),
                                (OVERLAY_TOPIC, image_message(draw_overlay(frame_bgr, mask, boundary), "bgr8", header,
                                                              store)),
-                               (BOUNDARY_TOPIC, boundary_message(boundary, header, store))):
+                               (BOUNDARY_TOPIC, boundary_message(boundary, header, store)),
+                               *ground_messages(ground, header, store)):
             self.publishers[topic].put(store.serialize_cdr(message, message.__msgtype__))
         self.published += 1
 

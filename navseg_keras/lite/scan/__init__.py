@@ -3,6 +3,6 @@ LaserScan and an OccupancyGrid (camera model and mount, projection, grid, messag
 
 from navseg_keras.lite.scan.camera import Camera, CameraError, load_camera
 from navseg_keras.lite.scan.projection import Scan
-from navseg_keras.lite.scan.scanner import GroundScanner
+from navseg_keras.lite.scan.scanner import GroundScanner, GroundView
 
-__all__ = ["Camera", "CameraError", "GroundScanner", "Scan", "load_camera"]
+__all__ = ["Camera", "CameraError", "GroundScanner", "GroundView", "Scan", "load_camera"]

@@ -9,7 +9,7 @@
   ``height``, ``k``, ``d``, ``distortion_model``; upper-case ``K``/``D`` as ROS 1 prints them);
 - a Kalibr camchain (``cam0: {intrinsics: [fu, fv, pu, pv], distortion_model, distortion_coeffs,
   resolution}``);
-- an OpenCV ``FileStorage`` YAML (``%YAML:1.0``, ``camera_matrix`` and ``distortion_coefficients``
+- an OpenCV ``FileStorage`` YAML (``camera_matrix`` and ``distortion_coefficients``
   as ``!!opencv-matrix``, ``image_width``, ``image_height``);
 
 plus a ``mount:`` mapping in the same file: ``height_m`` above the ground, ``pitch_deg`` (positive
@@ -118,14 +118,7 @@ class Camera:
 
     def image_to_rays(self, points):
         """Unit-free ray directions in the ground frame for pixel ``points`` (N, 2), lens undistorted."""
-        import cv2
-
-        points = np.asarray(points, np.float64).reshape(-1, 1, 2)
-        if self.distortion_model == "equidistant":
-            normal = cv2.fisheye.undistortPoints(points, self.matrix, self.distortion[:4])
-        else:
-            normal = cv2.undistortPoints(points, self.matrix, self.distortion if self.distortion.size else None)
-        normal = normal.reshape(-1, 2)
+        normal = self._undistorted(points)
         rays = np.concatenate([normal, np.ones((len(normal), 1))], axis=1)
         return rays @ self.rotation().T
 
@@ -191,14 +184,24 @@ class Camera:
         """How far off axis (normalized) the image reaches, with a margin: beyond it the lens model is not valid."""
         corners = np.array([[0, 0], [self.width - 1, 0], [0, self.height - 1], [self.width - 1, self.height - 1]],
                            np.float64)
+        return 1.2 * float(np.max(np.hypot(*self._undistorted(corners).T)))
+
+    def _undistorted(self, points):
+        """Normalized pinhole coordinates (N, 2) of pixel ``points``: the lens model inverted to a
+        thousandth of a pixel (OpenCV's default five iterations leave a tenth at a wide lens's corners)."""
         import cv2
 
+        points = np.asarray(points, np.float64).reshape(-1, 1, 2)
+        criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-10)
         if self.distortion_model == "equidistant":
-            normal = cv2.fisheye.undistortPoints(corners.reshape(-1, 1, 2), self.matrix, self.distortion[:4])
+            normal = cv2.fisheye.undistortPoints(points, self.matrix, self.distortion[:4], criteria=criteria)
+        elif not self.distortion.size:
+            normal = cv2.undistortPoints(points, self.matrix, None)
+        elif hasattr(cv2, "undistortPointsIter"):  # OpenCV 4: the iterations' own name
+            normal = cv2.undistortPointsIter(points, self.matrix, self.distortion, None, None, criteria)
         else:
-            normal = cv2.undistortPoints(corners.reshape(-1, 1, 2), self.matrix,
-                                         self.distortion if self.distortion.size else None)
-        return 1.2 * float(np.max(np.hypot(*normal.reshape(-1, 2).T)))
+            normal = cv2.undistortPoints(points, self.matrix, self.distortion, R=None, P=None, criteria=criteria)
+        return normal.reshape(-1, 2)
 
 
 def load_camera(path):
@@ -213,7 +216,7 @@ def load_camera(path):
         text = raw.decode("utf-8")
     except UnicodeDecodeError as error:
         raise CameraError(f"--camera {path}: not UTF-8 text (byte {error.start}); save it as UTF-8") from None
-    if text.lstrip().startswith("%YAML:1.0"):
+    if text.lstrip().startswith("%YAML:") or "!!opencv-matrix" in text:
         data = _read_opencv_storage(path, text)
     else:
         import yaml

@@ -2,7 +2,7 @@
 
 Cells are free where the ground that reaches the image's bottom edge projects (the region below
 the free-space boundary: ground seen past an obstacle is left unknown, as a planner should not
-plan through what may be a false island), occupied where a column's contact lands, unknown
+plan through what may be a false island), occupied where the scan's beams end, unknown
 elsewhere (outside the view, behind obstacles). Values as ``nav_msgs/OccupancyGrid``: -1 unknown,
 0 free, 100 occupied. Cell ``[j, i]`` is ``x = (i + 0.5) * resolution`` ahead and
 ``y = width / 2 - ... `` as :attr:`GroundGrid.y` gives, so the array is the message's row-major data.
@@ -30,9 +30,11 @@ class GroundGrid:
         pixels = camera.ground_to_image(centres)
         seen = np.isfinite(pixels).all(axis=1)
         u = np.rint(np.where(seen, pixels[:, 0], -1)).astype(np.int64)
-        v = np.rint(np.where(seen, pixels[:, 1], -1)).astype(np.int64)
-        seen &= (u >= 0) & (u < camera.width) & (v >= 0) & (v < camera.height)
+        v = np.where(seen, pixels[:, 1], -1.0)
+        seen &= (u >= 0) & (u < camera.width) & (v >= -0.5) & (v < camera.height - 0.5)
         self._seen = np.flatnonzero(seen)
+        # a cell is free when its centre lies at or below the centre of its column's first ground pixel:
+        # the contact lies somewhere between that pixel's centre and the one above it
         self._u, self._v = u[self._seen], v[self._seen]
 
     def occupancy(self, boundary, scan=None):
@@ -43,9 +45,13 @@ class GroundGrid:
         grid[self._seen[free]] = FREE
         grid = grid.reshape(self.ny, self.nx)
         if scan is not None:
-            hit = np.isfinite(scan.column_x)
-            i = np.floor((scan.column_x[hit] - self.origin_x) / self.resolution).astype(np.int64)
-            j = np.floor((scan.column_y[hit] - self.origin_y) / self.resolution).astype(np.int64)
+            # from the beams, not the columns: a column crossing an obstacle's leaning vertical edge sees the
+            # edge, not its foot, and lands behind it on the same bearing; the beam keeps the nearest
+            hit = np.isfinite(scan.ranges)
+            angles = scan.angle_min + np.flatnonzero(hit) * scan.angle_increment
+            ranges = scan.ranges[hit].astype(np.float64)
+            i = np.floor((ranges * np.cos(angles) - self.origin_x) / self.resolution).astype(np.int64)
+            j = np.floor((ranges * np.sin(angles) - self.origin_y) / self.resolution).astype(np.int64)
             inside = (i >= 0) & (i < self.nx) & (j >= 0) & (j < self.ny)
             grid[j[inside], i[inside]] = OCCUPIED
         return grid

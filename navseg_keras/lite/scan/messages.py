@@ -46,6 +46,18 @@ def occupancy_grid_message(grid, ground_grid, header, typestore, frame_id):
                             data=np.ascontiguousarray(grid, np.int8).reshape(-1))
 
 
+def ground_messages(ground, header, typestore):
+    """``[(topic, message)]`` of a frame's :class:`~navseg_keras.lite.scan.GroundView` (none for None):
+    the LaserScan, and the OccupancyGrid where the view has one."""
+    if ground is None:
+        return []
+    messages = [(SCAN_TOPIC, laser_scan_message(ground.scan, header, typestore))]
+    if ground.occupancy is not None:
+        messages.append((GRID_TOPIC, occupancy_grid_message(ground.occupancy, ground.grid, header, typestore,
+                                                            ground.scan.frame_id)))
+    return messages
+
+
 def foxglove_scan(messages, scan, stamp):
     """Foxglove's ``LaserScan`` (``messages`` is ``foxglove.messages``): the same beams, with NaN for
     anything but a return (Foxglove draws finite ranges only)."""

@@ -1,7 +1,21 @@
 """One object per stream that turns each frame's boundary into its scan and grid, sized on the first frame."""
 
+from dataclasses import dataclass
+
+import numpy as np
+
 from navseg_keras.lite.scan.grid import GroundGrid
-from navseg_keras.lite.scan.projection import GroundProjector
+from navseg_keras.lite.scan.projection import GroundProjector, Scan
+
+
+@dataclass
+class GroundView:
+    """One frame on the ground plane: its ``scan``, its ``occupancy`` (int8 (ny, nx), or None) and
+    the ``grid`` (:class:`~navseg_keras.lite.scan.grid.GroundGrid`) that lays the cells out."""
+
+    scan: Scan
+    occupancy: np.ndarray | None
+    grid: GroundGrid | None
 
 
 class GroundScanner:
@@ -23,10 +37,11 @@ class GroundScanner:
             self._size = (height, width)
 
     def update(self, mask_shape, boundary, column_confidence=None):
-        """``(scan, grid or None)`` of a frame whose mask has ``mask_shape`` and free-space ``boundary``."""
+        """The :class:`GroundView` of a frame whose mask has ``mask_shape`` and free-space ``boundary``."""
         self._tables_for(*mask_shape[:2])
         scan = self.projector.project(boundary, column_confidence)
-        return scan, (self.grid.occupancy(boundary, scan) if self.grid is not None else None)
+        occupancy = self.grid.occupancy(boundary, scan) if self.grid is not None else None
+        return GroundView(scan, occupancy, self.grid)
 
     @property
     def frame_id(self):

@@ -96,7 +96,9 @@ def render(camera, boxes, checker_m=0.5):
 def true_contacts(camera, boxes, boundary):
     """Per column, the ground position (x, y) where the box it sees meets the ground: the ray's
     ground point at the exact row between the box and the ground below it (bisection between rows
-    ``boundary - 1`` and ``boundary``); NaN for columns that see no box at their boundary."""
+    ``boundary - 1`` and ``boundary``); NaN for columns that see no box at their boundary, and for
+    columns where the box's edge above the ground hides the ground (a vertical edge that leans across
+    columns, by perspective or the lens): there the column sees no foot to measure."""
     columns = np.arange(camera.width, dtype=np.float64)
     boundary = np.asarray(boundary)
     above, _, _ = cast(camera, boxes, columns, np.maximum(boundary - 1, 0).astype(np.float64))
@@ -106,11 +108,14 @@ def true_contacts(camera, boxes, boundary):
         middle = (low + high) / 2
         what, _, _ = cast(camera, boxes, columns, middle)
         low, high = np.where(what == 2, middle, low), np.where(what == 2, high, middle)
+    _, distance, box_rays = cast(camera, boxes, columns, low)
+    box_point_height = camera.height_m + box_rays[:, 2] * distance
+    foot = box_point_height < 0.01  # the box's pixel above the transition is at its foot
     rays = pixel_rays(camera, columns, high)
     with np.errstate(divide="ignore", invalid="ignore"):
         scale = camera.height_m / -rays[:, 2]
     contact = rays[:, :2] * scale[:, None]
-    contact[~sees_box] = np.nan
+    contact[~(sees_box & foot)] = np.nan
     return contact
 
 
