@@ -11,6 +11,7 @@ import time
 
 import numpy as np
 import pytest
+import yaml
 from conftest import REPO, SHIPPED_INT8
 
 zenoh = pytest.importorskip("zenoh", reason="live ROS 2 topics need eclipse-zenoh: pip install 'navseg-keras[zenoh]'")
@@ -84,9 +85,12 @@ def test_stream_on_a_live_topic_as_a_ros2_node_sees_it(tmp_path):
     endpoint = f"tcp/127.0.0.1:{port}"
     store = output_typestore()
     frame = np.ascontiguousarray(generate_scene(7, 120, 160)[0][..., ::-1])
+    camera_file = tmp_path / "cam.yaml"  # the scan and grid topics too
+    camera_file.write_text(yaml.safe_dump({"image_width": 160, "image_height": 120, "camera_matrix": {
+        "rows": 3, "cols": 3, "data": [100.0, 0, 79.5, 0, 100.0, 59.5, 0, 0, 1]}, "mount": {"height_m": 0.5, "pitch_deg": 10}}))
     stream = subprocess.Popen([sys.executable, "-m", "navseg_keras.stream", "--model", str(SHIPPED_INT8), "--ros2",
                                "zenoh", "--zenoh-router", endpoint, "--wait-for-router", "60", "--input-topic", CAMERA,
-                               "--max-frames", "3", "--threads", "1", "--backend", "litert"],
+                               "--max-frames", "3", "--threads", "1", "--backend", "litert", "--camera", str(camera_file)],
                               cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(2)  # the stream is retrying by now
     router = start_router(port)
@@ -132,7 +136,7 @@ def test_stream_on_a_live_topic_as_a_ros2_node_sees_it(tmp_path):
         by_topic = {}
         for key, payload, attached in samples:
             by_topic.setdefault(key.split("/")[2], []).append((key, payload, attached))
-        assert set(by_topic) == {"mask", "overlay", "freespace"}
+        assert set(by_topic) == {"mask", "overlay", "freespace", "scan", "grid"}
         key, payload, attached = by_topic["mask"][0]
         assert key == f"0/navseg/mask/sensor_msgs::msg::dds_::Image_/{IMAGE_HASH}"
         sequences = [parse_attachment(a)[0] for _, _, a in by_topic["mask"]]
@@ -144,6 +148,13 @@ def test_stream_on_a_live_topic_as_a_ros2_node_sees_it(tmp_path):
         assert np.array_equal(mask.data.reshape(120, 160), expected)
         boundary = store.deserialize_cdr(by_topic["freespace"][0][1], "geometry_msgs/msg/PolygonStamped")
         assert boundary.header.frame_id == "front" and boundary.polygon.points
+        key, payload, _ = by_topic["scan"][0]
+        assert key.startswith("0/navseg/scan/sensor_msgs::msg::dds_::LaserScan_/RIHS01_")
+        scan = store.deserialize_cdr(payload, "sensor_msgs/msg/LaserScan")
+        assert scan.header.frame_id == "camera_ground" and scan.header.stamp == mask.header.stamp
+        assert len(scan.ranges) == 160 and scan.angle_max > 0 > scan.angle_min
+        grid = store.deserialize_cdr(by_topic["grid"][0][1], "nav_msgs/msg/OccupancyGrid")
+        assert grid.info.width * grid.info.height == len(grid.data) > 0
     finally:
         observer.close()
         router.close()

@@ -84,8 +84,8 @@ class FoxgloveView:
         self.image = channels.CompressedImageChannel(IMAGE_TOPIC, context=self.context)
         self.mask = channels.RawImageChannel(MASK_TOPIC, context=self.context)
         self.boundary = channels.ImageAnnotationsChannel(BOUNDARY_TOPIC, context=self.context)
-        self.scan = channels.LaserScanChannel(SCAN_TOPIC, context=self.context)
-        self.grid = channels.GridChannel(GRID_TOPIC, context=self.context)
+        self.scan = self.grid = None  # advertised with the first frame that has a ground view (--camera)
+        self._channels = channels
         self._messages = foxglove.messages
         self._worker = NewestWorker(self._publish)
 
@@ -119,6 +119,9 @@ class FoxgloveView:
                                   outline_color=m.Color(r=1.0, g=0.1, b=0.1, a=1.0), thickness=3.0)
         self.boundary.log(m.ImageAnnotations(points=[line]), log_time=timestamp_ns)
         if ground is not None:
+            if self.scan is None:
+                self.scan = self._channels.LaserScanChannel(SCAN_TOPIC, context=self.context)
+                self.grid = self._channels.GridChannel(GRID_TOPIC, context=self.context)
             self.scan.log(foxglove_scan(m, ground.scan, stamp), log_time=timestamp_ns)
             if ground.occupancy is not None:
                 self.grid.log(foxglove_grid(m, ground.occupancy, ground.grid, stamp, ground.scan.frame_id),
