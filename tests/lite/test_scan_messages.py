@@ -71,9 +71,8 @@ def test_scan_and_grid_round_trip_through_cdr(view, store):
 def test_foxglove_messages_decode_with_their_own_schemas(view):
     descriptor_pb2 = pytest.importorskip("google.protobuf.descriptor_pb2",
                                          reason="decoding Foxglove's protobuf schemas needs protobuf")
-    from google.protobuf import descriptor_pool, message_factory
-
     import foxglove.messages as messages
+    from google.protobuf import descriptor_pool, message_factory
 
     _, _, ground = view
     stamp = messages.Timestamp(sec=5, nsec=7)
