@@ -18,7 +18,8 @@ TF_FREE_ENTRY_POINTS = ("navseg_keras", "navseg_keras.lite.runtime", "navseg_ker
                         "navseg_keras.adapt", "navseg_keras.__main__", "navseg_keras.lite.annotations",
                         "navseg_keras.lite.selection", "navseg_keras.profiling", "navseg_keras.bag",
                         "navseg_keras.lite.ros.rosbag", "navseg_keras.lite.ros.bagrun", "navseg_keras.lite.ros.ros2_zenoh",
-                        "navseg_keras.lite.ros.foxglove_view")
+                        "navseg_keras.lite.ros.foxglove_view", "navseg_keras.lite.scan",
+                        "navseg_keras.lite.scan.scene")
 
 
 def _modules():

@@ -239,7 +239,7 @@ class ImageSubscription:
         return self._headers.get(index)
 
     def __iter__(self):
-        from navseg_keras.lite.stream import Frame
+        from navseg_keras.lite.sources import Frame
 
         while not self._stop.is_set():
             try:

@@ -60,12 +60,15 @@ class GroundGrid:
 def draw_inset(grid, height):
     """A BGR picture of ``grid`` as seen from above, forward up and the camera at the bottom centre,
     ``height`` pixels tall: what the overlay video shows in its corner."""
-    picture = np.empty(grid.shape[::-1] + (3,), np.uint8)
     seen_from_above = grid[::-1, ::-1].T  # rows: far to near; columns: left to right
-    for value, colour in INSET_COLOURS_BGR.items():
-        picture[seen_from_above == value] = colour
-    width = max(1, int(round(height * picture.shape[1] / picture.shape[0])))
-    picture = cv2.resize(picture, (width, height), interpolation=cv2.INTER_NEAREST)
+    width = max(1, int(round(height * seen_from_above.shape[1] / seen_from_above.shape[0])))
+    seen_from_above = cv2.resize(seen_from_above, (width, height), interpolation=cv2.INTER_NEAREST)
+    picture = np.empty((height, width, 3), np.uint8)
+    for value in (UNKNOWN, FREE):
+        picture[seen_from_above == value] = INSET_COLOURS_BGR[value]
+    # obstacles drawn three pixels wide: a cell is often under a pixel of the inset
+    occupied = cv2.dilate((seen_from_above == OCCUPIED).astype(np.uint8), np.ones((3, 3), np.uint8))
+    picture[occupied.astype(bool)] = INSET_COLOURS_BGR[OCCUPIED]
     cv2.circle(picture, (width // 2, height - 1), max(2, height // 40), (255, 255, 255), -1)
     cv2.rectangle(picture, (0, 0), (width - 1, height - 1), (255, 255, 255), 1)
     return picture
