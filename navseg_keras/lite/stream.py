@@ -350,7 +350,7 @@ def run_stream(predictor, source, output=None, masks_dir=None, freespace=None, s
             probability = resize_to(probability, frame_bgr.shape[:2])
             mask = (probability > 0.5).astype(np.uint8)
             boundary = freespace_boundary(mask)
-            ground = scanner.update(mask.shape, boundary) if scanner is not None else None
+            ground = scanner.update(mask.shape, boundary, probability) if scanner is not None else None
             if previous is not None and previous.shape == mask.shape:
                 stats.flicker.add(flicker(previous, mask))
             previous = mask

@@ -321,3 +321,18 @@ def test_the_projection_is_pure_geometry(scene):
     half_fov = math.degrees(math.atan(K[2] / K[0]))
     assert math.degrees(scan.angle_max) == pytest.approx(half_fov, abs=0.2)
     assert math.degrees(-scan.angle_min) == pytest.approx(math.degrees(math.atan((WIDTH - 1 - K[2]) / K[0])), abs=0.2)
+
+
+def test_columns_with_a_blurred_boundary_are_unsure_with_min_confidence(scene):
+    from navseg_keras.lite.scan.scanner import column_confidence
+
+    camera, _, mask, boundary = scene
+    sharp = mask.astype(np.float32)
+    blurred = sharp.copy()
+    blurred[:, :200] = cv2.GaussianBlur(sharp, (0, 0), 12)[:, :200] * 0.2 + 0.4  # hovering near one half
+    confidence = column_confidence(blurred, boundary)
+    assert confidence[300:].min() > 0.7 and confidence[:190].max() < 0.3
+    unsure = camera_from_mapping(calibration(scan={"min_confidence": 0.5}))
+    view = GroundScanner(unsure).update(mask.shape, boundary, blurred)
+    assert (view.scan.column_status[:190] == UNSURE).all() and not (view.scan.column_status[300:] == UNSURE).any()
+    assert (GroundScanner(camera).update(mask.shape, boundary, blurred).scan.column_status != UNSURE).all()

@@ -228,7 +228,8 @@ def _segment(predictor, decoded, encoded, total, on_progress, on_frame, stats, s
         # cvtColor, not a [..., ::-1] view: resizing the reversed view cost 6 ms a 960x540 frame
         prediction = predictor.predict(cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2RGB))
         boundary = freespace_boundary(prediction.mask)
-        ground = scanner.update(prediction.mask.shape, boundary) if scanner is not None else None
+        ground = (scanner.update(prediction.mask.shape, boundary, prediction.ground_probability)
+                  if scanner is not None else None)
         overlay = draw_overlay(frame_bgr, prediction.mask, boundary)
         if ground is not None:
             with_inset(overlay, ground.occupancy)

@@ -49,7 +49,8 @@ class CameraError(UserError):
 @dataclass(frozen=True)
 class ScanSettings:
     """The LaserScan's limits: ranges outside [range_min_m, range_max_m] are -inf / +inf (REP 117);
-    ``beams`` evenly spaced angles (0: one per image column); columns whose confidence is below
+    ``beams`` evenly spaced angles (0: one per image column); columns whose boundary confidence
+    (:func:`~navseg_keras.lite.scan.scanner.column_confidence`, in [0, 1]) is below
     ``min_confidence`` are NaN (0 marks none)."""
 
     range_min_m: float = 0.2

@@ -36,13 +36,33 @@ class GroundScanner:
             self.grid = GroundGrid(camera) if self.with_grid else None
             self._size = (height, width)
 
-    def update(self, mask_shape, boundary, column_confidence=None):
-        """The :class:`GroundView` of a frame whose mask has ``mask_shape`` and free-space ``boundary``."""
+    def update(self, mask_shape, boundary, probability=None):
+        """The :class:`GroundView` of a frame whose mask has ``mask_shape`` and free-space ``boundary``;
+        with ``scan.min_confidence`` set, ``probability`` (the ground probability, the mask's size)
+        marks the columns whose boundary is unsure (:func:`column_confidence`)."""
         self._tables_for(*mask_shape[:2])
-        scan = self.projector.project(boundary, column_confidence)
+        confidence = None
+        if probability is not None and self.camera.scan.min_confidence > 0:
+            confidence = column_confidence(probability, boundary)
+        scan = self.projector.project(boundary, confidence)
         occupancy = self.grid.occupancy(boundary, scan) if self.grid is not None else None
         return GroundView(scan, occupancy, self.grid)
 
     @property
     def frame_id(self):
         return self.camera.frame_id
+
+
+CONFIDENCE_BAND = 4  # rows above and below the boundary whose probabilities say how sharp it is
+
+
+def column_confidence(probability, boundary, band=CONFIDENCE_BAND):
+    """Per column, how sure the model is of where its ground ends: the mean of ``|2p - 1|`` over the
+    ``band`` rows above and below the boundary (1 for a sharp edge between sure ground and sure
+    obstacle, near 0 where the probability hovers at one half). A column whose ground reaches the
+    top or whose bottom pixel is not ground takes the rows at that edge."""
+    probability = np.asarray(probability, np.float32)
+    height, width = probability.shape
+    offsets = np.arange(-band, band)
+    rows = np.clip(np.asarray(boundary)[None, :] + offsets[:, None], 0, height - 1)
+    return np.abs(2 * probability[rows, np.arange(width)[None, :]] - 1).mean(axis=0)
