@@ -26,6 +26,7 @@ from navseg_keras.lite.cli import (
 )
 from navseg_keras.lite.datasets import dataset_specs
 from navseg_keras.lite.evaluation import RESOLUTIONS, evaluate_predictor
+from navseg_keras.lite.inputs import read_text
 from navseg_keras.lite.outputs import check_output_dir, write_text_atomic
 from navseg_keras.predictors import load_predictor
 
@@ -76,8 +77,8 @@ def datasets_from_config(path):
     if path.is_dir():
         path = path / "config.yaml"
     try:
-        values = yaml.safe_load(path.read_text()) or {}
-    except (OSError, yaml.YAMLError) as error:
+        values = yaml.safe_load(read_text(path, "--datasets-from")) or {}
+    except yaml.YAMLError as error:
         raise UserError(f"--datasets-from {path}: cannot read it ({error}); give a run config or run folder") from None
     data = values.get("data", {}) if isinstance(values, dict) else {}
     if "dataset" not in data:
@@ -149,9 +150,12 @@ def _main(argv):
     else:
         report = evaluate_datasets(args.model, datasets, args.split, args.resolution, args.save_overlays,
                                    args.skip_bad, **options)
-    write_text_atomic(out / "report.json", json.dumps(report, indent=2))
-    write_text_atomic(out / "report.md", format_markdown(report))
-    print(format_markdown(report))
+    print(format_markdown(report), flush=True)  # before the files: a failed write loses no score
+    try:
+        write_text_atomic(out / "report.json", json.dumps(report, indent=2))
+        write_text_atomic(out / "report.md", format_markdown(report))
+    except UserError as error:
+        raise UserError(f"{error} (the scores are printed above; rerun with --out elsewhere to keep them)") from None
     print(f"wrote {out / 'report.md'} and {out / 'report.json'}")
     return 0
 

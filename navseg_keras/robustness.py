@@ -28,15 +28,31 @@ from navseg_keras.lite.cli import (
     run_main,
 )
 from navseg_keras.lite.corruptions import CorruptionError, resolve_corruptions, resolve_severities
+from navseg_keras.lite.inputs import read_json
 from navseg_keras.lite.outputs import atomic_target, check_output_dir, write_text_atomic
 from navseg_keras.lite.robustness import format_markdown, plot_heatmap, run_benchmark, summarize
 from navseg_keras.predictors import load_predictor
 
 
 def _names(paths):
-    """Short unique names for the models: file stems, with the parent folder where stems repeat."""
-    stems = [Path(p).stem for p in paths]
-    return [f"{Path(p).parent.name}/{Path(p).stem}" if stems.count(Path(p).stem) > 1 else Path(p).stem for p in paths]
+    """Short unique names for the models: the file stem, with as many parent folders as it takes to
+    tell apart models whose stems repeat (a/x/m.tflite and b/x/m.tflite are a/x/m and b/x/m); a file
+    given twice is refused."""
+    resolved = [Path(p).resolve() for p in paths]
+    twice = next((p for p, r in zip(paths, resolved, strict=True) if resolved.count(r) > 1), None)
+    if twice is not None:
+        raise UserError(f"--model {twice}: given twice; list each model once")
+
+    def tail(path, depth):
+        return "/".join(path.with_suffix("").parts[-depth:])
+
+    names = []
+    for path in resolved:
+        depth = 1
+        while depth < len(path.parts) and any(tail(q, depth) == tail(path, depth) for q in resolved if q != path):
+            depth += 1
+        names.append(tail(path, depth))
+    return names
 
 
 def _main(argv):
@@ -105,36 +121,52 @@ class _NotPlotted(Exception):
 
 def _write(payload, out):
     out = check_output_dir(out, "--out")
-    write_text_atomic(out / "robustness.json", json.dumps(payload, indent=2))
     markdown = format_markdown(payload["results"], payload["severities"], payload["header"])
-    write_text_atomic(out / "robustness.md", markdown)
+    print(markdown, flush=True)  # before the files: a failed write loses no score
     try:
+        write_text_atomic(out / "robustness.json", json.dumps(payload, indent=2))
+        write_text_atomic(out / "robustness.md", markdown)
         with atomic_target(out / "robustness.png") as tmp:
             plotted = plot_heatmap(payload["results"], payload["severities"], tmp)
             if not plotted:  # no matplotlib: leave any earlier heat map as it is
                 raise _NotPlotted
     except _NotPlotted:
         pass
-    except OSError as error:
-        raise UserError(f"cannot write {out / 'robustness.png'} ({error.strerror}); choose another --out") from None
-    print(markdown)
+    except UserError as error:
+        raise UserError(f"{error} (the scores are printed above; rerun with --from-json and another --out once "
+                        "robustness.json is kept, or the whole run)") from None
     print(f"wrote {out / 'robustness.md'}, {out / 'robustness.json'}"
           + (f" and {out / 'robustness.png'}" if plotted else " (no heat map: pip install matplotlib)"))
     return 0
 
 
+def _cell(cell):
+    """One scored cell of a robustness.json: its scores, with a ground IoU in [0, 1]."""
+    if not isinstance(cell, dict):
+        raise ValueError(f"a cell is {type(cell).__name__}, not scores")
+    value = cell["ground_iou"]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value <= 1:
+        raise ValueError(f"ground_iou {value!r} is not a score in [0, 1]")
+    return dict(cell)
+
+
 def _rewrite(path, out):
     """The reports of an earlier run, written again (after a change to the report's format)."""
+    payload = read_json(path, "--from-json")
     try:
-        payload = json.loads(path.read_text())
         severities = [int(s) for s in payload["severities"]]
-        results = {name: {"clean": r["clean"], "corruptions": {c: {int(s): cell for s, cell in by.items()}
-                                                              for c, by in r["corruptions"].items()}}
+        results = {str(name): {"clean": _cell(r["clean"]),
+                               "corruptions": {str(c): {int(s): _cell(cell) for s, cell in by.items()}
+                                               for c, by in r["corruptions"].items()}}
                    for name, r in payload["results"].items()}
-    except (OSError, ValueError, KeyError) as error:
-        raise UserError(f"--from-json {path}: not a robustness.json written by this command ({error})") from None
-    payload.update(severities=severities, results=summarize(results, payload.get("baseline")))
-    payload.setdefault("header", f"Printed by `{payload['command']}`.")
+        command = str(payload["command"])
+        if not results or not severities:
+            raise ValueError("no models or no severities in it")
+        payload.update(severities=severities, results=summarize(results, payload.get("baseline")))
+    except (ValueError, KeyError, TypeError, AttributeError, ZeroDivisionError) as error:
+        what = f"no {error}" if isinstance(error, KeyError) else str(error)
+        raise UserError(f"--from-json {path}: not a robustness.json written by this command ({what})") from None
+    payload.setdefault("header", f"Printed by `{command}`.")
     return _write(payload, out)
 
 

@@ -21,6 +21,7 @@ import cv2
 import numpy as np
 
 from navseg_keras.lite.errors import UserError
+from navseg_keras.lite.inputs import InputError, read_json
 from navseg_keras.lite.labels import VOID
 
 GROUND, NOT_GROUND = "ground", "not_ground"
@@ -207,9 +208,9 @@ def _read_file(file, images_dir):
     if file.suffix.lower() == ".xml":
         return _read_cvat(file, images_dir)
     try:
-        document = json.loads(file.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise AnnotationError(f"{file}: not readable JSON ({error})") from None
+        document = read_json(file, "label file", kind=(dict, list))
+    except InputError as error:
+        raise AnnotationError(str(error)) from None
     if isinstance(document, dict) and "shapes" in document:
         return [_read_labelme(file, document, images_dir)]
     if isinstance(document, dict) and "images" in document and "annotations" in document:

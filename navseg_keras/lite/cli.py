@@ -83,9 +83,10 @@ def add_backend_flag(parser, default=None):
 
 
 def check_threads(threads, option="--threads"):
-    """The thread counts to run with: counts below 1 are refused (LiteRT would read them as 'choose
-    for me'); counts above this process's cores are capped at them, with a note on stderr (more
-    threads than cores only contend). Takes and returns one count or a tuple (without repeats)."""
+    """The thread counts to run with, checked against what the process may use: counts below 1 are
+    refused (LiteRT would read them as 'choose for me'), and so are counts above this process's cores
+    (more threads than cores only contend), the limit in the message. Takes and returns one count or
+    a tuple (without repeats)."""
     from navseg_keras.lite.backends import available_cores
 
     counts = tuple(threads) if isinstance(threads, (tuple, list)) else (threads,)
@@ -93,13 +94,10 @@ def check_threads(threads, option="--threads"):
         raise UserError(f"{option}: give at least one thread count")
     cores = available_cores()
     for count in counts:
-        if count < 1:
-            raise UserError(f"{option} {count}: give at least 1 thread")
-        if count > cores:
-            print(f"note: {option} {count} is more than the {cores} cores this process may use; running {cores}",
-                  file=sys.stderr)
-    capped = tuple(dict.fromkeys(min(count, cores) for count in counts))
-    return capped if isinstance(threads, (tuple, list)) else capped[0]
+        if count < 1 or count > cores:
+            raise UserError(f"{option} {count}: this process may use {cores} cores; give 1 to {cores}")
+    unique = tuple(dict.fromkeys(counts))
+    return unique if isinstance(threads, (tuple, list)) else unique[0]
 
 
 def check_positive(value, option):

@@ -20,7 +20,6 @@ Several datasets train one model together (``data.dataset`` as a list, :func:`da
 each keeps its own grouping and name, and is scored on its own.
 """
 
-import json
 import os
 import re
 from concurrent.futures import ThreadPoolExecutor
@@ -32,9 +31,13 @@ import numpy as np
 
 from navseg_keras.lite import labels as L
 from navseg_keras.lite.errors import UserError
+from navseg_keras.lite.inputs import InputError, read_json
 from navseg_keras.lite.synthetic import write_synthetic_split
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp")
+# what the training pipeline decodes as a mask (tf.io.decode_png / decode_image with one channel):
+# validation refuses the rest, so a pair it passes is a pair training reads
+MASK_SUFFIXES = (".png",)
 MAX_NAMED = 5  # offending files named in an error message
 
 
@@ -216,10 +219,9 @@ def _label_file_ids(base, root):
         path = folder / LABEL_FILE
         if path.is_file():
             try:
-                values = json.loads(path.read_text())
-            except (OSError, ValueError) as error:
-                raise DatasetError(f"{path}: not readable JSON ({error}); write it as "
-                                   '{"ground_ids": [1], "void_ids": [255]}') from None
+                values = read_json(path, "label file", kind=(dict, list, str, int, float, bool, type(None)))
+            except InputError as error:
+                raise DatasetError(f"{error}; write it as " '{"ground_ids": [1], "void_ids": [255]}') from None
             if not isinstance(values, dict) or set(values) - {"ground_ids", "void_ids"} or "ground_ids" not in values:
                 raise DatasetError(f"{path}: expected {{\"ground_ids\": [..], \"void_ids\": [..]}}, got {values!r}")
             return (_label_ids(values["ground_ids"], "ground_ids", path),
@@ -310,6 +312,9 @@ def _check_pair(pair, split):
         return f"{image_path}: grayscale image (RGB expected; convert it, e.g. with cv2.cvtColor)"
     if image.shape[2] == 4:
         return f"{image_path}: RGBA image (RGB expected; drop the alpha channel)"
+    if Path(mask_path).suffix.lower() not in MASK_SUFFIXES:
+        return (f"{mask_path}: a {Path(mask_path).suffix} mask; masks must be PNG (lossless, and what training "
+                "decodes): convert it, e.g. cv2.imwrite('mask.png', cv2.imread('mask.bmp', cv2.IMREAD_UNCHANGED))")
     mask = cv2.imread(mask_path, cv2.IMREAD_UNCHANGED)
     if mask is None:
         return f"{mask_path}: unreadable or truncated mask"

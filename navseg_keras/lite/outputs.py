@@ -8,7 +8,9 @@ renamed over it, so a kill or a full disk never leaves a truncated file where a 
 """
 
 import contextlib
+import errno
 import os
+import shutil
 from pathlib import Path
 
 from navseg_keras.lite.errors import UserError
@@ -60,30 +62,59 @@ def check_output_dir(path, option):
     return path
 
 
+def _free_space(path):
+    """The free space on the file system that holds ``path`` (or its nearest existing folder), as text."""
+    folder = Path(path).absolute()
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    try:
+        free = shutil.disk_usage(folder).free
+    except OSError:
+        return "unknown space"
+    return f"{free / 2**20:.1f} MiB" if free < 2**30 else f"{free / 2**30:.1f} GiB"
+
+
+def describe_write_error(path, error):
+    """One line for an OSError met writing ``path``: what went wrong, in words a user acts on."""
+    path = Path(path)
+    code = getattr(error, "errno", None)
+    if code in (errno.ENOSPC, getattr(errno, "EDQUOT", errno.ENOSPC)):
+        reason = f"the disk is full ({_free_space(path)} free there); free some space or write elsewhere"
+    elif code in (errno.EACCES, errno.EPERM):
+        reason = "permission denied; choose a writable path"
+    elif code == errno.EROFS:
+        reason = "the file system is read-only; choose a writable path"
+    elif code == errno.ENOENT:
+        reason = f"its folder {path.parent} is gone (removed or unmounted while running)"
+    else:
+        reason = error.strerror or str(error)
+    return f"cannot write {path}: {reason}; the previous file, if any, is kept"
+
+
 @contextlib.contextmanager
 def atomic_target(path):
     """Yields a temporary path beside ``path`` (same suffix) to write; renames it over ``path`` on success.
 
-    On an error the temporary file is removed and the old ``path``, if any, is left as it was.
+    On an error the temporary file is removed and the old ``path``, if any, is left as it was; an
+    OSError (a full disk, a folder gone) becomes one :class:`OutputError` line naming ``path``.
     """
     path = Path(path)
     tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
     try:
         yield tmp
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as error:
         with contextlib.suppress(OSError):
             tmp.unlink()
+        if isinstance(error, OSError):
+            raise OutputError(describe_write_error(path, error)) from None
         raise
 
 
 def write_bytes_atomic(path, data):
-    """Writes bytes through a temporary file and a rename; an OSError names the file."""
-    try:
-        with atomic_target(path) as tmp:
-            Path(tmp).write_bytes(data)
-    except OSError as error:
-        raise OutputError(f"cannot write {path} ({error.strerror or error}); the previous file, if any, is kept") from None
+    """Writes bytes through a temporary file and a rename; an OSError is one line naming the file."""
+    with atomic_target(path) as tmp:
+        Path(tmp).write_bytes(data)
 
 
 def write_text_atomic(path, text):

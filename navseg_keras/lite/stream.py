@@ -390,6 +390,10 @@ def run_stream(predictor, source, output=None, masks_dir=None, freespace=None, s
     if stats.frames_read == 0 and not stats.interrupted:
         raise StreamError(f"--source {source}: yielded no frames (an empty video, folder or glob, or a camera "
                           "that delivered nothing); check the source")
+    if stats.frames_processed == 0 and not stats.interrupted:
+        raise StreamError(f"--source {source}: none of its {stats.frames_read} frames decoded (the first: "
+                          f"{stats.bad_frame_names[0] if stats.bad_frame_names else 'unknown'}); nothing was segmented",
+                          stats.summary())
     return stats.summary()
 
 

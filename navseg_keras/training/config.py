@@ -16,6 +16,7 @@ import yaml
 
 from navseg_keras.data.augment import AugmentConfig
 from navseg_keras.lite.cli import UserError, parse_size
+from navseg_keras.lite.inputs import read_text
 
 MIXES = ("balanced", "by_size")  # data.mix: how a list of datasets shares the batches
 
@@ -275,7 +276,7 @@ def _read_yaml(path, chain=()):
     if path.resolve() in chain:
         raise ConfigError(f"{path}: its base: chain comes back to itself")
     try:
-        values = yaml.safe_load(path.read_text())
+        values = yaml.safe_load(read_text(path, "--config"))
     except yaml.YAMLError as error:
         raise ConfigError(f"{path}: not valid YAML ({error})") from None
     if values is None:
@@ -320,6 +321,9 @@ def validate(config):
         raise ConfigError(f"model.encoder must be one of {', '.join(ENCODERS)}, got {config.model.encoder!r}")
     _check_ranges(config)
     _check_model_keys(config)
+    if not str(config.train.run_dir).strip():
+        raise ConfigError("train.run_dir is empty: the run's config, checkpoints and lock would land in the current "
+                          "folder; name a folder, e.g. train.run_dir=runs/my_run")
     if config.prune.enabled and config.model.name != "navseg":
         raise ConfigError(f"prune.enabled prunes navseg's factorized stages; model.name={config.model.name} has none")
     try:

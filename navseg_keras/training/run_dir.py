@@ -14,6 +14,7 @@ import socket
 from pathlib import Path
 
 from navseg_keras.lite.errors import UserError
+from navseg_keras.lite.outputs import describe_write_error
 
 MONITOR = "val_ground_iou"
 MIN_FREE_MB = 200  # several checkpoints of the largest model, with room to spare
@@ -22,8 +23,8 @@ LOCK_FILE = ".lock"
 
 
 def _write_failed(path, error):
-    return UserError(f"cannot write {path} ({error.strerror or error}); the previous {path.name}, if any, is "
-                     "kept and the run resumes from it: free disk space and run the same command again")
+    return UserError(f"{describe_write_error(path, error)}, and the run resumes from it: run the same command "
+                     "again once it can write")
 
 
 def save_atomic(model, path):

@@ -9,7 +9,7 @@ import pytest
 from conftest import SHIPPED_INT8
 from fixtures import folder_dataset, tiny_train_args
 
-from navseg_keras.lite.cli import check_threads
+from navseg_keras.lite.cli import UserError, check_threads
 from navseg_keras.lite.runtime import SegmentationRuntime, available_cores
 
 MODEL = str(SHIPPED_INT8)
@@ -90,13 +90,14 @@ def test_edges_get_one_line_naming_the_option(module, argv, fragments, tmp_path,
     assert not made, f"the command worked before refusing: it wrote {made}"
 
 
-def test_thread_counts_above_the_cores_run_on_the_cores_with_a_note(capsys):
+def test_thread_counts_above_the_cores_are_refused_with_the_limit():
     cores = available_cores()
-    assert check_threads(cores + 62) == cores
-    assert check_threads((1, cores, cores + 5)) == tuple(dict.fromkeys((1, cores)))
-    notes = capsys.readouterr().err.splitlines()
-    assert notes == [f"note: --threads {cores + 62} is more than the {cores} cores this process may use; running {cores}",
-                     f"note: --threads {cores + 5} is more than the {cores} cores this process may use; running {cores}"]
+    assert check_threads(cores) == cores
+    assert check_threads((1, cores, 1)) == tuple(dict.fromkeys((1, cores)))
+    for count in (0, cores + 1, 100000):
+        with pytest.raises(UserError, match=f"--threads {count}: this process may use {cores} cores; give 1 to {cores}"):
+            check_threads(count)
+    # the library caps what a caller asks for; the commands refuse it at parse time
     assert SegmentationRuntime(MODEL, num_threads=cores + 62).num_threads == cores
     with pytest.raises(ValueError, match="at least 1"):
         SegmentationRuntime(MODEL, num_threads=0)
