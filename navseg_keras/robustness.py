@@ -162,11 +162,21 @@ def _rewrite(path, out):
         command = str(payload["command"])
         if not results or not severities:
             raise ValueError("no models or no severities in it")
-        payload.update(severities=severities, results=summarize(results, payload.get("baseline")))
+        corruptions = set(next(iter(results.values()))["corruptions"])
+        for name, result in results.items():  # the report is a full table: every cell of every model
+            if set(result["corruptions"]) != corruptions or not corruptions:
+                raise ValueError(f"model {name} was scored on other corruptions than the first")
+            for corruption, by_severity in result["corruptions"].items():
+                if sorted(by_severity) != sorted(set(severities)):
+                    raise ValueError(f"model {name}, {corruption}: severities {sorted(by_severity)}, not {severities}")
+        header = payload.get("header", f"Printed by `{command}`.")
+        baseline = payload.get("baseline")
+        if not isinstance(header, str) or not (baseline is None or isinstance(baseline, str)):
+            raise ValueError("its header or baseline is not text")
+        payload.update(header=header, severities=sorted(set(severities)), results=summarize(results, baseline))
     except (ValueError, KeyError, TypeError, AttributeError, ZeroDivisionError) as error:
         what = f"no {error}" if isinstance(error, KeyError) else str(error)
         raise UserError(f"--from-json {path}: not a robustness.json written by this command ({what})") from None
-    payload.setdefault("header", f"Printed by `{command}`.")
     return _write(payload, out)
 
 

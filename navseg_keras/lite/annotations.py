@@ -116,17 +116,20 @@ def mask_from_shapes(labelled, names):
     for shape in labelled.shapes:
         value = names.value(shape.label, labelled.source)
         if shape.mask is not None:
+            if shape.mask.shape != mask.shape:
+                raise AnnotationError(f"{labelled.source}: a {shape.label!r} mask of {shape.mask.shape[1]}x"
+                                      f"{shape.mask.shape[0]} on the {labelled.width}x{labelled.height} image")
             mask[shape.mask.astype(bool)] = value
             continue
         points = shape.points
+        if len(points) < 3:
+            continue  # a degenerate shape covers no area: nothing to draw
         low, high = points.min(axis=0), points.max(axis=0)
         if (low < -OUTSIDE_TOLERANCE).any() or high[0] > labelled.width - 1 + OUTSIDE_TOLERANCE or \
                 high[1] > labelled.height - 1 + OUTSIDE_TOLERANCE:
             raise AnnotationError(f"{labelled.source}: a {shape.label!r} polygon of {labelled.image.name} reaches "
                                   f"({high[0]:.0f}, {high[1]:.0f}) or ({low[0]:.0f}, {low[1]:.0f}), outside its "
                                   f"{labelled.width}x{labelled.height} image")
-        if len(points) < 3:
-            continue  # a degenerate shape covers no area: nothing to draw
         cv2.fillPoly(mask, [np.round(points).astype(np.int32)], int(value))
     return mask
 
@@ -204,19 +207,33 @@ def read_labels(path, images_dir=None):
     return labelled
 
 
+# what a file of the right kind but the wrong shape raises inside a reader (a list where a mapping
+# belongs, a missing key, a count that is not a number): one AnnotationError naming the file
+SHAPE_ERRORS = (KeyError, TypeError, AttributeError, ValueError, IndexError, OverflowError)
+
+
 def _read_file(file, images_dir):
     if file.suffix.lower() == ".xml":
-        return _read_cvat(file, images_dir)
+        return _shaped(_read_cvat, "a CVAT 'images 1.1' file", file, images_dir)
     try:
         document = read_json(file, "label file", kind=(dict, list))
     except InputError as error:
         raise AnnotationError(str(error)) from None
     if isinstance(document, dict) and "shapes" in document:
-        return [_read_labelme(file, document, images_dir)]
+        return [_shaped(_read_labelme, "a LabelMe file", file, document, images_dir)]
     if isinstance(document, dict) and "images" in document and "annotations" in document:
-        return _read_coco(file, document, images_dir)
+        return _shaped(_read_coco, "COCO instances", file, document, images_dir)
     raise AnnotationError(f"{file}: neither a LabelMe file (no 'shapes') nor COCO instances (no 'images' and "
                           "'annotations')")
+
+
+def _shaped(reader, kind, file, *args):
+    try:
+        return reader(file, *args)
+    except SHAPE_ERRORS as error:
+        detail = " ".join(str(error).split())
+        raise AnnotationError(f"{file}: not {kind} as their tools write them ({type(error).__name__}: "
+                              f"{detail[:120]})") from None
 
 
 def _find_image(name, file, images_dir):

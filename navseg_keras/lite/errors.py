@@ -5,4 +5,8 @@ the file or setting at fault and how to fix it; only the command layer
 
 
 class UserError(Exception):
-    """A mistake in the user's input: shown as one line, without a traceback."""
+    """A mistake in the user's input: shown as one line, without a traceback. A message that quotes
+    another library's error (OpenCV's and PyYAML's span lines) is folded onto one line here, once."""
+
+    def __init__(self, message="", *args):
+        super().__init__(" ".join(str(message).split()), *args)

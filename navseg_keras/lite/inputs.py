@@ -39,3 +39,26 @@ def read_json(path, what, kind=dict):
         expected = "an object {...}" if kind is dict else "a list [...]"
         raise InputError(f"{what} {path}: expected {expected} at the top, got {type(document).__name__}")
     return document
+
+
+def yaml_problem(error):
+    """A PyYAML error in one line: where, and what (its own message spans lines)."""
+    mark = getattr(error, "problem_mark", None) or getattr(error, "context_mark", None)
+    where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
+    what = getattr(error, "problem", None) or getattr(error, "context", None) or str(error)
+    return where + " ".join(str(what).split())
+
+
+def parse_yaml(text, what, path):
+    """The YAML document in ``text`` (read from ``path``), one line naming the place otherwise."""
+    import yaml
+
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        raise InputError(f"{what} {path}: not valid YAML ({yaml_problem(error)})") from None
+
+
+def read_yaml(path, what):
+    """The YAML document of ``path``: UTF-8 text (:func:`read_text`), parsed safely."""
+    return parse_yaml(read_text(path, what), what, path)

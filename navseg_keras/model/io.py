@@ -34,5 +34,8 @@ def load_keras_model(path, compile=False):
             raise UserError(f"{path} holds code (e.g. a Lambda layer) that safe mode refuses to run; "
                             "rebuild the model from navseg_keras layers") from None
         raise UserError(f"{path} could not be loaded: {str(error).splitlines()[0]}") from None
-    except (OSError, zipfile.BadZipFile, KeyError) as error:
+    except (OSError, zipfile.BadZipFile, KeyError, EOFError) as error:
         raise UserError(f"{path} could not be loaded (corrupt file: {error})") from None
+    except (TypeError, RuntimeError, AttributeError, IndexError) as error:  # Keras on a damaged config.json
+        raise UserError(f"{path} could not be loaded: its model config is damaged ({type(error).__name__}: "
+                        f"{str(error)[:160]}); re-export or re-train it") from None

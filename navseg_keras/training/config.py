@@ -16,7 +16,7 @@ import yaml
 
 from navseg_keras.data.augment import AugmentConfig
 from navseg_keras.lite.cli import UserError, parse_size
-from navseg_keras.lite.inputs import read_text
+from navseg_keras.lite.inputs import parse_yaml, read_text, yaml_problem
 
 MIXES = ("balanced", "by_size")  # data.mix: how a list of datasets shares the batches
 
@@ -234,7 +234,10 @@ def parse_override(text):
     key, sep, raw = text.partition("=")
     if not sep or not key:
         raise ConfigError(f"--set expects key=value such as train.epochs=5, got {text!r}")
-    value = yaml.safe_load(raw) if raw else ""
+    try:
+        value = yaml.safe_load(raw) if raw else ""
+    except yaml.YAMLError as error:
+        raise ConfigError(f"--set {text}: the value is not valid YAML ({yaml_problem(error)}); quote it") from None
     nested = value
     for part in reversed(key.split(".")):
         nested = {part: nested}
@@ -275,10 +278,7 @@ def _read_yaml(path, chain=()):
         raise ConfigError(f"config file not found: {path}")
     if path.resolve() in chain:
         raise ConfigError(f"{path}: its base: chain comes back to itself")
-    try:
-        values = yaml.safe_load(read_text(path, "--config"))
-    except yaml.YAMLError as error:
-        raise ConfigError(f"{path}: not valid YAML ({error})") from None
+    values = parse_yaml(read_text(path, "--config"), "--config", path)
     if values is None:
         raise ConfigError(f"{path} is empty; give at least one section (model, data, train, prune, "
                           "distill), or leave --config out to train the quickstart")

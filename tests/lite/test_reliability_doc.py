@@ -10,8 +10,14 @@ DOC = REPO / "docs" / "guides" / "reliability.md"
 
 
 def _defined(path):
+    """The module's functions and classes, and the names it assigns (the fuzz tests are made by a helper)."""
     tree = ast.parse(path.read_text())
-    return {node.name for node in tree.body if isinstance(node, (ast.FunctionDef, ast.ClassDef))}
+    names = {node.name for node in tree.body if isinstance(node, (ast.FunctionDef, ast.ClassDef))}
+    for node in tree.body:
+        if isinstance(node, ast.Assign):
+            for target in node.targets:
+                names |= {t.id for t in ast.walk(target) if isinstance(t, ast.Name)}
+    return names
 
 
 def test_every_test_named_in_the_reliability_table_exists():

@@ -240,7 +240,7 @@ def test_unreadable_camera_files(tmp_path):
     with pytest.raises(CameraError, match="expected a mapping"):
         load_camera(tmp_path / "list.yaml")
     (tmp_path / "broken.yaml").write_text("image_width: [960\n")
-    with pytest.raises(CameraError, match="not valid YAML at line"):
+    with pytest.raises(CameraError, match=r"not valid YAML \(line 2, column 1: "):
         load_camera(tmp_path / "broken.yaml")
 
 

@@ -106,11 +106,11 @@ def test_thread_counts_above_the_cores_are_refused_with_the_limit():
 def test_profile_labels_rows_with_the_threads_it_ran(tmp_path, capsys):
     cores = available_cores()
     out = tmp_path / "profile"
-    code = _main("navseg_keras.profile")(["--models", MODEL, "--threads", f"1,{cores + 3}", "--runs", "2",
+    code = _main("navseg_keras.profile")(["--models", MODEL, "--threads", f"1,{cores},1", "--runs", "2",
                                           "--warmup", "1", "--no-memory", "--out", str(out)])
     assert code == 0
     rows = json.loads((out / "profile.json").read_text())
-    assert sorted({row["threads"] for row in rows}) == sorted({1, cores})
+    assert sorted(row["threads"] for row in rows) == sorted({1, cores})  # a repeated count runs once
 
 
 def test_the_runtime_refuses_empty_frames_and_sizes_and_handles_odd_ones():

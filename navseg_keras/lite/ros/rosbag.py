@@ -113,17 +113,22 @@ def decode_image(message, topic):
     """
     rosbags = _rosbags()
     if hasattr(message, "format"):  # CompressedImage: any format OpenCV decodes (jpeg, png)
-        image = cv2.imdecode(np.frombuffer(message.data, np.uint8), cv2.IMREAD_COLOR)
+        try:
+            image = cv2.imdecode(np.frombuffer(message.data, np.uint8), cv2.IMREAD_COLOR) if len(message.data) else None
+        except cv2.error:
+            image = None
         if image is None:
             raise FrameError(f"{len(message.data)} bytes of {message.format!r} that do not decode")
         return image
+    if not message.width or not message.height:
+        raise FrameError(f"an empty {message.width}x{message.height} {message.encoding} image")
     try:
         image = rosbags.image.image_to_cvimage(message, "bgr8")
     except (rosbags.image.ImageFormatError, rosbags.image.ImageConversionError) as error:
         raise BagError(f"--topic {topic}: encoding {message.encoding!r} is not supported ({error}); "
                        "supported: bgr8, rgb8, bgra8, rgba8, mono8, mono16, 16-bit colour, yuv422 "
                        "(uyvy), yuv422_yuy2 (yuyv), nv12, nv21, bayer_*") from None
-    except (TypeError, ValueError) as error:  # data shorter than height x step
+    except (TypeError, ValueError, cv2.error) as error:  # data shorter than height x step, a size OpenCV refuses
         raise FrameError(f"{message.width}x{message.height} {message.encoding} with {len(message.data)} "
                          f"bytes of data ({error})") from None
     if image.ndim == 2:

@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from navseg_keras.lite.errors import UserError
+from navseg_keras.lite.inputs import InputError, parse_yaml, read_text
 
 # distortion model -> the coefficient counts OpenCV takes for it
 DISTORTION_MODELS = {"plumb_bob": (4, 5, 8, 12, 14), "rational_polynomial": (8, 12, 14), "equidistant": (4,),
@@ -210,24 +211,11 @@ def load_camera(path):
     :class:`CameraError` line naming the file and field for anything missing or impossible."""
     path = Path(path)
     try:
-        raw = path.read_bytes()
-    except OSError as error:
-        raise CameraError(f"--camera {path}: cannot read it ({error.strerror or error})") from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as error:
-        raise CameraError(f"--camera {path}: not UTF-8 text (byte {error.start}); save it as UTF-8") from None
-    if text.lstrip().startswith("%YAML:") or "!!opencv-matrix" in text:
-        data = _read_opencv_storage(path, text)
-    else:
-        import yaml
-
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as error:
-            mark = getattr(error, "problem_mark", None)
-            where = f" at line {mark.line + 1}" if mark is not None else ""
-            raise CameraError(f"--camera {path}: not valid YAML{where} ({getattr(error, 'problem', None) or error})") from None
+        text = read_text(path, "--camera")
+        data = _read_opencv_storage(path, text) if text.lstrip().startswith("%YAML:") or "!!opencv-matrix" in text \
+            else parse_yaml(text, "--camera", path)
+    except InputError as error:
+        raise CameraError(str(error)) from None
     if not isinstance(data, dict):
         raise CameraError(f"--camera {path}: expected a mapping (a camera_calibration, CameraInfo, Kalibr or "
                           f"OpenCV calibration file with a mount: section), got {type(data).__name__}")
