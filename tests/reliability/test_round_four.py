@@ -19,6 +19,7 @@ from fixtures import folder_dataset, write_png
 
 from navseg_keras.lite.backends import available_cores
 from navseg_keras.lite.datasets import IMAGE_SUFFIXES, DatasetError, find_split, validate_split
+
 MASK_SUFFIXES = (".png",)
 from navseg_keras.lite.synthetic import generate_scene
 
