@@ -43,7 +43,7 @@ def main():
     args = parser.parse_args()
     kept = {}
 
-    def keep(index, frame_bgr, prediction, boundary, ground):
+    def keep(index, frame_bgr, prediction, boundary, ground=None):
         if index == args.frame:
             kept.update(frame=frame_bgr.copy(), mask=prediction.mask, boundary=boundary, ground=ground)
 

@@ -111,12 +111,12 @@ def main(argv=None) -> int:
             view = open_foxglove_view(args)
             if view is not None:
                 closers.insert(0, view.close)
-                listeners.append(lambda index, frame, prediction, boundary, ground:
+                listeners.append(lambda index, frame, prediction, boundary, ground=None:
                                  view.offer(frame, prediction.mask, boundary, ground=ground))
 
-            def on_frame(*heard):
+            def on_frame(*heard, **ground):
                 for listener in listeners:
-                    listener(*heard)
+                    listener(*heard, **ground)
 
             summary = run_stream(predictor, source, args.output, args.masks, args.freespace, args.smooth,
                                  args.realtime, args.show, args.max_frames, on_frame=on_frame if listeners else None,

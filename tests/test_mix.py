@@ -79,7 +79,7 @@ def test_label_file_beside_images_and_masks_groups_a_folder(tmp_path):
     split = find_split(f"folder:{root}", "train", ground_ids=[2])
     assert read_labels(split.pairs[0][1], split)[2, 5] == 1
     (root / "labels.json").write_text("{ground_ids: [7]}")
-    with pytest.raises(DatasetError, match="labels.json: not readable JSON"):
+    with pytest.raises(DatasetError, match="labels.json: not valid JSON"):
         find_split(f"folder:{root}", "train")
 
 

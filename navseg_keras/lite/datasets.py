@@ -35,9 +35,9 @@ from navseg_keras.lite.inputs import InputError, read_json
 from navseg_keras.lite.synthetic import write_synthetic_split
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp")
-# what the training pipeline decodes as a mask (tf.io.decode_png / decode_image with one channel):
-# validation refuses the rest, so a pair it passes is a pair training reads
-MASK_SUFFIXES = (".png",)
+# what the training pipeline decodes as a mask (tf.io.decode_png, decode_jpeg with one channel; TensorFlow's
+# BMP decoder takes no single channel): validation refuses the rest, so a pair it passes is a pair training reads
+MASK_SUFFIXES = (".png", ".jpg", ".jpeg")
 MAX_NAMED = 5  # offending files named in an error message
 
 
@@ -313,8 +313,8 @@ def _check_pair(pair, split):
     if image.shape[2] == 4:
         return f"{image_path}: RGBA image (RGB expected; drop the alpha channel)"
     if Path(mask_path).suffix.lower() not in MASK_SUFFIXES:
-        return (f"{mask_path}: a {Path(mask_path).suffix} mask; masks must be PNG (lossless, and what training "
-                "decodes): convert it, e.g. cv2.imwrite('mask.png', cv2.imread('mask.bmp', cv2.IMREAD_UNCHANGED))")
+        return (f"{mask_path}: a {Path(mask_path).suffix} mask, which training cannot decode; save masks as PNG "
+                "(lossless), e.g. cv2.imwrite('mask.png', cv2.imread('mask.bmp', cv2.IMREAD_UNCHANGED))")
     mask = cv2.imread(mask_path, cv2.IMREAD_UNCHANGED)
     if mask is None:
         return f"{mask_path}: unreadable or truncated mask"

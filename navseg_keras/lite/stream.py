@@ -310,8 +310,8 @@ def run_stream(predictor, source, output=None, masks_dir=None, freespace=None, s
     ``stats`` (a :class:`StreamStats`) lets a caller watch the counts while the stream runs.
     ``scanner`` (a :class:`~navseg_keras.lite.scan.GroundScanner`) puts each frame's boundary on the
     ground plane: its scan is written to ``scan`` (JSON lines), its grid drawn into the overlay video's
-    corner, and both handed to ``on_frame(index, frame_bgr, prediction, boundary, ground)`` as
-    ``ground`` (a :class:`~navseg_keras.lite.scan.GroundView`; None without a scanner).
+    corner, and both handed to ``on_frame(index, frame_bgr, prediction, boundary, ground=...)`` as
+    the keyword ``ground`` (a :class:`~navseg_keras.lite.scan.GroundView`; not passed without a scanner).
     """
     if smooth is not None and not 0.0 <= smooth < 1.0:
         raise StreamError(f"--smooth {smooth}: expected ALPHA in [0, 1)")
@@ -369,7 +369,9 @@ def run_stream(predictor, source, output=None, masks_dir=None, freespace=None, s
             if stats.first_frame_s is None:
                 stats.first_frame_s = t3 - stats.started
             if on_frame is not None:
-                on_frame(index, frame_bgr, Prediction(mask, probability), boundary, ground)
+                # the ground view only with a camera: callbacks written for four arguments keep working
+                on_frame(index, frame_bgr, Prediction(mask, probability), boundary,
+                         **({} if ground is None else {"ground": ground}))
             if show:
                 drawn = draw_overlay(frame_bgr, mask, boundary, fps_now)
                 _show(with_inset(drawn, ground.occupancy) if ground is not None else drawn)

@@ -1,6 +1,6 @@
 """Hypothesis strategies that build a valid user file and then break it, and the one property every
 reader must keep: it returns a result, or raises the project's error base with one line; never
-another exception, never a hang. Shared by the fuzz tests (tests/lite/test_fuzz.py, tests/test_fuzz.py)."""
+another exception, never a hang. Shared by the fuzz tests (tests/lite/test_fuzz.py, tests/test_fuzz_training.py)."""
 
 import copy
 

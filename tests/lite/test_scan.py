@@ -234,7 +234,7 @@ def test_unreadable_camera_files(tmp_path):
     with pytest.raises(CameraError, match="cannot read it"):
         load_camera(tmp_path / "absent.yaml")
     (tmp_path / "latin1.yaml").write_bytes("camera_name: caméra\n".encode("latin-1"))
-    with pytest.raises(CameraError, match=r"not UTF-8 text \(byte 16\)"):
+    with pytest.raises(CameraError, match=r"not UTF-8 text \(byte 16 is 0xe9\)"):
         load_camera(tmp_path / "latin1.yaml")
     (tmp_path / "list.yaml").write_text("- 1\n- 2\n")
     with pytest.raises(CameraError, match="expected a mapping"):
@@ -271,7 +271,7 @@ def test_stream_writes_a_scan_line_per_frame_and_the_birdseye_inset(scene, tmp_p
     heard = []
     summary = run_stream(SceneColours((HEIGHT, WIDTH)), [frame] * 3, output=tmp_path / "out.mkv",
                          scanner=GroundScanner(load_camera(path)), scan=tmp_path / "scan.jsonl",
-                         on_frame=lambda index, frame_bgr, prediction, boundary, ground: heard.append(ground))
+                         on_frame=lambda index, frame_bgr, prediction, boundary, ground=None: heard.append(ground))
     assert summary["frames_processed"] == 3
     lines = [json.loads(line) for line in (tmp_path / "scan.jsonl").read_text().splitlines()]
     assert len(lines) == 3 and {"stamp", "angle_min", "angle_increment", "ranges"} <= set(lines[0])

@@ -18,9 +18,7 @@ from conftest import SHIPPED_INT8
 from fixtures import folder_dataset, write_png
 
 from navseg_keras.lite.backends import available_cores
-from navseg_keras.lite.datasets import IMAGE_SUFFIXES, DatasetError, find_split, validate_split
-
-MASK_SUFFIXES = (".png",)
+from navseg_keras.lite.datasets import IMAGE_SUFFIXES, MASK_SUFFIXES, DatasetError, find_split, validate_split
 from navseg_keras.lite.synthetic import generate_scene
 
 
@@ -100,7 +98,7 @@ def test_a_mask_format_training_cannot_decode_is_refused_by_validation(tmp_path,
     image, mask = generate_scene(3, 32, 48)
     write_png(tmp_path / "train" / "images" / "f0.png", image)
     write_image(tmp_path / "train" / "masks" / f"f0{mask_suffix}", mask * 255)
-    with pytest.raises(DatasetError, match=rf"f0\{mask_suffix}: a \{mask_suffix} mask; masks must be PNG"):
+    with pytest.raises(DatasetError, match=rf"f0\{mask_suffix}: a \{mask_suffix} mask, which training cannot decode"):
         validate_split(find_split(f"folder:{tmp_path}", "train"))
 
 
