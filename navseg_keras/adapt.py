@@ -46,7 +46,7 @@ from navseg_keras.lite.annotations import (
     write_labelme,
 )
 from navseg_keras.lite.cli import ArgumentParser, UserError, add_threads_flag, check_threads, run_main
-from navseg_keras.lite.outputs import check_output_dir
+from navseg_keras.lite.outputs import check_output_dir, write_text_atomic
 from navseg_keras.lite.selection import (
     DEFAULT_STRATEGY,
     MAX_CANDIDATES,
@@ -101,7 +101,7 @@ def run_select(args):
               "candidates": len(candidates), "mean_uncertainty_all": round(everyone, 5),
               "frames": [{"name": c.name, "position": round(float(c.position), 5),
                           "uncertainty": round(c.uncertainty, 5)} for c in chosen]}
-    (out / "selection.json").write_text(json.dumps(record, indent=2))
+    write_text_atomic(out / "selection.json", json.dumps(record, indent=2))
     picked = float(np.mean([c.uncertainty for c in chosen]))
     print(f"selected {len(chosen)} of {len(candidates)} candidate frames ({args.strategy}); mean uncertainty "
           f"{picked:.4f} against {everyone:.4f} for all candidates")
@@ -131,7 +131,7 @@ def run_import(args):
         shutil.copyfile(item.image, out / "images" / item.image.name)
         if not cv2.imwrite(str(out / "masks" / f"{item.image.stem}.png"), mask):
             raise UserError(f"--out {out}: cannot write a mask there")
-    (out / "labels.json").write_text(json.dumps({"ground_ids": [1], "void_ids": [255]}))
+    write_text_atomic(out / "labels.json", json.dumps({"ground_ids": [1], "void_ids": [255]}))
     pixels = np.concatenate([m.reshape(-1) for m in masks])
     print(f"imported {len(labelled)} labelled frames into {out}: ground {np.mean(pixels == 1):.1%}, "
           f"not ground {np.mean(pixels == 0):.1%}, void {np.mean(pixels == 255):.1%} of the pixels")
@@ -185,7 +185,7 @@ def run_export(args):
                     f"{entry['pixel_agreement']:.4f} of the pixels of the site's "
                     f"{'held-back' if adapted['held_back'] else 'training'} frames"
                     + ("; int8 ranges calibrated on the site's training frames" if quant == "int8" else "") + ".")
-    (run / "export" / "adapted.md").write_text("\n".join(card) + "\n")
+    write_text_atomic(run / "export" / "adapted.md", "\n".join(card) + "\n")
     print(f"wrote {run / 'export'}/ ({', '.join(Path(e['path']).name for e in exported['files'].values())}) "
           f"and its card adapted.md")
     return 0

@@ -23,6 +23,7 @@ import numpy as np
 from navseg_keras.lite.errors import UserError
 from navseg_keras.lite.inputs import InputError, read_json
 from navseg_keras.lite.labels import VOID
+from navseg_keras.lite.outputs import write_bytes_atomic, write_text_atomic
 
 GROUND, NOT_GROUND = "ground", "not_ground"
 OUTSIDE_TOLERANCE = 1.0  # pixels: tools place vertices on the border, or just past it
@@ -142,7 +143,7 @@ def write_labelme(path, image_name, shapes, height, width):
                 "imageHeight": int(height), "imageWidth": int(width),
                 "shapes": [{"label": s.label, "points": s.points.tolist(), "group_id": None, "description": "",
                             "shape_type": "polygon", "flags": {}} for s in shapes]}
-    Path(path).write_text(json.dumps(document))
+    write_text_atomic(path, json.dumps(document))
 
 
 def write_cvat(path, images):
@@ -162,7 +163,7 @@ def write_cvat(path, images):
                                    z_order=str(order),
                                    points=";".join(f"{x:.2f},{y:.2f}" for x, y in shape.points))
     ElementTree.indent(root)
-    ElementTree.ElementTree(root).write(path, encoding="utf-8", xml_declaration=True)
+    write_bytes_atomic(path, ElementTree.tostring(root, encoding="utf-8", xml_declaration=True))
 
 
 def write_coco(path, images):
@@ -180,7 +181,7 @@ def write_coco(path, images):
                 "segmentation": [shape.points.reshape(-1).tolist()], "iscrowd": 0,
                 "area": float(cv2.contourArea(shape.points.astype(np.float32))),
                 "bbox": [float(x.min()), float(y.min()), float(x.max() - x.min()), float(y.max() - y.min())]})
-    Path(path).write_text(json.dumps(document))
+    write_text_atomic(path, json.dumps(document))
 
 
 # ---- reading

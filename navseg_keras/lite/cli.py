@@ -6,6 +6,8 @@ import sys
 
 from navseg_keras.lite.errors import UserError  # noqa: F401  (the commands' one error base, re-exported)
 
+MAX_SIDE = 4096  # pixels a side of a model's input
+
 
 class ArgumentParser(argparse.ArgumentParser):
     """argparse with the commands' one-line errors: ``error: MESSAGE (see PROG --help)``, exit 2
@@ -27,6 +29,8 @@ def parse_size(text, option="--input-size"):
         raise UserError(f"{option} expects WIDTHxHEIGHT such as 512x256; got {text!r}") from None
     if width <= 0 or height <= 0 or width % 8 or height % 8:
         raise UserError(f"{option} {text}: width and height must be positive multiples of 8")
+    if width > MAX_SIDE or height > MAX_SIDE:  # a batch of such frames would not fit in memory
+        raise UserError(f"{option} {text}: at most {MAX_SIDE} pixels a side; the paper's size is 512x256")
     return height, width
 
 

@@ -178,3 +178,37 @@ def test_threads_past_the_cores_are_refused_before_any_work(tmp_path, capsys, co
     _, line = one_error_line(capsys, code)
     cores = available_cores()
     assert f"--threads 100000: this process may use {cores} cores; give 1 to {cores}" in line
+
+
+def test_an_input_size_past_memory_is_refused_with_the_limit():
+    from navseg_keras.lite.cli import MAX_SIDE, parse_size
+    from navseg_keras.lite.errors import UserError
+
+    assert parse_size(f"{MAX_SIDE}x256") == (256, MAX_SIDE)
+    with pytest.raises(UserError, match=f"--input-size 80000x80000: at most {MAX_SIDE} pixels a side"):
+        parse_size("80000x80000")
+
+
+def test_a_bag_whose_output_disk_fills_is_one_line_and_keeps_its_segments(tmp_path, monkeypatch):
+    pytest.importorskip("rosbags.image", reason="navseg-bag needs the ROS extra: pip install 'navseg-keras[ros]'")
+    from navseg_keras.lite.ros import rosbag
+    from navseg_keras.lite.ros.bagrun import run_bag
+    from navseg_keras.lite.ros.rosbag import BagError, write_image_bag
+    from navseg_keras.lite.runtime import SegmentationRuntime
+
+    frames = [cv2.cvtColor(generate_scene(i, 60, 80)[0], cv2.COLOR_RGB2BGR) for i in range(6)]
+    write_image_bag(tmp_path / "in", frames)
+    real = rosbag.SegmentedBagWriter.end_segment
+    ended = []
+
+    def end_segment(self):
+        if ended:
+            raise OSError(errno.ENOSPC, "No space left on device", str(self.path / "x.mcap"))
+        ended.append(1)
+        return real(self)
+
+    monkeypatch.setattr(rosbag.SegmentedBagWriter, "end_segment", end_segment)
+    with pytest.raises(BagError, match=r"the disk is full .* holds every segment finished before it"):
+        run_bag(SegmentationRuntime(SHIPPED_INT8, num_threads=1), tmp_path / "in", "/camera/image_raw",
+                tmp_path / "out", segment_frames=2)
+    assert (tmp_path / "out" / "metadata.yaml").is_file()

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import cv2
 
 from navseg_keras.lite.freespace import freespace_boundary
+from navseg_keras.lite.outputs import describe_write_error
 from navseg_keras.lite.overlay import draw_overlay
 from navseg_keras.lite.ros.rosbag import (
     BOUNDARY_TOPIC,
@@ -147,6 +148,9 @@ def run_bag(predictor, input_path, topic, output, copy_all=False, segment_frames
         failure = stats.failure
         if failure is not None:
             writer.abort()
+            if isinstance(failure, OSError):  # a full disk, a folder gone: one line, the finished segments kept
+                raise BagError(f"{describe_write_error(getattr(failure, 'filename', None) or output, failure)}; "
+                               f"{output} holds every segment finished before it") from None
             raise failure
         writer.close()
     finally:
