@@ -60,6 +60,12 @@ def main(argv=None) -> int:
     parser.add_argument("--output", help="overlay video (.mkv or .avi: playable even if the stream is killed)")
     parser.add_argument("--masks", help="folder for one mask PNG per frame")
     parser.add_argument("--freespace", help="JSON-lines file: per frame, the free-space boundary per column")
+    parser.add_argument("--temperature", type=float, default=1.0,
+                        help="soften the probabilities by this before the per-frame confidence (fitted on labelled "
+                             "val frames: docs/reports/confidence.md); 1 leaves them as the model gives them")
+    parser.add_argument("--unsure-below", type=float, metavar="CONFIDENCE",
+                        help="count the frames whose confidence (0 to 1: how sharp the free-space boundary is) is "
+                             "below this")
     add_camera_flag(parser)
     parser.add_argument("--scan", metavar="FILE",
                         help="with --camera: JSON-lines file, per frame the LaserScan (stamp, angle_min, "
@@ -122,7 +128,8 @@ def main(argv=None) -> int:
                                  args.realtime, args.show, args.max_frames, on_frame=on_frame if listeners else None,
                                  reconnect=reconnect,
                                  on_event=lambda message: print(f"source: {message}", file=sys.stderr, flush=True),
-                                 scanner=scanner, scan=args.scan)
+                                 scanner=scanner, scan=args.scan, temperature=args.temperature,
+                                 unsure_below=args.unsure_below)
         finally:
             for close in closers:
                 close()

@@ -33,6 +33,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from navseg_keras.lite.confidence import boundary_confidence
 from navseg_keras.lite.freespace import flicker, freespace_boundary
 from navseg_keras.lite.outputs import OutputError, check_output_dir, check_output_file
 from navseg_keras.lite.overlay import draw_overlay
@@ -96,6 +97,9 @@ class StreamStats:
     started: float = field(default_factory=time.perf_counter)
     first_frame_s: float | None = None
     flicker: RecentSamples = field(default_factory=lambda: RecentSamples(keep=1))
+    confidence: RecentSamples = field(default_factory=RecentSamples)  # per frame, navseg_keras.lite.confidence
+    unsure_below: float | None = None  # frames whose confidence is below this are counted
+    unsure_frames: int = 0
     interrupted: bool = False
     source_outages: int = 0
     source_gap_seconds: float = 0.0
@@ -136,6 +140,11 @@ class StreamStats:
             if stages["inference"]["mean_ms"] else None,
             "seconds_to_first_frame": None if self.first_frame_s is None else round(self.first_frame_s, 3),
             "mean_flicker": _rounded(self.flicker.mean(), 5),
+            "confidence": {"mean": _rounded(self.confidence.mean(), 4), "p10": _rounded(self.confidence.percentile(10), 4),
+                           "min": _rounded(min(self.confidence.recent(), default=None), 4),
+                           "unsure_below": self.unsure_below, "unsure_frames": self.unsure_frames,
+                           "unsure_share": round(self.unsure_frames / self.frames_processed, 4)
+                           if self.unsure_below is not None and self.frames_processed else None},
             "latency_ms": {"p50": _rounded(self.latency_ms.percentile(50)),
                            "p99": _rounded(self.latency_ms.percentile(99))},
             "interrupted": self.interrupted,
@@ -168,6 +177,12 @@ def format_summary(summary):
             lines.append(f"  {stage:<12} mean {values['mean_ms']:8.2f} ms   p90 {values['p90_ms']:8.2f} ms")
     lines.append(f"end-to-end {summary['end_to_end_fps']} fps; model only {summary['model_only_fps']} fps; "
                  f"first frame after {summary['seconds_to_first_frame']} s; mean flicker {summary['mean_flicker']}")
+    confidence = summary.get("confidence") or {}
+    if confidence.get("mean") is not None:
+        lines.append(f"confidence mean {confidence['mean']}, p10 {confidence['p10']}, min {confidence['min']}"
+                     + (f"; below {confidence['unsure_below']} in {confidence['unsure_frames']} frames "
+                        f"({100 * confidence['unsure_share']:.1f}% of the time)" if confidence["unsure_below"] is not None
+                        else ""))
     return "\n".join(lines)
 
 
@@ -230,14 +245,14 @@ class _Writer(threading.Thread):
         if self.scan is not None:
             self.scan.close()
 
-    def _write(self, index, timestamp, frame_bgr, mask, boundary, fps_now, ground, stamp):
+    def _write(self, index, timestamp, frame_bgr, mask, boundary, fps_now, ground, stamp, confidence):
         if self.scan is not None:
             self.scan.write(json.dumps({"frame": index, **ground.scan.json_line(stamp)}) + "\n")
             self.scan.flush()
         if self.freespace is not None:
             self.freespace.write(json.dumps({
                 "frame": index, "timestamp": timestamp, "boundary": boundary.tolist(),
-                "ground_fraction": round(float(mask.mean()), 5)}) + "\n")
+                "ground_fraction": round(float(mask.mean()), 5), "confidence": round(confidence, 4)}) + "\n")
             self.freespace.flush()  # a later failure or kill keeps every line already written
         if self.masks_dir is not None:
             path = self.masks_dir / f"{index:06d}.png"
@@ -299,7 +314,7 @@ def _reader(frames, slots, stats, realtime, stop, on_event):
 
 def run_stream(predictor, source, output=None, masks_dir=None, freespace=None, smooth=None, realtime=False,
                show=False, max_frames=None, queue_size=4, on_frame=None, reconnect=None, on_event=None, stats=None,
-               scanner=None, scan=None):
+               scanner=None, scan=None, temperature=1.0, unsure_below=None):
     """Segments every frame of ``source`` with ``predictor`` (a :class:`~navseg_keras.lite.predictor.Predictor`).
 
     Returns the summary dict (see :class:`StreamStats`). Raises :class:`StreamError` for a source
@@ -312,17 +327,22 @@ def run_stream(predictor, source, output=None, masks_dir=None, freespace=None, s
     ground plane: its scan is written to ``scan`` (JSON lines), its grid drawn into the overlay video's
     corner, and both handed to ``on_frame(index, frame_bgr, prediction, boundary, ground=...)`` as
     the keyword ``ground`` (a :class:`~navseg_keras.lite.scan.GroundView`; not passed without a scanner).
+    Each frame's confidence (:func:`~navseg_keras.lite.confidence.boundary_confidence` at ``temperature``)
+    goes into its free-space line and the summary, which counts the frames below ``unsure_below``.
     """
     if smooth is not None and not 0.0 <= smooth < 1.0:
         raise StreamError(f"--smooth {smooth}: expected ALPHA in [0, 1)")
     if max_frames is not None and max_frames < 1:
         raise StreamError(f"--max-frames {max_frames}: give at least 1 (leave it out for every frame)")
+    if not temperature > 0 or (unsure_below is not None and not 0 < unsure_below <= 1):
+        raise StreamError(f"--temperature {temperature} must be above 0 and --unsure-below {unsure_below} in (0, 1]")
     if scan is not None and scanner is None:
         raise StreamError("--scan needs --camera: the camera's calibration and mount put the boundary in metres")
     check_outputs(output, masks_dir, freespace, scan)
     stop = threading.Event()
     frames = open_source(source, reconnect, stop)
     stats = StreamStats() if stats is None else stats
+    stats.unsure_below = unsure_below
     slots, outputs = queue.Queue(queue_size), queue.Queue(queue_size * 4)
     reader = threading.Thread(target=_reader, args=(frames, slots, stats, realtime, stop, on_event), daemon=True)
     writer = _Writer(outputs, stats, output, masks_dir, freespace, scan=scan)
@@ -347,6 +367,10 @@ def run_stream(predictor, source, output=None, masks_dir=None, freespace=None, s
             if smooth:
                 smoothed = probability if smoothed is None else smooth * smoothed + (1 - smooth) * probability
                 probability = smoothed
+            confidence = boundary_confidence(probability, temperature)  # at the model's size: cheap
+            stats.confidence.add(confidence)
+            if unsure_below is not None and confidence < unsure_below:
+                stats.unsure_frames += 1
             probability = resize_to(probability, frame_bgr.shape[:2])
             mask = (probability > 0.5).astype(np.uint8)
             boundary = freespace_boundary(mask)
@@ -359,7 +383,7 @@ def run_stream(predictor, source, output=None, masks_dir=None, freespace=None, s
             window = t3
             if output or masks_dir or freespace or scan:
                 stamp = frame.timestamp if frame.timestamp is not None else time.time()
-                outputs.put((index, frame.timestamp, frame_bgr, mask, boundary, fps_now, ground, stamp))
+                outputs.put((index, frame.timestamp, frame_bgr, mask, boundary, fps_now, ground, stamp, confidence))
             # Counted once handed to the writer, so an interrupt never reports a frame it dropped.
             stats.stage_ms["preprocess"].add((t1 - t0) * 1000)
             stats.stage_ms["inference"].add((t2 - t1) * 1000)

@@ -324,7 +324,7 @@ def test_the_projection_is_pure_geometry(scene):
 
 
 def test_columns_with_a_blurred_boundary_are_unsure_with_min_confidence(scene):
-    from navseg_keras.lite.scan.scanner import column_confidence
+    from navseg_keras.lite.confidence import column_confidence
 
     camera, _, mask, boundary = scene
     sharp = mask.astype(np.float32)

@@ -4,6 +4,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from navseg_keras.lite.confidence import column_confidence
 from navseg_keras.lite.scan.grid import GroundGrid
 from navseg_keras.lite.scan.projection import GroundProjector, Scan
 
@@ -51,18 +52,3 @@ class GroundScanner:
     @property
     def frame_id(self):
         return self.camera.frame_id
-
-
-CONFIDENCE_BAND = 4  # rows above and below the boundary whose probabilities say how sharp it is
-
-
-def column_confidence(probability, boundary, band=CONFIDENCE_BAND):
-    """Per column, how sure the model is of where its ground ends: the mean of ``|2p - 1|`` over the
-    ``band`` rows above and below the boundary (1 for a sharp edge between sure ground and sure
-    obstacle, near 0 where the probability hovers at one half). A column whose ground reaches the
-    top or whose bottom pixel is not ground takes the rows at that edge."""
-    probability = np.asarray(probability, np.float32)
-    height, width = probability.shape
-    offsets = np.arange(-band, band)
-    rows = np.clip(np.asarray(boundary)[None, :] + offsets[:, None], 0, height - 1)
-    return np.abs(2 * probability[rows, np.arange(width)[None, :]] - 1).mean(axis=0)
