@@ -189,6 +189,12 @@ def main():
         area = "n/a" if fold["auroc"] is None else f"{fold['auroc']:.3f}"
         lines.append(f"| {held_out} | {', '.join(fold['chosen_on'])} | {fold['confidence']} | {area} | "
                      f"{fold['spearman']:.3f} |")
+    chosen = [fold["confidence"] for fold in folds.values()]
+    mode = max(set(chosen), key=chosen.count)
+    held_out = " / ".join(f"{results[d]['ranking']['boundary'][1]:.3f}" for d in MODELS)
+    lines += ["", f"Chosen most often: `{mode}`; `navseg stream` reports `boundary` "
+              f"({'the same' if mode == 'boundary' else 'not the one chosen here: revisit the default'}). "
+              f"Its AUROC on {' / '.join(MODELS)}: {held_out}, against a target of 0.90 on each."]
     lines += ["", "Calibration of the pixels' confidence (expected calibration error, 15 bins; the temperature "
               "fitted on the seen domains):", "", "| left out | T | ECE seen, T = 1 | ECE seen, fitted | "
               "ECE unseen, T = 1 | ECE unseen, fitted |", "|---|---|---|---|---|---|"]
