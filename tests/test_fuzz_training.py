@@ -81,5 +81,6 @@ def check_keras(case):
 
 KERAS_CASES = (broken(SMALL_CONFIG).map(lambda config: ("config", json.dumps(config)))
                | broken_bytes(SMALL_KERAS).map(lambda data: ("bytes", data)))
-# a load takes about a second: 12 in the default suite, 150 in the slow set
-test_keras_archives_fuzzed, test_keras_archives_fuzzed_many = fuzz_tests(KERAS_CASES, check_keras, few=12, many=150)
+# a load takes about a second (several beside a busy core): 12 in the default suite, 150 in the slow set
+test_keras_archives_fuzzed, test_keras_archives_fuzzed_many = fuzz_tests(KERAS_CASES, check_keras, few=12, many=150,
+                                                                          deadline_ms=30_000)

@@ -79,7 +79,8 @@ def describe_write_error(path, error):
     path = Path(path)
     code = getattr(error, "errno", None)
     if code in (errno.ENOSPC, getattr(errno, "EDQUOT", errno.ENOSPC)):
-        reason = f"the disk is full ({_free_space(path)} free there); free some space or write elsewhere"
+        reason = (f"the disk is full ({error.strerror or 'no space left'}; {_free_space(path)} free there); free "
+                  "some space or write elsewhere")
     elif code in (errno.EACCES, errno.EPERM):
         reason = "permission denied; choose a writable path"
     elif code == errno.EROFS:

@@ -78,12 +78,12 @@ def one_line_or_result(call, *args):
         return None
 
 
-def fuzz_tests(strategy, check, few=FEW, many=MANY):
+def fuzz_tests(strategy, check, few=FEW, many=MANY, deadline_ms=DEADLINE_MS):
     """Two tests of ``check(case)`` over ``strategy``: ``few`` examples in the default suite, ``many`` in
     the slow set."""
 
     def make(examples):
-        @settings(max_examples=examples, deadline=DEADLINE_MS, derandomize=True,
+        @settings(max_examples=examples, deadline=deadline_ms, derandomize=True,
                   suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                          HealthCheck.filter_too_much])
         @given(strategy)
