@@ -174,7 +174,7 @@ def _rewrite(path, out):
         if not isinstance(header, str) or not (baseline is None or isinstance(baseline, str)):
             raise ValueError("its header or baseline is not text")
         payload.update(header=header, severities=sorted(set(severities)), results=summarize(results, baseline))
-    except (ValueError, KeyError, TypeError, AttributeError, ZeroDivisionError) as error:
+    except (ValueError, KeyError, TypeError, AttributeError, ZeroDivisionError, OverflowError) as error:
         what = f"no {error}" if isinstance(error, KeyError) else str(error)
         raise UserError(f"--from-json {path}: not a robustness.json written by this command ({what})") from None
     return _write(payload, out)

@@ -3,6 +3,7 @@ CVAT / COCO label files, ROS image messages, .tflite headers, a robustness.json.
 built and then broken (tests/lite/fuzzing.py); each reader must return a result or raise the
 project's one error base with one line. 40 cases a reader here, 400 in the slow set."""
 
+import importlib.util
 import json
 import tempfile
 from pathlib import Path
@@ -56,12 +57,15 @@ def labelme(name="f0.png"):
         {"label": "not_ground", "points": [[0, 0], [31, 11]], "shape_type": "rectangle"}]}
 
 
+# COCO's RLE masks need the [adapt] extra; the base install's CI venv reads polygons only
+HAS_PYCOCOTOOLS = importlib.util.find_spec("pycocotools") is not None
+
+
 def coco():
+    rle = [{"id": 8, "image_id": 1, "category_id": 2, "segmentation": {"size": [24, 32], "counts": [0, 24 * 32]}}]
     return {"images": [{"id": 1, "file_name": "f0.png", "width": 32, "height": 24}],
             "annotations": [{"id": 7, "image_id": 1, "category_id": 1,
-                             "segmentation": [[0, 12, 31, 12, 31, 23, 0, 23]]},
-                            {"id": 8, "image_id": 1, "category_id": 2,
-                             "segmentation": {"size": [24, 32], "counts": [0, 24 * 32]}}],
+                             "segmentation": [[0, 12, 31, 12, 31, 23, 0, 23]]}, *(rle if HAS_PYCOCOTOOLS else [])],
             "categories": [{"id": 1, "name": "ground"}, {"id": 2, "name": "not_ground"}]}
 
 
