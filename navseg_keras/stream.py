@@ -111,7 +111,8 @@ def main(argv=None) -> int:
                 closers.append(node.close)
                 source = ImageSubscription(node, args.input_topic, f"sensor_msgs/msg/{args.input_type}")
                 closers.insert(0, source.close)
-                ros_outputs = Ros2Outputs(node, source.header, ground=scanner is not None)
+                ros_outputs = Ros2Outputs(node, source.header, ground=scanner is not None,
+                                          unsure_below=args.unsure_below)
                 closers.insert(0, ros_outputs.close)
                 listeners.append(ros_outputs.offer)
             view = open_foxglove_view(args)

@@ -15,10 +15,12 @@ import numpy as np
 
 @dataclass
 class Prediction:
-    """One frame's result: ``mask`` (uint8, 1 = ground) and ``ground_probability`` (float32)."""
+    """One frame's result: ``mask`` (uint8, 1 = ground) and ``ground_probability`` (float32); a stream
+    adds the frame's ``confidence`` (navseg_keras.lite.confidence)."""
 
     mask: np.ndarray
     ground_probability: np.ndarray
+    confidence: float | None = None
 
 
 def check_frame(frame, scale=None):

@@ -394,7 +394,7 @@ def run_stream(predictor, source, output=None, masks_dir=None, freespace=None, s
                 stats.first_frame_s = t3 - stats.started
             if on_frame is not None:
                 # the ground view only with a camera: callbacks written for four arguments keep working
-                on_frame(index, frame_bgr, Prediction(mask, probability), boundary,
+                on_frame(index, frame_bgr, Prediction(mask, probability, confidence), boundary,
                          **({} if ground is None else {"ground": ground}))
             if show:
                 drawn = draw_overlay(frame_bgr, mask, boundary, fps_now)

@@ -15,10 +15,12 @@ from conftest import REPO, SHIPPED_INT8
 
 pytest.importorskip("rosbags.image", reason="navseg-bag needs the ROS extra: pip install 'navseg-keras[ros]'")
 
+from navseg_keras.lite.confidence import column_confidence  # noqa: E402
 from navseg_keras.lite.freespace import boundary_vertices, freespace_boundary  # noqa: E402
 from navseg_keras.lite.ros.bagrun import run_bag  # noqa: E402
 from navseg_keras.lite.ros.rosbag import (  # noqa: E402
     BOUNDARY_TOPIC,
+    DIAGNOSTICS_TOPIC,
     MASK_TOPIC,
     OVERLAY_TOPIC,
     BagError,
@@ -65,7 +67,7 @@ def test_each_bag_format_and_encoding_is_segmented_and_reads_back(tmp_path, runt
     inputs, outputs = read_topics(source)[TOPIC], read_topics(tmp_path / "out")
     assert sorted(os.listdir(tmp_path / "out")) == ["metadata.yaml", "out_0.mcap", "out_1.mcap", "out_2.mcap"]
     assert {name: len(messages) for name, messages in outputs.items()} == \
-        {MASK_TOPIC: 5, OVERLAY_TOPIC: 5, BOUNDARY_TOPIC: 5}
+        {MASK_TOPIC: 5, OVERLAY_TOPIC: 5, BOUNDARY_TOPIC: 5, DIAGNOSTICS_TOPIC: 5}
     for (stamp_in, message_in), (stamp_out, mask) in zip(inputs, outputs[MASK_TOPIC], strict=True):
         assert stamp_out == stamp_in and mask.header.frame_id == "cam_front"
         assert (mask.header.stamp.sec, mask.header.stamp.nanosec) == \
@@ -80,6 +82,12 @@ def test_each_bag_format_and_encoding_is_segmented_and_reads_back(tmp_path, runt
     points = outputs[BOUNDARY_TOPIC][3][1].polygon.points
     boundary = freespace_boundary(expected)
     assert [(p.x, p.y) for p in points] == [(float(c), float(boundary[c])) for c in boundary_vertices(boundary)]
+    diagnostics = outputs[DIAGNOSTICS_TOPIC][3][1]
+    values = {v.key: float(v.value) for v in diagnostics.status[0].values}
+    prediction = runtime.predict(frame[..., ::-1])
+    assert values["confidence"] == pytest.approx(column_confidence(prediction.ground_probability, boundary).mean(),
+                                                 abs=1e-4)
+    assert diagnostics.header.frame_id == "cam_front" and diagnostics.status[0].name == "navseg: segmentation"
 
 
 def test_boundary_vertices_hold_every_columns_point():

@@ -136,7 +136,7 @@ def test_stream_on_a_live_topic_as_a_ros2_node_sees_it(tmp_path):
         by_topic = {}
         for key, payload, attached in samples:
             by_topic.setdefault(key.split("/")[2], []).append((key, payload, attached))
-        assert set(by_topic) == {"mask", "overlay", "freespace", "scan", "grid"}
+        assert set(by_topic) == {"mask", "overlay", "freespace", "diagnostics", "scan", "grid"}
         key, payload, attached = by_topic["mask"][0]
         assert key == f"0/navseg/mask/sensor_msgs::msg::dds_::Image_/{IMAGE_HASH}"
         sequences = [parse_attachment(a)[0] for _, _, a in by_topic["mask"]]
@@ -153,6 +153,9 @@ def test_stream_on_a_live_topic_as_a_ros2_node_sees_it(tmp_path):
         scan = store.deserialize_cdr(payload, "sensor_msgs/msg/LaserScan")
         assert scan.header.frame_id == "camera_ground" and scan.header.stamp == mask.header.stamp
         assert len(scan.ranges) == 160 and scan.angle_max > 0 > scan.angle_min
+        diagnostics = store.deserialize_cdr(by_topic["diagnostics"][0][1], "diagnostic_msgs/msg/DiagnosticArray")
+        values = {v.key: float(v.value) for v in diagnostics.status[0].values}
+        assert 0 <= values["confidence"] <= 1 and diagnostics.header.stamp == mask.header.stamp
         grid = store.deserialize_cdr(by_topic["grid"][0][1], "nav_msgs/msg/OccupancyGrid")
         assert grid.info.width * grid.info.height == len(grid.data) > 0
     finally:

@@ -12,11 +12,14 @@ from dataclasses import dataclass, field
 
 import cv2
 
+from navseg_keras.lite.confidence import column_confidence
 from navseg_keras.lite.freespace import freespace_boundary
 from navseg_keras.lite.outputs import describe_write_error
 from navseg_keras.lite.overlay import draw_overlay
 from navseg_keras.lite.ros.rosbag import (
     BOUNDARY_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    DIAGNOSTICS_TYPE,
     MASK_TOPIC,
     OVERLAY_TOPIC,
     BagError,
@@ -25,6 +28,7 @@ from navseg_keras.lite.ros.rosbag import (
     SegmentedBagWriter,
     boundary_message,
     decode_image,
+    diagnostics_message,
     image_connections,
     image_message,
     open_bag,
@@ -119,7 +123,8 @@ def run_bag(predictor, input_path, topic, output, copy_all=False, segment_frames
         total = sum(c.msgcount for c in images)
         if max_frames is not None:
             total = min(total, max_frames)
-        topics = [OutputTopic(MASK_TOPIC, IMAGE), OutputTopic(OVERLAY_TOPIC, IMAGE), OutputTopic(BOUNDARY_TOPIC, POLYGON)]
+        topics = [OutputTopic(MASK_TOPIC, IMAGE), OutputTopic(OVERLAY_TOPIC, IMAGE), OutputTopic(BOUNDARY_TOPIC, POLYGON),
+                  OutputTopic(DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE)]
         if scanner is not None:
             topics += [OutputTopic(SCAN_TOPIC, SCAN_TYPE), OutputTopic(GRID_TOPIC, GRID_TYPE)]
         copied = []
@@ -232,13 +237,14 @@ def _segment(predictor, decoded, encoded, total, on_progress, on_frame, stats, s
         # cvtColor, not a [..., ::-1] view: resizing the reversed view cost 6 ms a 960x540 frame
         prediction = predictor.predict(cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2RGB))
         boundary = freespace_boundary(prediction.mask)
+        confidence = float(column_confidence(prediction.ground_probability, boundary).mean())
         ground = (scanner.update(prediction.mask.shape, boundary, prediction.ground_probability)
                   if scanner is not None else None)
         overlay = draw_overlay(frame_bgr, prediction.mask, boundary)
         if ground is not None:
             with_inset(overlay, ground.occupancy)
         stats.model_s += time.perf_counter() - start
-        encoded.put(("frame", timestamp, message, prediction.mask, overlay, boundary, ground))
+        encoded.put(("frame", timestamp, message, prediction.mask, overlay, boundary, ground, confidence))
         stats.segmented += 1
         if on_frame is not None:
             on_frame(frame_bgr, prediction.mask, boundary, timestamp, message.header.frame_id,
@@ -262,11 +268,13 @@ def _write(writer, typestore, segment_frames, encoded, stats):
                 writer.write(name, timestamp, data)
                 stats.copied += 1
             else:
-                _, timestamp, message, mask, overlay, boundary, ground = item
+                _, timestamp, message, mask, overlay, boundary, ground, confidence = item
                 header = ros2_header(message, typestore)
                 for name, out in ((MASK_TOPIC, image_message(mask, "mono8", header, typestore)),
                                   (OVERLAY_TOPIC, image_message(overlay, "bgr8", header, typestore)),
                                   (BOUNDARY_TOPIC, boundary_message(boundary, header, typestore)),
+                                  (DIAGNOSTICS_TOPIC, diagnostics_message(confidence, float(mask.mean()), header,
+                                                                          typestore)),
                                   *ground_messages(ground, header, typestore)):
                     writer.write(name, timestamp, typestore.serialize_cdr(out, out.__msgtype__))
                 since_segment += 1

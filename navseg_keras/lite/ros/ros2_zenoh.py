@@ -33,6 +33,8 @@ from navseg_keras.lite.newest import NewestWorker
 from navseg_keras.lite.overlay import draw_overlay
 from navseg_keras.lite.ros.rosbag import (
     BOUNDARY_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    DIAGNOSTICS_TYPE,
     IMAGE_TYPES,
     MASK_TOPIC,
     OVERLAY_TOPIC,
@@ -40,6 +42,7 @@ from navseg_keras.lite.ros.rosbag import (
     FrameError,
     boundary_message,
     decode_image,
+    diagnostics_message,
     image_message,
     output_typestore,
 )
@@ -272,12 +275,13 @@ class Ros2Outputs:
     was given) also /navseg/scan (``sensor_msgs/msg/LaserScan``) and /navseg/grid
     (``nav_msgs/msg/OccupancyGrid``), in the camera's ground frame."""
 
-    def __init__(self, node, header_of=None, ground=False):
-        self.node, self.header_of = node, header_of
+    def __init__(self, node, header_of=None, ground=False, unsure_below=None):
+        self.node, self.header_of, self.unsure_below = node, header_of, unsure_below
         self.typestore = node.typestore
         self.publishers = {MASK_TOPIC: node.publisher(MASK_TOPIC, "sensor_msgs/msg/Image"),
                            OVERLAY_TOPIC: node.publisher(OVERLAY_TOPIC, "sensor_msgs/msg/Image"),
-                           BOUNDARY_TOPIC: node.publisher(BOUNDARY_TOPIC, "geometry_msgs/msg/PolygonStamped")}
+                           BOUNDARY_TOPIC: node.publisher(BOUNDARY_TOPIC, "geometry_msgs/msg/PolygonStamped"),
+                           DIAGNOSTICS_TOPIC: node.publisher(DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE)}
         if ground:
             self.publishers[SCAN_TOPIC] = node.publisher(SCAN_TOPIC, SCAN_TYPE)
             self.publishers[GRID_TOPIC] = node.publisher(GRID_TOPIC, GRID_TYPE)
@@ -287,14 +291,14 @@ class Ros2Outputs:
     def offer(self, index, frame_bgr, prediction, boundary, ground=None):
         """``run_stream``'s ``on_frame``: hands the frame's outputs to the publishing thread."""
         header = self.header_of(index) if self.header_of is not None else None
-        self._worker.offer(frame_bgr, prediction.mask, boundary, header, ground)
+        self._worker.offer(frame_bgr, prediction.mask, boundary, header, ground, prediction.confidence)
 
     @property
     def dropped(self):
         """Results replaced by a newer one before they were published."""
         return self._worker.dropped
 
-    def _publish(self, frame_bgr, mask, boundary, header, ground):
+    def _publish(self, frame_bgr, mask, boundary, header, ground, confidence):
         store = self.typestore
         if header is None:
             now = time.time_ns()
@@ -305,6 +309,8 @@ class Ros2Outputs:
                                (OVERLAY_TOPIC, image_message(draw_overlay(frame_bgr, mask, boundary), "bgr8", header,
                                                              store)),
                                (BOUNDARY_TOPIC, boundary_message(boundary, header, store)),
+                               *([] if confidence is None else [(DIAGNOSTICS_TOPIC, diagnostics_message(
+                                   confidence, float(mask.mean()), header, store, self.unsure_below))]),
                                *ground_messages(ground, header, store)):
             self.publishers[topic].put(store.serialize_cdr(message, message.__msgtype__))
         self.published += 1

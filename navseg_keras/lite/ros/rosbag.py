@@ -4,9 +4,10 @@ rosbags open.
 
 The output topics (docs/guides/ros2.md): :data:`MASK_TOPIC` (``sensor_msgs/msg/Image``, mono8, 0 not
 ground / 1 ground, at the input's resolution, the input's header), :data:`OVERLAY_TOPIC`
-(bgr8) and :data:`BOUNDARY_TOPIC` (``geometry_msgs/msg/PolygonStamped`` in pixels: x = column,
+(bgr8), :data:`BOUNDARY_TOPIC` (``geometry_msgs/msg/PolygonStamped`` in pixels: x = column,
 y = the row where the ground reaching the bottom edge ends; the polyline's vertices, where the
-row changes, so that every column's point lies on it).
+row changes, so that every column's point lies on it) and :data:`DIAGNOSTICS_TOPIC` (the frame's
+confidence, navseg_keras.lite.confidence).
 
 The output is written in segments: each finished segment is a complete MCAP file listed in the
 bag's metadata.yaml (rewritten atomically after each), so a killed run leaves a bag that reads,
@@ -29,6 +30,8 @@ from navseg_keras.lite.freespace import boundary_vertices
 MASK_TOPIC = "/navseg/mask"
 OVERLAY_TOPIC = "/navseg/overlay"
 BOUNDARY_TOPIC = "/navseg/freespace"
+DIAGNOSTICS_TOPIC = "/navseg/diagnostics"  # diagnostic_msgs/msg/DiagnosticArray: the frame's confidence
+DIAGNOSTICS_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
 IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
 OUTPUT_STORE = "ROS2_JAZZY"  # the message definitions (and type hashes) the output bag declares
 BAG_SUFFIXES = (".bag", ".mcap", ".db3")  # ROS 1 bag, ROS 2 storage files; a ROS 2 bag folder too
@@ -162,6 +165,21 @@ def boundary_message(boundary, header, typestore):
     polygon = typestore.types["geometry_msgs/msg/Polygon"](
         points=[point(x=float(column), y=float(boundary[column]), z=0.0) for column in boundary_vertices(boundary)])
     return typestore.types["geometry_msgs/msg/PolygonStamped"](header=header, polygon=polygon)
+
+
+def diagnostics_message(confidence, ground_fraction, header, typestore, unsure_below=None):
+    """The frame's confidence as ``diagnostic_msgs/msg/DiagnosticArray`` (what rqt_robot_monitor and
+    Foxglove's diagnostics panels read): one status, WARN when the confidence is below ``unsure_below``,
+    with the confidence and the ground's share as values."""
+    types = typestore.types
+    status_type, value_type = types["diagnostic_msgs/msg/DiagnosticStatus"], types["diagnostic_msgs/msg/KeyValue"]
+    unsure = unsure_below is not None and confidence < unsure_below
+    status = status_type(level=status_type.WARN if unsure else status_type.OK, name="navseg: segmentation",
+                         message=("unsure: " if unsure else "") + f"confidence {confidence:.3f}",
+                         hardware_id=header.frame_id,
+                         values=[value_type(key="confidence", value=f"{confidence:.4f}"),
+                                 value_type(key="ground_fraction", value=f"{ground_fraction:.4f}")])
+    return types[DIAGNOSTICS_TYPE](header=header, status=[status])
 
 
 @dataclass(frozen=True)
