@@ -14,6 +14,10 @@
     fine-tunes the parent model on those frames at its own input size
     (navseg_keras.training.adaptation: a share held back scores it before and after), and writes
     RUN/adapted.keras, RUN/adapt_report.md and overlays of the frames that changed most.
+``python -m navseg_keras.adapt self --source VIDEO_OR_DIR --model M.keras --out RUN [--teacher T ...]``
+    without labels: the teachers' (default: the parent's) confident pixels on the site's frames,
+    mirrored and averaged, train the parent (navseg_keras.lite.pseudolabels); the result is kept
+    only if it stays sane beside its parent on those frames, and otherwise set aside as refused.
 ``python -m navseg_keras.adapt export --run RUN``
     writes RUN/export/adapted_fp32.tflite and adapted_int8.tflite, calibrated on the site's frames
     and verified against the adapted model, with a card RUN/export/adapted.md.
@@ -47,6 +51,7 @@ from navseg_keras.lite.annotations import (
 )
 from navseg_keras.lite.cli import ArgumentParser, UserError, add_threads_flag, check_threads, run_main
 from navseg_keras.lite.outputs import check_output_dir, write_text_atomic
+from navseg_keras.lite.pseudolabels import DEFAULT_FRAMES, DEFAULT_THRESHOLD
 from navseg_keras.lite.selection import (
     DEFAULT_STRATEGY,
     MAX_CANDIDATES,
@@ -155,6 +160,49 @@ def run_train(args):
               f"{report['ground_iou_after']:.4f} after (per frame and overlays: {args.out}/adapt_report.md, "
               f"{args.out}/overlays/)")
     print(f"export it for the board: python -m navseg_keras.adapt export --run {args.out}")
+    return 0
+
+
+GUARD_FRAMES = 60  # site frames the guard compares student and parent on
+
+
+def run_self(args):
+    """Label-free adaptation: the teachers' confident pixels on the site's frames, a fine-tuning of the
+    parent on them, and the guard; the parent is never overwritten, a refused model is set aside."""
+    import os
+
+    from navseg_keras.lite.pseudolabels import guard, write_pseudo_labels
+    from navseg_keras.lite.selection import candidate_frames
+    from navseg_keras.predictors import load_predictor
+    from navseg_keras.training.adaptation import adapt
+
+    threads = check_threads(args.threads)
+    parent, out = Path(args.model), Path(args.out)
+    if parent.suffix != ".keras" or not parent.is_file():
+        raise UserError(f"--model {parent}: give the parent's .keras file (the .tflite files are its exports)")
+    if (out / "adapted.keras").resolve() == parent.resolve():
+        raise UserError(f"--out {out}: would overwrite the parent {parent}; choose another folder")
+    teachers = [load_predictor(path, threads, announce=False) for path in (args.teacher or [parent])]
+    labelled = write_pseudo_labels(args.source, teachers, out / "pseudo", args.frames, args.threshold)
+    print(f"pseudo-labelled {labelled.frames} frames: {labelled.kept_share:.1%} of the pixels kept "
+          f"(teacher at least {args.threshold} sure), {labelled.ground_share:.1%} of them ground", flush=True)
+    recipe = {key: value for key, value in (("epochs", args.epochs), ("steps_per_epoch", args.steps)) if value}
+    report = adapt(out / "pseudo", parent, out, 0.0, args.seed, recipe, threads)
+    frames = [cv2.cvtColor(c.image, cv2.COLOR_BGR2RGB) for c in candidate_frames(args.source, GUARD_FRAMES)]
+    verdict, facts = guard(load_predictor(parent, threads, announce=False),
+                           load_predictor(out / "adapted.keras", threads, announce=False), frames)
+    report["label_free"] = {"source": str(args.source), "teachers": [str(t) for t in (args.teacher or [parent])],
+                            "threshold": args.threshold, "frames": labelled.frames,
+                            "kept_share": round(labelled.kept_share, 4), "guard": facts, "refused": verdict}
+    write_text_atomic(out / "adapt_report.json", json.dumps(report, indent=2))
+    print(f"guard on {len(frames)} site frames: ground share {facts['ground_share'][0]} -> {facts['ground_share'][1]}, "
+          f"agreement with the parent {facts['agreement_with_parent']}, confidence {facts['confidence'][0]} -> "
+          f"{facts['confidence'][1]}")
+    if verdict is not None:
+        os.replace(out / "adapted.keras", out / "refused.keras")
+        raise UserError(f"the adapted model is refused: {verdict}; it is kept aside as {out / 'refused.keras'}, and "
+                        f"the parent {parent} is unchanged")
+    print(f"adapted without labels: {out / 'adapted.keras'}; export it: python -m navseg_keras.adapt export --run {out}")
     return 0
 
 
@@ -274,6 +322,22 @@ def _main(argv):
     trainer.add_argument("--learning-rate", type=float, help="default: the measured recipe's")
     trainer.add_argument("--seed", type=int, default=0)
     add_threads_flag(trainer)
+    learner = stages.add_parser("self", help="label-free: fine-tune on a teacher's confident pixels of the site's "
+                                             "frames, kept only if it stays sane beside its parent")
+    learner.add_argument("--source", required=True, help="a site video or image folder (no labels)")
+    learner.add_argument("--model", required=True, help="the parent .keras model, e.g. saved_models/lraspp_general.keras")
+    learner.add_argument("--out", required=True, help="run folder: pseudo/, adapted.keras, adapt_report.json")
+    learner.add_argument("--teacher", action="extend", nargs="+", metavar="MODEL",
+                         help="the teacher(s) whose averaged, mirrored predictions label the frames (.tflite or "
+                              ".keras; default: the parent itself)")
+    learner.add_argument("--frames", type=int, default=DEFAULT_FRAMES,
+                         help=f"site frames, evenly spaced (default {DEFAULT_FRAMES})")
+    learner.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD,
+                         help=f"a pixel is labelled where the teacher is this sure (default {DEFAULT_THRESHOLD})")
+    learner.add_argument("--epochs", type=int, help="default: the measured recipe's")
+    learner.add_argument("--steps", type=int, help="batches per epoch (default: the measured recipe's)")
+    learner.add_argument("--seed", type=int, default=0)
+    add_threads_flag(learner)
     exporter = stages.add_parser("export", help="fp32 and int8 .tflite of the adapted model, with a card")
     exporter.add_argument("--run", required=True, help="the folder navseg-adapt train wrote")
     exporter.add_argument("--quant", default="fp32,int8")
@@ -300,7 +364,7 @@ def _main(argv):
     everything.add_argument("--quant", default="fp32,int8")
     add_threads_flag(everything)
     args = parser.parse_args(argv)
-    stage = {"select": run_select, "import": run_import, "train": run_train, "export": run_export,
+    stage = {"select": run_select, "import": run_import, "train": run_train, "self": run_self, "export": run_export,
              "run": run_all}[args.stage]
     return stage(args)
 

@@ -84,3 +84,28 @@ def test_run_stops_for_labelling_then_goes_on_from_the_first_stage_not_done(tmp_
     assert (out / "train" / "adapted.keras").stat().st_mtime_ns == stamp
     code = adapt(["run", "--source", str(source), "--model", "m.tflite", "--out", str(tmp_path / "x")])
     assert code == 2 and "needs the .keras model" in capsys.readouterr().err
+
+
+def test_self_adapts_without_labels_guards_the_result_and_never_touches_the_parent(tmp_path, capsys):
+    from navseg_keras.model.builders import build_navseg
+
+    parent = tmp_path / "parent.keras"
+    build_navseg((64, 128, 3), width=64).save(parent)
+    before = parent.read_bytes()
+    frames = tmp_path / "video"
+    for i in range(6):
+        write_png(frames / f"{i:03d}.png", scene(300 + i, 64, 128)[0])
+    run = tmp_path / "self"
+    code = adapt(["self", "--source", str(frames), "--model", str(parent), "--out", str(run), "--frames", "4",
+                  "--threshold", "0.51", "--epochs", "1", "--steps", "2", "--threads", "1"])
+    out = capsys.readouterr()
+    assert "pseudo-labelled 4 frames" in out.out and "guard on 6 site frames" in out.out
+    report = json.loads((run / "adapt_report.json").read_text())
+    assert report["label_free"]["frames"] == 4 and 0 <= report["label_free"]["kept_share"] <= 1
+    assert len(list((run / "pseudo" / "train" / "masks").glob("*.png"))) == 4
+    assert parent.read_bytes() == before  # the parent is never overwritten
+    if report["label_free"]["refused"] is None:  # a random parent may or may not pass the guard: both ends named
+        assert code == 0 and (run / "adapted.keras").is_file()
+    else:
+        assert code == 2 and (run / "refused.keras").is_file() and not (run / "adapted.keras").exists()
+        assert "the adapted model is refused" in out.err
