@@ -81,6 +81,11 @@ class GroundProjector:
         if not left.size or not right.size:
             left, right = bearing[visible].max(keepdims=True), bearing[visible].min(keepdims=True)
         self.angle_max, self.angle_min = float(left.max()), float(right.min())
+        if not self.angle_max > self.angle_min:
+            from navseg_keras.lite.scan.camera import CameraError
+
+            raise CameraError(f"--camera {camera.source}: the image's left edge does not look left of its right edge "
+                              "on the ground (a roll near 90 degrees, or a one-column image); check mount.roll_deg")
         beams = self.settings.beams or width
         self.angle_increment = (self.angle_max - self.angle_min) / max(1, beams - 1)
         self.beams = beams
