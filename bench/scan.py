@@ -85,7 +85,7 @@ def geometry(camera, mask):
     from navseg_keras.lite.freespace import freespace_boundary
     from navseg_keras.lite.scan.camera import camera_from_mapping
     from navseg_keras.lite.scan.projection import GroundProjector
-    from navseg_keras.lite.scan.scene import beam_truth, true_contacts
+    from navseg_keras.lite.scan.scene import beam_truth, steady_beams, true_contacts
 
     boxes = scene_boxes()
     boundary = freespace_boundary(mask)
@@ -104,8 +104,7 @@ def geometry(camera, mask):
         bearing = np.degrees(np.arctan2(scan.column_y, scan.column_x))
         angles = scan.angle_min + np.arange(len(scan.ranges)) * scan.angle_increment
         beams = beam_truth(boxes, angles)
-        jump = np.concatenate([[0], np.abs(np.diff(np.nan_to_num(beams, posinf=99)))]) > 0.05
-        steady = ~np.convolve(jump, np.ones(9, bool), mode="same").astype(bool)
+        steady = steady_beams(beams)
         for low, high in BANDS:
             columns = np.isfinite(true_range) & (true_range >= low) & (true_range < high)
             relative = np.abs(estimated - true_range)[columns] / true_range[columns]

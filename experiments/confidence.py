@@ -59,22 +59,26 @@ def ground_iou(mask, labels):
 
 def score_domain(runtime, spec, temperature):
     """Per frame its IoU and the candidates, each computed on the probability at the model's size, as
-    navseg stream computes its confidence."""
-    from navseg_keras.lite.confidence import boundary_confidence, frame_confidence
+    navseg stream computes its confidence; and the pixel sample (at the labels' size) the calibration
+    error is measured on."""
+    from navseg_keras.lite.confidence import boundary_confidence, frame_confidence, pixel_sample
     from navseg_keras.lite.predictor import resize_to
 
-    rows = []
+    rows, probabilities, all_labels = [], [], []
     for image, labels in frames(spec):
         p = runtime.predict(image, output_size="model").ground_probability
         mirrored = runtime.predict(np.ascontiguousarray(image[:, ::-1]), output_size="model").ground_probability
-        mask = (resize_to(p, labels.shape) > 0.5).astype(np.uint8)  # as predict(output_size=labels.shape)
-        rows.append({"iou": ground_iou(mask, labels), "max_prob": frame_confidence(p),
+        at_labels = resize_to(p, labels.shape)  # what predict(output_size=labels.shape) gives
+        probabilities.append(at_labels)
+        all_labels.append(labels)
+        rows.append({"iou": ground_iou((at_labels > 0.5).astype(np.uint8), labels), "max_prob": frame_confidence(p),
                      "calibrated": frame_confidence(p, temperature), "boundary": boundary_confidence(p),
                      "flip": float(1 - np.mean(np.abs(p - mirrored[:, ::-1])))})
-    return rows
+    return rows, pixel_sample(probabilities, all_labels)
 
 
 def seen_pixels(runtime, specs):
+    """The pixel sample of up to SEEN_FRAMES val frames of each seen domain: what the temperature is fitted on."""
     from navseg_keras.lite.confidence import pixel_sample
 
     probabilities, labels = [], []
@@ -82,16 +86,6 @@ def seen_pixels(runtime, specs):
         for image, label in frames(spec, SEEN_FRAMES):
             probabilities.append(runtime.predict(image, output_size=label.shape).ground_probability)
             labels.append(label)
-    return pixel_sample(probabilities, labels)
-
-
-def unseen_pixels(runtime, spec):
-    from navseg_keras.lite.confidence import pixel_sample
-
-    probabilities, labels = [], []
-    for image, label in frames(spec):
-        probabilities.append(runtime.predict(image, output_size=label.shape).ground_probability)
-        labels.append(label)
     return pixel_sample(probabilities, labels)
 
 
@@ -143,8 +137,7 @@ def main():
         seen = [spec for name, spec in DOMAINS.items() if name != left_out]
         p_seen, y_seen = seen_pixels(runtime, seen)
         temperature = fit_temperature(p_seen, y_seen)
-        p_unseen, y_unseen = unseen_pixels(runtime, DOMAINS[left_out])
-        rows = score_domain(runtime, DOMAINS[left_out], temperature)
+        rows, (p_unseen, y_unseen) = score_domain(runtime, DOMAINS[left_out], temperature)
         before_seen, after_seen = reliability(p_seen, y_seen)[1], reliability(p_seen, y_seen, temperature)[1]
         before, ece_before = reliability(p_unseen, y_unseen)
         after, ece_after = reliability(p_unseen, y_unseen, temperature)

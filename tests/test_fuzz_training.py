@@ -4,19 +4,16 @@ error base with one line."""
 
 import io
 import json
-import sys
 import tempfile
 import zipfile
 from pathlib import Path
 
 import yaml
 from conftest import REPO
+from fuzzing import broken, broken_bytes, fuzz_tests, one_line_or_result
 from hypothesis import strategies as st
 
-sys.path.insert(0, str(REPO / "tests" / "lite"))
-from fuzzing import broken, broken_bytes, fuzz_tests, one_line_or_result  # noqa: E402
-
-from navseg_keras.training.config import load_config  # noqa: E402
+from navseg_keras.training.config import load_config
 
 CONFIGS = [yaml.safe_load((REPO / "configs" / name).read_text())
            for name in ("quickstart.yaml", "camvid512_navseg_pruned.yaml", "general_lraspp_512.yaml")]

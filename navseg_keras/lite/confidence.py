@@ -29,10 +29,9 @@ def soften(probability, temperature=1.0):
     return (1.0 / (1.0 + np.exp(-logit(probability) / temperature))).astype(np.float32)
 
 
-def frame_confidence(probability, temperature=1.0, stride=1):
-    """One frame's confidence in [0.5, 1]: the mean of ``max(p_T, 1 - p_T)`` over its pixels (every
-    ``stride``-th row and column, for speed on large frames)."""
-    p = np.asarray(probability)[::stride, ::stride]
+def frame_confidence(probability, temperature=1.0):
+    """One frame's confidence in [0.5, 1]: the mean of ``max(p_T, 1 - p_T)`` over its pixels."""
+    p = np.asarray(probability)
     if temperature != 1.0:
         p = soften(p, temperature)
     return float(np.mean(np.maximum(p, 1 - p)))

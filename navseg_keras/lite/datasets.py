@@ -219,7 +219,7 @@ def _label_file_ids(base, root):
         path = folder / LABEL_FILE
         if path.is_file():
             try:
-                values = read_json(path, "label file", kind=(dict, list, str, int, float, bool, type(None)))
+                values = read_json(path, "label file", kind=None)
             except InputError as error:
                 raise DatasetError(f"{error}; write it as " '{"ground_ids": [1], "void_ids": [255]}') from None
             if not isinstance(values, dict) or set(values) - {"ground_ids", "void_ids"} or "ground_ids" not in values:

@@ -28,14 +28,15 @@ def read_text(path, what):
 
 
 def read_json(path, what, kind=dict):
-    """The JSON document of ``path``, refused unless its top level is ``kind`` (dict or list)."""
+    """The JSON document of ``path``, refused unless its top level is ``kind`` (a type or a tuple of
+    them; None takes any)."""
     text = read_text(path, what)
     try:
         document = json.loads(text)
     except json.JSONDecodeError as error:
         raise InputError(f"{what} {path}: not valid JSON (line {error.lineno}, column {error.colno}: "
                          f"{error.msg})") from None
-    if not isinstance(document, kind):
+    if kind is not None and not isinstance(document, kind):
         expected = "an object {...}" if kind is dict else "a list [...]"
         raise InputError(f"{what} {path}: expected {expected} at the top, got {type(document).__name__}")
     return document

@@ -15,7 +15,7 @@ import numpy as np
 from navseg_keras.lite.confidence import boundary_confidence
 from navseg_keras.lite.errors import UserError
 from navseg_keras.lite.labels import VOID
-from navseg_keras.lite.outputs import check_output_dir
+from navseg_keras.lite.outputs import check_output_dir, write_text_atomic
 from navseg_keras.lite.selection import candidate_frames
 
 DEFAULT_THRESHOLD = 0.8  # the measured recipe: 91.7% of the corridor pixels kept at 0.8
@@ -76,8 +76,6 @@ def write_pseudo_labels(source, teachers, out, count=DEFAULT_FRAMES, threshold=D
         kept, ground, pixels = kept + labelled.sum(), ground + (labels == 1).sum(), pixels + labels.size
         if on_progress is not None:
             on_progress(index + 1, len(candidates))
-    from navseg_keras.lite.outputs import write_text_atomic
-
     write_text_atomic(out / "labels.json", '{"ground_ids": [1], "void_ids": [255]}')
     return PseudoLabelled(len(candidates), float(kept / pixels), float(ground / max(1, kept)))
 

@@ -1,6 +1,6 @@
 """Every TensorFlow-free reader a user's file reaches, fuzzed: camera calibration files, LabelMe /
 CVAT / COCO label files, ROS image messages, .tflite headers, a robustness.json. Valid files are
-built and then broken (tests/lite/fuzzing.py); each reader must return a result or raise the
+built and then broken (tests/fuzzing.py); each reader must return a result or raise the
 project's one error base with one line. 40 cases a reader here, 400 in the slow set."""
 
 import importlib.util
@@ -10,7 +10,6 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import pytest
 import yaml
 from conftest import SHIPPED_INT8
 from fuzzing import broken, broken_bytes, fuzz_tests, one_line_or_result
@@ -116,7 +115,6 @@ def image_messages(draw):
 
 
 def check_image_message(case):
-    pytest.importorskip("rosbags.image", reason="ROS messages need the ROS extra: pip install 'navseg-keras[ros]'")
     from navseg_keras.lite.ros.rosbag import decode_image, output_typestore
 
     store = output_typestore()

@@ -18,7 +18,7 @@ from navseg_keras.lite.scan import CameraError, GroundScanner, load_camera
 from navseg_keras.lite.scan.camera import camera_from_mapping
 from navseg_keras.lite.scan.grid import FREE, OCCUPIED, UNKNOWN, draw_inset
 from navseg_keras.lite.scan.projection import NO_RETURN, OK, TOO_CLOSE, UNSURE, GroundProjector
-from navseg_keras.lite.scan.scene import Box, beam_truth, cast, render, true_contacts
+from navseg_keras.lite.scan.scene import Box, beam_truth, cast, render, steady_beams, true_contacts
 from navseg_keras.lite.stream import run_stream
 
 WIDTH, HEIGHT = 960, 540
@@ -77,10 +77,9 @@ def test_the_scan_beams_hold_the_nearest_box_along_their_bearing(scene):
     angles = scan.angle_min + np.arange(len(scan.ranges)) * scan.angle_increment
     assert len(scan.ranges) == WIDTH and scan.angle_max > 0 > scan.angle_min  # left edge: largest angle
     truth = beam_truth(BOXES, angles)
-    # beams within four of a box's edge (0.4 degrees) may hold the nearer box: a beam keeps the nearest
-    # surface of the columns it spans, as a laser does, and a rolled camera's columns lean; left out
-    jump = np.concatenate([[0], np.abs(np.diff(np.nan_to_num(truth, posinf=99)))]) > 0.05
-    steady = ~np.convolve(jump, np.ones(9, bool), mode="same").astype(bool)
+    # beams within four of a box's edge (0.4 degrees) may hold the nearer box, a rolled camera's columns
+    # leaning: left out
+    steady = steady_beams(truth)
     checked = steady & (truth <= 8.0)
     assert checked.sum() > 400
     assert np.all(np.abs(scan.ranges[checked] - truth[checked]) <= np.maximum(0.02 * truth[checked], 0.03))

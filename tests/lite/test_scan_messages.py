@@ -9,19 +9,17 @@ import cv2
 import numpy as np
 import pytest
 import yaml
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from rosbags.typesys import Stores, get_typestore
 from test_scan import BOXES, SceneColours, calibration
 
-pytest.importorskip("rosbags.image", reason="ROS messages need the ROS extra: pip install 'navseg-keras[ros]'")
-
-from rosbags.typesys import Stores, get_typestore  # noqa: E402
-
-from navseg_keras.lite.freespace import freespace_boundary  # noqa: E402
-from navseg_keras.lite.ros.bagrun import run_bag  # noqa: E402
-from navseg_keras.lite.ros.rosbag import open_bag, write_image_bag  # noqa: E402
-from navseg_keras.lite.scan import GroundScanner, load_camera  # noqa: E402
-from navseg_keras.lite.scan.camera import camera_from_mapping  # noqa: E402
-from navseg_keras.lite.scan.grid import OCCUPIED  # noqa: E402
-from navseg_keras.lite.scan.messages import (  # noqa: E402
+from navseg_keras.lite.freespace import freespace_boundary
+from navseg_keras.lite.ros.bagrun import run_bag
+from navseg_keras.lite.ros.rosbag import open_bag, write_image_bag
+from navseg_keras.lite.scan import GroundScanner, load_camera
+from navseg_keras.lite.scan.camera import camera_from_mapping
+from navseg_keras.lite.scan.grid import OCCUPIED
+from navseg_keras.lite.scan.messages import (
     GRID_TOPIC,
     GRID_TYPE,
     SCAN_TOPIC,
@@ -30,7 +28,7 @@ from navseg_keras.lite.scan.messages import (  # noqa: E402
     foxglove_scan,
     ground_messages,
 )
-from navseg_keras.lite.scan.scene import render  # noqa: E402
+from navseg_keras.lite.scan.scene import render
 
 SMALL = (180, 320)  # the test camera at a third of its resolution: bags stay small
 
@@ -69,10 +67,7 @@ def test_scan_and_grid_round_trip_through_cdr(view, store):
 
 
 def test_foxglove_messages_decode_with_their_own_schemas(view):
-    descriptor_pb2 = pytest.importorskip("google.protobuf.descriptor_pb2",
-                                         reason="decoding Foxglove's protobuf schemas needs protobuf")
     import foxglove.messages as messages
-    from google.protobuf import descriptor_pool, message_factory
 
     _, _, ground = view
     stamp = messages.Timestamp(sec=5, nsec=7)

@@ -190,7 +190,6 @@ def test_an_input_size_past_memory_is_refused_with_the_limit():
 
 
 def test_a_bag_whose_output_disk_fills_is_one_line_and_keeps_its_segments(tmp_path, monkeypatch):
-    pytest.importorskip("rosbags.image", reason="navseg-bag needs the ROS extra: pip install 'navseg-keras[ros]'")
     from navseg_keras.lite.ros import rosbag
     from navseg_keras.lite.ros.bagrun import run_bag
     from navseg_keras.lite.ros.rosbag import BagError, write_image_bag

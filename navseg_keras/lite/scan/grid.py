@@ -4,8 +4,8 @@ Cells are free where the ground that reaches the image's bottom edge projects (t
 the free-space boundary: ground seen past an obstacle is left unknown, as a planner should not
 plan through what may be a false island), occupied where the scan's beams end, unknown
 elsewhere (outside the view, behind obstacles). Values as ``nav_msgs/OccupancyGrid``: -1 unknown,
-0 free, 100 occupied. Cell ``[j, i]`` is ``x = (i + 0.5) * resolution`` ahead and
-``y = width / 2 - ... `` as :attr:`GroundGrid.y` gives, so the array is the message's row-major data.
+0 free, 100 occupied. Cell ``[j, i]`` lies at ``GroundGrid.x[i]`` ahead and ``GroundGrid.y[j]`` to the
+left (y rising with j from the grid's right edge), so the array is the message's row-major data.
 """
 
 import cv2

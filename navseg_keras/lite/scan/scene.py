@@ -119,6 +119,13 @@ def true_contacts(camera, boxes, boundary):
     return contact
 
 
+def steady_beams(truth, edge_beams=4):
+    """The beams further than ``edge_beams`` from a jump of ``truth`` (a box's edge): there a beam may
+    hold the nearer box, as it keeps the nearest surface of the columns it spans."""
+    jump = np.concatenate([[0], np.abs(np.diff(np.nan_to_num(truth, posinf=99)))]) > 0.05
+    return ~np.convolve(jump, np.ones(2 * edge_beams + 1, bool), mode="same").astype(bool)
+
+
 def beam_truth(boxes, angles):
     """The range along each ground-plane bearing in ``angles`` to the nearest box footprint (inf for none)."""
     direction = np.stack([np.cos(angles), np.sin(angles)], axis=-1)
