@@ -37,6 +37,7 @@ from navseg_keras.lite.cli import (
 )
 from navseg_keras.lite.outputs import check_output_file, write_text_atomic
 from navseg_keras.lite.ros.ros2_zenoh import DEFAULT_ROUTER
+from navseg_keras.lite.sinks import VIDEO_CODECS, video_size
 from navseg_keras.lite.stream import Reconnect, StreamError, format_summary, run_stream
 from navseg_keras.predictors import load_predictor
 
@@ -58,6 +59,12 @@ def main(argv=None) -> int:
     parser.add_argument("--wait-for-router", type=float, nargs="?", const=float("inf"), metavar="SECONDS",
                         help="with --ros2: retry with growing pauses until the router answers (for SECONDS)")
     parser.add_argument("--output", help="overlay video (.mkv or .avi: playable even if the stream is killed)")
+    parser.add_argument("--video-size", default="frame", metavar="SIZE",
+                        help="the overlay video's size: frame (the input's), model (the model's input size, the "
+                             "cheapest) or WIDTHxHEIGHT")
+    parser.add_argument("--video-codec", default="mp4v", choices=sorted(VIDEO_CODECS),
+                        help="the overlay video's encoder (mp4v: the cheapest that plays everywhere, "
+                             "bench/stream_fps.py --codecs)")
     parser.add_argument("--masks", help="folder for one mask PNG per frame")
     parser.add_argument("--freespace", help="JSON-lines file: per frame, the free-space boundary per column")
     parser.add_argument("--temperature", type=float, default=1.0,
@@ -96,6 +103,10 @@ def main(argv=None) -> int:
         if (args.source is None) == (args.ros2 is None):
             raise UserError("give one of --source (a video, URL, camera or folder) or --ros2 zenoh (a live topic)")
         reconnect = Reconnect(args.reconnect_timeout) if args.reconnect else None
+        try:
+            size = video_size(args.video_size)
+        except ValueError as error:
+            raise UserError(str(error)) from None
         if args.scan and not args.camera:
             raise UserError("--scan needs --camera FILE: the calibration and mount that put the boundary in metres")
         scanner = open_scanner(args)
@@ -119,7 +130,7 @@ def main(argv=None) -> int:
             if view is not None:
                 closers.insert(0, view.close)
                 listeners.append(lambda index, frame, prediction, boundary, ground=None:
-                                 view.offer(frame, prediction.mask, boundary, ground=ground))
+                                 view.offer(frame, prediction, boundary, ground=ground))
 
             def on_frame(*heard, **ground):
                 for listener in listeners:
@@ -130,7 +141,7 @@ def main(argv=None) -> int:
                                  reconnect=reconnect,
                                  on_event=lambda message: print(f"source: {message}", file=sys.stderr, flush=True),
                                  scanner=scanner, scan=args.scan, temperature=args.temperature,
-                                 unsure_below=args.unsure_below)
+                                 unsure_below=args.unsure_below, video_size=size, video_codec=args.video_codec)
         finally:
             for close in closers:
                 close()

@@ -37,6 +37,7 @@ class Frame:
     name: str
     timestamp: float | None = None
     reason: str = ""
+    meta: object = None  # what the source knows beyond the image (a bag's message and log time)
 
 
 @dataclass

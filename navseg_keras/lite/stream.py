@@ -1,9 +1,11 @@
 """Real-time ground segmentation on a video stream, with overlay and free-space output.
 
 SOURCE is a video file, a stream URL (``rtsp://``, ``http://`` MJPEG), a camera index (``0``), an
-image folder or a glob (``'frames/*.png'``). Capture and writing run in their own threads with
-bounded queues; inference runs in the caller's thread. With ``realtime`` frames that arrive while
-the queue is full are dropped (and counted) rather than falling behind a live source. Bad frames
+image folder or a glob (``'frames/*.png'``). It runs on the frame pipeline of
+:mod:`navseg_keras.lite.engine`: decoding and resizing in a reader thread, the model and the
+post-processing at the model's resolution in the caller's thread, each output in its own thread
+behind a bounded queue. With ``realtime`` only the newest frame waits for the model (an older one
+is dropped and counted) rather than falling behind a live source. Bad frames
 (undecodable video frames, unreadable files, empty or wrongly shaped arrays) are counted, named
 and skipped.
 
@@ -23,8 +25,6 @@ The command-line entry point is ``python -m navseg_keras.stream``.
 """
 
 import collections
-import json
-import queue
 import threading
 import time
 from dataclasses import dataclass, field
@@ -33,12 +33,19 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from navseg_keras.lite.confidence import boundary_confidence
-from navseg_keras.lite.freespace import flicker, freespace_boundary
+from navseg_keras.lite.engine import Engine, PostProcess
 from navseg_keras.lite.outputs import OutputError, check_output_dir, check_output_file
 from navseg_keras.lite.overlay import draw_overlay
-from navseg_keras.lite.predictor import Prediction, ground_probability, resize_to
 from navseg_keras.lite.scan.grid import with_inset
+from navseg_keras.lite.sinks import (
+    VIDEO_CODECS,
+    VIDEO_SUFFIXES,
+    JsonLinesSink,
+    MasksSink,
+    VideoSink,
+    freespace_line,
+    scan_line,
+)
 from navseg_keras.lite.sources import (  # noqa: F401  (the stream's sources, re-exported for its callers)
     Frame,
     Reconnect,
@@ -47,11 +54,9 @@ from navseg_keras.lite.sources import (  # noqa: F401  (the stream's sources, re
     open_source,
 )
 
-STAGES = ("decode", "preprocess", "inference", "postprocess", "write")
-VIDEO_SUFFIXES = (".mkv", ".avi")  # containers that stay playable when the writer is killed
+STAGES = ("decode", "preprocess", "inference", "postprocess")
 MAX_NAMED = 20  # bad frames and source events named in the summary
 SAMPLES_KEPT = 10_000  # per statistic: the window its percentiles are taken over
-_END = object()
 
 
 class RecentSamples:
@@ -106,6 +111,16 @@ class StreamStats:
     source_gap_frames: int = 0
     source_events: list = field(default_factory=list)  # the first MAX_NAMED messages
     source_stopped: str | None = None  # why the source ended early, when it did and did not return
+    sinks: dict = field(default_factory=dict)  # per sink: frames written, dropped, ms a frame (its own thread)
+
+    def add_result(self, result, now):
+        """Counts one segmented frame (the engine calls it once the sinks have it)."""
+        self.confidence.add(result.confidence)
+        if self.unsure_below is not None and result.confidence < self.unsure_below:
+            self.unsure_frames += 1
+        self.frames_processed += 1
+        if self.first_frame_s is None:
+            self.first_frame_s = now - self.started
 
     def count_bad(self, frame):
         self.bad_frames += 1
@@ -153,6 +168,7 @@ class StreamStats:
             "source_gap_frames": self.source_gap_frames,
             "source_events": list(self.source_events),
             "source_stopped": self.source_stopped,
+            "sinks": dict(self.sinks),
         }
 
 
@@ -175,6 +191,10 @@ def format_summary(summary):
     for stage, values in summary["stages"].items():
         if values["mean_ms"] is not None:
             lines.append(f"  {stage:<12} mean {values['mean_ms']:8.2f} ms   p90 {values['p90_ms']:8.2f} ms")
+    for name, sink in summary.get("sinks", {}).items():
+        if sink["ms_per_frame"] is not None:
+            lines.append(f"  {'out: ' + name:<12} mean {sink['ms_per_frame']:8.2f} ms   (own thread; "
+                         f"{sink['written']} written, {sink['dropped']} dropped)")
     lines.append(f"end-to-end {summary['end_to_end_fps']} fps; model only {summary['model_only_fps']} fps; "
                  f"first frame after {summary['seconds_to_first_frame']} s; mean flicker {summary['mean_flicker']}")
     confidence = summary.get("confidence") or {}
@@ -212,110 +232,12 @@ def check_outputs(output=None, masks_dir=None, freespace=None, scan=None):
                               "empty the folder or choose another one")
 
 
-class _Writer(threading.Thread):
-    """Writes overlays, masks and free-space lines; the first failure stops it and is reported."""
-
-    def __init__(self, items, stats, output=None, masks_dir=None, freespace=None, fps=25.0, scan=None):
-        super().__init__(daemon=True)
-        self.items, self.stats, self.fps = items, stats, fps
-        self.output, self.video, self.video_size = output, None, None
-        self.masks_dir = Path(masks_dir) if masks_dir else None
-        self.freespace = open(freespace, "w") if freespace else None  # an earlier run's file is replaced
-        self.scan = open(scan, "w") if scan else None
-        self.failure = None  # the first write error, as a message; the main loop stops on it
-
-    def run(self):
-        while True:
-            item = self.items.get()
-            if item is _END:
-                break
-            if self.failure is not None:
-                continue  # drain the queue, write nothing more
-            start = time.perf_counter()
-            try:
-                self._write(*item)
-                self.stats.frames_written += 1
-            except (OSError, cv2.error) as error:
-                self.failure = f"writing frame {item[0]} failed: {error}; the frames before it are kept"
-            self.stats.stage_ms["write"].add((time.perf_counter() - start) * 1000)
-        if self.video is not None:
-            self.video.release()
-        if self.freespace is not None:
-            self.freespace.close()
-        if self.scan is not None:
-            self.scan.close()
-
-    def _write(self, index, timestamp, frame_bgr, mask, boundary, fps_now, ground, stamp, confidence):
-        if self.scan is not None:
-            self.scan.write(json.dumps({"frame": index, **ground.scan.json_line(stamp)}) + "\n")
-            self.scan.flush()
-        if self.freespace is not None:
-            self.freespace.write(json.dumps({
-                "frame": index, "timestamp": timestamp, "boundary": boundary.tolist(),
-                "ground_fraction": round(float(mask.mean()), 5), "confidence": round(confidence, 4)}) + "\n")
-            self.freespace.flush()  # a later failure or kill keeps every line already written
-        if self.masks_dir is not None:
-            path = self.masks_dir / f"{index:06d}.png"
-            if not cv2.imwrite(str(path), mask * 255):
-                raise OSError(f"cannot write {path}")
-        if self.output is not None:
-            drawn = draw_overlay(frame_bgr, mask, boundary, fps_now)
-            if ground is not None and ground.occupancy is not None:
-                with_inset(drawn, ground.occupancy)
-            if self.video is not None and drawn.shape[:2] != self.video_size:
-                # OpenCV's writer drops a frame of another size without a word: fit it to the first one's
-                drawn = cv2.resize(drawn, self.video_size[::-1], interpolation=cv2.INTER_AREA)
-                self.stats.frames_resized += 1
-            if self.video is None:
-                height, width = drawn.shape[:2]
-                self.video_size = (height, width)
-                video = cv2.VideoWriter(str(self.output), cv2.VideoWriter_fourcc(*"mp4v"), self.fps, (width, height))
-                if not video.isOpened():
-                    raise OSError(f"OpenCV cannot open {self.output} for writing")
-                self.video = video
-            self.video.write(drawn)
-
-
-def _reader(frames, slots, stats, realtime, stop, on_event):
-    iterator = iter(frames)
-    try:
-        while not stop.is_set():
-            start = time.perf_counter()  # the source decodes inside next()
-            try:
-                frame = next(iterator)
-            except StopIteration:
-                break
-            if isinstance(frame, SourceEvent):
-                stats.record(frame)
-                if on_event is not None:
-                    on_event(frame.message)
-                continue
-            stats.frames_read += 1
-            if frame.image is None:
-                stats.count_bad(frame)
-                continue
-            delivered = time.perf_counter()
-            item = (stats.frames_read - 1, frame, (delivered - start) * 1000, delivered)
-            if realtime:
-                try:
-                    slots.put_nowait(item)
-                except queue.Full:
-                    stats.dropped_frames += 1
-            else:
-                while not stop.is_set():
-                    try:
-                        slots.put(item, timeout=0.1)
-                        break
-                    except queue.Full:
-                        continue
-    finally:
-        slots.put(_END)
-
-
 def run_stream(predictor, source, output=None, masks_dir=None, freespace=None, smooth=None, realtime=False,
                show=False, max_frames=None, queue_size=4, on_frame=None, reconnect=None, on_event=None, stats=None,
-               scanner=None, scan=None, temperature=1.0, unsure_below=None):
-    """Segments every frame of ``source`` with ``predictor`` (a :class:`~navseg_keras.lite.predictor.Predictor`).
+               scanner=None, scan=None, temperature=1.0, unsure_below=None, video_size=None, video_codec="mp4v",
+               sinks=()):
+    """Segments every frame of ``source`` with ``predictor`` (a :class:`~navseg_keras.lite.predictor.Predictor`)
+    on the frame pipeline (:mod:`navseg_keras.lite.engine`).
 
     Returns the summary dict (see :class:`StreamStats`). Raises :class:`StreamError` for a source
     or output that cannot be used (before the first frame), when writing an output fails, or when
@@ -327,8 +249,13 @@ def run_stream(predictor, source, output=None, masks_dir=None, freespace=None, s
     ground plane: its scan is written to ``scan`` (JSON lines), its grid drawn into the overlay video's
     corner, and both handed to ``on_frame(index, frame_bgr, prediction, boundary, ground=...)`` as
     the keyword ``ground`` (a :class:`~navseg_keras.lite.scan.GroundView`; not passed without a scanner).
-    Each frame's confidence (:func:`~navseg_keras.lite.confidence.boundary_confidence` at ``temperature``)
-    goes into its free-space line and the summary, which counts the frames below ``unsure_below``.
+    ``on_frame`` runs in the model's thread: its ``prediction`` makes the frame-sized mask only when
+    read, so a listener should hand it to its own thread (as the ROS 2 and Foxglove outputs do).
+    Each frame's confidence (:func:`~navseg_keras.lite.confidence.column_confidence` of the boundary,
+    at ``temperature``) goes into its free-space line and the summary, which counts the frames below
+    ``unsure_below``. The overlay video is drawn at ``video_size`` (None: the frame's; ``"model"``;
+    or (height, width)) with ``video_codec`` (:data:`~navseg_keras.lite.sinks.VIDEO_CODECS`);
+    ``sinks`` adds :class:`~navseg_keras.lite.engine.Sink` objects of the caller's.
     """
     if smooth is not None and not 0.0 <= smooth < 1.0:
         raise StreamError(f"--smooth {smooth}: expected ALPHA in [0, 1)")
@@ -338,78 +265,45 @@ def run_stream(predictor, source, output=None, masks_dir=None, freespace=None, s
         raise StreamError(f"--temperature {temperature} must be above 0 and --unsure-below {unsure_below} in (0, 1]")
     if scan is not None and scanner is None:
         raise StreamError("--scan needs --camera: the camera's calibration and mount put the boundary in metres")
+    if video_codec not in VIDEO_CODECS:
+        raise StreamError(f"--video-codec {video_codec}: expected one of {', '.join(VIDEO_CODECS)}")
     check_outputs(output, masks_dir, freespace, scan)
-    stop = threading.Event()
-    frames = open_source(source, reconnect, stop)
     stats = StreamStats() if stats is None else stats
     stats.unsure_below = unsure_below
-    slots, outputs = queue.Queue(queue_size), queue.Queue(queue_size * 4)
-    reader = threading.Thread(target=_reader, args=(frames, slots, stats, realtime, stop, on_event), daemon=True)
-    writer = _Writer(outputs, stats, output, masks_dir, freespace, scan=scan)
-    reader.start()
-    writer.start()
-    smoothed, previous = None, None
-    window = time.perf_counter()
+    engine_sinks = []
     try:
-        while writer.failure is None:
-            item = slots.get()
-            if item is _END:
-                break
-            index, frame, decode_ms, delivered = item
-            frame_bgr = frame.image
-            stats.stage_ms["decode"].add(decode_ms)
-            t0 = time.perf_counter()
-            batch = predictor.preprocess(cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2RGB))
-            t1 = time.perf_counter()
-            logits = predictor.logits(batch)[0]
-            t2 = time.perf_counter()
-            probability = ground_probability(logits)
-            if smooth:
-                smoothed = probability if smoothed is None else smooth * smoothed + (1 - smooth) * probability
-                probability = smoothed
-            confidence = boundary_confidence(probability, temperature)  # at the model's size: cheap
-            stats.confidence.add(confidence)
-            if unsure_below is not None and confidence < unsure_below:
-                stats.unsure_frames += 1
-            probability = resize_to(probability, frame_bgr.shape[:2])
-            mask = (probability > 0.5).astype(np.uint8)
-            boundary = freespace_boundary(mask)
-            ground = scanner.update(mask.shape, boundary, probability) if scanner is not None else None
-            if previous is not None and previous.shape == mask.shape:
-                stats.flicker.add(flicker(previous, mask))
-            previous = mask
-            t3 = time.perf_counter()
-            fps_now = 1.0 / max(1e-9, t3 - window)
-            window = t3
-            if output or masks_dir or freespace or scan:
-                stamp = frame.timestamp if frame.timestamp is not None else time.time()
-                outputs.put((index, frame.timestamp, frame_bgr, mask, boundary, fps_now, ground, stamp, confidence))
-            # Counted once handed to the writer, so an interrupt never reports a frame it dropped.
-            stats.stage_ms["preprocess"].add((t1 - t0) * 1000)
-            stats.stage_ms["inference"].add((t2 - t1) * 1000)
-            stats.stage_ms["postprocess"].add((t3 - t2) * 1000)
-            stats.latency_ms.add((t3 - delivered) * 1000)
-            stats.frames_processed += 1
-            if stats.first_frame_s is None:
-                stats.first_frame_s = t3 - stats.started
-            if on_frame is not None:
-                # the ground view only with a camera: callbacks written for four arguments keep working
-                on_frame(index, frame_bgr, Prediction(mask, probability, confidence), boundary,
-                         **({} if ground is None else {"ground": ground}))
-            if show:
-                drawn = draw_overlay(frame_bgr, mask, boundary, fps_now)
-                _show(with_inset(drawn, ground.occupancy) if ground is not None else drawn)
-            if max_frames is not None and stats.frames_processed >= max_frames:
-                break
-    except KeyboardInterrupt:
-        stats.interrupted = True
-    finally:
-        stop.set()
-        outputs.put(_END)
-        writer.join()
-        reader.join(timeout=2)
-    if writer.failure is not None:
-        raise StreamError(writer.failure, stats.summary())
+        if scan is not None:
+            engine_sinks.append(JsonLinesSink(scan, "scan", scan_line))
+        if freespace is not None:
+            engine_sinks.append(JsonLinesSink(freespace, "freespace", freespace_line))
+        if masks_dir is not None:
+            engine_sinks.append(MasksSink(masks_dir))
+        if output is not None:
+            engine_sinks.append(VideoSink(output, size=video_size, codec=video_codec))
+    except OSError as error:
+        for sink in engine_sinks:
+            sink.close()
+        raise StreamError(f"cannot open an output: {error}") from None
+    engine = Engine(predictor, engine_sinks + list(sinks), stats, realtime, queue_size, on_event=on_event)
+    frames = open_source(source, reconnect, engine.stop)
+
+    def on_result(result):
+        if on_frame is not None:
+            # the ground view only with a camera: callbacks written for four arguments keep working
+            on_frame(result.index, result.frame_bgr, result.prediction(), result.boundary,
+                     **({} if result.ground is None else {"ground": result.ground}))
+        if show:
+            drawn = draw_overlay(result.frame_bgr, result.mask(), result.boundary, result.fps_now)
+            _show(with_inset(drawn, result.ground.occupancy) if result.ground is not None else drawn)
+
+    engine.run(frames, PostProcess(smooth, temperature, scanner), max_frames,
+               on_result if on_frame is not None or show else None)
+    video = next((s for s in engine_sinks if isinstance(s, VideoSink)), None)
+    stats.frames_resized = video.resized if video is not None else 0
+    written = [w.written for w in engine.workers[:len(engine_sinks)]]
+    stats.frames_written = min(written) if written else 0
+    if engine.failure is not None:
+        raise StreamError(engine.failure, stats.summary())
     if stats.source_stopped is not None and not stats.interrupted and (
             max_frames is None or stats.frames_processed < max_frames):
         raise StreamError(stats.source_stopped, stats.summary())

@@ -15,7 +15,7 @@ from conftest import REPO, SHIPPED_INT8
 
 pytest.importorskip("rosbags.image", reason="navseg-bag needs the ROS extra: pip install 'navseg-keras[ros]'")
 
-from navseg_keras.lite.confidence import column_confidence  # noqa: E402
+from navseg_keras.lite.confidence import boundary_confidence  # noqa: E402
 from navseg_keras.lite.freespace import boundary_vertices, freespace_boundary  # noqa: E402
 from navseg_keras.lite.ros.bagrun import run_bag  # noqa: E402
 from navseg_keras.lite.ros.rosbag import (  # noqa: E402
@@ -81,12 +81,16 @@ def test_each_bag_format_and_encoding_is_segmented_and_reads_back(tmp_path, runt
     assert (overlay.encoding, overlay.height, overlay.width, overlay.step) == ("bgr8", 120, 160, 480)
     points = outputs[BOUNDARY_TOPIC][3][1].polygon.points
     boundary = freespace_boundary(expected)
-    assert [(p.x, p.y) for p in points] == [(float(c), float(boundary[c])) for c in boundary_vertices(boundary)]
+    # the boundary is found at the model's resolution (navseg_keras.lite.freespace.frame_boundary): within
+    # a row of the full-size mask's in most columns, a row off on average
+    published = np.interp(np.arange(160), [p.x for p in points], [p.y for p in points])
+    assert [p.x for p in points][0] == 0 and [p.x for p in points][-1] == 159
+    error = np.abs(published - boundary)
+    assert error.mean() <= 1.0 and np.mean(error <= 1) >= 0.8
     diagnostics = outputs[DIAGNOSTICS_TOPIC][3][1]
     values = {v.key: float(v.value) for v in diagnostics.status[0].values}
-    prediction = runtime.predict(frame[..., ::-1])
-    assert values["confidence"] == pytest.approx(column_confidence(prediction.ground_probability, boundary).mean(),
-                                                 abs=1e-4)
+    at_model_size = runtime.predict(frame[..., ::-1], output_size="model").ground_probability
+    assert values["confidence"] == pytest.approx(boundary_confidence(at_model_size), abs=1e-4)  # the stream's
     assert diagnostics.header.frame_id == "cam_front" and diagnostics.status[0].name == "navseg: segmentation"
 
 

@@ -96,7 +96,7 @@ class FoxgloveView:
 
     def offer(self, frame_bgr, mask, boundary, timestamp_ns=None, frame_id="camera", ground=None):
         """Hands one frame (and its :class:`~navseg_keras.lite.scan.GroundView`, with a camera) to the
-        publishing thread; never waits."""
+        publishing thread; never waits. ``mask`` is an array, or a Prediction whose mask is read there."""
         self._worker.offer(frame_bgr, mask, boundary, time.time_ns() if timestamp_ns is None else int(timestamp_ns),
                            frame_id, ground)
 
@@ -107,6 +107,7 @@ class FoxgloveView:
 
     def _publish(self, frame_bgr, mask, boundary, timestamp_ns, frame_id, ground):
         m = self._messages
+        mask = getattr(mask, "mask", mask)  # a stream's lazy Prediction: its frame-sized mask made here
         stamp = m.Timestamp(sec=timestamp_ns // 10**9, nsec=timestamp_ns % 10**9)
         ok, jpeg = cv2.imencode(".jpg", frame_bgr, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
         self.image.log(m.CompressedImage(timestamp=stamp, frame_id=frame_id, data=jpeg.tobytes(), format="jpeg"),

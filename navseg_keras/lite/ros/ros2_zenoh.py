@@ -30,7 +30,6 @@ import time
 
 from navseg_keras.lite.errors import UserError
 from navseg_keras.lite.newest import NewestWorker
-from navseg_keras.lite.overlay import draw_overlay
 from navseg_keras.lite.ros.rosbag import (
     BOUNDARY_TOPIC,
     DIAGNOSTICS_TOPIC,
@@ -40,13 +39,11 @@ from navseg_keras.lite.ros.rosbag import (
     OVERLAY_TOPIC,
     BagError,
     FrameError,
-    boundary_message,
     decode_image,
-    diagnostics_message,
-    image_message,
     output_typestore,
 )
-from navseg_keras.lite.scan.messages import GRID_TOPIC, GRID_TYPE, SCAN_TOPIC, SCAN_TYPE, ground_messages
+from navseg_keras.lite.ros.topics import frame_messages
+from navseg_keras.lite.scan.messages import GRID_TOPIC, GRID_TYPE, SCAN_TOPIC, SCAN_TYPE
 
 ADMIN_SPACE = "@ros2_lv"
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
@@ -291,28 +288,24 @@ class Ros2Outputs:
     def offer(self, index, frame_bgr, prediction, boundary, ground=None):
         """``run_stream``'s ``on_frame``: hands the frame's outputs to the publishing thread."""
         header = self.header_of(index) if self.header_of is not None else None
-        self._worker.offer(frame_bgr, prediction.mask, boundary, header, ground, prediction.confidence)
+        # the prediction, not its mask: a stream's frame-sized mask is made when read, here in the worker
+        self._worker.offer(frame_bgr, prediction, boundary, header, ground, prediction.confidence)
 
     @property
     def dropped(self):
         """Results replaced by a newer one before they were published."""
         return self._worker.dropped
 
-    def _publish(self, frame_bgr, mask, boundary, header, ground, confidence):
-        store = self.typestore
+    def _publish(self, frame_bgr, prediction, boundary, header, ground, confidence):
+        store, mask = self.typestore, prediction.mask
         if header is None:
             now = time.time_ns()
             header = store.types["std_msgs/msg/Header"](
                 stamp=store.types["builtin_interfaces/msg/Time"](sec=now // 10**9, nanosec=now % 10**9),
                 frame_id="camera")
-        for topic, message in ((MASK_TOPIC, image_message(mask, "mono8", header, store)),
-                               (OVERLAY_TOPIC, image_message(draw_overlay(frame_bgr, mask, boundary), "bgr8", header,
-                                                             store)),
-                               (BOUNDARY_TOPIC, boundary_message(boundary, header, store)),
-                               *([] if confidence is None else [(DIAGNOSTICS_TOPIC, diagnostics_message(
-                                   confidence, float(mask.mean()), header, store, self.unsure_below))]),
-                               *ground_messages(ground, header, store)):
-            self.publishers[topic].put(store.serialize_cdr(message, message.__msgtype__))
+        for topic, data in frame_messages(frame_bgr, mask, boundary, header, store, confidence, ground,
+                                          self.unsure_below):
+            self.publishers[topic].put(data)
         self.published += 1
 
     def close(self):

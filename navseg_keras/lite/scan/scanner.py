@@ -37,13 +37,15 @@ class GroundScanner:
             self.grid = GroundGrid(camera) if self.with_grid else None
             self._size = (height, width)
 
-    def update(self, mask_shape, boundary, probability=None):
+    def update(self, mask_shape, boundary, probability=None, confidence=None):
         """The :class:`GroundView` of a frame whose mask has ``mask_shape`` and free-space ``boundary``;
         with ``scan.min_confidence`` set, ``probability`` (the ground probability, the mask's size)
-        marks the columns whose boundary is unsure (:func:`column_confidence`)."""
+        marks the columns whose boundary is unsure (:func:`column_confidence`), or ``confidence`` gives
+        that per column directly (the frame pipeline computes it at the model's resolution)."""
         self._tables_for(*mask_shape[:2])
-        confidence = None
-        if probability is not None and self.camera.scan.min_confidence > 0:
+        if self.camera.scan.min_confidence <= 0:
+            confidence = None
+        elif confidence is None and probability is not None:
             confidence = column_confidence(probability, boundary)
         scan = self.projector.project(boundary, confidence)
         occupancy = self.grid.occupancy(boundary, scan) if self.grid is not None else None
