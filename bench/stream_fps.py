@@ -1,18 +1,22 @@
-"""Model-only fps against end-to-end stream fps on a real video, and the start-up footprint.
+"""The stream against the model it runs: model-only fps, end-to-end fps per output set, latency.
 
-    python bench/stream_fps.py [--video ../shared/videos/solidWhiteRight.mp4] [--model M.tflite]
-                               [--keras M.keras] [--threads 2]
+    python bench/stream_fps.py [--models A.tflite,B.tflite] [--video ../shared/videos/solidWhiteRight.mp4]
+                               [--threads 2] [--rounds 3] [--load 1]
+    python bench/stream_fps.py --codecs          # the overlay video's encoders, at the frame's and the model's size
+    python bench/stream_fps.py --footprint [--model M.tflite --keras M.keras]
     python bench/stream_fps.py --backends litert,openvino [--load 1] [--repeats 3] [--model M.tflite]
 
-Runs the stream (decode, preprocess, inference, postprocess, overlay encode) over the video and
-prints model-only fps, end-to-end fps and their ratio (target >= 0.9), flicker with and without
-``--smooth 0.6``, and, for the .tflite path against the .keras path, the time to the first
-processed frame and peak resident memory, each measured in a fresh process.
-
-With ``--backends`` it instead runs the whole stream (no overlay video) on each runtime in turn,
-``--repeats`` rounds alternating between them, with ``--load N`` cores kept busy as a robot's SLAM
-would keep them, and prints each runtime's median end-to-end and model-only fps and their ratios
-to the first runtime's.
+For each model (default: the shipped models the README recommends, and navseg_general), in one
+process, LiteRT: the model alone on one preprocessed frame (fps and p50 ms), then ``navseg stream``'s
+engine over the whole video for each output set: free space; + the scan (the shared video's camera,
+docs/examples/solidWhiteRight_camera.yaml); + mask PNGs; + the overlay video at the frame's size and
+at the model's; + the ROS 2 messages serialized (what the Zenoh node publishes, without a network).
+``--rounds`` rounds alternate model-only and stream runs, so drift falls on both; medians are
+printed, with each output set's ratio to model-only fps (targets: >= 0.90 free space and scan, >= 0.70
+with the video) and the stages. Then ``--realtime`` latency: the video paced at its frame rate with
+``--load`` cores kept busy as SLAM would keep them: camera-to-mask p50 / p99 against the target, two
+model runs (p50, measured under the same load) plus one frame interval. Decoding alone is timed too:
+it bounds what the stream can reach on two cores.
 """
 
 import argparse
@@ -20,9 +24,139 @@ import json
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
+import cv2
+import numpy as np
+
 REPO = Path(__file__).resolve().parents[1]
+SHARED_VIDEO = REPO.parent / "shared" / "videos" / "solidWhiteRight.mp4"
+CAMERA = REPO / "docs" / "examples" / "solidWhiteRight_camera.yaml"
+DEFAULT_MODELS = ("lraspp_minimalistic_general_int8", "lraspp_general_fp32", "navseg_general_int8",
+                  "navseg_pruned_int8")
+OUTPUT_SETS = ("free space", "+ scan", "+ masks", "+ video", "+ video at model size", "+ ROS 2 messages")
+TARGETS = {"free space": 0.90, "+ scan": 0.90, "+ video": 0.70, "+ video at model size": 0.70}
+
+
+class Ros2Messages:
+    """A sink that builds and serializes every topic the Zenoh node publishes, dropping what it
+    cannot keep up with (the node keeps the newest): the node's cost without the network."""
+
+    name, policy = "ros2", "drop"
+
+    def __init__(self):
+        from navseg_keras.lite.ros.rosbag import output_typestore
+
+        self.store = output_typestore()
+        header, stamp = self.store.types["std_msgs/msg/Header"], self.store.types["builtin_interfaces/msg/Time"]
+        self.header = header(stamp=stamp(sec=0, nanosec=0), frame_id="camera")
+        self.bytes = 0
+
+    def write(self, result):
+        from navseg_keras.lite.ros.topics import frame_messages
+
+        for _, data in frame_messages(result.frame_bgr, result.mask(), result.boundary, self.header, self.store,
+                                      result.confidence, result.ground, ground_fraction=result.ground_fraction):
+            self.bytes += len(data)
+
+    def passthrough(self, payload):
+        pass
+
+    def close(self):
+        pass
+
+
+def stream_once(predictor, video, outputs, folder, realtime=False, fps=None):
+    from navseg_keras.lite.scan import GroundScanner, load_camera
+    from navseg_keras.lite.sources import open_source, paced
+    from navseg_keras.lite.stream import run_stream
+
+    folder = Path(tempfile.mkdtemp(dir=folder))
+    kwargs = {"freespace": folder / "freespace.jsonl"}
+    if outputs == "+ scan":
+        kwargs.update(scanner=GroundScanner(load_camera(CAMERA)), scan=folder / "scan.jsonl")
+    elif outputs == "+ masks":
+        kwargs["masks_dir"] = folder / "masks"
+        kwargs["masks_dir"].mkdir()
+    elif outputs.startswith("+ video"):
+        kwargs.update(output=folder / "overlay.mkv", video_size="model" if "model" in outputs else None)
+    elif outputs == "+ ROS 2 messages":
+        kwargs["sinks"] = [Ros2Messages()]
+    source = paced(open_source(str(video)), fps) if fps else str(video)
+    return run_stream(predictor, source, realtime=realtime, **kwargs)
+
+
+def model_only(predictor, frame, count):
+    batch = predictor.preprocess(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB))
+    for _ in range(10):
+        predictor.logits(batch)
+    times = []
+    for _ in range(count):
+        start = time.perf_counter()
+        predictor.logits(batch)
+        times.append(time.perf_counter() - start)
+    return 1.0 / float(np.mean(times)), 1000 * float(np.median(times))
+
+
+def decode_only(video):
+    capture, frames, image = cv2.VideoCapture(str(video)), 0, None
+    start = time.process_time()
+    while True:
+        ok, image = capture.read(image)
+        if not ok:
+            break
+        frames += 1
+    return 1000 * (time.process_time() - start) / max(frames, 1)
+
+
+def table(models, video, threads, rounds, load):
+    from navseg_keras.predictors import load_predictor
+    from navseg_keras.profiling import busy_cores
+
+    capture = cv2.VideoCapture(str(video))
+    ok, frame = capture.read()
+    fps = capture.get(cv2.CAP_PROP_FPS) or 25.0
+    count = int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) or 200
+    decode_ms = decode_only(video)
+    print(f"{Path(video).name}: {frame.shape[1]}x{frame.shape[0]}, {count} frames at {fps:g} fps; decoding alone "
+          f"{decode_ms:.2f} ms of CPU a frame; {threads} threads, LiteRT, median of {rounds} alternated rounds\n")
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for model in models:
+            predictor = load_predictor(model, threads, backend="litert", announce=False)
+            alone, runs = [], {name: [] for name in OUTPUT_SETS}
+            for _ in range(rounds):
+                alone.append(model_only(predictor, frame, count))
+                for name in OUTPUT_SETS:
+                    runs[name].append(stream_once(predictor, video, name, tmp))
+            fps_alone = float(np.median([a[0] for a in alone]))
+            print(f"{Path(model).name}: model only {fps_alone:.1f} fps "
+                  f"(p50 {np.median([a[1] for a in alone]):.2f} ms)")
+            for name in OUTPUT_SETS:
+                summary = sorted(runs[name], key=lambda s: s["end_to_end_fps"])[len(runs[name]) // 2]
+                ratio = summary["end_to_end_fps"] / fps_alone
+                target = TARGETS.get(name)
+                stages = ", ".join(f"{stage} {v['mean_ms']:.2f}" for stage, v in summary["stages"].items())
+                sinks = ", ".join(f"{sink} {v['ms_per_frame']:.2f}" for sink, v in summary["sinks"].items()
+                                  if v["ms_per_frame"] is not None)
+                dropped = sum(v["dropped"] for v in summary["sinks"].values())
+                print(f"  {name:<22} {summary['end_to_end_fps']:7.1f} fps  x{ratio:.2f}"
+                      + (f" (target {target:.2f}: {'met' if ratio >= target else 'missed'})" if target else "")
+                      + f"; ms: {stages}; sinks (own threads): {sinks}" + (f"; {dropped} dropped" if dropped else ""))
+                rows.append({"model": Path(model).name, "outputs": name, "fps": summary["end_to_end_fps"],
+                             "model_only_fps": round(fps_alone, 1), "ratio": round(ratio, 3)})
+            with busy_cores(load):
+                _, p50_loaded = model_only(predictor, frame, count)
+                live = stream_once(predictor, video, "free space", tmp, realtime=True, fps=fps)
+            bound = 2 * p50_loaded + 1000 / fps
+            p99 = live["latency_ms"]["p99"]
+            print(f"  --realtime at {fps:g} fps, {load} core(s) busy: camera-to-mask p50 {live['latency_ms']['p50']:.1f} "
+                  f"ms, p99 {p99:.1f} ms; target <= 2 x {p50_loaded:.2f} + {1000 / fps:.0f} = {bound:.1f} ms: "
+                  f"{'met' if p99 <= bound else 'missed'}; {live['frames_processed']} segmented, "
+                  f"{live['frames_dropped']} dropped\n")
+    return rows
+
 
 PROBE = """
 import json, sys, time
@@ -39,71 +173,56 @@ print(json.dumps({"first_frame_s": round(time.perf_counter() - start - (summary[
 """
 
 
-def _default_models(folder):
-    from navseg_keras.export import convert
-    from navseg_keras.model.builders import build_navseg
+def footprint(model, keras_model, video, frames=20):
+    """Time to the first frame and peak memory of the .tflite path against the .keras one, each in a
+    fresh process."""
+    rows = []
+    for name, path in (("tflite", model), ("keras", keras_model)):
+        if path is None:
+            continue
+        result = subprocess.run([sys.executable, "-c", PROBE, str(path), str(video), str(frames)], cwd=REPO,
+                                capture_output=True, text=True, timeout=600)
+        if result.returncode != 0:
+            raise SystemExit(result.stderr[-2000:])
+        row = json.loads(result.stdout.strip().splitlines()[-1])
+        rows.append(row)
+        print(f"{name:>6}: first frame after {row['first_frame_s']} s, peak RSS {row['peak_rss_mb']} MB, "
+              f"TensorFlow imported: {row['tensorflow_imported']}")
+    if len(rows) == 2:
+        print(f"tflite / keras: start-up {rows[0]['first_frame_s'] / rows[1]['first_frame_s']:.3f}, "
+              f"memory {rows[0]['peak_rss_mb'] / rows[1]['peak_rss_mb']:.3f}")
 
-    model = build_navseg((256, 512, 3), width=64)
-    keras_path, tflite_path = Path(folder) / "navseg64.keras", Path(folder) / "navseg64_fp32.tflite"
-    model.save(keras_path)
-    tflite_path.write_bytes(convert(model, "fp32"))
-    return tflite_path, keras_path
 
+def codecs(video, model_size=(256, 512), count=100):
+    """ms a frame to encode the video's first ``count`` frames with each of OpenCV's encoders, at the
+    frame's size and at the model's."""
+    from navseg_keras.lite.sinks import VIDEO_CODECS
 
-def footprint(model, video, frames=20):
-    result = subprocess.run([sys.executable, "-c", PROBE, str(model), str(video), str(frames)], cwd=REPO,
-                            capture_output=True, text=True, timeout=600)
-    if result.returncode != 0:
-        raise SystemExit(result.stderr[-2000:])
-    return json.loads(result.stdout.strip().splitlines()[-1])
-
-
-def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--video", default=str(REPO.parent / "shared" / "videos" / "solidWhiteRight.mp4"))
-    parser.add_argument("--model", help=".tflite model (default: an untrained navseg-64 at 512x256)")
-    parser.add_argument("--keras", help=".keras model for the footprint comparison")
-    parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--backends", help="comma-separated runtimes to compare (litert,openvino); an "
-                        "OpenVINO IR .xml may be given as --model too, with --backends openvino")
-    parser.add_argument("--load", type=int, default=0, metavar="N", help="cores kept busy (with --backends)")
-    parser.add_argument("--repeats", type=int, default=3, help="alternated rounds (with --backends)")
-    args = parser.parse_args()
-    if not Path(args.video).exists():
-        raise SystemExit(f"video not found: {args.video}")
-    from navseg_keras.lite.stream import format_summary, run_stream
-    from navseg_keras.predictors import load_predictor
-
+    capture, frames = cv2.VideoCapture(str(video)), []
+    while len(frames) < count:
+        ok, image = capture.read()
+        if not ok:
+            break
+        frames.append(image)
+    sizes = {"frame": frames[0].shape[:2], "model": model_size}
     with tempfile.TemporaryDirectory() as tmp:
-        tflite_path, keras_path = (Path(args.model), Path(args.keras) if args.keras else None) if args.model \
-            else _default_models(tmp)
-        if args.backends:
-            return compare_backends(tflite_path, args.video, args.backends.split(","), args.threads, args.load,
-                                    args.repeats)
-        predictor = load_predictor(tflite_path, args.threads)
-        summary = run_stream(predictor, args.video, output=Path(tmp) / "overlay.mkv")
-        smoothed = run_stream(predictor, args.video, smooth=0.6)
-        print(format_summary(summary))
-        ratio = summary["end_to_end_fps"] / summary["model_only_fps"]
-        print(f"\nmodel-only {summary['model_only_fps']} fps, end-to-end {summary['end_to_end_fps']} fps "
-              f"(with overlay video encode): ratio {ratio:.3f} (target >= 0.9)")
-        print(f"flicker (pixels changing class per frame): raw {summary['mean_flicker']}, "
-              f"--smooth 0.6 {smoothed['mean_flicker']}")
-        rows = [("tflite", footprint(tflite_path, args.video))]
-        if keras_path is not None:
-            rows.append(("keras", footprint(keras_path, args.video)))
-        for name, row in rows:
-            print(f"{name:>6}: first frame after {row['first_frame_s']} s, peak RSS {row['peak_rss_mb']} MB, "
-                  f"TensorFlow imported: {row['tensorflow_imported']}")
-        if len(rows) == 2:
-            print(f"tflite / keras: start-up {rows[0][1]['first_frame_s'] / rows[1][1]['first_frame_s']:.3f}, "
-                  f"memory {rows[0][1]['peak_rss_mb'] / rows[1][1]['peak_rss_mb']:.3f}")
+        for codec, fourcc in VIDEO_CODECS.items():
+            cells = []
+            for label, (height, width) in sizes.items():
+                images = [cv2.resize(f, (width, height)) for f in frames]
+                path = Path(tmp) / f"{codec}_{label}.mkv"
+                writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), 25.0, (width, height))
+                start = time.perf_counter()
+                for image in images:
+                    writer.write(image)
+                writer.release()
+                ms = 1000 * (time.perf_counter() - start) / len(images)
+                cells.append(f"{label} {width}x{height}: {ms:5.2f} ms, {path.stat().st_size / len(images) / 1024:5.1f} KB")
+            print(f"{codec:<5} " + "; ".join(cells))
 
 
 def compare_backends(model, video, backends, threads, load, repeats):
     """The whole stream on each runtime, alternated, under ``load`` busy cores; prints medians."""
-    import numpy as np
-
     from navseg_keras.lite.stream import run_stream
     from navseg_keras.predictors import load_predictor
     from navseg_keras.profiling import busy_cores
@@ -113,17 +232,47 @@ def compare_backends(model, video, backends, threads, load, repeats):
     with busy_cores(load):
         for _ in range(repeats):
             for backend, predictor in predictors.items():
-                runs[backend].append(run_stream(predictor, video))
+                runs[backend].append(run_stream(predictor, str(video)))
     print(f"{Path(model).name} on {Path(video).name}, {threads} thread(s), {load} core(s) kept busy, "
           f"median of {repeats} alternated runs:")
     first = None
     for backend, summaries in runs.items():
         e2e = float(np.median([s["end_to_end_fps"] for s in summaries]))
-        model_only = float(np.median([s["model_only_fps"] for s in summaries]))
-        first = first or (e2e, model_only)
+        alone = float(np.median([s["model_only_fps"] for s in summaries]))
+        first = first or (e2e, alone)
         print(f"  {backend:<9} ({predictors[backend].kind}): end-to-end {e2e:6.1f} fps (x{e2e / first[0]:.2f}), "
-              f"model only {model_only:6.1f} fps (x{model_only / first[1]:.2f}), "
-              f"{summaries[0]['frames_processed']} frames")
+              f"model only {alone:6.1f} fps (x{alone / first[1]:.2f}), {summaries[0]['frames_processed']} frames")
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--video", default=str(SHARED_VIDEO))
+    parser.add_argument("--models", help="comma-separated .tflite files (default: " + ", ".join(DEFAULT_MODELS) + ")")
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--rounds", type=int, default=3, help="alternated rounds; medians are printed")
+    parser.add_argument("--load", type=int, default=1, metavar="N", help="cores kept busy in the --realtime run")
+    parser.add_argument("--json", help="also write the table's rows here")
+    parser.add_argument("--codecs", action="store_true", help="time the overlay video's encoders instead")
+    parser.add_argument("--footprint", action="store_true", help="start-up time and memory, .tflite against .keras")
+    parser.add_argument("--model", default=str(REPO / "saved_models" / "navseg_general_int8.tflite"),
+                        help="with --footprint or --backends")
+    parser.add_argument("--keras", default=str(REPO / "saved_models" / "navseg_general.keras"), help="with --footprint")
+    parser.add_argument("--backends", help="comma-separated runtimes to compare (litert,openvino)")
+    parser.add_argument("--repeats", type=int, default=3, help="alternated rounds (with --backends)")
+    args = parser.parse_args()
+    if not Path(args.video).exists():
+        raise SystemExit(f"--video {args.video}: not found (the shared video lives in ../shared/videos)")
+    if args.codecs:
+        return codecs(args.video)
+    if args.footprint:
+        return footprint(args.model, args.keras, args.video)
+    if args.backends:
+        return compare_backends(args.model, args.video, args.backends.split(","), args.threads, args.load, args.repeats)
+    models = args.models.split(",") if args.models else [str(REPO / "saved_models" / f"{m}.tflite")
+                                                          for m in DEFAULT_MODELS]
+    rows = table(models, args.video, args.threads, args.rounds, args.load)
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=1))
 
 
 if __name__ == "__main__":

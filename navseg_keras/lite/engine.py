@@ -26,7 +26,7 @@ import numpy as np
 
 from navseg_keras.lite.confidence import column_confidence, soften
 from navseg_keras.lite.freespace import flicker, frame_boundary, freespace_boundary
-from navseg_keras.lite.predictor import Prediction, check_frame, ground_probability, resize_to
+from navseg_keras.lite.predictor import Prediction, check_frame, resize_to
 from navseg_keras.lite.sources import SourceEvent
 
 POLICIES = ("block", "drop")
@@ -364,10 +364,8 @@ class Engine:
                         worker.offer(item, self.stop)
                     continue
                 t0 = time.perf_counter()
-                logits = self.predictor.logits(item.model_rgb[None])[0]
+                probability = self.predictor.ground_probability(item.model_rgb[None], self.probabilities.take())
                 t1 = time.perf_counter()
-                probability = self.probabilities.take()
-                probability[...] = ground_probability(logits)
                 boundary, confidence, ground = postprocess(probability, item.frame.image.shape[:2], stats)
                 t2 = time.perf_counter()
                 result = FrameResult(item.index, item.frame, item.model_rgb, probability, boundary, confidence,

@@ -23,8 +23,9 @@ def _as_uint8(image):
 def _tinted(image, where, colour, alpha, out):
     """``out`` with the pixels of ``where`` blended towards ``colour``: a uint8 scale and add of the
     frame (OpenCV), copied through the mask. A float blend with boolean indexing took 30 ms a 960x540
-    frame, as long as the model (bench/bag_io.py); filling a frame-sized colour layer took 8 ms."""
-    tinted = cv2.add(cv2.convertScaleAbs(image, alpha=1 - alpha), tuple(alpha * c for c in colour) + (0,))
+    frame, as long as the model (bench/bag_io.py); filling a frame-sized colour layer took 8 ms; the
+    colour as float scalars 2.2 ms (OpenCV adds them in float), as ints 0.06 ms."""
+    tinted = cv2.add(cv2.convertScaleAbs(image, alpha=1 - alpha), tuple(round(alpha * c) for c in colour) + (0,))
     cv2.copyTo(tinted, where.view(np.uint8), out)
 
 

@@ -100,6 +100,15 @@ class Predictor:
         with self.__dict__.setdefault("_run_lock", threading.Lock()):  # setdefault is atomic: one lock
             return self.dequantize(self.run(model_input))
 
+    def ground_probability(self, batch, out=None):
+        """The float32 ground probability ``(H, W)`` of a batch of :meth:`preprocess`, at the model's
+        size, into ``out`` when given (a stream's ring)."""
+        probability = ground_probability(self.logits(batch)[0])
+        if out is None:
+            return probability
+        out[...] = probability
+        return out
+
     def predict(self, frame_rgb, output_size="frame", scale=None):
         """Ground mask and probability for one RGB frame.
 

@@ -14,6 +14,7 @@ Example:
     True
 """
 
+import threading
 import time
 from pathlib import Path
 
@@ -74,6 +75,14 @@ class SegmentationRuntime(Predictor):
             if self.backend != "litert":
                 self.kind += f" on {self.backend}"
         self._passthrough = self._uint8_passthrough()
+        self._sigmoid_table = self._two_class_int8_table()
+
+    def _two_class_int8_table(self):
+        """sigmoid(scale * d) for each difference d of two int8 logits, or None for other outputs."""
+        if np.dtype(self.output["dtype"]) != np.int8 or int(self.output["shape"][-1]) != 2:
+            return None
+        scale, _ = self.output["quantization"]
+        return (1.0 / (1.0 + np.exp(-scale * np.arange(-255, 256, dtype=np.float64)))).astype(np.float32)
 
     @property
     def interpreter(self):
@@ -137,6 +146,21 @@ class SegmentationRuntime(Predictor):
         scale, zero_point = self.input["quantization"]
         info = np.iinfo(dtype)
         return np.clip(np.round(images / scale + zero_point), info.min, info.max).astype(dtype)
+
+    def ground_probability(self, batch, out=None):
+        """As :meth:`Predictor.ground_probability`; for a two-class int8 output, looked up from the
+        difference of the two quantized logits (511 values), with no float logits made: what a stream
+        runs every frame."""
+        table = self.__dict__.get("_sigmoid_table")
+        if table is None:
+            return super().ground_probability(batch, out)
+        model_input = self.to_model_input(batch)
+        with self.__dict__.setdefault("_run_lock", threading.Lock()):
+            raw = self.run(model_input)[0]
+        difference = raw[..., 1].astype(np.int16)
+        difference -= raw[..., 0]
+        difference += 255
+        return np.take(table, difference, out=out)
 
     def dequantize(self, raw):
         """The output tensor as float32 logits."""

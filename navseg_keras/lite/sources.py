@@ -223,3 +223,15 @@ def _wait_for_source(reopen, position, reconnect, stop):
         if reconnect.give_up_after is not None:
             wait = max(0.0, min(wait, started + reconnect.give_up_after - time.monotonic()))
     return None, None, time.monotonic() - started
+
+
+def paced(frames, fps):
+    """``frames`` delivered at ``fps``, as a camera would: each waits until its time has come (a frame
+    already late passes at once). Replays a file at camera speed for ``navseg stream --realtime``."""
+    interval, due = 1.0 / fps, None
+    for frame in frames:
+        now = time.perf_counter()
+        due = now if due is None else due + interval
+        if due > now:
+            time.sleep(due - now)
+        yield frame
