@@ -111,6 +111,8 @@ def decode_only(video):
 
 
 def table(models, video, threads, rounds, load):
+    """Measures every model and output set; prints each line as it comes; returns the report's data."""
+    from navseg_keras.lite.machine import machine_line
     from navseg_keras.predictors import load_predictor
     from navseg_keras.profiling import busy_cores
 
@@ -119,9 +121,11 @@ def table(models, video, threads, rounds, load):
     fps = capture.get(cv2.CAP_PROP_FPS) or 25.0
     count = int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) or 200
     decode_ms = decode_only(video)
-    print(f"{Path(video).name}: {frame.shape[1]}x{frame.shape[0]}, {count} frames at {fps:g} fps; decoding alone "
+    report = {"machine": machine_line(), "video": Path(video).name, "size": f"{frame.shape[1]}x{frame.shape[0]}",
+              "frames": count, "fps": fps, "decode_ms": round(decode_ms, 2), "threads": threads, "rounds": rounds,
+              "load": load, "models": []}
+    print(f"{report['machine']}; {report['video']}: {report['size']}, {count} frames at {fps:g} fps; decoding alone "
           f"{decode_ms:.2f} ms of CPU a frame; {threads} threads, LiteRT, median of {rounds} alternated rounds\n")
-    rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for model in models:
             predictor = load_predictor(model, threads, backend="litert", announce=False)
@@ -131,31 +135,77 @@ def table(models, video, threads, rounds, load):
                 for name in OUTPUT_SETS:
                     runs[name].append(stream_once(predictor, video, name, tmp))
             fps_alone = float(np.median([a[0] for a in alone]))
-            print(f"{Path(model).name}: model only {fps_alone:.1f} fps "
-                  f"(p50 {np.median([a[1] for a in alone]):.2f} ms)")
+            p50 = float(np.median([a[1] for a in alone]))
+            # two cores at best share the decoder's CPU time with the model: the most the ratio can reach
+            ceiling = (1000 / fps_alone) / (1000 / fps_alone + decode_ms / 2)
+            row = {"model": Path(model).name, "model_only_fps": round(fps_alone, 1), "p50_ms": round(p50, 2),
+                   "ceiling": round(ceiling, 3), "outputs": []}
+            print(f"{row['model']}: model only {fps_alone:.1f} fps (p50 {p50:.2f} ms); with decoding's CPU time "
+                  f"shared across two cores the ratio can reach at most x{ceiling:.2f}")
             for name in OUTPUT_SETS:
                 summary = sorted(runs[name], key=lambda s: s["end_to_end_fps"])[len(runs[name]) // 2]
                 ratio = summary["end_to_end_fps"] / fps_alone
                 target = TARGETS.get(name)
-                stages = ", ".join(f"{stage} {v['mean_ms']:.2f}" for stage, v in summary["stages"].items())
-                sinks = ", ".join(f"{sink} {v['ms_per_frame']:.2f}" for sink, v in summary["sinks"].items()
-                                  if v["ms_per_frame"] is not None)
+                stages = {stage: v["mean_ms"] for stage, v in summary["stages"].items()}
+                sinks = {sink: v["ms_per_frame"] for sink, v in summary["sinks"].items() if v["ms_per_frame"] is not None}
                 dropped = sum(v["dropped"] for v in summary["sinks"].values())
-                print(f"  {name:<22} {summary['end_to_end_fps']:7.1f} fps  x{ratio:.2f}"
-                      + (f" (target {target:.2f}: {'met' if ratio >= target else 'missed'})" if target else "")
-                      + f"; ms: {stages}; sinks (own threads): {sinks}" + (f"; {dropped} dropped" if dropped else ""))
-                rows.append({"model": Path(model).name, "outputs": name, "fps": summary["end_to_end_fps"],
-                             "model_only_fps": round(fps_alone, 1), "ratio": round(ratio, 3)})
+                verdict = "" if target is None else f" (target {target:.2f}: {'met' if ratio >= target else 'missed'})"
+                print(f"  {name:<22} {summary['end_to_end_fps']:7.1f} fps  x{ratio:.2f}{verdict}; ms: "
+                      + ", ".join(f"{k} {v:.2f}" for k, v in stages.items()) + "; sinks (own threads): "
+                      + ", ".join(f"{k} {v:.2f}" for k, v in sinks.items()) + (f"; {dropped} dropped" if dropped else ""))
+                row["outputs"].append({"outputs": name, "fps": summary["end_to_end_fps"], "ratio": round(ratio, 3),
+                                       "target": target, "stages": stages, "sinks": sinks, "dropped": dropped})
             with busy_cores(load):
                 _, p50_loaded = model_only(predictor, frame, count)
                 live = stream_once(predictor, video, "free space", tmp, realtime=True, fps=fps)
             bound = 2 * p50_loaded + 1000 / fps
-            p99 = live["latency_ms"]["p99"]
+            row["realtime"] = {"p50_ms": live["latency_ms"]["p50"], "p99_ms": live["latency_ms"]["p99"],
+                               "model_p50_loaded_ms": round(p50_loaded, 2), "bound_ms": round(bound, 1),
+                               "segmented": live["frames_processed"], "dropped": live["frames_dropped"]}
             print(f"  --realtime at {fps:g} fps, {load} core(s) busy: camera-to-mask p50 {live['latency_ms']['p50']:.1f} "
-                  f"ms, p99 {p99:.1f} ms; target <= 2 x {p50_loaded:.2f} + {1000 / fps:.0f} = {bound:.1f} ms: "
-                  f"{'met' if p99 <= bound else 'missed'}; {live['frames_processed']} segmented, "
-                  f"{live['frames_dropped']} dropped\n")
-    return rows
+                  f"ms, p99 {live['latency_ms']['p99']:.1f} ms; target <= 2 x {p50_loaded:.2f} + {1000 / fps:.0f} = "
+                  f"{bound:.1f} ms: {'met' if live['latency_ms']['p99'] <= bound else 'missed'}; "
+                  f"{live['frames_processed']} segmented, {live['frames_dropped']} dropped\n")
+            report["models"].append(row)
+    return report
+
+
+def markdown(report, command):
+    """docs/reports/stream.md from :func:`table`'s data."""
+    lines = ["# The stream at model speed", "",
+             "What it shows: how close `navseg stream` comes to the model it runs, per output set, and its",
+             "camera-to-mask latency in `--realtime` mode beside a busy core. Written by", "", f"    {command}", "",
+             f"{report['machine']}; {report['video']} ({report['size']}, {report['frames']} frames at "
+             f"{report['fps']:g} fps); {report['threads']} threads, LiteRT; the median of {report['rounds']} rounds "
+             "that alternate the model alone (one preprocessed frame, back to back) and the stream over the whole "
+             "video. The ratio is end-to-end fps over model-only fps.", "",
+             "| model | model only (fps) | " + " | ".join(OUTPUT_SETS) + " |",
+             "|---|---|" + "---|" * len(OUTPUT_SETS)]
+    for row in report["models"]:
+        cells = [f"{o['fps']:.1f} (x{o['ratio']:.2f})" for o in row["outputs"]]
+        lines.append(f"| {row['model']} | {row['model_only_fps']:.1f} | " + " | ".join(cells) + " |")
+    lines += ["", "Targets: x0.90 with free space (and the scan), x0.70 with the overlay video. Decoding the video "
+              f"alone takes {report['decode_ms']:.2f} ms of CPU a frame; shared perfectly across the two cores it "
+              "leaves each model at most this ratio, before any other work:", "",
+              "| model | ceiling | free space reached |", "|---|---|---|"]
+    for row in report["models"]:
+        lines.append(f"| {row['model']} | x{row['ceiling']:.2f} | x{row['outputs'][0]['ratio']:.2f} |")
+    lines += ["", "Stages of the free-space run (ms, mean; decode and preprocess in the reader's thread, inference "
+              "and postprocess in the model's, the sinks in their own):", "",
+              "| model | outputs | decode | preprocess | inference | postprocess | sinks |", "|---|---|---|---|---|---|---|"]
+    for row in report["models"]:
+        for o in row["outputs"]:
+            stages, sinks = o["stages"], ", ".join(f"{k} {v:.2f}" for k, v in o["sinks"].items())
+            lines.append(f"| {row['model']} | {o['outputs']} | {stages['decode']:.2f} | {stages['preprocess']:.2f} | "
+                         f"{stages['inference']:.2f} | {stages['postprocess']:.2f} | {sinks} |")
+    lines += ["", f"`--realtime`, the video paced at {report['fps']:g} fps, {report['load']} core(s) kept busy as SLAM "
+              "would keep them; the target is two model runs (p50 under the same load) plus one frame interval:", "",
+              "| model | latency p50 (ms) | p99 (ms) | target (ms) | frames segmented | dropped |", "|---|---|---|---|---|---|"]
+    for row in report["models"]:
+        live = row["realtime"]
+        lines.append(f"| {row['model']} | {live['p50_ms']:.1f} | {live['p99_ms']:.1f} | {live['bound_ms']:.1f} | "
+                     f"{live['segmented']} | {live['dropped']} |")
+    return "\n".join(lines) + "\n"
 
 
 PROBE = """
@@ -251,7 +301,7 @@ def main():
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--rounds", type=int, default=3, help="alternated rounds; medians are printed")
     parser.add_argument("--load", type=int, default=1, metavar="N", help="cores kept busy in the --realtime run")
-    parser.add_argument("--json", help="also write the table's rows here")
+    parser.add_argument("--report", help="also write the tables as markdown here (docs/reports/stream.md)")
     parser.add_argument("--codecs", action="store_true", help="time the overlay video's encoders instead")
     parser.add_argument("--footprint", action="store_true", help="start-up time and memory, .tflite against .keras")
     parser.add_argument("--model", default=str(REPO / "saved_models" / "navseg_general_int8.tflite"),
@@ -270,9 +320,10 @@ def main():
         return compare_backends(args.model, args.video, args.backends.split(","), args.threads, args.load, args.repeats)
     models = args.models.split(",") if args.models else [str(REPO / "saved_models" / f"{m}.tflite")
                                                           for m in DEFAULT_MODELS]
-    rows = table(models, args.video, args.threads, args.rounds, args.load)
-    if args.json:
-        Path(args.json).write_text(json.dumps(rows, indent=1))
+    report = table(models, args.video, args.threads, args.rounds, args.load)
+    if args.report:
+        command = "python bench/stream_fps.py " + " ".join(sys.argv[1:])
+        Path(args.report).write_text(markdown(report, command))
 
 
 if __name__ == "__main__":

@@ -57,6 +57,9 @@ def _main(argv):
     parser.add_argument("--topic", required=True, help="the image topic to segment (Image or CompressedImage)")
     parser.add_argument("--output", required=True, help="folder for the new ROS 2 bag (MCAP); must not exist")
     parser.add_argument("--copy-all", action="store_true", help="pass every input topic through unchanged")
+    parser.add_argument("--no-overlay", action="store_true",
+                        help="leave out /navseg/overlay (a frame-sized bgr8 picture for people: a planner reads the "
+                             "mask, the boundary and the scan; bench/bag_io.py measures what it costs)")
     parser.add_argument("--segment-frames", type=int, default=50,
                         help="frames per MCAP file of the output: what a kill may lose (default 50)")
     add_camera_flag(parser)
@@ -81,7 +84,8 @@ def _main(argv):
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         summary = run_bag(predictor, args.input, args.topic, args.output, args.copy_all, args.segment_frames,
-                          args.max_frames, on_progress=_progress(), on_frame=on_frame, scanner=scanner)
+                          args.max_frames, on_progress=_progress(), on_frame=on_frame, scanner=scanner,
+                          overlay=not args.no_overlay)
     finally:
         signal.signal(signal.SIGTERM, previous)
         if view is not None:

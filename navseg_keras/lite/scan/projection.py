@@ -42,7 +42,9 @@ class Scan:
 
     def json_line(self, stamp):
         """What ``navseg stream --scan`` writes for a frame: metres, null for anything but a return."""
-        ranges = [round(float(r), 4) if np.isfinite(r) else None for r in self.ranges]
+        ranges = np.round(self.ranges.astype(np.float64), 4).tolist()  # rounded in numpy: 960 beams, every frame
+        for beam in np.flatnonzero(~np.isfinite(self.ranges)):
+            ranges[beam] = None
         return {"stamp": stamp, "frame_id": self.frame_id, "angle_min": round(self.angle_min, 6),
                 "angle_increment": round(self.angle_increment, 8), "range_min": self.range_min,
                 "range_max": self.range_max, "ranges": ranges,
