@@ -190,8 +190,8 @@ def markdown(report, command):
               "| model | ceiling | free space reached |", "|---|---|---|"]
     for row in report["models"]:
         lines.append(f"| {row['model']} | x{row['ceiling']:.2f} | x{row['outputs'][0]['ratio']:.2f} |")
-    lines += ["", "Stages of the free-space run (ms, mean; decode and preprocess in the reader's thread, inference "
-              "and postprocess in the model's, the sinks in their own):", "",
+    lines += ["", "Stages of each run (ms a frame, mean; decode and preprocess in the reader's thread, inference "
+              "and postprocess in the model's, each sink in its own):", "",
               "| model | outputs | decode | preprocess | inference | postprocess | sinks |", "|---|---|---|---|---|---|---|"]
     for row in report["models"]:
         for o in row["outputs"]:

@@ -65,3 +65,15 @@ def require(path):
     if not Path(path).exists():
         pytest.skip(f"{path} is absent (it ships only beside the developers' checkout in ../shared)")
     return Path(path)
+
+
+def extra(module, install, reason=""):
+    """``module``, imported; what a package of an extra needs. Where TensorFlow is installed this is
+    the ``[dev]`` install, which holds every extra: a module missing there is a broken install and
+    fails the test. In the TensorFlow-free venv (the base install and some extras) it skips, naming
+    what to install."""
+    if has_tensorflow():
+        import importlib
+
+        return importlib.import_module(module)
+    return pytest.importorskip(module, reason=reason or f"needs {install}")

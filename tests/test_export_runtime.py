@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 from ai_edge_litert.interpreter import Interpreter
-from conftest import CAMVID, REPO, random_navseg64, require
+from conftest import CAMVID, REPO, extra, random_navseg64, require
 
 from navseg_keras.backend import keras, tf
 from navseg_keras.export import ExportError, builtin_op_problems, convert, export_model
@@ -236,7 +236,7 @@ def test_runtime_imports_without_tensorflow():
 
 @pytest.mark.slow
 def test_onnx_export_matches_keras(small_model, tmp_path):
-    pytest.importorskip("tf2onnx")
+    extra("tf2onnx", "pip install 'navseg-keras[dev]'")
     report = export_model(small_model, tmp_path, (), calib_spec=f"synthetic:{tmp_path / 'syn'}", verify_n=4,
                           formats=("onnx",))
     assert report["onnx"]["pixel_agreement"] >= 0.9999
@@ -263,7 +263,7 @@ def test_one_predictor_interface_for_keras_and_tflite(small_model, tmp_path):
 
 @pytest.mark.slow
 def test_openvino_int8_by_nncf_is_verified_and_profiled(small_model, tmp_path):
-    pytest.importorskip("nncf", reason="NNCF quantizes for OpenVINO: pip install nncf")
+    extra("nncf", "NNCF quantizes for OpenVINO: pip install nncf")
     from navseg_keras.profiling import profile_models
 
     report = export_model(small_model, tmp_path, ("fp32",), calib_spec=f"synthetic:{tmp_path / 'syn'}",
@@ -291,7 +291,7 @@ def test_openvino_export_needs_calibration_frames(small_model, tmp_path):
 @pytest.mark.slow
 def test_openvino_int8_of_the_shipped_model_keeps_its_masks(tmp_path):
     """NNCF's int8 of the trained model, calibrated on CamVid train, agrees with Keras on CamVid val."""
-    pytest.importorskip("nncf", reason="NNCF quantizes for OpenVINO: pip install nncf")
+    extra("nncf", "NNCF quantizes for OpenVINO: pip install nncf")
     camvid = f"camvid:{require(CAMVID)}"
     report = export_model(REPO / "saved_models" / "navseg_pruned.keras", tmp_path, (), calib_spec=camvid,
                           calib_n=24, verify_spec=camvid, verify_n=8, formats=("openvino",))

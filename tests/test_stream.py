@@ -6,7 +6,7 @@ import shutil
 import cv2
 import numpy as np
 import pytest
-from conftest import VIDEO, require
+from conftest import VIDEO, extra, require
 
 from navseg_keras.lite.cli import UserError
 from navseg_keras.lite.freespace import flicker, freespace_boundary
@@ -124,7 +124,7 @@ def test_smoothing_reduces_flicker(tflite_model):
 
 
 def test_soak_1000_frames_with_bad_frames_memory_stable(tflite_model):
-    psutil = pytest.importorskip("psutil")
+    psutil = extra("psutil", "pip install 'navseg-keras[dev]'")
     process = psutil.Process()
     rng = np.random.default_rng(2)
     frame = rng.integers(0, 255, (64, 128, 3), dtype=np.uint8)

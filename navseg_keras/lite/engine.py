@@ -17,6 +17,7 @@ slow the model is against the camera.
 """
 
 import queue
+import signal
 import threading
 import time
 from dataclasses import dataclass, field
@@ -354,9 +355,14 @@ class Engine:
             worker.start()
         reader.start()
         window = time.perf_counter()
+        interrupted = threading.Event()
+        previous = _catch_sigint(interrupted)
         try:
-            while self.failure is None:
-                item = slots.get()
+            while self.failure is None and not interrupted.is_set():
+                try:
+                    item = slots.get(timeout=0.1)
+                except queue.Empty:
+                    continue
                 if item is _END:
                     break
                 if isinstance(item, Passthrough):
@@ -386,6 +392,8 @@ class Engine:
         except KeyboardInterrupt:
             stats.interrupted = True
         finally:
+            _restore_sigint(previous)
+            stats.interrupted |= interrupted.is_set()
             self.stop.set()
             _drain(slots)  # a reader blocked on a full queue sees the stop
             for worker in self.workers:
@@ -396,6 +404,20 @@ class Engine:
                                              "ms_per_frame": round(1000 * worker.busy_s / worker.written, 3)
                                              if worker.written else None}
         return stats
+
+
+def _catch_sigint(flag):
+    """Makes Ctrl-C set ``flag`` (in the main thread; elsewhere nothing changes) and returns the handler
+    it replaced. A flag checked between frames rather than a KeyboardInterrupt raised anywhere: a frame
+    is either handed to every sink and counted, or not taken at all."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGINT, lambda *_: flag.set())
+
+
+def _restore_sigint(previous):
+    if previous is not None:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _drain(items):

@@ -89,7 +89,8 @@ class VideoSink(Sink):
     """The overlay video: ground, boundary, fps and the grid's inset, at ``size`` ((height, width);
     None: the first frame's size; ``"model"``: the model's input size, drawn on the model's input,
     the cheapest) with ``codec`` (a key of :data:`VIDEO_CODECS`). A frame of another size than the
-    first is fitted to it (OpenCV's writer drops it without a word otherwise), counted in ``resized``."""
+    first is drawn at the first one's (OpenCV's writer drops it without a word otherwise), counted in
+    ``resized``."""
 
     name = "video"
 
@@ -105,8 +106,11 @@ class VideoSink(Sink):
             mask = result.model_mask.view(np.uint8)
         else:
             size = self.size or (self.video_size if self.video is not None else result.frame_size)
-            image = result.frame_bgr if tuple(size) == result.frame_size else \
-                cv2.resize(result.frame_bgr, (size[1], size[0]), interpolation=cv2.INTER_LINEAR)
+            if tuple(size) == result.frame_size:
+                image = result.frame_bgr
+            else:  # drawn at the video's size: a frame of another size than the first is counted
+                image = cv2.resize(result.frame_bgr, (size[1], size[0]), interpolation=cv2.INTER_LINEAR)
+                self.resized += self.size is None
             mask = result.mask(size)
         drawn = draw_overlay(image, mask, scale_boundary(result.boundary, image.shape[:2], result.frame_size),
                              result.fps_now)
@@ -124,9 +128,8 @@ class VideoSink(Sink):
             if not video.isOpened():
                 raise OSError(f"OpenCV cannot open {self.path} for writing with {self.codec}")
             self.video = video
-        elif drawn.shape[:2] != self.video_size:
+        elif drawn.shape[:2] != self.video_size:  # the model's size changed: cannot happen within one stream
             drawn = cv2.resize(drawn, self.video_size[::-1], interpolation=cv2.INTER_AREA)
-            self.resized += 1
         self.video.write(drawn)
 
     def close(self):

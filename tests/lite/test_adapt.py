@@ -7,7 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from conftest import CAMVID, SHIPPED_INT8, VIDEO, require
+from conftest import CAMVID, SHIPPED_INT8, VIDEO, extra, require
 
 from navseg_keras.adapt import main as adapt
 from navseg_keras.lite.annotations import (
@@ -65,7 +65,7 @@ def test_a_mask_written_as_polygons_reads_back_within_one_percent(tmp_path, kind
 
 
 def test_coco_rle_masks_are_read_with_pycocotools(tmp_path):
-    coco_mask = pytest.importorskip("pycocotools.mask", reason="pip install 'navseg-keras[adapt]'")
+    coco_mask = extra("pycocotools.mask", "pip install 'navseg-keras[adapt]'")
     mask = _masks()[0]
     cv2.imwrite(str(tmp_path / "a.png"), np.zeros((*mask.shape, 3), np.uint8))
     rle = coco_mask.encode(np.asfortranarray(mask))

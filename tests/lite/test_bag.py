@@ -11,9 +11,9 @@ from contextlib import closing
 import cv2
 import numpy as np
 import pytest
-from conftest import REPO, SHIPPED_INT8
+from conftest import REPO, SHIPPED_INT8, extra
 
-pytest.importorskip("rosbags.image", reason="navseg-bag needs the ROS extra: pip install 'navseg-keras[ros]'")
+extra("rosbags.image", "navseg-bag needs the ROS extra: pip install 'navseg-keras[ros]'")
 
 from navseg_keras.lite.confidence import boundary_confidence  # noqa: E402
 from navseg_keras.lite.freespace import boundary_vertices, freespace_boundary  # noqa: E402

@@ -12,10 +12,10 @@ import time
 import cv2
 import numpy as np
 import pytest
-from conftest import REPO, SHIPPED_INT8
+from conftest import REPO, SHIPPED_INT8, extra
 
-pytest.importorskip("foxglove", reason="the Foxglove view needs foxglove-sdk: pip install 'navseg-keras[foxglove]'")
-websockets = pytest.importorskip("websockets", reason="the test's WebSocket client: pip install websockets")
+extra("foxglove", "the Foxglove view needs foxglove-sdk: pip install 'navseg-keras[foxglove]'")
+websockets = extra("websockets", "the test's WebSocket client: pip install websockets")
 
 from navseg_keras.lite.ros.foxglove_view import (  # noqa: E402
     BOUNDARY_TOPIC,

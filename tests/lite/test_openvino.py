@@ -4,7 +4,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import SHIPPED_INT8
+from conftest import SHIPPED_INT8, extra
 
 from navseg_keras.lite.runtime import RuntimeModelError, SegmentationRuntime
 from navseg_keras.lite.synthetic import generate_scene
@@ -21,7 +21,7 @@ def test_unknown_or_missing_backend_is_named(monkeypatch):
 
 
 def test_openvino_runs_the_shipped_int8_file_like_litert():
-    pytest.importorskip("openvino", reason="OpenVINO is the optional [openvino] extra")
+    extra("openvino", "OpenVINO is the optional [openvino] extra")
     litert = SegmentationRuntime(SHIPPED_INT8, num_threads=1)
     openvino = SegmentationRuntime(SHIPPED_INT8, num_threads=1, backend="openvino")
     assert openvino.kind == "int8 on openvino" and openvino.input_size == litert.input_size
@@ -62,7 +62,7 @@ def _float_ir(folder, size=(32, 48)):
 
 
 def test_openvino_ir_runs_through_the_shared_pre_and_post_processing(tmp_path):
-    pytest.importorskip("openvino", reason="OpenVINO is the optional [openvino] extra")
+    extra("openvino", "OpenVINO is the optional [openvino] extra")
     from navseg_keras.predictors import load_predictor
 
     path = _float_ir(tmp_path)
@@ -75,7 +75,7 @@ def test_openvino_ir_runs_through_the_shared_pre_and_post_processing(tmp_path):
 
 
 def test_openvino_ir_refusals_name_the_file(tmp_path):
-    pytest.importorskip("openvino", reason="OpenVINO is the optional [openvino] extra")
+    extra("openvino", "OpenVINO is the optional [openvino] extra")
     import openvino
 
     path = _float_ir(tmp_path)

@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import REPO, SHIPPED_INT8
+from conftest import REPO, SHIPPED_INT8, extra
 
 from navseg_keras.lite.corruptions import (
     CORRUPTIONS,
@@ -46,7 +46,7 @@ def test_geometric_corruptions_move_the_labels_and_void_the_new_border():
 
 
 def test_imagenet_c_corruptions_come_from_imagecorruptions():
-    pytest.importorskip("imagecorruptions")
+    extra("imagecorruptions", "pip install 'navseg-keras[robustness]'")
     image, labels = generate_scene(7, 96, 128)
     for name in ("gaussian_noise", "fog", "glass_blur", "motion_blur"):
         out, same_labels = apply_corruption(name, image, labels, 2, 0, 1)

@@ -12,10 +12,10 @@ import time
 import numpy as np
 import pytest
 import yaml
-from conftest import REPO, SHIPPED_INT8
+from conftest import REPO, SHIPPED_INT8, extra
 
-zenoh = pytest.importorskip("zenoh", reason="live ROS 2 topics need eclipse-zenoh: pip install 'navseg-keras[zenoh]'")
-pytest.importorskip("rosbags", reason="ROS messages need rosbags: pip install 'navseg-keras[ros]'")
+zenoh = extra("zenoh", "live ROS 2 topics need eclipse-zenoh: pip install 'navseg-keras[zenoh]'")
+extra("rosbags", "ROS messages need rosbags: pip install 'navseg-keras[ros]'")
 
 from navseg_keras.lite.ros.ros2_zenoh import (  # noqa: E402
     Ros2Error,

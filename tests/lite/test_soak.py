@@ -18,11 +18,14 @@ def test_a_two_minute_soak_accounts_for_every_frame_and_keeps_its_descriptors(tm
     result = subprocess.run([sys.executable, str(REPO / "bench" / "soak.py"), "--model", str(SHIPPED_INT8),
                              "--video", str(VIDEO), "--minutes", "2", "--out", str(out)],
                             cwd=REPO, capture_output=True, text=True, timeout=400)
-    assert result.returncode in (0, 1), result.stdout + result.stderr  # 1: a latency target missed under load
     rows = list(csv.DictReader(open(out / "soak.csv")))
     assert [float(row["minute"]) for row in rows] == pytest.approx([0, 1, 2], abs=0.05)
     report = json.loads((out / "soak.json").read_text())
     targets = report["targets"]
+    # exit 1 means a target missed, and only the latency tail's may be (a benchmark's, on a shared host)
+    missed = [name for name, target in targets.items() if not target["met"]]
+    assert result.returncode == (1 if missed else 0), result.stdout + result.stderr
+    assert all("latency" in name for name in missed), (missed, result.stdout)
     for name in ("frames delivered but not accounted for", "distinct fd counts after the first minute",
                  "distinct thread counts after the first minute"):
         assert targets[name]["met"], (name, targets[name], result.stdout)
