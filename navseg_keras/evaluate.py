@@ -160,6 +160,24 @@ def _main(argv):
     return 0
 
 
+def rescore(model, kind, repo, shared, threads=1):
+    """``{dataset: ground IoU}`` of ``model`` by the evaluation a shipped card of ``kind`` states
+    (:func:`navseg_keras.lite.zoo.card_scores`), run as this command runs it, on LiteRT."""
+    import tempfile
+
+    from navseg_keras.lite.zoo import evaluation_args
+
+    with tempfile.TemporaryDirectory() as out:
+        code = main(["--model", str(model), *evaluation_args(kind, repo, shared), "--split", "val",
+                     "--backend", "litert", "--threads", str(threads), "--out", out])
+        if code != 0:
+            raise UserError(f"{model}: navseg evaluate failed (exit {code}); see its message above")
+        report = json.loads((Path(out) / "report.json").read_text())
+    if kind == "camvid":
+        return {"camvid": report["scores"]["ground_iou"]}
+    return {name: row["scores"]["ground_iou"] for name, row in report["datasets"].items()}
+
+
 def main(argv=None) -> int:
     return run_main(_main, argv)
 
