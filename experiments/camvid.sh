@@ -18,7 +18,7 @@ PY=${PY:-.venv/bin/python}
 OUT=${OUT:-runs/camvid_$SIZE}
 REPORT=${REPORT:-docs/reports/results.md}  # another size: REPORT=docs/reports/results_240x176.md IMG_PREFIX=camvid_240x176 CARDS=0
 IMG_PREFIX=${IMG_PREFIX:-camvid}
-CARDS=${CARDS:-1}  # 1: copy the models and their cards into saved_models/
+CARDS=${CARDS:-1}  # 1: stage the models and their cards in runs/zoo (then: python experiments/ship.py NAME)
 EXTENDED_FROM=${EXTENDED_FROM:-}  # the EPOCHS of an earlier call these runs were extended from (for the report)
 ABLATION=${ABLATION:-runs/prune_ablation/ablation.json}  # experiments/prune_ablation.py's output, for the report
 common=(--set "data.dataset=camvid:$CAMVID" --set "data.input_size=$SIZE" --set "train.epochs=$EPOCHS"

@@ -26,7 +26,7 @@ for peer in "${peers[@]}"; do
     [ -f "$out/report.json" ] || \
       $PY -m navseg_keras.evaluate --model "$model" --datasets-from configs/general_data.yaml --out "$out"
   done
-  # ships saved_models/${peer}_general* with its card; rewrites docs/reports/generalization.md
+  # stages runs/zoo/${peer}_general* with its card (experiments/ship.py ships it); rewrites docs/reports/generalization.md
   $PY experiments/general_report.py --run "$RUN" --evals runs/general/eval \
       --command "bash experiments/general_peers.sh $peer" --peer "$peer"
 done

@@ -202,11 +202,15 @@ come from the same building as its train frames. Never use the mask as the only 
 """
 
 
-def ship(run, models, stem, card_text, quants, what):
-    """``run``'s best.keras (without optimizer state) and its ``quants`` .tflite files as
-    saved_models/``stem``*, the card, and a row of saved_models/README.md saying ``what`` it is."""
+def stage(run, models, stem, card_text, quants, what):
+    """``run``'s best.keras (without optimizer state) and its ``quants`` .tflite files as the candidate
+    ``models``/``stem``* (runs/zoo by default), the card, and a row of its README.md saying ``what`` it
+    is; ``python experiments/ship.py STEM`` then checks it and ships it into saved_models/."""
     from navseg_keras.model.io import load_keras_model
 
+    models.mkdir(parents=True, exist_ok=True)
+    if not (models / "README.md").exists():
+        (models / "README.md").write_text("# Candidate models\n\n| model | files | card |\n|---|---|---|\n")
     load_keras_model(run / "best.keras", compile=False).save(models / f"{stem}.keras")
     for quant in quants:
         shutil.copy(run / "tflite" / f"best_{quant}.tflite", models / f"{stem}_{quant}.tflite")
@@ -218,7 +222,7 @@ def ship(run, models, stem, card_text, quants, what):
 
 
 def ship_peer(run, evals, command, peer, models):
-    ship(run, models, f"{peer}_general", peer_card(run, evals, command, peer), ("fp32", "int8"),
+    stage(run, models, f"{peer}_general", peer_card(run, evals, command, peer), ("fp32", "int8"),
          f"{PEERS[peer]}, trained on the general mix")
 
 
@@ -257,7 +261,7 @@ Never use the mask as the only safety layer.
 
 def ship_loo(run, evals, command, left_out, models, model="navseg"):
     shipped = LOO_MODELS[model][1]
-    ship(run, models, f"{shipped}_without_{left_out}", card(run, evals, command, left_out, model), ("int8",),
+    stage(run, models, f"{shipped}_without_{left_out}", card(run, evals, command, left_out, model), ("int8",),
          f"{shipped}'s recipe without {LEFT_OUT[left_out][1]} (leave-one-domain-out: a new-site estimate)")
 
 
@@ -315,7 +319,8 @@ def main():
     parser.add_argument("--run", required=True)
     parser.add_argument("--evals", required=True)
     parser.add_argument("--command", required=True)
-    parser.add_argument("--models", default=str(REPO / "saved_models"))
+    parser.add_argument("--models", default=str(REPO / "runs" / "zoo"),
+                        help="where the candidate models and cards go (experiments/ship.py ships them)")
     parser.add_argument("--doc", default=str(REPO / "docs" / "reports" / "generalization.md"))
     parser.add_argument("--left-out", choices=sorted(LEFT_OUT), help="ship the leave-one-domain-out model of --run")
     parser.add_argument("--model", choices=sorted(LOO_MODELS), default="navseg", help="the recipe of --left-out's run")
@@ -327,7 +332,7 @@ def main():
     run, models = Path(args.run), Path(args.models)
     general_command = "bash experiments/general.sh"
     if args.control:
-        ship(run, models, "navseg128_general", control_card(run, args.evals, args.command), ("int8",),
+        stage(run, models, "navseg128_general", control_card(run, args.evals, args.command), ("int8",),
              "navseg-128 given navseg_general's mix fine-tuning, unpruned: the robustness control")
         print(f"wrote {models / 'navseg128_general.md'}")
         return
@@ -339,7 +344,7 @@ def main():
         write_doc(args.evals, general_command, args.doc)
         print(f"wrote {args.doc}")
         return
-    ship(run, models, "navseg_general", card(run, args.evals, args.command), ("int8",),
+    stage(run, models, "navseg_general", card(run, args.evals, args.command), ("int8",),
          "navseg pruned, trained on city streets, campus roads and indoor floors")
     write_doc(args.evals, args.command, args.doc)
     print(f"wrote {models / 'navseg_general.md'} and {args.doc}")

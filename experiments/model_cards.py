@@ -1,4 +1,5 @@
-"""Copies the trained CamVid models into saved_models/ and writes their model cards.
+"""Stages the trained CamVid models and their model cards as candidates in runs/zoo (experiments/ship.py
+ships them into saved_models/).
 
     python experiments/model_cards.py --runs runs/camvid_240x176 --command "..." [--only navseg_skip_pruned]
     python experiments/model_cards.py --runs runs/camvid_512x256 --only navseg_pruned \
@@ -96,7 +97,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", required=True)
     parser.add_argument("--command", required=True)
-    parser.add_argument("--out", default=str(REPO / "saved_models"))
+    parser.add_argument("--out", default=str(REPO / "runs" / "zoo"),
+                        help="where the candidates go; experiments/ship.py NAME checks one and ships it")
     parser.add_argument("--only", nargs="+", choices=[name for name, _ in MODELS],
                         help="write these runs' cards only (the index lists every card in --out)")
     parser.add_argument("--run", action="append", default=[], metavar="NAME=RUN_DIR",

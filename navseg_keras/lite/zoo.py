@@ -14,12 +14,15 @@ from navseg_keras.lite.errors import UserError
 TOLERANCE = 0.002  # ground IoU a re-measured score may move from its card (runtimes and CPUs round apart)
 # a general card's columns, by the dataset names the general mix's evaluation reports
 GENERAL_COLUMNS = {"CamVid": "camvid", "LUMS campus": "lums_campus", "DHCN indoor": "dhcn_indoor"}
+CAMVID_COLUMNS = {"recall": "recall", "precision": "precision", "accuracy": "accuracy", "ground IoU": "ground_iou",
+                  "mean IoU": "mean_iou"}
 INT8_ROW = "| int8 `.tflite` |"
 
 
 def card_scores(card):
-    """``(kind, {dataset: ground IoU})`` of the card's int8 ``.tflite`` row: ``kind`` is ``"camvid"``
-    (CamVid val alone) or ``"general"`` (the three domains' val splits)."""
+    """``(kind, scores)`` of the card's int8 ``.tflite`` row: ``kind`` ``"camvid"`` (CamVid val alone:
+    ``{"camvid:recall": ..., "camvid:ground_iou": ...}``, Table 2's five columns) or ``"general"``
+    (``{dataset: ground IoU}`` on the three domains' val splits)."""
     lines = Path(card).read_text(encoding="utf-8").splitlines()
     header = next((line for line in lines if line.startswith("| file |")), None)
     row = next((line for line in lines if line.startswith(INT8_ROW)), None)
@@ -27,8 +30,9 @@ def card_scores(card):
         raise UserError(f"{card}: no validation table with an int8 `.tflite` row; a card states what its file scores")
     names = [cell.strip() for cell in header.strip("|").split("|")]
     values = [cell.strip() for cell in row.strip("|").split("|")]
-    if "ground IoU" in names:
-        return "camvid", {"camvid": float(values[names.index("ground IoU")])}
+    if "ground IoU" in names:  # Table 2's columns: every one is checked (two models may share a ground IoU)
+        return "camvid", {f"camvid:{key}": float(values[names.index(column)])
+                          for column, key in CAMVID_COLUMNS.items()}
     scores = {GENERAL_COLUMNS[re.sub(r" \(\d+\)$", "", name)]: float(value)
               for name, value in zip(names, values, strict=True) if re.sub(r" \(\d+\)$", "", name) in GENERAL_COLUMNS}
     if set(scores) != set(GENERAL_COLUMNS.values()):
