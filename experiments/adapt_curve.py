@@ -10,8 +10,9 @@ picks the frames from the domain's train images with the selector model
 (navseg_keras.lite.selection), their labels are the domain's own masks (a user's corrected
 pre-labels), ``train`` fine-tunes the parent on all of them with the measured recipe
 (navseg_keras.training.adaptation, ``holdout=0``), and the adapted model is scored on the
-domain's val split at the labels' resolution, beside the parent. A cell whose result.json exists
-is not run again, so a killed run resumes. With ``--export`` each adapted model is also exported
+domain's val split at the labels' resolution, beside the parent. A cell whose result.json was made
+from the same parent file (its SHA-256), recipe, strategy, count and seed is not run again, so a
+killed run resumes; anything else is redone (navseg_keras.lite.provenance). With ``--export`` each adapted model is also exported
 to int8 as ``navseg-adapt export`` does (calibrated on its site frames), train plus export is
 timed, and the int8 file is scored too. Prints the table (mean and spread over seeds) and writes
 OUT/curve.json and OUT/curve.md.
@@ -24,6 +25,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from navseg_keras.lite.provenance import content_key, load_current, save_keyed
 
 
 def site_folder(chosen, split, root, ground_ids, void_ids):
@@ -109,27 +112,33 @@ def main():
         selector = load_predictor(args.selector or args.parent, args.threads, announce=False)
         candidates = score_candidates(candidate_frames(images_dir), selector)
     parent_file = out / "parent.json"
-    if not parent_file.exists():
-        parent_file.write_text(json.dumps({"ground_iou": score(args.parent, args.domain, ground_ids, void_ids,
-                                                               args.threads)}))
-    parent_scores = json.loads(parent_file.read_text())
-    if args.selector and args.selector.endswith(".tflite") and "selector_ground_iou" not in parent_scores:
-        parent_scores["selector_ground_iou"] = score(args.selector, args.domain, ground_ids, void_ids, args.threads)
-        parent_file.write_text(json.dumps(parent_scores))
+    # keyed by the files' contents: a new parent or selector under the same name is scored again
+    parent_key = content_key([args.parent] + ([args.selector] if args.selector else []), domain=args.domain,
+                             ground_ids=ground_ids, void_ids=void_ids)
+    parent_scores = load_current(parent_file, parent_key)
+    if parent_scores is None:
+        parent_scores = {"ground_iou": score(args.parent, args.domain, ground_ids, void_ids, args.threads)}
+        if args.selector and args.selector.endswith(".tflite"):
+            parent_scores["selector_ground_iou"] = score(args.selector, args.domain, ground_ids, void_ids,
+                                                         args.threads)
+        save_keyed(parent_file, parent_key, parent_scores)
     parent_iou = parent_scores["ground_iou"]
     selector_note = (f"; its int8 file {args.selector}: {parent_scores['selector_ground_iou']:.4f}"
                      if "selector_ground_iou" in parent_scores else "")
     print(f"parent {args.parent} on {args.domain} val: ground IoU {parent_iou:.4f}{selector_note}", flush=True)
     results = []
     if args.report_only:
-        results = [json.loads(path.read_text()) for path in sorted(out.glob("*/result.json"))]
+        results = [json.loads(path.read_text())["result"] for path in sorted(out.glob("*/result.json"))]
         results.sort(key=lambda r: (_recipe_note(r, RECIPE), r["strategy"], r["count"], r["seed"]))
     for strategy in ([] if args.report_only else args.strategies.split(",")):
         for count in (int(c) for c in args.counts.split(",")):
             for seed in (int(s) for s in args.seeds.split(",")):
                 cell = out / f"{strategy}_{count}_{seed}{tag}"
                 result = cell / "result.json"
-                if not result.exists():
+                key = content_key([args.parent], domain=args.domain, strategy=strategy, count=count, seed=seed,
+                                  recipe={**RECIPE, **recipe}, export=bool(args.export))
+                row = load_current(result, key)
+                if row is None:
                     started = time.perf_counter()
                     chosen = [c.name for c in select(candidates, count, strategy, seed)]
                     site_folder(chosen, pool, cell / "site", ground_ids, void_ids)
@@ -146,11 +155,10 @@ def main():
                         extra = {"train_and_export_seconds": round(time.perf_counter() - started, 1),
                                  "ground_iou_int8": score(int8, args.domain, ground_ids, void_ids, args.threads)}
                     iou = score(cell / "adapted" / "adapted.keras", args.domain, ground_ids, void_ids, args.threads)
-                    result.write_text(json.dumps({"strategy": strategy, "count": count, "seed": seed, "frames": chosen,
-                                                  "recipe": {**RECIPE, **recipe}, "ground_iou": iou, **extra,
-                                                  "train_seconds": round(trained, 1),
-                                                  "seconds": round(time.perf_counter() - started, 1)}))
-                row = json.loads(result.read_text())
+                    row = {"strategy": strategy, "count": count, "seed": seed, "frames": chosen,
+                           "recipe": {**RECIPE, **recipe}, "ground_iou": iou, **extra,
+                           "train_seconds": round(trained, 1), "seconds": round(time.perf_counter() - started, 1)}
+                    save_keyed(result, key, row)
                 results.append(row)
                 int8 = f", int8 {row['ground_iou_int8']:.4f}" if "ground_iou_int8" in row else ""
                 timing = (f"train + export {row['train_and_export_seconds']} s" if "train_and_export_seconds" in row

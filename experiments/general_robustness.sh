@@ -5,21 +5,26 @@
 # it; shipped as saved_models/navseg128_general), and lraspp_general; severities 1-3 on 50 CamVid val
 # frames, int8, one thread.
 #   bash experiments/general_robustness.sh
-# Interrupted? Run it again: the training resumes, and a finished export or benchmark is not redone.
+# Interrupted? Run it again: the training resumes, and an export, benchmark or evaluation made from the
+# same files (their SHA-256, navseg_keras.lite.provenance) is not redone; a changed input redoes it.
 source "$(dirname "$0")/general_env.sh"
 RUN=runs/general/navseg128_512x256
 $PY -m navseg_keras.train --config configs/general_navseg128.yaml
-[ -f $RUN/tflite/best_int8.tflite ] || \
+fresh() { $PY -m navseg_keras.lite.provenance "$@"; }  # check OUTPUT INPUTS... / record OUTPUT INPUTS...
+fresh check $RUN/tflite/best_int8.tflite $RUN/best.keras || {
   $PY -m navseg_keras.export --model $RUN/best.keras --out $RUN/tflite --quant int8 --calib-n 240 \
       --calib-data "camvid:$CAMVID" --calib-data "folder:$LUMS" --calib-data "folder:$DHCN" \
-      --verify-data "camvid:$CAMVID" --verify-n 120
-[ -f runs/robustness_general/robustness.json ] || \
-  $PY -m navseg_keras.robustness --model saved_models/navseg128_int8.tflite --model $RUN/tflite/best_int8.tflite \
-      --model saved_models/navseg_general_int8.tflite --model saved_models/lraspp_general_int8.tflite \
+      --verify-data "camvid:$CAMVID" --verify-n 120 && fresh record $RUN/tflite/best_int8.tflite $RUN/best.keras; }
+models=(saved_models/navseg128_int8.tflite $RUN/tflite/best_int8.tflite saved_models/navseg_general_int8.tflite
+        saved_models/lraspp_general_int8.tflite)
+fresh check runs/robustness_general/robustness.json "${models[@]}" || {
+  $PY -m navseg_keras.robustness "${models[@]/#/--model=}" \
       --data "camvid:$CAMVID" --split val --images 50 --corruptions all --severities 1-3 \
-      --out runs/robustness_general --threads 1
+      --out runs/robustness_general --threads 1 && fresh record runs/robustness_general/robustness.json "${models[@]}"; }
 for model in $RUN/best.keras $RUN/tflite/best_int8.tflite; do
   out=runs/general/eval/navseg128_general_$(basename "$model" | tr . _)
-  [ -f "$out/report.json" ] || $PY -m navseg_keras.evaluate --model "$model" --datasets-from configs/general_data.yaml --out "$out"
+  fresh check "$out/report.json" "$model" configs/general_data.yaml || {
+    $PY -m navseg_keras.evaluate --model "$model" --datasets-from configs/general_data.yaml --out "$out" &&
+      fresh record "$out/report.json" "$model" configs/general_data.yaml; }
 done
 $PY experiments/general_report.py --run $RUN --evals runs/general/eval --command "bash experiments/general_robustness.sh" --control
