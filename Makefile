@@ -19,7 +19,7 @@ test-arm64:
 	bash .ci/test_arm64.sh
 
 test-all: $(BIN)/python
-	$(BIN)/python -m pytest -m ""
+	$(BIN)/pip install -q -e ".[dev]" && $(BIN)/python -m pytest -m ""
 
 lint:
 	$(BIN)/ruff check navseg_keras tests bench experiments

@@ -290,7 +290,7 @@ def _labelled(chosen, yes):
 
 
 def _main(argv):
-    parser = ArgumentParser(prog="python -m navseg_keras.adapt", description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog="navseg adapt", description=__doc__.splitlines()[0])
     stages = parser.add_subparsers(dest="stage", required=True)
     chooser = stages.add_parser("select", help="pick the frames worth labelling, with pre-labels")
     chooser.add_argument("--source", required=True, help="a site video or image folder")

@@ -51,7 +51,7 @@ def _terminate(signum, frame):
 
 
 def _main(argv):
-    parser = ArgumentParser(prog="python -m navseg_keras.bag", description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog="navseg bag", description=__doc__.splitlines()[0])
     parser.add_argument("--model", required=True, help=".tflite (LiteRT, no TensorFlow) or .keras")
     parser.add_argument("--input", required=True, help="ROS 1 .bag, ROS 2 bag folder, .mcap or .db3 file")
     parser.add_argument("--topic", required=True, help="the image topic to segment (Image or CompressedImage)")

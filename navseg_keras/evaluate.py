@@ -112,7 +112,7 @@ def format_markdown(report):
 
 
 def _main(argv):
-    parser = ArgumentParser(prog="python -m navseg_keras.evaluate", description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog="navseg evaluate", description=__doc__.splitlines()[0])
     parser.add_argument("--model", required=True, help=".keras or .tflite file")
     parser.add_argument("--data", action="append", default=[],
                         help="dataset spec KIND:PATH, e.g. camvid:../shared/datasets/camvid; repeat for several")

@@ -43,7 +43,7 @@ from navseg_keras.profiling import (  # noqa: F401  (the engine's names, importa
 
 
 def _main(argv):
-    parser = ArgumentParser(prog="python -m navseg_keras.profile", description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog="navseg profile", description=__doc__.splitlines()[0])
     add_models_flag(parser, required=True)
     parser.add_argument("--threads", default="1,2", help="comma-separated thread counts")
     parser.add_argument("--runs", type=int, default=200)

@@ -78,7 +78,7 @@ def _apply(args):
 
 
 def _main(argv):
-    parser = ArgumentParser(prog="python -m navseg_keras.prune", description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog="navseg prune", description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True)
     analyze = commands.add_parser("analyze", help="filter L1 statistics and distribution plot")
     analyze.add_argument("--model", required=True)

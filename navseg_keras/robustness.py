@@ -56,7 +56,7 @@ def _names(paths):
 
 
 def _main(argv):
-    parser = ArgumentParser(prog="python -m navseg_keras.robustness", description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog="navseg robustness", description=__doc__.splitlines()[0])
     add_models_flag(parser, help=".tflite or .keras files")
     parser.add_argument("--data", help="dataset spec KIND:PATH, e.g. camvid:../shared/datasets/camvid")
     parser.add_argument("--split", default="val")

@@ -43,7 +43,7 @@ from navseg_keras.predictors import load_predictor
 
 
 def main(argv=None) -> int:
-    parser = ArgumentParser(prog="python -m navseg_keras.stream", description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog="navseg stream", description=__doc__.splitlines()[0])
     parser.add_argument("--model", required=True, help=".tflite (LiteRT, no TensorFlow) or .keras")
     parser.add_argument("--source", help="video file, stream URL, camera index, image folder or glob")
     parser.add_argument("--ros2", choices=("zenoh",),

@@ -53,7 +53,7 @@ def format_table(rows):
 
 
 def _main(argv):
-    parser = ArgumentParser(prog="python -m navseg_keras.summary", description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog="navseg summary", description=__doc__.splitlines()[0])
     parser.add_argument("--input-size", default="512x256", help="WIDTHxHEIGHT, multiples of 8")
     parser.add_argument("--json", help="also write the rows to this JSON file")
     parser.add_argument("--variants", action="store_true",

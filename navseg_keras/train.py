@@ -11,7 +11,7 @@ from navseg_keras.lite.cli import ArgumentParser, run_main
 
 
 def _main(argv):
-    parser = ArgumentParser(prog="python -m navseg_keras.train", description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog="navseg train", description=__doc__.splitlines()[0])
     parser.add_argument("--config", help="YAML config, a path or a shipped name (default: quickstart)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a config key, e.g. --set train.epochs=5 (applied last)")

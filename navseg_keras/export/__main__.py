@@ -16,7 +16,7 @@ from navseg_keras.lite.cli import ArgumentParser, check_positive, run_main
 
 
 def _main(argv):
-    parser = ArgumentParser(prog="python -m navseg_keras.export", description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog="navseg export", description=__doc__.splitlines()[0])
     parser.add_argument("--model", required=True, help=".keras model")
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--quant", default="fp32,int8", help=f"comma-separated: {', '.join(QUANTIZATIONS)}")

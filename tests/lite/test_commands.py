@@ -241,3 +241,19 @@ def test_stream_takes_one_source_a_video_or_a_live_topic():
     for extra in ([], ["--source", "x.mkv", "--ros2", "zenoh"]):
         _one_line_error(_command("navseg_keras.stream", "--model", str(SHIPPED_INT8), *extra),
                         "give one of --source", "or --ros2 zenoh")
+
+
+def test_every_command_names_itself_as_navseg_command_in_its_usage_and_errors(capsys):
+    import importlib
+
+    from navseg_keras.__main__ import COMMANDS
+
+    for name, (module, _) in COMMANDS.items():
+        try:
+            importlib.import_module(module)
+        except ImportError:  # a command of the TensorFlow half, in the TensorFlow-free venv
+            continue
+        with pytest.raises(SystemExit):
+            importlib.import_module(module).main(["--no-such-flag"])
+        err = capsys.readouterr().err
+        assert f"(see navseg {name}" in err and "python -m" not in err, (name, err[-300:])

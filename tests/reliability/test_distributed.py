@@ -30,11 +30,18 @@ np.savez(sys.argv[1], *[np.asarray(w) for w in model.weights])
 
 
 @pytest.mark.slow
-def test_mirrored_strategy_trains_on_one_machine(tmp_path):
-    sets = [*TINY, "train.epochs=1", "train.distribution=mirrored", f"train.run_dir={tmp_path / 'run'}",
-            f"data.dataset=synthetic:{tmp_path / 'cache'}"]
-    assert main([a for s in sets for a in ("--set", s)]) == 0
-    assert (tmp_path / "run" / "best.keras").exists()
+def test_mirrored_strategy_trains_on_one_machine_as_the_plain_loop_does(tmp_path):
+    scores = {}
+    for distribution in ("mirrored", "none"):
+        run = tmp_path / distribution
+        sets = [*TINY, "train.epochs=2", f"train.distribution={distribution}", f"train.run_dir={run}",
+                f"data.dataset=synthetic:{tmp_path / 'cache'}"]
+        assert main([a for s in sets for a in ("--set", s)]) == 0
+        assert (run / "best.keras").exists()
+        scores[distribution] = json.loads((run / "metrics.json").read_text())["val"]
+    # one replica on one CPU: the same batches and the same updates as the plain loop
+    for key, value in scores["none"].items():
+        assert scores["mirrored"][key] == pytest.approx(value, abs=0.002), (key, scores)
 
 
 def _free_ports(count):

@@ -16,6 +16,7 @@ from fixtures import tiny_train_args
 from navseg_keras.train import main
 
 _args = tiny_train_args
+RUN_TO_RUN = 0.002  # two runs of one seed: CPU kernels may sum in another order, not a point of IoU apart
 
 
 def _val(run):
@@ -27,7 +28,7 @@ def test_killed_and_resumed_run_matches_an_uninterrupted_one(tmp_path):
     """Data order and augmentation depend on (seed, epoch, position) only, and last.keras holds
     the weights, the optimizer state and the dropout seed state, so the resumed run continues on
     the same trajectory. CPU kernels may sum in a different order run to run, so the scores are
-    compared within 0.02 rather than bit for bit."""
+    compared within RUN_TO_RUN rather than bit for bit."""
     cache = tmp_path / "cache"
     assert main(_args(tmp_path / "straight", cache, "train.epochs=4")) == 0
     command = [sys.executable, "-m", "navseg_keras.train", *_args(tmp_path / "killed", cache, "train.epochs=4")]
@@ -42,7 +43,7 @@ def test_killed_and_resumed_run_matches_an_uninterrupted_one(tmp_path):
     assert subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, timeout=300).returncode == 0
     straight, resumed = _val(tmp_path / "straight"), _val(tmp_path / "killed")
     for key in ("ground_iou", "accuracy"):
-        assert abs(straight[key] - resumed[key]) < 0.02, (key, straight[key], resumed[key])
+        assert abs(straight[key] - resumed[key]) < RUN_TO_RUN, (key, straight[key], resumed[key])
 
 
 @pytest.mark.slow
@@ -52,7 +53,7 @@ def test_same_seed_gives_the_same_metrics(tmp_path):
     assert main(_args(tmp_path / "b", cache, "train.epochs=2")) == 0
     a, b = _val(tmp_path / "a"), _val(tmp_path / "b")
     for key in a:
-        assert abs(a[key] - b[key]) < 0.02, key
+        assert abs(a[key] - b[key]) < RUN_TO_RUN, (key, a[key], b[key])
 
 
 def test_full_disk_is_reported_before_training(tmp_path, capsys, monkeypatch):
