@@ -12,7 +12,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from navseg_keras.lite.engine import Sink, column_map
+from navseg_keras.lite.engine import Sink
+from navseg_keras.lite.frames import column_map
 from navseg_keras.lite.overlay import draw_overlay
 from navseg_keras.lite.scan.grid import with_inset
 

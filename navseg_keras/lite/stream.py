@@ -33,7 +33,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from navseg_keras.lite.engine import Engine, PostProcess
+from navseg_keras.lite.engine import Engine
+from navseg_keras.lite.frames import PostProcess
 from navseg_keras.lite.outputs import OutputError, check_output_dir, check_output_file
 from navseg_keras.lite.overlay import draw_overlay
 from navseg_keras.lite.scan.grid import with_inset

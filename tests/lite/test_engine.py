@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from conftest import SHIPPED_INT8, VIDEO
 
-from navseg_keras.lite.engine import Engine, PostProcess, Sink
+from navseg_keras.lite.engine import Engine, Sink
+from navseg_keras.lite.frames import PostProcess
 from navseg_keras.lite.freespace import frame_boundary, freespace_boundary
 from navseg_keras.lite.predictor import Predictor, ground_probability, resize_to
 from navseg_keras.lite.runtime import SegmentationRuntime

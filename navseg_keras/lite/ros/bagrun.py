@@ -9,7 +9,8 @@ does not decode is counted, named and skipped.
 
 import time
 
-from navseg_keras.lite.engine import Engine, Passthrough, PostProcess, Sink
+from navseg_keras.lite.engine import Engine, Passthrough, Sink
+from navseg_keras.lite.frames import PostProcess
 from navseg_keras.lite.outputs import describe_write_error
 from navseg_keras.lite.ros.rosbag import (
     BOUNDARY_TOPIC,
