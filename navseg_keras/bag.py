@@ -64,7 +64,7 @@ def _main(argv):
                         help="frames per MCAP file of the output: what a kill may lose (default 50)")
     add_camera_flag(parser)
     add_foxglove_flags(parser)
-    parser.add_argument("--max-frames", type=int)
+    parser.add_argument("--max-frames", type=int, help="stop after this many frames")
     parser.add_argument("--summary-json", help="also write the summary here")
     add_threads_flag(parser)
     add_backend_flag(parser, default="auto")

@@ -118,7 +118,7 @@ def _main(argv):
                         help="dataset spec KIND:PATH, e.g. camvid:../shared/datasets/camvid; repeat for several")
     parser.add_argument("--datasets-from", metavar="CONFIG",
                         help="score on the datasets of a run config or run folder, each with its label grouping")
-    parser.add_argument("--split", default="val")
+    parser.add_argument("--split", default="val", help="the split scored (default val)")
     parser.add_argument("--resolution", default="label", choices=tuple(RESOLUTIONS),
                         help="score at each label's own resolution (default) or at the model's input size")
     parser.add_argument("--out", help="folder for report.md and report.json (default: runs/eval/MODEL_SPLIT)")

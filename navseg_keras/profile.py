@@ -46,8 +46,8 @@ def _main(argv):
     parser = ArgumentParser(prog="navseg profile", description=__doc__.splitlines()[0])
     add_models_flag(parser, required=True)
     parser.add_argument("--threads", default="1,2", help="comma-separated thread counts")
-    parser.add_argument("--runs", type=int, default=200)
-    parser.add_argument("--warmup", type=int, default=20)
+    parser.add_argument("--runs", type=int, default=200, help="timed runs per model and thread count")
+    parser.add_argument("--warmup", type=int, default=20, help="untimed runs first")
     parser.add_argument("--no-memory", action="store_true", help="skip the per-model memory subprocesses")
     parser.add_argument("--out", default="runs/profile", help="folder for profile.json and profile.png")
     parser.add_argument("--fp16", action="store_true",

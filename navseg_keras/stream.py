@@ -88,7 +88,7 @@ def main(argv=None) -> int:
     parser.add_argument("--reconnect-timeout", type=float, metavar="SECONDS",
                         help="with --reconnect: give up when the source has been gone this long (default: never)")
     add_foxglove_flags(parser)
-    parser.add_argument("--max-frames", type=int)
+    parser.add_argument("--max-frames", type=int, help="stop after this many frames")
     parser.add_argument("--summary-json", help="also write the summary here")
     parser.add_argument("--fp16", action="store_true",
                         help="fp16 arithmetic (XNNPACK; an fp16 export, on CPUs with fp16 arithmetic)")

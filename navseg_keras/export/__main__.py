@@ -22,11 +22,11 @@ def _main(argv):
     parser.add_argument("--quant", default="fp32,int8", help=f"comma-separated: {', '.join(QUANTIZATIONS)}")
     parser.add_argument("--calib-data", action="append", help="dataset spec for int8 calibration (its train split), "
                         "e.g. camvid:PATH; repeat it to spread the frames over several; required for int8")
-    parser.add_argument("--calib-n", type=int, default=200)
+    parser.add_argument("--calib-n", type=int, default=200, help="frames int8 calibration reads (default 200)")
     parser.add_argument("--verify-data", action="append", help="dataset spec for verification, repeatable (default: "
                                                                 "the calibration data, else the synthetic scenes)")
-    parser.add_argument("--verify-split", default="val")
-    parser.add_argument("--verify-n", type=int, default=50)
+    parser.add_argument("--verify-split", default="val", help="the split of --verify-data the exports are checked on")
+    parser.add_argument("--verify-n", type=int, default=50, help="frames each export is checked against Keras on (default 50)")
     parser.add_argument("--io-type", default="int8", choices=IO_TYPES,
                         help="int8 model input/output type (int8: XNNPACK takes the whole graph and the runtime "
                              "feeds uint8 frames by flipping the top bit; uint8 adds two undelegated QUANTIZE ops)")

@@ -257,3 +257,59 @@ def test_every_command_names_itself_as_navseg_command_in_its_usage_and_errors(ca
             importlib.import_module(module).main(["--no-such-flag"])
         err = capsys.readouterr().err
         assert f"(see navseg {name}" in err and "python -m" not in err, (name, err[-300:])
+
+
+# A flag that may differ from its meaning elsewhere, and why; anything else with two types fails below.
+FLAG_EXCEPTIONS = {("--threads", "profile"): "profile times several thread counts: comma-separated, 1,2"}
+
+
+def _parsers():
+    """Every command's parser (subcommands' too), caught as the command is about to parse."""
+    import argparse
+    import importlib
+
+    from navseg_keras.__main__ import COMMANDS
+
+    class Caught(Exception):
+        pass
+
+    found = []
+
+    def walk(parser, where):
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for name, sub in action.choices.items():
+                    walk(sub, f"{where} {name}")
+            elif action.option_strings and action.option_strings != ["-h", "--help"]:
+                found.append((where, action))
+
+    def grab(self, *args, **kwargs):
+        walk(self, self.prog.removeprefix("navseg "))
+        raise Caught
+
+    original = argparse.ArgumentParser.parse_args
+    argparse.ArgumentParser.parse_args = grab
+    try:
+        for module, _ in COMMANDS.values():
+            try:
+                importlib.import_module(module).main([])
+            except Caught:
+                pass
+            except ImportError:  # a command of the TensorFlow half, in the TensorFlow-free venv
+                continue
+    finally:
+        argparse.ArgumentParser.parse_args = original
+    return found
+
+
+def test_every_flag_has_help_and_one_type_across_commands():
+    types = {}
+    for where, action in _parsers():
+        assert action.help, f"navseg {where} {'/'.join(action.option_strings)} has no help"
+        for flag in action.option_strings:
+            if (flag, where.split()[0]) in FLAG_EXCEPTIONS:
+                continue
+            kind = getattr(action.type, "__name__", "str")
+            types.setdefault(flag, {}).setdefault(kind, []).append(where)
+    twice = {flag: kinds for flag, kinds in types.items() if len(kinds) > 1}
+    assert not twice, f"flags with two types: {twice}"
