@@ -53,7 +53,9 @@ def _terminate(signum, frame):
 def _main(argv):
     parser = ArgumentParser(prog="navseg bag", description=__doc__.splitlines()[0])
     parser.add_argument("--model", required=True, help=".tflite (LiteRT, no TensorFlow) or .keras")
-    parser.add_argument("--input", required=True, help="ROS 1 .bag, ROS 2 bag folder, .mcap or .db3 file")
+    parser.add_argument("--source", "--input", dest="input", required=True,
+                        help="ROS 1 .bag, ROS 2 bag folder, .mcap or .db3 file (--source as in navseg stream; "
+                             "--input, its earlier name, still works)")
     parser.add_argument("--topic", required=True, help="the image topic to segment (Image or CompressedImage)")
     parser.add_argument("--output", required=True, help="folder for the new ROS 2 bag (MCAP); must not exist")
     parser.add_argument("--copy-all", action="store_true", help="pass every input topic through unchanged")
