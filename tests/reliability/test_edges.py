@@ -67,7 +67,7 @@ EDGES = [
     # sizes that are not multiples of 8, and argparse's own errors in one line
     ("navseg_keras.summary", ["--input-size", "100x50"], ["--input-size 100x50", "multiples of 8"]),
     ("navseg_keras.summary", ["--input-size", "0x0"], ["--input-size 0x0"]),
-    ("navseg_keras.summary", ["--input-size", "-8x8"], ["--input-size", "see python -m navseg_keras.summary --help"]),
+    ("navseg_keras.summary", ["--input-size", "-8x8"], ["--input-size", "see navseg summary --help"]),
     ("navseg_keras.train", ["--set", "data.input_size=100x50"], ["data.input_size 100x50", "multiples of 8"]),
     ("navseg_keras.stream", ["--model", MODEL, "--source", "SRC", "--max-frames", "two"], ["invalid int value"]),
 ]
