@@ -264,7 +264,7 @@ def run_all(args):
             return 0
         if data.exists():  # an import killed before labels.json
             shutil.rmtree(data)
-        run_import(argparse.Namespace(labels=labels, images=None if args.labels is None else chosen / "images",
+        run_import(argparse.Namespace(labels=labels, image_dir=None if args.labels is None else chosen / "images",
                                       ground=args.ground, not_ground=args.not_ground, void=args.void, out=data))
     if not (run / "adapted.keras").is_file() or not (run / "adapt_report.json").is_file():
         run_train(argparse.Namespace(data=data, model=args.model, out=run, holdout=args.holdout, seed=args.seed,
