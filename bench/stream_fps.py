@@ -30,6 +30,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from navseg_keras.lite.engine import Sink
+
 REPO = Path(__file__).resolve().parents[1]
 SHARED_VIDEO = REPO.parent / "shared" / "videos" / "solidWhiteRight.mp4"
 CAMERA = REPO / "docs" / "examples" / "solidWhiteRight_camera.yaml"
@@ -39,7 +41,7 @@ OUTPUT_SETS = ("free space", "+ scan", "+ masks", "+ video", "+ video at model s
 TARGETS = {"free space": 0.90, "+ scan": 0.90, "+ video": 0.70, "+ video at model size": 0.70}
 
 
-class Ros2Messages:
+class Ros2Messages(Sink):
     """A sink that builds and serializes every topic the Zenoh node publishes, dropping what it
     cannot keep up with (the node keeps the newest): the node's cost without the network."""
 
@@ -59,12 +61,6 @@ class Ros2Messages:
         for _, data in frame_messages(result.frame_bgr, result.mask(), result.boundary, self.header, self.store,
                                       result.confidence, result.ground, ground_fraction=result.ground_fraction):
             self.bytes += len(data)
-
-    def passthrough(self, payload):
-        pass
-
-    def close(self):
-        pass
 
 
 def stream_once(predictor, video, outputs, folder, realtime=False, fps=None):

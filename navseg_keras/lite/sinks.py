@@ -31,7 +31,7 @@ def scale_boundary(boundary, size, frame_size):
     return np.rint(boundary[columns] * (height / frame_size[0])).astype(np.int32)
 
 
-def video_size(text, frame_size=None, model_size=None):
+def video_size(text):
     """``--video-size``: ``frame`` (None), ``model`` or ``WIDTHxHEIGHT``, as (height, width) or None."""
     if text in (None, "frame"):
         return None
