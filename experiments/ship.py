@@ -1,14 +1,18 @@
 """Ships candidate models into saved_models/: the one step that writes there.
 
     python experiments/ship.py NAME [NAME ...] [--from runs/zoo] [--to saved_models] [--dry-run]
+    python experiments/ship.py --render    # rewrite the cards, saved_models/README.md and the README's
+                                           # model table from saved_models/zoo.yaml
 
-A candidate is NAME.md (its card), NAME.keras and NAME_{fp32,fp16,int8}.tflite in --from, staged by a
-reproduction script (experiments/model_cards.py and experiments/general_report.py write there; no
-other script writes into saved_models/). Each is refused, with what differs, unless its int8 file
-scores what its card states by the evaluation the card names (navseg_keras.evaluate.rescore: each val
-split at its labels' resolution, each stated score within 0.002). Then it prints what it replaces (each
-file's SHA-256 before and after, the card's scores before and after), copies the files and the card,
-and takes the candidate's row of --from/README.md into --to/README.md (the other rows kept).
+A candidate is NAME.yaml (its zoo entry: files, config, data, purpose, scores), NAME.keras and
+NAME_{fp32,fp16,int8}.tflite in --from, staged by a reproduction script (experiments/model_cards.py and
+experiments/general_report.py write there; no other script writes into saved_models/). Each is refused,
+with what differs, unless its int8 file scores what its entry states by the evaluation the entry names
+(navseg_keras.evaluate.rescore: each val split at its labels' resolution, each stated score within
+0.002). Then it prints what it replaces (each file's SHA-256 before and after, the scores before and
+after), copies the files, merges the entry into --to/zoo.yaml and renders every card and the index
+from it (navseg_keras/lite/zoo.py), and the README's model table when --to is this checkout's
+saved_models/.
 """
 
 import argparse
@@ -19,78 +23,112 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"
-QUANTS = ("fp32", "fp16", "int8")
 
 
 def digest(path):
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:12] if Path(path).exists() else "absent"
 
 
-def files_of(folder, name):
-    return [p for p in [folder / f"{name}.keras", *(folder / f"{name}_{q}.tflite" for q in QUANTS)] if p.exists()]
+def candidate(candidates, name, zoo):
+    """The staged entry of ``name`` as a zoo model (checked against ``zoo``'s datasets)."""
+    from navseg_keras.lite.errors import UserError
+    from navseg_keras.lite.inputs import read_yaml
+    from navseg_keras.lite.zoo import parse_model
+
+    path = candidates / f"{name}.yaml"
+    if not path.exists():
+        raise SystemExit(f"{name}: {path} is missing; stage the candidate with its reproduction script first")
+    try:
+        staged = parse_model(read_yaml(path, "the candidate"), zoo, str(path))
+    except UserError as error:
+        raise SystemExit(f"{name}: refused, {error}") from None
+    if staged.name != name:
+        raise SystemExit(f"{name}: refused, {path} names the model {staged.name!r}")
+    for file in staged.files:
+        if not (candidates / file).is_file():
+            raise SystemExit(f"{name}: {candidates / file} is missing; its entry lists it")
+    return staged
 
 
-def index_row(readme, name):
-    """The row of an index (README.md) that links ``name``'s card, or None."""
-    if not readme.exists():
-        return None
-    return next((line for line in readme.read_text().splitlines() if f"]({name}.md)" in line), None)
-
-
-def check(candidates, name):
-    """The candidate's card scores, re-measured; raises SystemExit naming what is wrong."""
+def check(candidates, name, zoo):
+    """The candidate's model, its int8 scores re-measured; raises SystemExit naming what is wrong."""
     from navseg_keras.evaluate import rescore
     from navseg_keras.lite.zoo import card_scores, differences
 
-    card, int8 = candidates / f"{name}.md", candidates / f"{name}_int8.tflite"
-    for path in (card, int8):
-        if not path.exists():
-            raise SystemExit(f"{name}: {path} is missing; stage the candidate with its reproduction script first")
-    if index_row(candidates / "README.md", name) is None:
-        raise SystemExit(f"{name}: {candidates / 'README.md'} has no row for it; its reproduction script writes one")
-    kind, stated = card_scores(card)
+    model = candidate(candidates, name, zoo)
+    kind, stated = card_scores(model)
+    int8 = candidates / model.int8_file()
     measured = rescore(int8, kind, REPO, SHARED)
     if wrong := differences(stated, measured):
-        raise SystemExit(f"{name}: refused, {int8.name} does not score what {card.name} states: "
-                         + "; ".join(f"{d} card {s:.4f}, measured {m}" for d, s, m in wrong))
-    return stated
+        raise SystemExit(f"{name}: refused, {int8.name} does not score what {name}.yaml states: "
+                         + "; ".join(f"{d} stated {s:.4f}, measured {m}" for d, s, m in wrong))
+    return model
 
 
-def ship(candidates, target, name, stated, dry_run=False):
-    from navseg_keras.lite.zoo import card_scores
+def render(zoo, target, dry_run=False):
+    """Writes every file rendered from ``zoo`` into ``target`` (and the README's table for the checkout's zoo)."""
+    from navseg_keras.lite.zoo import dump_zoo, render_table, rendered, replace_table
 
-    card = target / f"{name}.md"
-    before = card_scores(card)[1] if card.exists() else None
-    print(f"{name}: scores {stated}" + (f" (shipped: {before})" if before else " (new)"))
-    for source in [*files_of(candidates, name), candidates / f"{name}.md"]:
-        print(f"  {source.name}: {digest(target / source.name)} -> {digest(source)}")
+    outputs = {target / name: text for name, text in rendered(zoo).items()}
+    outputs[target / "zoo.yaml"] = dump_zoo(zoo)
+    if target.resolve() == (REPO / "saved_models").resolve():
+        readme = REPO / "README.md"
+        outputs[readme] = replace_table(readme.read_text(encoding="utf-8"), render_table(zoo))
+    changed = [path for path, text in outputs.items()
+               if not path.exists() or path.read_text(encoding="utf-8") != text]
+    for path in changed:
+        print(f"  {'would rewrite' if dry_run else 'rewrote'} {path}")
         if not dry_run:
-            shutil.copy(source, target / source.name)
-    row = index_row(candidates / "README.md", name)
-    readme = target / "README.md"
-    lines = readme.read_text().splitlines() if readme.exists() else ["# Trained models", "", "| model | files | card |",
-                                                                      "|---|---|---|"]
-    lines = [row if f"]({name}.md)" in line else line for line in lines]
-    if row not in lines:
-        lines.append(row)
-    if not dry_run:
-        readme.write_text("\n".join(lines) + "\n")
+            path.write_text(outputs[path], encoding="utf-8")
+    return changed
+
+
+def ship(candidates, target, zoo, model, dry_run=False):
+    from navseg_keras.lite.zoo import card_scores, with_model
+
+    old = next((m for m in zoo.models if m.name == model.name), None)
+    before = card_scores(old)[1] if old else None
+    print(f"{model.name}: scores {card_scores(model)[1]}" + (f" (shipped: {before})" if before else " (new)"))
+    for file in model.files:
+        print(f"  {file}: {digest(target / file)} -> {digest(candidates / file)}")
+        if not dry_run:
+            shutil.copy(candidates / file, target / file)
+    for file in sorted(set(old.files if old else ()) - set(model.files)):
+        print(f"  {file}: {digest(target / file)} -> removed (the new entry does not list it)")
+        if not dry_run:
+            (target / file).unlink(missing_ok=True)
+    return with_model(zoo, model)
 
 
 def main(argv=None):
+    from navseg_keras.lite.errors import UserError
+    from navseg_keras.lite.zoo import load_zoo
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("names", nargs="+", metavar="NAME")
+    parser.add_argument("names", nargs="*", metavar="NAME")
     parser.add_argument("--from", dest="candidates", default=str(REPO / "runs" / "zoo"))
     parser.add_argument("--to", default=str(REPO / "saved_models"))
     parser.add_argument("--dry-run", action="store_true", help="check and say what would be replaced; copy nothing")
+    parser.add_argument("--render", action="store_true",
+                        help="ship nothing: rewrite the cards, the index and the README's table from --to/zoo.yaml")
     args = parser.parse_args(argv)
     candidates, target = Path(args.candidates), Path(args.to)
     if not target.is_dir():
         raise SystemExit(f"--to {target}: no such folder (saved_models/ of the checkout, or a copy of it)")
-    checked = {name: check(candidates, name) for name in args.names}  # every one checked before any is shipped
-    for name, stated in checked.items():
-        ship(candidates, target, name, stated, args.dry_run)
-    print(("would ship " if args.dry_run else "shipped ") + ", ".join(checked) + f" into {target}")
+    if not args.names and not args.render:
+        parser.error("name the candidates to ship, or give --render")
+    try:
+        zoo = load_zoo(target)
+    except UserError as error:
+        raise SystemExit(str(error)) from None
+    checked = [check(candidates, name, zoo) for name in args.names]  # every one checked before any is shipped
+    for model in checked:
+        zoo = ship(candidates, target, zoo, model, args.dry_run)
+    changed = render(zoo, target, args.dry_run)
+    if checked:
+        print(("would ship " if args.dry_run else "shipped ") + ", ".join(m.name for m in checked) + f" into {target}")
+    else:
+        print(f"{len(changed)} files {'would change' if args.dry_run else 'rewritten'} from {target / 'zoo.yaml'}")
     return 0
 
 

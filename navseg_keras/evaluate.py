@@ -165,7 +165,7 @@ def rescore(model, kind, repo, shared, threads=1):
     (:func:`navseg_keras.lite.zoo.card_scores`), run as this command runs it, on LiteRT."""
     import tempfile
 
-    from navseg_keras.lite.zoo import CAMVID_COLUMNS, evaluation_args
+    from navseg_keras.lite.zoo import CAMVID_METRICS, evaluation_args
 
     with tempfile.TemporaryDirectory() as out:
         code = main(["--model", str(model), *evaluation_args(kind, repo, shared), "--split", "val",
@@ -174,7 +174,7 @@ def rescore(model, kind, repo, shared, threads=1):
             raise UserError(f"{model}: navseg evaluate failed (exit {code}); see its message above")
         report = json.loads((Path(out) / "report.json").read_text())
     if kind == "camvid":
-        return {f"camvid:{key}": report["scores"][key] for key in CAMVID_COLUMNS.values()}
+        return {f"camvid:{key}": report["scores"][key] for key in CAMVID_METRICS}
     return {name: row["scores"]["ground_iou"] for name, row in report["datasets"].items()}
 
 

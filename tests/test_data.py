@@ -206,6 +206,19 @@ def test_augmentation_is_a_function_of_the_seed_and_darkens_some_frames():
     assert a[0].shape == image.shape and 0.0 <= a[0].numpy().min() and a[0].numpy().max() <= 1.0
 
 
+def test_hue_turns_colours_and_grey_frames_lose_them():
+    image, mask = generate_scene(4, 64, 128)
+    image = image.astype(np.float32) / 255.0
+    off = dict(GEOMETRY_ONLY, brightness=0, contrast=0, saturation=0, colour_temperature=0, dark_probability=0,
+               scale_max=1.0, flip=False, warp_probability=0)
+    grey = augment(image, mask, np.array([1, 2], np.int64), AugmentConfig(grayscale_probability=1.0, **off))[0].numpy()
+    assert np.abs(grey[..., 0] - grey[..., 2]).max() < 1e-6 and np.abs(image[..., 0] - image[..., 2]).max() > 0.1
+    turned = augment(image, mask, np.array([1, 2], np.int64), AugmentConfig(hue=0.5, **off))[0].numpy()
+    # A hue turn keeps each pixel's grey level roughly and changes which channel leads.
+    assert np.abs(turned - image).max() > 0.1
+    assert np.array_equal(augment(image, mask, np.array([1, 2], np.int64), AugmentConfig(**off))[0].numpy(), image)
+
+
 def test_augmentation_settings_out_of_range_are_named():
     from navseg_keras.training.config import ConfigError, load_config
 

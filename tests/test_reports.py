@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import pytest
+import yaml
 
 EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
 
@@ -123,13 +124,25 @@ def _shipped_run(tmp_path, config_text, params, stem, keras_scores, int8_scores)
     return run, evals
 
 
-def test_a_peer_on_the_mix_gets_a_card_with_its_scores_data_and_config(tmp_path):
+def _rendered(entry):
+    """The card the zoo renders from a staged entry (checked against the shipped zoo's datasets)."""
+    from navseg_keras.lite.zoo import load_zoo, parse_model, render_card
+
+    zoo = load_zoo(EXPERIMENTS.parent / "saved_models")
+    return render_card(zoo, parse_model(entry, zoo, "the staged entry"))
+
+
+def test_a_peer_on_the_mix_is_staged_with_its_scores_data_and_config(tmp_path):
     report = load_script("general_report")
-    run, evals = _shipped_run(tmp_path, "model: {name: lraspp_mobilenetv3_small}\ndata: {input_size: 512x256}\n",
+    run, evals = _shipped_run(tmp_path, "model: {name: lraspp_mobilenetv3_small}\ndata: {input_size: 512x256}\n"
+                              "train: {run_dir: runs/general/lraspp_general_512x256}\n",
                               208380, "lraspp_general", (0.9, 0.96, 0.93), (0.89, 0.95, 0.92))
-    card = report.peer_card(run, evals, "bash experiments/general_peers.sh lraspp", "lraspp")
+    entry = report.peer_entry(run, evals, "bash experiments/general_peers.sh lraspp", "lraspp")
+    assert entry["scores"]["int8"]["lums_campus"] == {"ground_iou": 0.95} and entry["purpose"] == "recommended"
+    card = _rendered(entry)
     assert "| int8 `.tflite` | 0.8900 | 0.9500 | 0.9200 | 0.9200 |" in card
     assert "- Config: `configs/general_lraspp_512.yaml`" in card and "CC BY 4.0" in card
+    assert "For research use only: CamVid's terms" in card
     assert "load with `navseg_keras.load_keras_model(path)`" in card
     assert (EXPERIMENTS.parent / "configs" / "general_lraspp_512.yaml").is_file()
     rows = [label for _, label, _ in report.table_rows(evals)]
@@ -142,15 +155,22 @@ def test_a_peer_on_the_mix_gets_a_card_with_its_scores_data_and_config(tmp_path)
     for quant in ("fp32", "int8"):
         (run / "tflite" / f"best_{quant}.tflite").write_bytes(quant.encode())
     models = tmp_path / "models"
-    models.mkdir()
-    models.joinpath("README.md").write_text("| model | files | card |\n|---|---|---|\n")
-    for _ in range(2):  # shipping again replaces the files and keeps one index row
-        report.ship_peer(run, evals, "bash experiments/general_peers.sh lraspp", "lraspp", models)
+    for _ in range(2):  # staging again replaces the files
+        report.stage(run, models, entry, ("fp32", "int8"))
     assert (models / "lraspp_general_int8.tflite").read_bytes() == b"int8" and (models / "lraspp_general.keras").is_file()
-    index = models.joinpath("README.md").read_text().splitlines()
-    assert index[2:] == ["| lraspp_general: LR-ASPP on MobileNetV3-Small (Howard et al. 2019), trained on the general mix "
-                         "| `lraspp_general.keras`, `lraspp_general_fp32.tflite`, `lraspp_general_int8.tflite` "
-                         "| [lraspp_general.md](lraspp_general.md) |"]
+    assert yaml.safe_load((models / "lraspp_general.yaml").read_text()) == entry
+
+
+def test_a_left_out_domain_is_named_unseen_and_left_out_of_the_data(tmp_path):
+    report = load_script("general_report")
+    run, evals = _shipped_run(tmp_path, "data: {input_size: 512x256}\n"
+                              "train: {run_dir: runs/general/without_dhcn/navseg_general_512x256}\n",
+                              75173, "without_dhcn", (0.94, 0.95, 0.84), (0.939, 0.949, 0.8366))
+    entry = report.loo_entry(run, evals, "bash experiments/general_loo.sh dhcn", "dhcn")
+    assert entry["name"] == "navseg_general_without_dhcn" and entry["unseen"] == ["dhcn_indoor"]
+    assert entry["data"] == ["camvid", "lums_campus"]
+    card = _rendered(entry)
+    assert "ground IoU; DHCN indoor unseen)" in card and "DHCN dataset" not in card
 
 
 def test_each_general_card_names_the_config_that_trains_its_run():
@@ -173,10 +193,11 @@ def test_the_generalization_doc_quotes_the_unseen_building_from_the_evaluations(
     assert "Not run yet: without LUMS campus, without CamVid" in text
 
 
-def test_the_unpruned_control_gets_a_card_that_names_its_config_and_its_scores(tmp_path):
+def test_the_unpruned_control_gets_an_entry_that_names_its_config_and_its_scores(tmp_path):
     report = load_script("general_report")
-    run, evals = _shipped_run(tmp_path, "data: {input_size: 512x256}\ntrain: {epochs: 3}\n", 198341,
-                              "navseg128_general", (0.938, 0.945, 0.938), (0.937, 0.944, 0.936))
-    card = report.control_card(run, evals, "bash experiments/general_robustness.sh")
+    run, evals = _shipped_run(tmp_path, "data: {input_size: 512x256}\ntrain: {epochs: 3, run_dir: runs/general/navseg128_512x256}\n",
+                              198341, "navseg128_general", (0.938, 0.945, 0.938), (0.937, 0.944, 0.936))
+    card = _rendered(report.control_entry(run, evals, "bash experiments/general_robustness.sh"))
     assert "| int8 `.tflite` | 0.9370 | 0.9440 | 0.9360 | 0.9390 |" in card
-    assert "- Config: `configs/general_navseg128.yaml` (3 epochs" in card and "CC BY 4.0" in card
+    assert "- Config: `configs/general_navseg128.yaml`" in card and "(3 epochs at 512x256 on the mix)" in card
+    assert "CC BY 4.0" in card

@@ -1,6 +1,6 @@
-"""Every shipped int8 model still scores what its card says: each card's int8 row re-measured by the
-evaluation the card names (each val split at its labels' resolution), within 0.002: ground IoU per
-domain, or on CamVid alone all five of Table 2's columns.
+"""Every shipped int8 model still scores what saved_models/zoo.yaml (and so its card) says: each
+entry's int8 scores re-measured by the evaluation the entry names (each val split at its labels'
+resolution), within 0.002: ground IoU per domain, or on CamVid alone all five of Table 2's columns.
 
 Swapping a model file, or a change in the runtime, the preprocessing, the label mapping or the
 scoring that moves a result, fails here. Needs the datasets in ../shared (skipped without them)."""
@@ -9,27 +9,16 @@ import pytest
 from conftest import CAMVID, REPO, SHARED, require
 
 from navseg_keras.evaluate import rescore
-from navseg_keras.lite.zoo import CAMVID_COLUMNS, GENERAL_COLUMNS, card_scores, differences
+from navseg_keras.lite.zoo import card_scores, differences, load_zoo
 
-ZOO = REPO / "saved_models"
-CARDS = sorted(p for p in ZOO.glob("*.md") if p.name != "README.md")
-
-
-def test_every_shipped_model_has_a_card_with_an_int8_row():
-    assert len(CARDS) == 15
-    for card in CARDS:
-        kind, scores = card_scores(card)
-        assert (ZOO / f"{card.stem}_int8.tflite").is_file(), card
-        expected = {f"camvid:{key}" for key in CAMVID_COLUMNS.values()} if kind == "camvid" else \
-            set(GENERAL_COLUMNS.values())
-        assert set(scores) == expected, card
+ZOO = load_zoo(REPO / "saved_models")
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("card", CARDS, ids=[card.stem for card in CARDS])
-def test_the_shipped_int8_model_scores_what_its_card_says(card):
+@pytest.mark.parametrize("model", ZOO.models, ids=[model.name for model in ZOO.models])
+def test_the_shipped_int8_model_scores_what_its_card_says(model):
     require(CAMVID)
     require(SHARED / "datasets" / "dhcn_indoor")
-    kind, stated = card_scores(card)
-    measured = rescore(ZOO / f"{card.stem}_int8.tflite", kind, REPO, SHARED)
-    assert not differences(stated, measured), (card.name, differences(stated, measured))
+    kind, stated = card_scores(model)
+    measured = rescore(REPO / "saved_models" / model.int8_file(), kind, REPO, SHARED)
+    assert not differences(stated, measured), (model.name, differences(stated, measured))

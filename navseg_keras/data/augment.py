@@ -4,10 +4,10 @@ Geometric (applied to image and labels alike): random scale and crop (with an as
 jitter, since cameras stretch frames differently), horizontal flip, a small camera roll and a
 pitch / height change (one projective warp), and a lens's barrel or pincushion distortion
 (pixels brought in from outside the frame are void in the labels). Photometric (image only):
-brightness, contrast, saturation, white balance (colour temperature and a green-magenta tint),
+brightness, contrast, saturation, hue, grey frames, white balance (colour temperature and a green-magenta tint),
 exposure gamma, a low-light draw (gain and gamma down to night), vignetting, sensor noise, blur
 and JPEG compression. The camera keys added for the general model (``aspect_jitter``, ``tint``,
-``gamma``, ``vignette_*``, ``distortion_*``) default to off, so the CamVid recipes are unchanged. Fog, snow, frost, elastic, pixelate, spatter and zoom / glass blur are left out on
+``gamma``, ``vignette_*``, ``distortion_*``, ``hue``, ``grayscale_probability``) default to off, so the CamVid recipes are unchanged. Fog, snow, frost, elastic, pixelate, spatter and zoom / glass blur are left out on
 purpose: the robustness benchmark reports them as unseen (``navseg_keras.lite.corruptions.UNSEEN``).
 
 Every draw comes from the element's stateless seed, so an epoch's batches are a function of
@@ -52,6 +52,8 @@ class AugmentConfig:
     vignette_strength: float = 0.5  # the largest darkening at the corners
     distortion_probability: float = 0.0
     distortion: float = 0.15  # the largest radial coefficient k, barrel (k < 0) or pincushion (k > 0)
+    hue: float = 0.0  # hue turned by up to this share of the colour circle either way (floors of every colour)
+    grayscale_probability: float = 0.0  # share of frames shown without colour, so shape and texture must do
 
     def check(self):
         """Raises ValueError naming the first key out of its range."""
@@ -60,7 +62,8 @@ class AugmentConfig:
                   "colour_temperature": (0, 0.5), "noise_std": (0, 0.5), "pitch": (0, 0.4), "roll_degrees": (0, 45),
                   "blur_sigma": (0, 5), "brightness": (0, 1), "contrast": (0, 1), "saturation": (0, 1),
                   "aspect_jitter": (0, 0.5), "tint": (0, 0.5), "gamma": (0, 2), "vignette_probability": (0, 1),
-                  "vignette_strength": (0, 1), "distortion_probability": (0, 1), "distortion": (0, 0.4)}
+                  "vignette_strength": (0, 1), "distortion_probability": (0, 1), "distortion": (0, 0.4),
+                  "hue": (0, 0.5), "grayscale_probability": (0, 1)}
         for key, (low, high) in ranges.items():
             value = getattr(self, key)
             if not low <= value <= high:
@@ -226,7 +229,12 @@ def _photometric(image, seeds, config):
         image = tf.image.stateless_random_contrast(image, 1 - config.contrast, 1 + config.contrast, seeds[7])
     if config.saturation:
         image = tf.image.stateless_random_saturation(image, 1 - config.saturation, 1 + config.saturation, seeds[8])
+    if config.hue:
+        image = tf.image.stateless_random_hue(image, config.hue, seeds[20])
     image = tf.clip_by_value(image, 0.0, 1.0)
+    if config.grayscale_probability:
+        grey = tf.image.grayscale_to_rgb(tf.image.rgb_to_grayscale(image))
+        image = tf.cond(_happens(seeds[21], config.grayscale_probability), lambda: grey, lambda: image)
     if config.colour_temperature or config.tint:
         t = _uniform(seeds[9], -config.colour_temperature, config.colour_temperature)
         g = _uniform(seeds[27], -config.tint, config.tint) if config.tint else 0.0
