@@ -59,4 +59,4 @@ if [ "$OUT" != "runs/camvid_$SIZE" ]; then command="OUT=$OUT $command"; fi  # an
 if [ "$ABLATION" != runs/prune_ablation/ablation.json ]; then command="ABLATION=$ABLATION $command"; fi
 $PY experiments/camvid_report.py --runs "$OUT" --command "$command" --out "$REPORT" --img-prefix "$IMG_PREFIX" \
     --extended-from "${EXTENDED_FROM:-0}" --ablation "$ABLATION"
-if [ "$CARDS" = 1 ]; then $PY experiments/model_cards.py --runs "$OUT" --command "$command"; fi
+if [ "$CARDS" = 1 ]; then $PY experiments/stage_camvid.py --runs "$OUT" --command "$command"; fi

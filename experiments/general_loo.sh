@@ -41,7 +41,7 @@ for left_out in "${domains[@]}"; do
     [ -f "$out/report.json" ] || \
       $PY -m navseg_keras.evaluate --model "$model" --datasets-from configs/general_data.yaml --out "$out"
   done
-  # stages runs/zoo/{lraspp_,navseg_}general_without_$left_out* with its card (experiments/ship.py ships it); rewrites docs/reports/generalization.md
-  $PY experiments/general_report.py --run "$RUN" --evals runs/general/eval \
+  # stages runs/zoo/{lraspp_,navseg_}general_without_$left_out* with its zoo entry (experiments/ship.py ships it and renders its card and docs/reports/generalization.md)
+  $PY experiments/stage_general.py --run "$RUN" --evals runs/general/eval \
       --command "${prefix}bash experiments/general_loo.sh $left_out" --left-out "$left_out" --model "$MODEL"
 done

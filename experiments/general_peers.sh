@@ -26,7 +26,7 @@ for peer in "${peers[@]}"; do
     [ -f "$out/report.json" ] || \
       $PY -m navseg_keras.evaluate --model "$model" --datasets-from configs/general_data.yaml --out "$out"
   done
-  # stages runs/zoo/${peer}_general* with its card (experiments/ship.py ships it); rewrites docs/reports/generalization.md
-  $PY experiments/general_report.py --run "$RUN" --evals runs/general/eval \
+  # stages runs/zoo/${peer}_general* with its zoo entry (experiments/ship.py ships it and renders its card and docs/reports/generalization.md)
+  $PY experiments/stage_general.py --run "$RUN" --evals runs/general/eval \
       --command "bash experiments/general_peers.sh $peer" --peer "$peer"
 done

@@ -27,4 +27,4 @@ for model in $RUN/best.keras $RUN/tflite/best_int8.tflite; do
     $PY -m navseg_keras.evaluate --model "$model" --datasets-from configs/general_data.yaml --out "$out" &&
       fresh record "$out/report.json" "$model" configs/general_data.yaml; }
 done
-$PY experiments/general_report.py --run $RUN --evals runs/general/eval --command "bash experiments/general_robustness.sh" --control
+$PY experiments/stage_general.py --run $RUN --evals runs/general/eval --command "bash experiments/general_robustness.sh" --control

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The shipped models scored on the three val splits (evaluate --datasets-from configs/general_data.yaml),
-# into the runs/general/eval folders that experiments/general_report.py reads, where they are missing
+# into the runs/general/eval folders that experiments/stage_general.py reads, where they are missing
 # (runs/ is scratch: a new checkout has none). The same files experiments/general.sh and
 # general_loo.sh evaluate, from saved_models/ instead of their run folders.
 #   bash experiments/general_shipped_evals.sh

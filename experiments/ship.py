@@ -5,14 +5,14 @@
                                            # model table from saved_models/zoo.yaml
 
 A candidate is NAME.yaml (its zoo entry: files, config, data, purpose, scores), NAME.keras and
-NAME_{fp32,fp16,int8}.tflite in --from, staged by a reproduction script (experiments/model_cards.py and
-experiments/general_report.py write there; no other script writes into saved_models/). Each is refused,
+NAME_{fp32,fp16,int8}.tflite in --from, staged by a reproduction script (experiments/stage_camvid.py and
+experiments/stage_general.py write there; no other script writes into saved_models/). Each is refused,
 with what differs, unless its int8 file scores what its entry states by the evaluation the entry names
 (navseg_keras.evaluate.rescore: each val split at its labels' resolution, each stated score within
 0.002). Then it prints what it replaces (each file's SHA-256 before and after, the scores before and
 after), copies the files, merges the entry into --to/zoo.yaml and renders every card and the index
-from it (navseg_keras/lite/zoo.py), and the README's model table when --to is this checkout's
-saved_models/.
+from it (navseg_keras/lite/zoo.py), and the README's model table and docs/reports/generalization.md
+(navseg_keras/lite/zoo_report.py) when --to is this checkout's saved_models/.
 """
 
 import argparse
@@ -66,14 +66,15 @@ def check(candidates, name, zoo):
 
 
 def render(zoo, target, dry_run=False):
-    """Writes every file rendered from ``zoo`` into ``target`` (and the README's table for the checkout's zoo)."""
-    from navseg_keras.lite.zoo import dump_zoo, render_table, rendered, replace_table
+    """Writes every file rendered from ``zoo`` into ``target`` (and, for the checkout's zoo, the README's
+    table and docs/reports/generalization.md)."""
+    from navseg_keras.lite.zoo import dump_zoo, rendered
+    from navseg_keras.lite.zoo_report import repo_files
 
     outputs = {target / name: text for name, text in rendered(zoo).items()}
     outputs[target / "zoo.yaml"] = dump_zoo(zoo)
     if target.resolve() == (REPO / "saved_models").resolve():
-        readme = REPO / "README.md"
-        outputs[readme] = replace_table(readme.read_text(encoding="utf-8"), render_table(zoo))
+        outputs |= repo_files(zoo, REPO)
     changed = [path for path, text in outputs.items()
                if not path.exists() or path.read_text(encoding="utf-8") != text]
     for path in changed:

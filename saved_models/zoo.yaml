@@ -191,6 +191,10 @@ models:
         accuracy: 0.9711
         ground_iou: 0.9288
         mean_iou: 0.9413
+      lums_campus:
+        ground_iou: 0.9282
+      dhcn_indoor:
+        ground_iou: 0.8702
 - name: navseg128
   title: navseg-128, the paper's Table 1 network
   purpose: paper reproduction
@@ -228,6 +232,10 @@ models:
         accuracy: 0.9719
         ground_iou: 0.9307
         mean_iou: 0.9427
+      lums_campus:
+        ground_iou: 0.9239
+      dhcn_indoor:
+        ground_iou: 0.8582
 - name: enet
   title: ENet (Paszke et al. 2016), the paper's baseline
   purpose: paper reproduction
@@ -265,6 +273,10 @@ models:
         accuracy: 0.978
         ground_iou: 0.9446
         mean_iou: 0.9547
+      lums_campus:
+        ground_iou: 0.9473
+      dhcn_indoor:
+        ground_iou: 0.7551
 - name: navseg_skip_pruned
   title: navseg-128 with the skip decoder (not the paper's), pruned to 64 channels in stage 3 by L1, fine-tuned
     with ENet as distillation teacher

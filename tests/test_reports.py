@@ -63,7 +63,7 @@ def test_ablation_report_says_when_two_arms_end_with_the_same_weights(tmp_path):
 
 
 def test_model_card_titles_say_how_each_pruned_model_was_made():
-    cards = load_script("model_cards")
+    cards = load_script("stage_camvid")
 
     def config(epoch, init_from, teacher, decoder="enet"):
         return {"model": {"decoder": decoder}, "prune": {"enabled": True, "epoch": epoch},
@@ -133,7 +133,7 @@ def _rendered(entry):
 
 
 def test_a_peer_on_the_mix_is_staged_with_its_scores_data_and_config(tmp_path):
-    report = load_script("general_report")
+    report = load_script("stage_general")
     run, evals = _shipped_run(tmp_path, "model: {name: lraspp_mobilenetv3_small}\ndata: {input_size: 512x256}\n"
                               "train: {run_dir: runs/general/lraspp_general_512x256}\n",
                               208380, "lraspp_general", (0.9, 0.96, 0.93), (0.89, 0.95, 0.92))
@@ -145,8 +145,6 @@ def test_a_peer_on_the_mix_is_staged_with_its_scores_data_and_config(tmp_path):
     assert "For research use only: CamVid's terms" in card
     assert "load with `navseg_keras.load_keras_model(path)`" in card
     assert (EXPERIMENTS.parent / "configs" / "general_lraspp_512.yaml").is_file()
-    rows = [label for _, label, _ in report.table_rows(evals)]
-    assert "LR-ASPP on MobileNetV3-Small int8 (saved_models/lraspp_general)" in rows
 
     from navseg_keras.model.builders import build_model
 
@@ -162,7 +160,7 @@ def test_a_peer_on_the_mix_is_staged_with_its_scores_data_and_config(tmp_path):
 
 
 def test_a_left_out_domain_is_named_unseen_and_left_out_of_the_data(tmp_path):
-    report = load_script("general_report")
+    report = load_script("stage_general")
     run, evals = _shipped_run(tmp_path, "data: {input_size: 512x256}\n"
                               "train: {run_dir: runs/general/without_dhcn/navseg_general_512x256}\n",
                               75173, "without_dhcn", (0.94, 0.95, 0.84), (0.939, 0.949, 0.8366))
@@ -174,7 +172,7 @@ def test_a_left_out_domain_is_named_unseen_and_left_out_of_the_data(tmp_path):
 
 
 def test_each_general_card_names_the_config_that_trains_its_run():
-    report = load_script("general_report")
+    report = load_script("stage_general")
     assert report.config_of("runs/general/navseg_general_512x256") == "configs/general_navseg_pruned.yaml"
     assert report.config_of("runs/general/without_camvid/navseg_general_512x256") == \
         "configs/general_without_camvid_navseg_pruned_512.yaml"
@@ -182,19 +180,20 @@ def test_each_general_card_names_the_config_that_trains_its_run():
         report.config_of("runs/nowhere")
 
 
-def test_the_generalization_doc_quotes_the_unseen_building_from_the_evaluations(tmp_path):
-    report = load_script("general_report")
-    evals, doc = tmp_path / "eval", tmp_path / "generalization.md"
-    _domain_report(evals / "without_dhcn_best_int8_tflite", {"camvid": 0.93, "lums_campus": 0.95, "dhcn_indoor": 0.8531})
-    report.write_doc(evals, "bash experiments/general.sh", doc)
-    text = doc.read_text()
-    assert "| navseg_general recipe without DHCN indoor | LUMS campus + CamVid | 0.9300 | 0.9500 | **0.8531** |" in text
-    assert "without DHCN scores 0.8531" in text and "(saved_models/navseg_pruned) (not evaluated)" in text
-    assert "Not run yet: without LUMS campus, without CamVid" in text
+def test_the_generalization_doc_is_rendered_from_the_zoo_with_the_unseen_domain_in_bold():
+    from navseg_keras.lite.zoo import load_zoo
+    from navseg_keras.lite.zoo_report import render_generalization
+
+    zoo = load_zoo(EXPERIMENTS.parent / "saved_models")
+    zoo.model("navseg_general_without_dhcn").scores["int8"]["dhcn_indoor"]["ground_iou"] = 0.8531
+    text = render_generalization(zoo)
+    assert ("| [navseg_general_without_dhcn](../../saved_models/navseg_general_without_dhcn.md) | CamVid + LUMS "
+            "campus | 0.9392 | 0.9496 | **0.8531** |") in text
+    assert "without DHCN scores 0.8531" in text and "(saved_models/navseg_pruned) 0.8702" in text
 
 
 def test_the_unpruned_control_gets_an_entry_that_names_its_config_and_its_scores(tmp_path):
-    report = load_script("general_report")
+    report = load_script("stage_general")
     run, evals = _shipped_run(tmp_path, "data: {input_size: 512x256}\ntrain: {epochs: 3, run_dir: runs/general/navseg128_512x256}\n",
                               198341, "navseg128_general", (0.938, 0.945, 0.938), (0.937, 0.944, 0.936))
     card = _rendered(report.control_entry(run, evals, "bash experiments/general_robustness.sh"))

@@ -207,6 +207,15 @@ def card_scores(model):
     return "general", {split: int8[split]["ground_iou"] for split in EVALUATIONS["general"][0]}
 
 
+def other_scores(model):
+    """``{dataset: int8 ground IoU}`` a CamVid card also states on the general mix's other val splits
+    (re-measured by the ``general`` evaluation); empty for a general card."""
+    if model.evaluation == "general":
+        return {}
+    int8 = model.scores["int8"]
+    return {s: int8[s]["ground_iou"] for s in EVALUATIONS["general"][0] if s != "camvid" and s in int8}
+
+
 def evaluation_args(kind, repo, shared):
     """``navseg evaluate``'s data arguments for an evaluation of ``kind``."""
     if kind == "camvid":
@@ -276,6 +285,15 @@ def _files(model):
     return ", ".join(described)
 
 
+def _also_scored(zoo, model):
+    others = other_scores(model)
+    if not others:
+        return ""
+    cells = ", ".join(f"{zoo.datasets[s].title} {v:.4f}" for s, v in others.items())
+    return (f"\n\nAlso scored on the general mix's other val splits (int8 ground IoU; "
+            f"`--datasets-from configs/general_data.yaml`): {cells}.")
+
+
 def render_card(zoo, model):
     """The Markdown card of ``model``: every line from its zoo entry."""
     _, _, heading = EVALUATIONS[model.evaluation]
@@ -309,7 +327,7 @@ What it learned from, directly or through the model it started from:
 |---|{'---|' * len(header)}
 {rows}
 
-The int8 row: `{evaluation_command(model)}` (the fp32 row with the `.keras` file); tests/test_shipped_scores.py re-measures it.
+The int8 row: `{evaluation_command(model)}` (the fp32 row with the `.keras` file); tests/test_shipped_scores.py re-measures it.{_also_scored(zoo, model)}
 
 ## Intended use and limits
 
@@ -366,7 +384,8 @@ def rendered(zoo):
 
 
 def check(zoo, repo=None):
-    """What on disk disagrees with ``zoo``: ``[line]`` (empty when all agree)."""
+    """What in the zoo's folder disagrees with ``zoo`` (and, with ``repo``, which configs are missing):
+    ``[line]``, empty when all agree. The checkout's README and report: ``zoo_report.repo_problems``."""
     folder = zoo.folder()
     problems = []
     for model in zoo.models:
@@ -380,9 +399,4 @@ def check(zoo, repo=None):
     listed = {name for m in zoo.models for name in m.files} | set(rendered(zoo)) | {ZOO_FILE}
     problems += [f"{p} is not in {ZOO_FILE}" for p in sorted(folder.iterdir())
                  if p.is_file() and p.name not in listed and not p.name.startswith(".")]
-    if repo is not None:
-        readme = Path(repo) / "README.md"
-        text = readme.read_text(encoding="utf-8")
-        if TABLE_BEGIN in text and replace_table(text, render_table(zoo)) != text:
-            problems.append(f"{readme}'s zoo table is not what {ZOO_FILE} renders (experiments/ship.py --render)")
     return problems

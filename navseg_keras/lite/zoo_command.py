@@ -9,6 +9,7 @@ from pathlib import Path
 
 from navseg_keras.lite.cli import ArgumentParser, run_main
 from navseg_keras.lite.zoo import EVALUATIONS, PURPOSES, ZOO_FILE, check, licence_short, load_zoo
+from navseg_keras.lite.zoo_report import repo_problems
 
 CHECKOUT_ZOO = Path(__file__).resolve().parents[2] / "saved_models"
 
@@ -37,7 +38,7 @@ def _main(argv):
     zoo = load_zoo(args.zoo or default_zoo())
     if args.check:
         repo = zoo.folder().parent if (zoo.folder().parent / "configs").is_dir() else None
-        problems = check(zoo, repo)
+        problems = check(zoo, repo) + (repo_problems(zoo, repo) if repo else [])
         for line in problems:
             print(line)
         print(f"{zoo.path}: {len(zoo.models)} models, " + (f"{len(problems)} problems" if problems else "all agree"))

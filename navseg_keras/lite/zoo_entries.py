@@ -1,4 +1,4 @@
-"""The zoo entries the reproduction scripts stage (experiments/model_cards.py, experiments/general_report.py):
+"""The zoo entries the reproduction scripts stage (experiments/stage_camvid.py, experiments/stage_general.py):
 what each kind of shipped model is, in words, with the figures read from its run. One entry is one
 model's fields of saved_models/zoo.yaml (navseg_keras/lite/zoo.py renders its card from them);
 experiments/ship.py checks a staged entry and merges it in.

@@ -10,6 +10,7 @@ from conftest import REPO
 
 from navseg_keras.lite import zoo as Z
 from navseg_keras.lite.errors import UserError
+from navseg_keras.lite.zoo_report import repo_problems
 
 ZOO_DIR = REPO / "saved_models"
 RAW = yaml.safe_load((ZOO_DIR / "zoo.yaml").read_text())
@@ -19,6 +20,7 @@ def test_the_files_on_disk_are_what_the_zoo_renders():
     zoo = Z.load_zoo(ZOO_DIR)
     assert len(zoo.models) == 15
     assert Z.check(zoo, REPO) == []
+    assert repo_problems(zoo, REPO) == []  # the README's table and docs/reports/generalization.md
 
 
 def test_a_card_edited_by_hand_a_missing_file_and_a_stray_file_are_each_named(tmp_path):
