@@ -12,3 +12,7 @@ train:
   learning_rate: 0.002
   lr_schedule: cosine
   run_dir: runs/camvid_enet
+# navseg export --config: int8 calibrated on 200 CamVid train frames, each file checked on the 101 val frames.
+export:
+  calib_n: 200
+  verify_n: 101

@@ -17,3 +17,7 @@ prune:
   fraction: 0.5
   stages: [stage3]
   method: l1
+# navseg export --config: int8 calibrated on 200 CamVid train frames, each file checked on the 101 val frames.
+export:
+  calib_n: 200
+  verify_n: 101

@@ -20,3 +20,8 @@ data:
     gamma: 0.3
     vignette_probability: 0.3
     distortion_probability: 0.3
+# navseg export --config: int8 calibrated on 240 train frames spread over the recipe's datasets (a
+# leave-one-domain-out recipe's two: the left-out domain stays unseen), each file checked on 120 val frames.
+export:
+  calib_n: 240
+  verify_n: 120

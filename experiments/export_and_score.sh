@@ -8,9 +8,10 @@ cd "$(dirname "$0")/.."
 RUN=$1
 CAMVID=${2:-${CAMVID:-../shared/datasets/camvid}}
 PY=${PY:-.venv/bin/python}
-$PY -m navseg_keras.export --model "$RUN/best.keras" --out "$RUN/tflite" --quant fp32,int8 \
-    --calib-data "camvid:$CAMVID" --calib-n 200 --verify-data "camvid:$CAMVID" --verify-split val --verify-n 101
+# The run's own recipe (RUN/config.yaml) says how: its export: section and its data.
+$PY -m navseg_keras.export --config "$RUN/config.yaml" --model "$RUN/best.keras" --out "$RUN/tflite" \
+    --calib-data "camvid:$CAMVID" --verify-data "camvid:$CAMVID"
 for model in "$RUN/best.keras" "$RUN/tflite/best_int8.tflite"; do
-  $PY -m navseg_keras.evaluate --model "$model" --data "camvid:$CAMVID" --split val \
+  $PY -m navseg_keras.evaluate --model "$model" --data "camvid:$CAMVID" --config "$RUN/config.yaml" \
       --out "$RUN/eval_$(basename "$model" | tr . _)"
 done

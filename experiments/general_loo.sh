@@ -25,22 +25,8 @@ for left_out in "${domains[@]}"; do
     $PY -m navseg_keras.train --config "$config"
   done
   RUN=runs/general/without_$left_out/$run
-  # Calibrated on the two datasets it learned from: the left-out domain stays unseen in every way.
-  case $left_out in
-    dhcn) seen=("camvid:$CAMVID" "folder:$LUMS") ;;
-    lums) seen=("camvid:$CAMVID" "folder:$DHCN") ;;
-    camvid) seen=("folder:$LUMS" "folder:$DHCN") ;;
-    *) echo "error: unknown domain $left_out (dhcn, lums, camvid)" >&2; exit 2 ;;
-  esac
-  if [ ! -f "$RUN/tflite/best_int8.tflite" ]; then
-    $PY -m navseg_keras.export --model "$RUN/best.keras" --out "$RUN/tflite" --quant fp32,int8 --calib-n 240 \
-        --calib-data "${seen[0]}" --calib-data "${seen[1]}" --verify-n 120
-  fi
-  for model in "$RUN/best.keras" "$RUN/tflite/best_int8.tflite"; do
-    out=runs/general/eval/${tag}without_${left_out}_$(basename "$model" | tr . _)
-    [ -f "$out/report.json" ] || \
-      $PY -m navseg_keras.evaluate --model "$model" --datasets-from configs/general_data.yaml --out "$out"
-  done
+  # Calibrated on the two datasets it learned from (the recipe's own data): the left-out domain stays unseen.
+  export_and_score "$config" "$RUN" "${tag}without_$left_out"
   # stages runs/zoo/{lraspp_,navseg_}general_without_$left_out* with its zoo entry (experiments/ship.py ships it and renders its card and docs/reports/generalization.md)
   $PY experiments/stage_general.py --run "$RUN" --evals runs/general/eval \
       --command "${prefix}bash experiments/general_loo.sh $left_out" --left-out "$left_out" --model "$MODEL"

@@ -3,29 +3,19 @@
 # trained at 256x128 (configs/general_<peer>.yaml), fine-tuned one epoch at 512x256
 # (configs/general_<peer>_512.yaml); fp32 and int8 exports calibrated on the three datasets' train
 # frames and verified on their val frames; each val split scored at its labels' resolution; shipped as
-# saved_models/<peer>_general* with a card, and tabled in docs/reports/generalization.md. Peers as
+# saved_models/<peer>_general* by experiments/ship.py (which renders its card and docs/reports/generalization.md). Peers as
 # arguments, in order (default: lraspp navseg_v2 lraspp_minimalistic fast_scnn enet):
 #   bash experiments/general_peers.sh lraspp
 # Interrupted? Run it again: every training run resumes after its last finished epoch, and a
 # finished export or evaluation is not redone.
 source "$(dirname "$0")/general_env.sh"
 peers=("$@"); [ $# -gt 0 ] || peers=(lraspp navseg_v2 lraspp_minimalistic fast_scnn enet)
-bash experiments/general_shipped_evals.sh  # the rows of the shipped models, where runs/general/eval lacks them
 for peer in "${peers[@]}"; do
   [ -f "configs/general_$peer.yaml" ] || { echo "error: no configs/general_$peer.yaml (peers: lraspp navseg_v2 lraspp_minimalistic fast_scnn enet)" >&2; exit 2; }
   $PY -m navseg_keras.train --config "configs/general_$peer.yaml"
   $PY -m navseg_keras.train --config "configs/general_${peer}_512.yaml"
   RUN=runs/general/${peer}_general_512x256
-  if [ ! -f "$RUN/tflite/best_int8.tflite" ]; then
-    $PY -m navseg_keras.export --model "$RUN/best.keras" --out "$RUN/tflite" --quant fp32,int8 --calib-n 240 \
-        --calib-data "camvid:$CAMVID" --calib-data "folder:$LUMS" --calib-data "folder:$DHCN" \
-        --verify-data "camvid:$CAMVID" --verify-data "folder:$LUMS" --verify-data "folder:$DHCN" --verify-n 120
-  fi
-  for model in "$RUN/best.keras" "$RUN/tflite/best_int8.tflite"; do
-    out=runs/general/eval/${peer}_general_$(basename "$model" | tr . _)
-    [ -f "$out/report.json" ] || \
-      $PY -m navseg_keras.evaluate --model "$model" --datasets-from configs/general_data.yaml --out "$out"
-  done
+  export_and_score "general_${peer}_512" "$RUN" "${peer}_general"
   # stages runs/zoo/${peer}_general* with its zoo entry (experiments/ship.py ships it and renders its card and docs/reports/generalization.md)
   $PY experiments/stage_general.py --run "$RUN" --evals runs/general/eval \
       --command "bash experiments/general_peers.sh $peer" --peer "$peer"

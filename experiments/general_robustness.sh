@@ -12,9 +12,8 @@ RUN=runs/general/navseg128_512x256
 $PY -m navseg_keras.train --config configs/general_navseg128.yaml
 fresh() { $PY -m navseg_keras.lite.provenance "$@"; }  # check OUTPUT INPUTS... / record OUTPUT INPUTS...
 fresh check $RUN/tflite/best_int8.tflite $RUN/best.keras || {
-  $PY -m navseg_keras.export --model $RUN/best.keras --out $RUN/tflite --quant int8 --calib-n 240 \
-      --calib-data "camvid:$CAMVID" --calib-data "folder:$LUMS" --calib-data "folder:$DHCN" \
-      --verify-data "camvid:$CAMVID" --verify-n 120 && fresh record $RUN/tflite/best_int8.tflite $RUN/best.keras; }
+  $PY -m navseg_keras.export --config general_navseg128 --set export.quant=int8 &&
+    fresh record $RUN/tflite/best_int8.tflite $RUN/best.keras; }
 models=(saved_models/navseg128_int8.tflite $RUN/tflite/best_int8.tflite saved_models/navseg_general_int8.tflite
         saved_models/lraspp_general_int8.tflite)
 fresh check runs/robustness_general/robustness.json "${models[@]}" || {
@@ -24,7 +23,7 @@ fresh check runs/robustness_general/robustness.json "${models[@]}" || {
 for model in $RUN/best.keras $RUN/tflite/best_int8.tflite; do
   out=runs/general/eval/navseg128_general_$(basename "$model" | tr . _)
   fresh check "$out/report.json" "$model" configs/general_data.yaml || {
-    $PY -m navseg_keras.evaluate --model "$model" --datasets-from configs/general_data.yaml --out "$out" &&
+    $PY -m navseg_keras.evaluate --model "$model" --config general_data --out "$out" &&
       fresh record "$out/report.json" "$model" configs/general_data.yaml; }
 done
 $PY experiments/stage_general.py --run $RUN --evals runs/general/eval --command "bash experiments/general_robustness.sh" --control

@@ -1,12 +1,12 @@
 """The paper's Table 2 for a model on one or several dataset splits.
 
 ``python -m navseg_keras.evaluate --model M.keras|M.tflite --data camvid:PATH [--data folder:PATH ...]
-[--datasets-from CONFIG] --split val [--resolution label|input] [--out DIR] [--save-overlays DIR]``
+[--datasets-from CONFIG | --config RECIPE] --split val [--resolution label|input] [--out DIR]``
 writes ``report.md`` and ``report.json``: recall, precision, accuracy (ground is the positive
 class), ground IoU, mean IoU, and the per-image ground IoU distribution, void pixels excluded.
 Several datasets give one row each and their mean (every dataset counts once). ``--datasets-from``
-takes the datasets, with their label groupings, from a run config (``configs/general_data.yaml``
-or a run folder's ``config.yaml``). Scores are computed at each label's own resolution
+takes the datasets, with their label groupings, from a recipe (``general_data``, a YAML path, or a run
+folder's ``config.yaml``); ``--config RECIPE`` reads its ``eval:`` section too (datasets, split, resolution). Scores are computed at each label's own resolution
 (``--resolution input``: at the model's input size). A ``.tflite`` model runs on LiteRT without
 TensorFlow.
 """
@@ -20,14 +20,16 @@ from navseg_keras.lite.cli import (
     ArgumentParser,
     UserError,
     add_backend_flag,
+    add_recipe_flags,
     add_threads_flag,
     check_threads,
+    load_recipe,
     run_main,
 )
 from navseg_keras.lite.datasets import dataset_specs
 from navseg_keras.lite.evaluation import RESOLUTIONS, evaluate_predictor
-from navseg_keras.lite.inputs import read_text
 from navseg_keras.lite.outputs import check_output_dir, write_text_atomic
+from navseg_keras.lite.recipe import EvalConfig, data_specs
 from navseg_keras.predictors import load_predictor
 
 SCORE_COLUMNS = ("recall", "precision", "accuracy", "ground_iou", "mean_iou", "f1")
@@ -68,22 +70,15 @@ def evaluate_datasets(model_path, datasets, split_name, resolution="label", over
 
 
 def datasets_from_config(path):
-    """The datasets (with their groupings) of a run config's ``data.dataset``."""
-    try:
-        import yaml
-    except ModuleNotFoundError:
-        raise UserError("--datasets-from reads YAML: pip install pyyaml") from None
+    """The datasets (with their groupings) of a recipe's ``data.dataset``: a configs/ name, a YAML
+    path (over its ``base:``) or a run folder (its ``config.yaml``)."""
+    from navseg_keras.lite.recipe import data_specs, load_config, resolve_config_path
+
     path = Path(path)
     if path.is_dir():
         path = path / "config.yaml"
-    try:
-        values = yaml.safe_load(read_text(path, "--datasets-from")) or {}
-    except yaml.YAMLError as error:
-        raise UserError(f"--datasets-from {path}: cannot read it ({error}); give a run config or run folder") from None
-    data = values.get("data", {}) if isinstance(values, dict) else {}
-    if "dataset" not in data:
-        raise UserError(f"--datasets-from {path}: no data.dataset in it")
-    return dataset_specs(data["dataset"], data.get("ground_ids"), data.get("void_ids"))
+    recipe = load_config(resolve_config_path(str(path)))
+    return data_specs(None, recipe)
 
 
 def _row(name, s):
@@ -117,10 +112,11 @@ def _main(argv):
     parser.add_argument("--data", action="append", default=[],
                         help="dataset spec KIND:PATH, e.g. camvid:../shared/datasets/camvid; repeat for several")
     parser.add_argument("--datasets-from", metavar="CONFIG",
-                        help="score on the datasets of a run config or run folder, each with its label grouping")
-    parser.add_argument("--split", default="val", help="the split scored (default val)")
-    parser.add_argument("--resolution", default="label", choices=tuple(RESOLUTIONS),
-                        help="score at each label's own resolution (default) or at the model's input size")
+                        help="score on the data.dataset of a recipe or run folder, each with its label grouping")
+    add_recipe_flags(parser, "eval section (its datasets, else data.dataset, the split and the resolution)")
+    parser.add_argument("--split", help=f"the split scored (default: the recipe's eval.split, else {EvalConfig.split})")
+    parser.add_argument("--resolution", choices=tuple(RESOLUTIONS),
+                        help="score at each label's own resolution (label, the default) or at the model's input size")
     parser.add_argument("--out", help="folder for report.md and report.json (default: runs/eval/MODEL_SPLIT)")
     parser.add_argument("--save-overlays", metavar="DIR", help="write coloured overlays of every image here")
     parser.add_argument("--skip-bad", action="store_true", help="skip bad image/mask pairs instead of stopping")
@@ -129,11 +125,16 @@ def _main(argv):
     add_backend_flag(parser)
     args = parser.parse_args(argv)
     args.threads = check_threads(args.threads)
+    recipe = load_recipe(args)
+    settings = recipe.eval if recipe else EvalConfig()
+    args.split, args.resolution = args.split or settings.split, args.resolution or settings.resolution
     datasets = [d for spec in args.data for d in dataset_specs(spec)]
     if args.datasets_from:
         datasets += datasets_from_config(args.datasets_from)
+    if recipe is not None and not datasets:
+        datasets = data_specs(settings.datasets, recipe)
     if not datasets:
-        raise UserError("give --data KIND:PATH (repeat it for several) or --datasets-from CONFIG")
+        raise UserError("give --data KIND:PATH (repeat it for several), --datasets-from CONFIG or --config RECIPE")
     names = [d.name for d in datasets]
     if len(set(names)) < len(names):
         twice = sorted({n for n in names if names.count(n) > 1})[0]

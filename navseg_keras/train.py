@@ -17,7 +17,7 @@ def _main(argv):
                         help="override a config key, e.g. --set train.epochs=5 (applied last)")
     parser.add_argument("--init-from", help="a .keras model to copy matching weights from (transfer learning)")
     args = parser.parse_args(argv)
-    from navseg_keras.training.config import load_config, resolve_config_path
+    from navseg_keras.lite.recipe import load_config, resolve_config_path
     from navseg_keras.training.train import train
 
     overrides = list(args.set)

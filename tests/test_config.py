@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from navseg_keras.training.config import (
+from navseg_keras.lite.recipe import (
     ConfigError,
     load_config,
     parse_override,
@@ -222,3 +222,22 @@ def test_enet_reads_its_activation():
     prelu = build_from_config(load_config(None, ["model.name=enet"]).model, (32, 64))
     relu = build_from_config(load_config(None, ["model.name=enet", "model.activation=relu"]).model, (32, 64))
     assert prelu.count_params() > relu.count_params()  # PReLU slopes are parameters
+
+
+def test_the_recipe_names_every_model_family_the_builders_build_and_reads_without_tensorflow():
+    """The schema lists each family, decoder, encoder and activation once (TensorFlow-free); the
+    builders build exactly those."""
+    import subprocess
+    import sys
+
+    from navseg_keras.lite import recipe
+    from navseg_keras.model.builders import DECODERS, ENCODERS, MODEL_BUILDERS
+
+    assert set(recipe.MODEL_KEYS) == set(MODEL_BUILDERS)
+    assert set(recipe.DECODERS) == set(DECODERS) and set(recipe.ENCODERS) == set(ENCODERS)
+    script = ("import sys; from navseg_keras.lite.recipe import load_config, resolve_config_path; "
+              "c = load_config(resolve_config_path('general_without_dhcn_navseg_pruned')); "
+              "assert c.data.augment.vignette_probability == 0.3 and c.export.calib_n == 240, c.export; "
+              "assert 'tensorflow' not in sys.modules and 'keras' not in sys.modules, 'TensorFlow imported'")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]

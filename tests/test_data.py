@@ -220,7 +220,7 @@ def test_hue_turns_colours_and_grey_frames_lose_them():
 
 
 def test_augmentation_settings_out_of_range_are_named():
-    from navseg_keras.training.config import ConfigError, load_config
+    from navseg_keras.lite.recipe import ConfigError, load_config
 
     with pytest.raises(ConfigError, match=r"data.augment.dark_probability must be in \[0, 1\], got 1.5"):
         load_config(None, ["data.augment.dark_probability=1.5"])

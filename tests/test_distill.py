@@ -8,8 +8,8 @@ import pytest
 
 from navseg_keras.lite.cli import UserError
 from navseg_keras.lite.labels import VOID
+from navseg_keras.lite.recipe import ConfigError, load_config
 from navseg_keras.model.builders import build_navseg
-from navseg_keras.training.config import ConfigError, load_config
 from navseg_keras.training.distill import DistillationLoss, load_teacher
 from navseg_keras.training.losses import MaskedSparseCrossEntropy
 from navseg_keras.training.metrics import SegmentationScore
@@ -77,7 +77,7 @@ def test_teacher_of_another_size_or_missing_is_refused(tmp_path):
 def test_run_folder_saved_before_the_distill_section_still_resumes(tmp_path):
     import yaml
 
-    from navseg_keras.training.config import save_config
+    from navseg_keras.lite.recipe import save_config
     from navseg_keras.training.run_dir import check_run_dir
 
     config = load_config(None, [f"train.run_dir={tmp_path}"])

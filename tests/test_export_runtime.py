@@ -185,6 +185,29 @@ def test_non_builtin_op_is_refused_by_name():
         convert(model, "fp32")
 
 
+def test_export_config_takes_the_run_folder_data_and_counts_from_the_recipe(small_model, tmp_path):
+    """navseg export --config RECIPE: the model and output folder from its train.run_dir, int8 calibrated
+    on its data.dataset, the counts from its export: section; a flag given wins."""
+    import json
+    import shutil
+
+    from navseg_keras.export.__main__ import main
+
+    run = tmp_path / "run"
+    run.mkdir()
+    shutil.copy(small_model, run / "best.keras")
+    recipe = tmp_path / "recipe.yaml"
+    recipe.write_text(f"data:\n  dataset: synthetic:{tmp_path / 'syn'}\ntrain:\n  run_dir: {run}\n"
+                      "export:\n  quant: int8\n  calib_n: 6\n  verify_n: 4\n")
+    assert main(["--config", str(recipe), "--set", "export.verify_n=5"]) == 0
+    report = json.loads((run / "tflite" / "export_report.json").read_text())
+    assert set(report["files"]) == {"int8"} and report["calibration"]["images"] == 6
+    assert report["calibration"]["data"] == [f"synthetic:{tmp_path / 'syn'}"]
+    assert report["verification"]["images"] == 5  # --set over the recipe
+    assert main(["--config", str(recipe), "--quant", "fp32", "--out", str(tmp_path / "other")]) == 0
+    assert (tmp_path / "other" / "best_fp32.tflite").is_file() and not (tmp_path / "other" / "best_int8.tflite").exists()
+
+
 def test_int8_needs_calibration_images():
     with pytest.raises(ExportError, match="calibration"):
         convert(build_navseg((*SIZE, 3), width=64), "int8")

@@ -13,7 +13,7 @@ from conftest import REPO
 from fuzzing import broken, broken_bytes, fuzz_tests, one_line_or_result
 from hypothesis import strategies as st
 
-from navseg_keras.training.config import load_config
+from navseg_keras.lite.recipe import load_config
 
 CONFIGS = [yaml.safe_load((REPO / "configs" / name).read_text())
            for name in ("quickstart.yaml", "camvid512_navseg_pruned.yaml", "general_lraspp_512.yaml")]

@@ -17,7 +17,7 @@ from navseg_keras.lite.datasets import (
     read_labels,
     validate_split,
 )
-from navseg_keras.training.config import ConfigError, load_config
+from navseg_keras.lite.recipe import ConfigError, load_config
 
 
 def _ids_dataset(root, ids_ground, id_other, count=4, void=None):

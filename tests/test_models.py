@@ -164,8 +164,8 @@ def test_peers_give_logits_at_the_input_size_and_refuse_odd_sizes(name):
 def test_navseg_v2_puts_its_depth_at_one_sixteenth_and_takes_the_config_keys_it_reads():
     """Stage 4 (1/16) holds most blocks, stage 3 (1/8) feeds the head's low branch, nothing runs
     a block above 1/8; model.width sets stage 4, and a key v2 ignores is refused."""
+    from navseg_keras.lite.recipe import ConfigError, load_config
     from navseg_keras.model.builders import build_from_config
-    from navseg_keras.training.config import ConfigError, load_config
 
     config = load_config(None, ["model.name=navseg_v2", "model.width=96", "data.input_size=128x64"])
     model = build_from_config(config.model, (64, 128))

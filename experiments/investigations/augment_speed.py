@@ -51,7 +51,7 @@ def main():
     from navseg_keras.data.pipeline import eval_dataset
     from navseg_keras.lite.cli import parse_size
     from navseg_keras.lite.datasets import find_split, validate_split
-    from navseg_keras.training.config import load_config
+    from navseg_keras.lite.recipe import load_config
 
     height, width = parse_size(args.size)
     config = load_config("configs/general_data.yaml").data.augment

@@ -15,66 +15,10 @@ Every draw comes from the element's stateless seed, so an epoch's batches are a 
 """
 
 import math
-from dataclasses import dataclass
 
 from navseg_keras.backend import tf
 from navseg_keras.lite.labels import VOID
-
-
-@dataclass
-class AugmentConfig:
-    """The ``data.augment`` config section; each key turns one augmentation up, down or off (0)."""
-
-    enabled: bool = True
-    scale_min: float = 1.0  # random zoom-in, then a random crop back to the model size
-    scale_max: float = 1.5
-    flip: bool = True
-    brightness: float = 0.2
-    contrast: float = 0.25
-    saturation: float = 0.25
-    colour_temperature: float = 0.12  # red and blue gains moved by up to this much in opposite directions
-    dark_probability: float = 0.25  # share of frames darkened as at dusk or night
-    dark_gain_min: float = 0.15  # the darkest exposure gain of such a frame
-    dark_gamma_max: float = 2.4  # and its strongest gamma
-    noise_probability: float = 0.4
-    noise_std: float = 0.08  # the largest sensor-noise sigma, on [0, 1] pixel values
-    blur_probability: float = 0.2
-    blur_sigma: float = 1.5  # the largest Gaussian blur sigma, in pixels at the model size
-    jpeg_probability: float = 0.2
-    jpeg_quality_min: int = 40
-    warp_probability: float = 0.5
-    roll_degrees: float = 5.0  # camera roll either way
-    pitch: float = 0.08  # horizon moved up or down by up to this fraction of the height
-    aspect_jitter: float = 0.0  # the crop window's aspect ratio changed by up to this factor either way
-    tint: float = 0.0  # green gain moved by up to this much (white balance off the green-magenta axis)
-    gamma: float = 0.0  # exposure gamma drawn in [1 / (1 + gamma), 1 + gamma] (over- and under-exposure)
-    vignette_probability: float = 0.0
-    vignette_strength: float = 0.5  # the largest darkening at the corners
-    distortion_probability: float = 0.0
-    distortion: float = 0.15  # the largest radial coefficient k, barrel (k < 0) or pincushion (k > 0)
-    hue: float = 0.0  # hue turned by up to this share of the colour circle either way (floors of every colour)
-    grayscale_probability: float = 0.0  # share of frames shown without colour, so shape and texture must do
-
-    def check(self):
-        """Raises ValueError naming the first key out of its range."""
-        ranges = {"dark_probability": (0, 1), "noise_probability": (0, 1), "blur_probability": (0, 1),
-                  "jpeg_probability": (0, 1), "warp_probability": (0, 1), "dark_gain_min": (0.01, 1),
-                  "colour_temperature": (0, 0.5), "noise_std": (0, 0.5), "pitch": (0, 0.4), "roll_degrees": (0, 45),
-                  "blur_sigma": (0, 5), "brightness": (0, 1), "contrast": (0, 1), "saturation": (0, 1),
-                  "aspect_jitter": (0, 0.5), "tint": (0, 0.5), "gamma": (0, 2), "vignette_probability": (0, 1),
-                  "vignette_strength": (0, 1), "distortion_probability": (0, 1), "distortion": (0, 0.4),
-                  "hue": (0, 0.5), "grayscale_probability": (0, 1)}
-        for key, (low, high) in ranges.items():
-            value = getattr(self, key)
-            if not low <= value <= high:
-                raise ValueError(f"data.augment.{key} must be in [{low}, {high}], got {value}")
-        if not 1.0 <= self.dark_gamma_max <= 4.0:
-            raise ValueError(f"data.augment.dark_gamma_max must be in [1, 4], got {self.dark_gamma_max}")
-        if not 1 <= self.jpeg_quality_min <= 100:
-            raise ValueError(f"data.augment.jpeg_quality_min must be in [1, 100], got {self.jpeg_quality_min}")
-        if not 0 < self.scale_min <= self.scale_max:
-            raise ValueError(f"data.augment.scale_min must be positive and at most scale_max, got "
-                             f"{self.scale_min} and {self.scale_max}")
+from navseg_keras.lite.recipe import AugmentConfig  # noqa: F401  (the schema, TensorFlow-free; read here)
 
 
 def _uniform(seed, low, high):

@@ -57,7 +57,8 @@ def export_model(model_path, out_dir, quants=("fp32", "int8"), calib_spec=None, 
     verify_images, verify_labels = _load_mixed(verify_spec, verify_split, size, verify_n)
     report = {"model": str(model_path), "input_size": f"{size[1]}x{size[0]}", "calibration":
               {"data": calib_spec, "images": 0 if calib is None else int(len(calib))},
-              "verification": {"data": verify_spec, "split": verify_split}, "files": {}}
+              "verification": {"data": verify_spec, "split": verify_split, "images": int(len(verify_images))},
+              "files": {}}
     if "onnx" in formats:
         path = export_onnx(model, out_dir / f"{Path(model_path).stem}.onnx")
         entry = {"path": str(path), "size_kb": round(path.stat().st_size / 1024, 1)}

@@ -71,6 +71,26 @@ def add_models_flag(parser, required=False, help=".tflite, OpenVINO .xml or .ker
                         metavar="MODEL", help=f"{help}; repeat --model or give several")
 
 
+def add_recipe_flags(parser, reads):
+    """``--config`` and ``--set``: a recipe (the same base:-aware loader train uses) whose ``reads`` the
+    command takes; a flag given on the command line wins over the recipe."""
+    parser.add_argument("--config", help=f"a recipe, a configs/ name or a YAML path (its base: merged under it), "
+                                         f"whose {reads} this reads; flags given here win")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a recipe key, e.g. --set export.calib_n=100 (applied last; needs --config)")
+
+
+def load_recipe(args):
+    """The recipe ``--config`` names with each ``--set`` applied, or None without ``--config``."""
+    if not args.config:
+        if args.set:
+            raise UserError("--set overrides a recipe's keys: give --config NAME too")
+        return None
+    from navseg_keras.lite.recipe import load_config, resolve_config_path
+
+    return load_config(resolve_config_path(args.config), args.set)
+
+
 def add_threads_flag(parser, default=2):
     parser.add_argument("--threads", type=int, default=default, help="CPU threads for the model (LiteRT/XNNPACK)")
 

@@ -88,9 +88,9 @@ def _per_frame(predictor, pairs, split):
 def adapt(data_dir, parent, out, holdout=0.2, seed=0, recipe=None, threads=2):
     """Fine-tunes ``parent`` (.keras) on the site frames in ``data_dir``; writes ``out/adapted.keras``,
     ``out/adapt_report.json`` and ``.md`` and ``out/overlays/``; returns the report."""
+    from navseg_keras.lite.recipe import load_config
     from navseg_keras.model.io import load_keras_model
     from navseg_keras.predictors import load_predictor
-    from navseg_keras.training.config import load_config
     from navseg_keras.training.train import train
 
     recipe = {**RECIPE, **(recipe or {})}

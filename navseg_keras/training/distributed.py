@@ -68,9 +68,9 @@ def _train_loop(config, strategy, run_dir, task_id, chief):
     """The multi-worker loop proper, run while the chief holds the run directory's lock."""
     from navseg_keras.backend import tf
     from navseg_keras.data.pipeline import epoch_steps, train_dataset
+    from navseg_keras.lite.recipe import save_config
     from navseg_keras.model.builders import build_from_config
     from navseg_keras.model.io import load_keras_model
-    from navseg_keras.training.config import save_config
     from navseg_keras.training.inputs import prepare_data
     from navseg_keras.training.optim import compile_model, fit_schedule_to_phase
     from navseg_keras.training.run_dir import MONITOR, load_checkpoint, read_state, save_atomic, write_json

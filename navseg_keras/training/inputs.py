@@ -38,7 +38,7 @@ def limited(split, count, seed):
 
     import numpy as np
 
-    from navseg_keras.training.config import ConfigError
+    from navseg_keras.lite.recipe import ConfigError
 
     if count > len(split.pairs):
         raise ConfigError(f"data.train_limit={count} exceeds the {len(split.pairs)} pairs of {split.where}; "

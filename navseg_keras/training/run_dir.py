@@ -126,7 +126,7 @@ def trim_csv(path, first_epoch):
 
 def check_run_dir(run_dir, config):
     """Creates the run directory, refusing one that holds a different run or cannot be written."""
-    from navseg_keras.training.config import comparable
+    from navseg_keras.lite.recipe import comparable
 
     run = Path(run_dir)
     try:
@@ -145,7 +145,7 @@ def check_run_dir(run_dir, config):
     if saved.exists() and (run / STATE_FILE).exists():
         import yaml
 
-        from navseg_keras.training.config import from_dict
+        from navseg_keras.lite.recipe import from_dict
 
         if comparable(from_dict(yaml.safe_load(saved.read_text()))) != comparable(config):
             raise UserError(f"{run} holds a run with another config; resume it with the same config, "

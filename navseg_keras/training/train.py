@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 from navseg_keras.lite.errors import UserError
-from navseg_keras.training.config import save_config
+from navseg_keras.lite.recipe import save_config
 from navseg_keras.training.run_dir import (
     RunLock,
     check_run_dir,

@@ -205,6 +205,28 @@ def test_evaluate_on_several_datasets_prints_a_row_each_and_their_mean(synthetic
     scores = [r["scores"]["ground_iou"] for r in report["datasets"].values()]
     assert report["mean"]["ground_iou"] == pytest.approx(np.mean(scores))
     assert "mean over datasets" in result.stdout
+    # --config reads a recipe over its base: (the loader train uses): the datasets of the base's data
+    # section, the split of the recipe's eval: section, each --set applied last
+    (tmp_path / "recipe.yaml").write_text("base: run.yaml\neval:\n  split: train\n")
+    (second / "train" / "images").mkdir(parents=True)
+    (second / "train" / "masks").mkdir()
+    for i in range(2):
+        cv2.imwrite(str(second / "train" / "images" / f"t{i}.png"), image)
+        cv2.imwrite(str(second / "train" / "masks" / f"t{i}.png"), mask)
+    result = _command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--config", str(tmp_path / "recipe.yaml"),
+                      "--out", str(tmp_path / "eval2"), "--threads", "1")
+    assert result.returncode == 0, result.stderr
+    report = json.loads((tmp_path / "eval2" / "report.json").read_text())
+    assert report["split"] == "train" and report["images"] == 2 and report["dataset"] == "indoor"
+    result = _command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--config", str(tmp_path / "recipe.yaml"),
+                      "--set", "eval.split=val", "--split", "train", "--out", str(tmp_path / "eval3"), "--threads", "1")
+    assert json.loads((tmp_path / "eval3" / "report.json").read_text())["split"] == "train"  # the flag wins
+    _one_line_error(_command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--data", synthetic,
+                             "--set", "eval.split=val"), "--set overrides a recipe's keys: give --config NAME too")
+    _one_line_error(_command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--config",
+                             str(tmp_path / "recipe.yaml"), "--set", "eval.resolution=full"),
+                    "eval.resolution must be one of label, input, got 'full'")
+
     _one_line_error(_command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8)), "give --data")
     _one_line_error(_command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--data", synthetic,
                              "--data", synthetic), "both named 'folder_320x240_seed1_n4'")

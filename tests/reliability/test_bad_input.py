@@ -10,8 +10,8 @@ import pytest
 from conftest import REPO
 from fixtures import tiny_train_args
 
+from navseg_keras.lite.recipe import ConfigError, load_config
 from navseg_keras.train import main as train_main
-from navseg_keras.training.config import ConfigError, load_config
 
 
 def _one_line(err):

@@ -11,8 +11,8 @@ import pytest
 from conftest import REPO
 
 from navseg_keras.lite.cli import UserError
+from navseg_keras.lite.recipe import ConfigError, load_config
 from navseg_keras.train import main
-from navseg_keras.training.config import ConfigError, load_config
 from navseg_keras.training.distributed import cluster_role
 
 TINY = ["model.width=64", "data.input_size=128x64", "data.synthetic_train=8", "data.synthetic_val=4",
@@ -22,7 +22,7 @@ TINY = ["model.width=64", "data.input_size=128x64", "data.synthetic_train=8", "d
 WORKER = """
 import sys
 import numpy as np
-from navseg_keras.training.config import load_config
+from navseg_keras.lite.recipe import load_config
 from navseg_keras.training.distributed import train_multi_worker
 metrics, model = train_multi_worker(load_config(None, sys.argv[2:]))
 np.savez(sys.argv[1], *[np.asarray(w) for w in model.weights])

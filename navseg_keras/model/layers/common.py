@@ -1,6 +1,7 @@
 """What every block shares: activations, batch norm, argument checks, MAC counting, shortcuts."""
 
 from navseg_keras.backend import keras, tf
+from navseg_keras.lite.recipe import ACTIVATIONS  # noqa: F401  (listed once, with the config schema)
 
 ops = keras.ops
 layers = keras.layers
@@ -9,7 +10,6 @@ SERIALIZATION_PACKAGE = "navseg_keras"
 # Keras's momentum is the weight of the old statistic: Torch's ENet momentum 0.1 means 0.9 here.
 BN_MOMENTUM = 0.9
 BN_EPSILON = 1e-3
-ACTIVATIONS = ("relu", "prelu", "relu6", "elu", "swish", "hard_swish")
 
 
 def check_positive_int(name, value):

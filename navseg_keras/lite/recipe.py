@@ -1,4 +1,5 @@
-"""Run configuration: typed dataclasses with defaults, YAML overrides, ``--set a.b=c`` last.
+"""The recipe: one typed config for every command (train, evaluate, export, adapt), TensorFlow-free,
+so a board reads it too. Dataclasses with defaults, YAML files over their ``base:``, ``--set a.b=c`` last.
 
 Unknown keys are errors that name the key and the closest valid one. The resolved config is
 written into the run directory, so every run can be reproduced from its folder.
@@ -9,98 +10,31 @@ import difflib
 import math
 import types
 import typing
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
 
-from navseg_keras.data.augment import AugmentConfig
 from navseg_keras.lite.cli import UserError, parse_size
 from navseg_keras.lite.inputs import parse_yaml, read_text, yaml_problem
-
-MIXES = ("balanced", "by_size")  # data.mix: how a list of datasets shares the batches
-
-
-class ConfigError(UserError):
-    """A config file or override that does not fit the schema."""
-
-
-@dataclass
-class ModelConfig:
-    name: str = "navseg"  # a key of navseg_keras.model.builders.MODEL_BUILDERS
-    width: int = 128
-    internal_ratio: int = 4
-    activation: str | None = None  # None: the model's own (navseg relu, ENet prelu); navseg and enet only
-    dilated: bool = True  # navseg only
-    decoder: str = "enet"  # navseg only: a key of builders.DECODERS (enet: Table 1; skip: lighter)
-    encoder: str = "table1"  # navseg only: a key of builders.ENCODERS (table1: the paper's; shallow: lighter)
-
-
-@dataclass
-class DataConfig:
-    # KIND:PATH (navseg_keras.lite.datasets), or a list of them or of {spec, name, ground_ids,
-    # void_ids, weight} mappings: several datasets in one run, each scored on its own.
-    dataset: str | list = "synthetic"
-    mix: str = "balanced"  # a list's batches: balanced (each dataset an equal share) | by_size (its frames' share)
-    train_split: str = "train"
-    val_split: str = "val"
-    input_size: str = "512x256"  # WIDTHxHEIGHT, multiples of 8
-    ground_ids: list | None = None  # override a single dataset's grouping (a list's entries carry their own)
-    void_ids: list | None = None
-    skip_bad: bool = False
-    synthetic_train: int = 300
-    synthetic_val: int = 60
-    train_limit: int = 0  # train on a seeded subset of this many pairs (train.seed); 0: all of them
-    class_weights: str | list = "none"  # none | enet | [w_not_ground, w_ground]
-    augment: AugmentConfig = field(default_factory=AugmentConfig)  # navseg_keras.data.augment
-
-
-@dataclass
-class PruneConfig:
-    enabled: bool = False
-    epoch: int = 0  # prune after this many epochs of training (0: prune the initial model)
-    fraction: float = 0.5
-    stages: list = field(default_factory=lambda: ["stage3"])
-    method: str = "l1"  # l1 | random (the ablation's control)
-
-
-@dataclass
-class DistillConfig:
-    teacher: str | None = None  # a .keras teacher, or before_prune (the run's own model, fine-tuning only)
-    alpha: float = 0.5  # weight of the teacher's soft targets against the labels
-    temperature: float = 2.0
-    teacher_sees: str = "augmented"  # augmented (the student's frame) | clean (before the photometric augmentation)
-
-
-@dataclass
-class TrainConfig:
-    epochs: int = 30
-    batch_size: int = 8
-    steps_per_epoch: int = 0  # 0: one pass over the training pairs; else this many batches (few-label runs)
-    learning_rate: float = 1e-3
-    lr_schedule: str = "cosine"  # constant | cosine | poly
-    weight_decay: float = 0.0
-    seed: int = 0
-    run_dir: str = "runs/quickstart"
-    init_from: str | None = None  # .keras model for transfer learning (weights by layer name)
-    finetune_from: str | None = None  # .keras model to fine-tune as it is (its layout and weights; model.* unused)
-    tensorboard: bool = True
-    # layer-name prefixes kept fixed, e.g. [initial, stage2]: no gradients through them (faster steps)
-    # and their batch norms in inference mode; for fine-tunes on a few frames
-    freeze: list = field(default_factory=list)
-    # false: no val split is scored, per epoch or at the end (a few-label fine-tune that scores itself,
-    # as navseg-adapt does); best.keras is then the epoch of the best training ground IoU
-    validate: bool = True
-    distribution: str = "none"  # none | mirrored | multi_worker (TF_CONFIG; navseg_keras.training.distributed)
-
-
-@dataclass
-class Config:
-    model: ModelConfig = field(default_factory=ModelConfig)
-    data: DataConfig = field(default_factory=DataConfig)
-    train: TrainConfig = field(default_factory=TrainConfig)
-    prune: PruneConfig = field(default_factory=PruneConfig)
-    distill: DistillConfig = field(default_factory=DistillConfig)
+from navseg_keras.lite.recipe_schema import (  # noqa: F401  (the schema, re-exported: one import for a recipe)
+    ACTIVATIONS,
+    CHOICES,
+    DECODERS,
+    ENCODERS,
+    MIXES,
+    MODEL_KEYS,
+    RANGES,
+    AugmentConfig,
+    Config,
+    ConfigError,
+    DataConfig,
+    DistillConfig,
+    EvalConfig,
+    ExportConfig,
+    ModelConfig,
+    PruneConfig,
+    TrainConfig,
+)
 
 
 def _fields(cls):
@@ -165,31 +99,6 @@ def _coerce(annotation, value, key):
     raise ConfigError(f"config key {key} expects {expected}, got {value!r}{hint}")
 
 
-# Numeric ranges, checked when the config is read: (low, high, low inclusive, high inclusive).
-RANGES = {
-    "model.width": (1, 4096, True, True), "model.internal_ratio": (1, 64, True, True),
-    "data.synthetic_train": (1, 100_000, True, True), "data.synthetic_val": (1, 100_000, True, True),
-    "data.train_limit": (0, None, True, None), "train.epochs": (1, 100_000, True, True),
-    "train.batch_size": (1, 4096, True, True), "train.steps_per_epoch": (0, None, True, None),
-    "train.learning_rate": (0, None, False, None), "train.weight_decay": (0, 1, True, True),
-    "train.seed": (0, 2**31 - 1, True, True), "prune.epoch": (0, None, True, None),
-    "prune.fraction": (0, 1, False, False), "distill.alpha": (0, 1, True, True),
-    "distill.temperature": (0, 100, False, True),
-}
-# Settings that take one of a few values; model.name, decoder and encoder come from their registries.
-CHOICES = {
-    "train.lr_schedule": ("constant", "cosine", "poly"),
-    "train.distribution": ("none", "mirrored", "multi_worker"),
-    "prune.method": ("l1", "random"),
-    "distill.teacher_sees": ("augmented", "clean"),
-    "data.mix": MIXES,
-}
-# What each model family reads from the model section; any other key must keep its default.
-MODEL_KEYS = {"navseg": ("width", "internal_ratio", "activation", "dilated", "decoder", "encoder"),
-              "enet": ("width", "internal_ratio", "activation"),
-              "navseg_v2": ("width", "internal_ratio", "activation")}
-
-
 def _in_range(value, low, high, low_in, high_in):
     if isinstance(value, float) and not math.isfinite(value):
         return False
@@ -214,8 +123,6 @@ def _check_ranges(config):
 
 def _check_model_keys(config):
     """Refuses model keys the chosen model would ignore (the peers read none of them)."""
-    from navseg_keras.model.layers.common import ACTIVATIONS
-
     m, defaults = config.model, ModelConfig()
     used = MODEL_KEYS.get(m.name, ())
     for key in MODEL_KEYS["navseg"]:
@@ -281,7 +188,7 @@ def _read_yaml(path, chain=()):
     values = parse_yaml(read_text(path, "--config"), "--config", path)
     if values is None:
         raise ConfigError(f"{path} is empty; give at least one section (model, data, train, prune, "
-                          "distill), or leave --config out to train the quickstart")
+                          "distill, export, eval), or leave --config out to train the quickstart")
     if not isinstance(values, dict):
         raise ConfigError(f"{path}: expected sections (model, data, ...), got {str(values)[:60]!r}")
     base = values.pop("base", None)
@@ -309,12 +216,20 @@ def load_config(path=None, overrides=()):
     return config
 
 
+def data_specs(value, config):
+    """The datasets of an ``export.*_data`` or ``eval.datasets`` setting; null: ``data.dataset``, grouped."""
+    from navseg_keras.lite.datasets import dataset_specs
+
+    if value is None:
+        return dataset_specs(config.data.dataset, config.data.ground_ids, config.data.void_ids)
+    return dataset_specs(value)
+
+
 def validate(config):
     from navseg_keras.lite.datasets import dataset_specs
-    from navseg_keras.model.builders import DECODERS, ENCODERS, MODEL_BUILDERS
 
-    if config.model.name not in MODEL_BUILDERS:
-        raise ConfigError(f"model.name must be one of {', '.join(MODEL_BUILDERS)}, got {config.model.name!r}")
+    if config.model.name not in MODEL_KEYS:
+        raise ConfigError(f"model.name must be one of {', '.join(MODEL_KEYS)}, got {config.model.name!r}")
     if config.model.decoder not in DECODERS:
         raise ConfigError(f"model.decoder must be one of {', '.join(DECODERS)}, got {config.model.decoder!r}")
     if config.model.encoder not in ENCODERS:
@@ -330,6 +245,9 @@ def validate(config):
         parse_size(config.data.input_size, "data.input_size")
         specs = dataset_specs(config.data.dataset, config.data.ground_ids, config.data.void_ids)
         config.data.augment.check()
+        for value in (config.export.calib_data, config.export.verify_data, config.eval.datasets):
+            if value is not None:
+                dataset_specs(value)
     except (UserError, ValueError) as error:
         raise ConfigError(str(error)) from None
     if len(specs) > 1 and config.train.distribution == "multi_worker":
