@@ -49,9 +49,18 @@ from navseg_keras.lite.annotations import (
     write_cvat,
     write_labelme,
 )
-from navseg_keras.lite.cli import ArgumentParser, UserError, add_threads_flag, check_threads, run_main
+from navseg_keras.lite.cli import (
+    ArgumentParser,
+    UserError,
+    add_recipe_flags,
+    add_threads_flag,
+    check_threads,
+    load_recipe,
+    run_main,
+)
 from navseg_keras.lite.outputs import check_output_dir, write_text_atomic
 from navseg_keras.lite.pseudolabels import DEFAULT_FRAMES, DEFAULT_THRESHOLD
+from navseg_keras.lite.recipe import ExportConfig
 from navseg_keras.lite.selection import (
     DEFAULT_STRATEGY,
     MAX_CANDIDATES,
@@ -153,7 +162,7 @@ def run_train(args):
     for key, value in recipe.items():
         if not value > 0:
             raise UserError(f"--{key.replace('_per_epoch', '').replace('_', '-')} {value}: give a number above 0")
-    report = adapt(args.data, args.model, args.out, args.holdout, args.seed, recipe, threads)
+    report = adapt(args.data, args.model, args.out, args.holdout, args.seed, recipe, threads, load_recipe(args))
     print(f"adapted {args.model} on {len(report['trained_on'])} frames ({RECIPE | recipe}): {args.out}/adapted.keras")
     if "ground_iou_before" in report:
         print(f"ground IoU on {len(report['held_back'])} held-back frames: {report['ground_iou_before']:.4f} before, "
@@ -187,7 +196,7 @@ def run_self(args):
     print(f"pseudo-labelled {labelled.frames} frames: {labelled.kept_share:.1%} of the pixels kept "
           f"(teacher at least {args.threshold} sure), {labelled.ground_share:.1%} of them ground", flush=True)
     recipe = {key: value for key, value in (("epochs", args.epochs), ("steps_per_epoch", args.steps)) if value}
-    report = adapt(out / "pseudo", parent, out, 0.0, args.seed, recipe, threads)
+    report = adapt(out / "pseudo", parent, out, 0.0, args.seed, recipe, threads, load_recipe(args))
     frames = [cv2.cvtColor(c.image, cv2.COLOR_BGR2RGB) for c in candidate_frames(args.source, GUARD_FRAMES)]
     verdict, facts = guard(load_predictor(parent, threads, announce=False),
                            load_predictor(out / "adapted.keras", threads, announce=False), frames)
@@ -218,8 +227,10 @@ def run_export(args):
     quants = tuple(q.strip() for q in args.quant.split(",") if q.strip())
     if not quants:
         raise UserError("--quant: give at least one of fp32, int8")
-    exported = export_model(run / "adapted.keras", run / "export", quants, calib_spec=frames, calib_n=200,
-                            verify_spec=frames, verify_split="val", verify_n=50)
+    recipe = load_recipe(args)
+    settings = recipe.export if recipe else ExportConfig()
+    exported = export_model(run / "adapted.keras", run / "export", quants, calib_spec=frames, calib_n=settings.calib_n,
+                            verify_spec=frames, verify_split="val", verify_n=settings.verify_n, io_type=settings.io_type)
     card = [f"# adapted: {adapted['parent']} fine-tuned on a site's frames", "",
             f"- Parent model: `{adapted['parent']}` (its card names its own training data and licence).",
             f"- Site frames: {adapted['frames']} labelled frames from `{adapted['data']}` at {adapted['input_size']}; "
@@ -269,9 +280,9 @@ def run_all(args):
     if not (run / "adapted.keras").is_file() or not (run / "adapt_report.json").is_file():
         run_train(argparse.Namespace(data=data, model=args.model, out=run, holdout=args.holdout, seed=args.seed,
                                      epochs=args.epochs, steps=args.steps, learning_rate=args.learning_rate,
-                                     threads=args.threads))
+                                     threads=args.threads, config=args.config, set=args.set))
     if not (run / "export" / "adapted.md").is_file():
-        run_export(argparse.Namespace(run=run, quant=args.quant))
+        run_export(argparse.Namespace(run=run, quant=args.quant, config=args.config, set=args.set))
     print(f"adapted model for the board: {run / 'export'} (card adapted.md)")
     return 0
 
@@ -321,6 +332,7 @@ def _main(argv):
     trainer.add_argument("--steps", type=int, help="batches per epoch (default: the measured recipe's)")
     trainer.add_argument("--learning-rate", type=float, help="default: the measured recipe's")
     trainer.add_argument("--seed", type=int, default=0, help="the training seed")
+    add_recipe_flags(trainer, "augmentation, class weights and optimizer settings (e.g. the parent's recipe)")
     add_threads_flag(trainer)
     learner = stages.add_parser("self", help="label-free: fine-tune on a teacher's confident pixels of the site's "
                                              "frames, kept only if it stays sane beside its parent")
@@ -337,10 +349,12 @@ def _main(argv):
     learner.add_argument("--epochs", type=int, help="default: the measured recipe's")
     learner.add_argument("--steps", type=int, help="batches per epoch (default: the measured recipe's)")
     learner.add_argument("--seed", type=int, default=0, help="the training seed")
+    add_recipe_flags(learner, "augmentation, class weights and optimizer settings (e.g. the parent's recipe)")
     add_threads_flag(learner)
     exporter = stages.add_parser("export", help="fp32 and int8 .tflite of the adapted model, with a card")
     exporter.add_argument("--run", required=True, help="the folder navseg-adapt train wrote")
     exporter.add_argument("--quant", default="fp32,int8", help="comma-separated: fp32, fp16, int8")
+    add_recipe_flags(exporter, "export section (calibration and verification frame counts, the int8 io type)")
     everything = stages.add_parser("run", help="all four stages, with a pause for labelling; rerun to go on")
     everything.add_argument("--source", required=True, help="a site video or image folder")
     everything.add_argument("--model", required=True, help="the parent .keras model, e.g. saved_models/navseg_general.keras")
@@ -362,6 +376,7 @@ def _main(argv):
     everything.add_argument("--learning-rate", type=float, help="as in train")
     everything.add_argument("--seed", type=int, default=0, help="as in train")
     everything.add_argument("--quant", default="fp32,int8", help="as in export")
+    add_recipe_flags(everything, "settings train and export read (as in train and export)")
     add_threads_flag(everything)
     args = parser.parse_args(argv)
     stage = {"select": run_select, "import": run_import, "train": run_train, "self": run_self, "export": run_export,

@@ -27,18 +27,29 @@ def test_train_scores_before_and_after_on_held_back_frames_and_export_writes_a_c
     parent = tmp_path / "parent.keras"
     build_navseg((64, 128, 3), width=64).save(parent)
     site, run = _site(tmp_path / "site"), tmp_path / "adapted"
+    # --config: the parent's recipe gives the fine-tune its augmentation (and export its counts)
+    recipe = tmp_path / "recipe.yaml"
+    recipe.write_text("data:\n  augment:\n    hue: 0.1\n  input_size: 512x256\nexport:\n  calib_n: 3\n  verify_n: 2\n")
     assert adapt(["train", "--data", str(site), "--model", str(parent), "--out", str(run), "--epochs", "1",
-                  "--steps", "2", "--threads", "1"]) == 0
+                  "--steps", "2", "--threads", "1", "--config", str(recipe)]) == 0
+    import yaml
+
+    trained = yaml.safe_load((run / "run" / "config.yaml").read_text())
+    assert trained["data"]["augment"]["hue"] == 0.1 and trained["data"]["input_size"] == "128x64"  # the parent's size
+    assert trained["train"]["epochs"] == 1 and trained["train"]["validate"] is False
     report = json.loads((run / "adapt_report.json").read_text())
     assert report["input_size"] == "128x64" and len(report["held_back"]) == 1 and len(report["trained_on"]) == 5
     assert 0 <= report["ground_iou_before"] <= 1 and 0 <= report["ground_iou_after"] <= 1
     assert len(list((run / "overlays").glob("*.png"))) == 1 and (run / "adapted.keras").is_file()
     assert "held-back frames" in capsys.readouterr().out
-    # run again (as after a kill): the finished run resumes with nothing left to do, the report stands
+    # run again (as after a kill): the finished run resumes with nothing left to do, the report stands;
+    # without the recipe it is another config, refused rather than mixed
     assert adapt(["train", "--data", str(site), "--model", str(parent), "--out", str(run), "--epochs", "1",
-                  "--steps", "2", "--threads", "1"]) == 0
+                  "--steps", "2", "--threads", "1", "--config", str(recipe)]) == 0
     assert json.loads((run / "adapt_report.json").read_text())["held_back"] == report["held_back"]
-    assert adapt(["export", "--run", str(run)]) == 0
+    assert adapt(["export", "--run", str(run), "--config", str(recipe)]) == 0
+    exported = json.loads((run / "export" / "export_report.json").read_text())
+    assert exported["calibration"]["images"] == 3 and exported["verification"]["images"] == 1  # 1 held-back frame
     card = (run / "export" / "adapted.md").read_text()
     assert str(parent) in card and "held back 1" in card and "calibrated on the site's training frames" in card
     runtime = SegmentationRuntime(run / "export" / "adapted_int8.tflite", num_threads=1)

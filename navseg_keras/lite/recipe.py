@@ -293,6 +293,16 @@ def validate(config):
                           "train.tensorboard; set them to null / false, or train with none or mirrored")
 
 
+def with_values(config, values):
+    """A checked copy of ``config`` with the nested dict ``values`` merged over it (a command's own settings
+    over a recipe: typed values, no text round trip)."""
+    import copy
+
+    merged = _merge(copy.deepcopy(config), values)
+    validate(merged)
+    return merged
+
+
 def from_dict(values):
     """A config from a saved ``config.yaml`` dict; sections it lacks (older runs) take defaults."""
     return _merge(Config(), values)

@@ -85,10 +85,12 @@ def _per_frame(predictor, pairs, split):
     return rows, total
 
 
-def adapt(data_dir, parent, out, holdout=0.2, seed=0, recipe=None, threads=2):
+def adapt(data_dir, parent, out, holdout=0.2, seed=0, recipe=None, threads=2, base=None):
     """Fine-tunes ``parent`` (.keras) on the site frames in ``data_dir``; writes ``out/adapted.keras``,
-    ``out/adapt_report.json`` and ``.md`` and ``out/overlays/``; returns the report."""
-    from navseg_keras.lite.recipe import load_config
+    ``out/adapt_report.json`` and ``.md`` and ``out/overlays/``; returns the report. ``base``: a recipe
+    (``--config``) whose augmentation, class weights and optimizer settings the fine-tune keeps; its
+    data, model and schedule are the site's and :data:`RECIPE`'s."""
+    from navseg_keras.lite.recipe import Config, with_values
     from navseg_keras.model.io import load_keras_model
     from navseg_keras.predictors import load_predictor
     from navseg_keras.training.train import train
@@ -110,13 +112,16 @@ def adapt(data_dir, parent, out, holdout=0.2, seed=0, recipe=None, threads=2):
                         if p.is_file()), None)
     write_split_folder(frames, folder, labels_file)
     run = out / "run"
-    overrides = [f"data.dataset=folder:{folder}", "data.train_split=train", "data.val_split=val",
-                 f"data.input_size={width}x{height}", f"train.finetune_from={parent}", f"train.run_dir={run}",
-                 f"train.epochs={recipe['epochs']}", f"train.steps_per_epoch={recipe['steps_per_epoch']}",
-                 f"train.learning_rate={recipe['learning_rate']}", f"train.batch_size={recipe['batch_size']}",
-                 f"train.seed={seed}", "train.tensorboard=false", "train.validate=false",  # adapt scores it itself
-                 f"train.freeze=[{','.join(recipe['freeze'])}]"]
-    train(load_config(None, overrides))
+    site_values = {
+        "data": {"dataset": f"folder:{folder}", "train_split": "train", "val_split": "val", "ground_ids": None,
+                 "void_ids": None, "input_size": f"{width}x{height}", "train_limit": 0},
+        "train": {"finetune_from": str(parent), "init_from": None, "run_dir": str(run), "epochs": recipe["epochs"],
+                  "steps_per_epoch": recipe["steps_per_epoch"], "learning_rate": recipe["learning_rate"],
+                  "batch_size": recipe["batch_size"], "seed": seed, "tensorboard": False,
+                  "validate": False,  # adapt scores it itself
+                  "freeze": list(recipe["freeze"]), "distribution": "none"},
+        "prune": {"enabled": False}, "distill": {"teacher": None}}
+    train(with_values(base or Config(), site_values))
     shutil.copyfile(run / "last.keras", out / "adapted.keras")
     report = {"parent": str(parent), "data": str(data_dir), "input_size": f"{width}x{height}",
               "frames": len(site.pairs), "trained_on": [Path(p[0]).name for p in frames.train],
