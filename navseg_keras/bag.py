@@ -69,7 +69,7 @@ def _main(argv):
     parser.add_argument("--max-frames", type=int, help="stop after this many frames")
     parser.add_argument("--summary-json", help="also write the summary here")
     add_threads_flag(parser)
-    add_backend_flag(parser, default="auto")
+    add_backend_flag(parser)
     args = parser.parse_args(argv)
     from navseg_keras.lite.ros.bagrun import format_summary, run_bag
     from navseg_keras.lite.ros.rosbag import open_bag

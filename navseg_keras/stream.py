@@ -81,7 +81,7 @@ def main(argv=None) -> int:
     parser.add_argument("--realtime", action="store_true", help="drop frames rather than fall behind")
     parser.add_argument("--smooth", type=float, help="EMA factor ALPHA in [0, 1) for the ground probability")
     add_threads_flag(parser)
-    add_backend_flag(parser, default="auto")  # a robot runs what is fastest on its board; the summary says which
+    add_backend_flag(parser)  # --backend auto: what is fastest on the board; the summary says which
     parser.add_argument("--reconnect", action="store_true",
                         help="when the camera, URL or file stops delivering, reopen it with growing waits "
                              "(0.5 s doubling to 8 s) and resume when it returns; the gap is counted")

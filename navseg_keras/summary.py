@@ -1,6 +1,6 @@
 """Prints parameters, MACs and fp32 weight size of navseg-128, navseg-64 and ENet.
 
-Usage: ``python -m navseg_keras.summary [--input-size 512x256] [--json out.json]``
+Usage: ``python -m navseg_keras.summary [--input-size 512x256] [--summary-json out.json]``
 """
 
 import json
@@ -55,13 +55,14 @@ def format_table(rows):
 def _main(argv):
     parser = ArgumentParser(prog="navseg summary", description=__doc__.splitlines()[0])
     parser.add_argument("--input-size", default="512x256", help="WIDTHxHEIGHT, multiples of 8")
-    parser.add_argument("--json", help="also write the rows to this JSON file")
+    # --summary-json, as stream and bag name their JSON summary; --json, its earlier name, still works
+    parser.add_argument("--summary-json", "--json", dest="json", help="also write the rows to this JSON file")
     parser.add_argument("--variants", action="store_true",
                         help="also list navseg variants (activation, internal ratio) and their counts")
     args = parser.parse_args(argv)
     size = parse_size(args.input_size)
     if args.json:
-        check_output_file(args.json, "--json", (".json",))
+        check_output_file(args.json, "--summary-json", (".json",))
     rows = summary_rows(size)
     if args.variants:
         rows += variant_rows(size)

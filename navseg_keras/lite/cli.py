@@ -95,10 +95,12 @@ def add_threads_flag(parser, default=2):
     parser.add_argument("--threads", type=int, default=default, help="CPU threads for the model (LiteRT/XNNPACK)")
 
 
-def add_backend_flag(parser, default=None):
+def add_backend_flag(parser):
+    """``--backend``, one default for every command: litert, the API's (scores reproduce the cards';
+    ``auto`` picks the fastest installed runtime by timing it)."""
     from navseg_keras.lite.backends import BACKENDS
 
-    default = default or BACKENDS[0]
+    default = BACKENDS[0]
     parser.add_argument("--backend", default=default, choices=(*BACKENDS, "auto"),
                         help=f"runtime for .tflite files: litert, openvino (pip install "
                              f"'navseg-keras[openvino]'), or auto: the installed one that runs the file "

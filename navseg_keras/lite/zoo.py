@@ -227,7 +227,7 @@ def evaluation_command(model):
     """The command that prints the int8 row of ``model``'s card."""
     data = ("--data camvid:../shared/datasets/camvid" if model.evaluation == "camvid"
             else "--datasets-from configs/general_data.yaml")
-    return f"navseg evaluate --model saved_models/{model.int8_file()} {data} --split val"
+    return f"navseg evaluate --model saved_models/{model.int8_file()} {data} --split val --backend litert"
 
 
 def differences(stated, measured):

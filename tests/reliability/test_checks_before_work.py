@@ -69,7 +69,7 @@ def test_output_checks_name_the_path_and_the_fault(tmp_path):
      ["--summary-json", "expected a .json file"]),
     (["navseg_keras.stream", "--model", str(SHIPPED_INT8), "--source", "{tmp}", "--freespace", "{tmp}/no/f.jsonl"],
      ["--freespace", "does not exist"]),
-    (["navseg_keras.summary", "--json", "{tmp}/missing/rows.json"], ["--json", "does not exist"]),
+    (["navseg_keras.summary", "--json", "{tmp}/missing/rows.json"], ["--summary-json", "does not exist"]),
     (["navseg_keras.profile", "--models", str(SHIPPED_INT8), "--runs", "1", "--out", "{file}"],
      ["--out", "is a file"]),
     (["navseg_keras.robustness", "--model", str(SHIPPED_INT8), "--data", "synthetic", "--out", "{file}"],
