@@ -10,7 +10,6 @@ corruption error (mCE; by default a model whose file name contains ``enet``, if 
 
 import json
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -98,14 +97,7 @@ def _main(argv):
     baseline = args.baseline or next((n for n in names if "enet" in n.lower()), None)
     if baseline is not None and baseline not in predictors:
         raise UserError(f"--baseline {baseline}: not one of the models ({', '.join(names)})")
-    started = time.time()
-
-    def progress(done, total):
-        print(f"\r{done}/{total} corruption x severity cells, {time.time() - started:.0f} s", end="",
-              file=sys.stderr, flush=True)
-
-    results = summarize(run_benchmark(predictors, split, corruptions, severities, args.seed, progress), baseline)
-    print(file=sys.stderr)
+    results = summarize(run_benchmark(predictors, split, corruptions, severities, args.seed), baseline)
     command = "python -m navseg_keras.robustness " + " ".join(argv if argv is not None else sys.argv[1:])
     header = (f"Printed by `{command}`: {len(split.pairs)} images of `{args.data}` split {args.split}, scored at "
               f"each label's own resolution; mCE against {baseline or 'no baseline'}.")

@@ -13,6 +13,7 @@ import numpy as np
 
 from navseg_keras.lite.datasets import read_labels, read_rgb
 from navseg_keras.lite.predictor import resize_to
+from navseg_keras.lite.progress import progress
 from navseg_keras.lite.scores import confusion_matrix, ground_iou, summarize
 
 RESOLUTIONS = {"label": "each label's own resolution", "input": "the model's input size"}
@@ -23,7 +24,7 @@ def evaluate_predictor(predictor, split, resolution="label", overlays_dir=None):
     if resolution not in RESOLUTIONS:
         raise ValueError(f"resolution must be one of {', '.join(RESOLUTIONS)}, got {resolution!r}")
     cm, per_image = np.zeros((2, 2), np.int64), []
-    for index, (image_path, mask_path) in enumerate(split.pairs):
+    for index, (image_path, mask_path) in enumerate(progress(split.pairs, f"scoring {split.where}")):
         image, labels = read_rgb(image_path), read_labels(mask_path, split)
         if resolution == "input":
             labels = resize_to(labels, predictor.input_size, cv2.INTER_NEAREST)

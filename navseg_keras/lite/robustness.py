@@ -15,6 +15,7 @@ import numpy as np
 
 from navseg_keras.lite.corruptions import UNSEEN, apply_corruption
 from navseg_keras.lite.datasets import read_labels, read_rgb
+from navseg_keras.lite.progress import progress
 from navseg_keras.lite.scores import confusion_matrix, ground_iou, scores
 
 CLEAN = "clean"
@@ -35,23 +36,21 @@ class _Tally:
                 "p10_image_ground_iou": round(float(np.percentile(self.per_image, 10)), 6)}
 
 
-def run_benchmark(predictors, split, corruptions, severities, seed=0, progress=None):
+def run_benchmark(predictors, split, corruptions, severities, seed=0):
     """Scores every predictor (``{name: Predictor}``) clean and under every corruption and severity.
 
     Returns ``{name: {"clean": {...}, "corruptions": {corruption: {severity: {...}}}}}``.
-    ``progress(done, total)`` is called after each (corruption, severity).
+    A terminal shows a bar over the (corruption, severity) cells.
     """
     cells = [(CLEAN, 0)] + [(c, s) for c in corruptions for s in severities]
     tallies = {name: {cell: _Tally() for cell in cells} for name in predictors}
     images = [(read_rgb(image_path), read_labels(mask_path, split)) for image_path, mask_path in split.pairs]
-    for done, (corruption, severity) in enumerate(cells, start=1):
+    for corruption, severity in progress(cells, "corruption x severity cells", unit="cell"):
         for index, (image, labels) in enumerate(images):
             if corruption != CLEAN:
                 image, labels = apply_corruption(corruption, image, labels, severity, seed, index)
             for name, predictor in predictors.items():
                 tallies[name][(corruption, severity)].add(labels, predictor.predict(image, output_size=labels.shape).mask)
-        if progress is not None:
-            progress(done, len(cells))
     results = {}
     for name in predictors:
         per = {c: {s: tallies[name][(c, s)].result() for s in severities} for c in corruptions}

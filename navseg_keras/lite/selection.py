@@ -29,6 +29,7 @@ import numpy as np
 
 from navseg_keras.lite.datasets import IMAGE_SUFFIXES, read_bgr
 from navseg_keras.lite.errors import UserError
+from navseg_keras.lite.progress import progress
 
 STRATEGIES = ("random", "even", "diverse", "diverse_uncertain", "spread_uncertain")
 DEFAULT_STRATEGY = "even"
@@ -102,7 +103,7 @@ def candidate_frames(source, limit=MAX_CANDIDATES):
 
 def score(candidates, predictor):
     """Runs the model on each candidate: its ground probability, uncertainty and embedding."""
-    for candidate in candidates:
+    for candidate in progress(candidates, "scoring the candidate frames"):
         rgb = cv2.cvtColor(candidate.image, cv2.COLOR_BGR2RGB)
         candidate.probability = predictor.predict(rgb).ground_probability
         p = np.clip(candidate.probability, 1e-6, 1 - 1e-6)
