@@ -16,7 +16,10 @@ EPOCHS=${EPOCHS:-30}
 PRUNE_AT=${PRUNE_AT:-10}
 PY=${PY:-.venv/bin/python}
 OUT=${OUT:-runs/camvid_$SIZE}
-REPORT=${REPORT:-docs/reports/results.md}  # another size: REPORT=docs/reports/results_240x176.md IMG_PREFIX=camvid_240x176 CARDS=0
+# The report under runs/docs/ (scratch); PUBLISH=1 writes docs/ itself. Another size:
+#   REPORT=reports/results_240x176.md IMG_PREFIX=camvid_240x176 CARDS=0
+REPORT=${REPORT:-reports/results.md}
+DOCS=runs/docs; [ "${PUBLISH:-0}" = 1 ] && DOCS=docs
 IMG_PREFIX=${IMG_PREFIX:-camvid}
 CARDS=${CARDS:-1}  # 1: stage the models and their cards in runs/zoo (then: python experiments/ship.py NAME)
 EXTENDED_FROM=${EXTENDED_FROM:-}  # the EPOCHS of an earlier call these runs were extended from (for the report)
@@ -53,10 +56,10 @@ if $PY -c "from navseg_keras.lite.amx import has_amx; raise SystemExit(0 if has_
       --threads 1,2 --runs 100 --out "$OUT/profile_no_amx"
 fi
 command="CAMVID=$CAMVID SIZE=$SIZE EPOCHS=$EPOCHS PRUNE_AT=$PRUNE_AT bash experiments/camvid.sh"
-if [ "$REPORT" != docs/reports/results.md ]; then command="REPORT=$REPORT IMG_PREFIX=$IMG_PREFIX CARDS=$CARDS $command"; fi
+if [ "$REPORT" != reports/results.md ]; then command="REPORT=$REPORT IMG_PREFIX=$IMG_PREFIX CARDS=$CARDS $command"; fi
 if [ -n "$EXTENDED_FROM" ]; then command="EXTENDED_FROM=$EXTENDED_FROM $command"; fi
 if [ "$OUT" != "runs/camvid_$SIZE" ]; then command="OUT=$OUT $command"; fi  # another run folder is part of it
 if [ "$ABLATION" != runs/prune_ablation/ablation.json ]; then command="ABLATION=$ABLATION $command"; fi
-$PY experiments/camvid_report.py --runs "$OUT" --command "$command" --out "$REPORT" --img-prefix "$IMG_PREFIX" \
+$PY experiments/camvid_report.py --runs "$OUT" --command "$command" --out "$DOCS/$REPORT" --img-prefix "$IMG_PREFIX" \
     --extended-from "${EXTENDED_FROM:-0}" --ablation "$ABLATION"
 if [ "$CARDS" = 1 ]; then $PY experiments/stage_camvid.py --runs "$OUT" --command "$command"; fi

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from navseg_keras.lite.outputs import PUBLISH_HELP, docs_target
+
 REPO = Path(__file__).resolve().parents[1]
 
 RUNS = (("enet", "ENet"), ("navseg128", "navseg-128"), ("navseg_pruned", "navseg pruned to 64 (L1, fine-tuned with ENet as teacher)"))
@@ -251,13 +253,15 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", required=True)
     parser.add_argument("--command", required=True, help="the command that produced the runs")
-    parser.add_argument("--out", default=str(REPO / "docs" / "reports" / "results.md"))
+    parser.add_argument("--out", help="the report (default: docs/reports/results.md under runs/, or docs/ with --publish)")
+    parser.add_argument("--publish", action="store_true", help=PUBLISH_HELP)
     parser.add_argument("--img-prefix", default="camvid", help="file name prefix of the plots in docs/img/")
     parser.add_argument("--extended-from", type=int, default=0,
                         help="the epochs the runs had before an extension (experiments/camvid.sh's EXTENDED_FROM)")
     parser.add_argument("--ablation", default=str(REPO / "runs" / "prune_ablation" / "ablation.json"),
                         help="experiments/prune_ablation.py's ablation.json")
     args = parser.parse_args()
+    args.out = args.out or docs_target(REPO, "docs/reports/results.md", args.publish)
     runs = Path(args.runs)
     config = (runs / "navseg128" / "config.yaml").read_text()
     size = next(line.split("input_size:")[1].strip() for line in config.splitlines() if "input_size:" in line)
@@ -265,7 +269,7 @@ def main():
     t3, ratios = table3(runs)
     prune_table, prune = prune_section(runs)
     prefix = args.img_prefix
-    plots(runs, Path(args.out).parent / "img", prefix)
+    plots(runs, Path(args.out).parent.parent / "img", prefix)  # docs/img, which the report links as ../img
     enet_iou, pruned_iou = ious.get(("enet", "best_keras")), ious.get(("navseg_pruned", "best_keras"))
     skip_report = runs / "navseg_skip_pruned" / "eval_best_keras" / "report.json"
     skip_iou = _load(skip_report)["scores"]["ground_iou"] if skip_report.exists() else None

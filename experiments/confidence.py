@@ -1,6 +1,6 @@
 """Does the confidence predict failure on a domain the model never saw? Writes docs/reports/confidence.md.
 
-    python experiments/confidence.py [--threads 2] [--out runs/confidence]
+    python experiments/confidence.py [--threads 2] [--out runs/confidence] [--publish]
 
 For each leave-one-domain-out model of saved_models/ (the general recipe without CamVid, without
 LUMS, without DHCN; int8), on its left-out domain's val split:
@@ -27,6 +27,8 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+
+from navseg_keras.lite.outputs import PUBLISH_HELP, docs_target
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared" / "datasets"
@@ -125,9 +127,12 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--out", default=str(REPO / "runs" / "confidence"))
-    parser.add_argument("--doc", default=str(REPO / "docs" / "reports" / "confidence.md"))
-    parser.add_argument("--plot", default=str(REPO / "docs" / "img" / "confidence_reliability.png"))
+    parser.add_argument("--doc", help="default: docs/reports/confidence.md under runs/, or docs/ with --publish")
+    parser.add_argument("--plot", help="default: docs/img/confidence_reliability.png under runs/, or docs/ with --publish")
+    parser.add_argument("--publish", action="store_true", help=PUBLISH_HELP)
     args = parser.parse_args()
+    args.doc = args.doc or docs_target(REPO, "docs/reports/confidence.md", args.publish)
+    args.plot = args.plot or docs_target(REPO, "docs/img/confidence_reliability.png", args.publish)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     started = time.time()
@@ -159,7 +164,7 @@ def main():
                            "spearman": results[held_out]["ranking"][chosen][0]}
     (out / "confidence.json").write_text(json.dumps({"results": results, "folds": folds}, indent=2))
     reliability_plot(args.plot, curves)
-    command = "python experiments/confidence.py"
+    command = "python experiments/confidence.py --publish"
     lines = [
         "# Does the confidence predict failure on a domain the model never saw?", "",
         f"{time.strftime('%Y-%m-%d')}, {machine_line()}, `{command}` ({time.time() - started:.0f} s). Each "

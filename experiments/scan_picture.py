@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from navseg_keras.lite.outputs import PUBLISH_HELP, docs_target
+
 REPO = Path(__file__).resolve().parents[1]
 SECTORS_DEG = {"left lane (8 to 20 deg)": (8, 20), "ahead (-3 to 3 deg)": (-3, 3),
                "right verge (-45 to -20 deg)": (-45, -20)}
@@ -39,8 +41,10 @@ def main():
     parser.add_argument("--video", default=str(REPO.parent / "shared" / "videos" / "solidWhiteRight.mp4"))
     parser.add_argument("--camera", default=str(REPO / "docs" / "examples" / "solidWhiteRight_camera.yaml"))
     parser.add_argument("--frame", type=int, default=100)
-    parser.add_argument("--out", default=str(REPO / "docs" / "img" / "scan_solidWhiteRight.png"))
+    parser.add_argument("--out", help="default: docs/img/scan_solidWhiteRight.png under runs/, or docs/ with --publish")
+    parser.add_argument("--publish", action="store_true", help=PUBLISH_HELP)
     args = parser.parse_args()
+    args.out = args.out or docs_target(REPO, "docs/img/scan_solidWhiteRight.png", args.publish)
     kept = {}
 
     def keep(index, frame_bgr, prediction, boundary, ground=None):

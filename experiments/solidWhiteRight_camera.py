@@ -19,6 +19,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from navseg_keras.lite.outputs import PUBLISH_HELP, docs_target
+
 REPO = Path(__file__).resolve().parents[1]
 FIELD_OF_VIEW_DEG = 58.0  # assumed, horizontal
 LANE_M = 3.66
@@ -49,8 +51,11 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--video", default=str(REPO.parent / "shared" / "videos" / "solidWhiteRight.mp4"))
     parser.add_argument("--frame", type=int, default=100)
-    parser.add_argument("--out", default=str(REPO / "docs" / "examples" / "solidWhiteRight_camera.yaml"))
+    parser.add_argument("--out", help="default: docs/examples/solidWhiteRight_camera.yaml under runs/, or docs/ with "
+                                      "--publish")
+    parser.add_argument("--publish", action="store_true", help=PUBLISH_HELP)
     args = parser.parse_args()
+    args.out = args.out or docs_target(REPO, "docs/examples/solidWhiteRight_camera.yaml", args.publish)
     capture = cv2.VideoCapture(args.video)
     capture.set(cv2.CAP_PROP_POS_FRAMES, args.frame)
     ok, frame = capture.read()
@@ -69,7 +74,7 @@ def main():
     print(f"pitch {pitch:.2f} deg (positive looking down); at row {WIDTH_ROW} the lane is {width_px:.0f} px wide: "
           f"height {height_m:.2f} m for a {LANE_M} m lane")
     text = f"""# The camera of ../shared/videos/solidWhiteRight.mp4 (960x540 dashcam), written by
-# python experiments/solidWhiteRight_camera.py: no calibration of it exists, so ranges read with it
+# python experiments/solidWhiteRight_camera.py --publish: no calibration of it exists, so ranges read with it
 # are approximate.
 # - Intrinsics: assumed, a {FIELD_OF_VIEW_DEG:g} degree horizontal field of view, the principal point at the
 #   image's centre, no lens distortion (the lane lines are straight in the frames).

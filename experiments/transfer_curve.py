@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from navseg_keras.lite.outputs import PUBLISH_HELP, docs_target
+
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -100,8 +102,11 @@ def main():
     parser.add_argument("--source-epochs", type=int, default=30)
     parser.add_argument("--reverse", action="store_true", help="also CamVid -> synthetic")
     parser.add_argument("--out", default="runs/transfer")
-    parser.add_argument("--report", default="docs/reports/transfer.md")
+    parser.add_argument("--report", help="default: docs/reports/transfer.md under runs/, or docs/ with --publish")
+    parser.add_argument("--publish", action="store_true", help=PUBLISH_HELP)
     args = parser.parse_args()
+    args.report = args.report or docs_target(Path(__file__).resolve().parents[1], "docs/reports/transfer.md",
+                                             args.publish)
     counts = [int(c) for c in args.counts.split(",")]
     seeds = [int(s) for s in args.seeds.split(",")]
     if args.steps < args.epochs:

@@ -77,10 +77,20 @@ def test_render_rewrites_nothing_when_the_zoo_and_its_files_agree():
     assert "0 files would change" in result.stdout
 
 
-def test_no_experiment_script_writes_into_saved_models_but_the_ship_step():
+def test_no_experiment_script_writes_into_saved_models_or_docs_unless_told():
+    """Candidates go to runs/zoo and reports to runs/docs/; only ship.py writes saved_models/ (and the
+    docs it renders), and a script writes docs/ itself only with --publish (camvid.sh: PUBLISH=1)."""
+    import re
+
     for script in (REPO / "experiments").glob("*.py"):
         if script.name == "ship.py":
             continue
         text = script.read_text()
-        assert 'default=str(REPO / "saved_models")' not in text, script  # candidates go to runs/zoo
-        assert "saved_models/README.md" not in text or "ship" in text, script
+        assert 'default=str(REPO / "saved_models")' not in text, script
+        assert not re.search(r'"--(out|doc|plot|report)"[^)]*default=(str\(REPO / "docs"|"docs/)', text), \
+            f"{script.name} writes docs/ by default"
+        assert not re.search(r"(shutil\.copy\w*|write_text)\([^)]*saved_models", text), script
+    for script in (REPO / "experiments").glob("*.sh"):
+        text = script.read_text()
+        assert not re.search(r"(--out|--doc|--report|>)\s*\"?docs/", text), f"{script.name} writes docs/ by default"
+        assert not re.search(r"\b(cp|mv)\b[^\n]*saved_models", text), f"{script.name} copies into saved_models/"

@@ -1,5 +1,5 @@
 # The camera of ../shared/videos/solidWhiteRight.mp4 (960x540 dashcam), written by
-# python experiments/solidWhiteRight_camera.py: no calibration of it exists, so ranges read with it
+# python experiments/solidWhiteRight_camera.py --publish: no calibration of it exists, so ranges read with it
 # are approximate.
 # - Intrinsics: assumed, a 58 degree horizontal field of view, the principal point at the
 #   image's centre, no lens distortion (the lane lines are straight in the frames).

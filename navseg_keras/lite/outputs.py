@@ -20,6 +20,15 @@ class OutputError(UserError):
     """An output path that cannot be written as asked."""
 
 
+def docs_target(repo, relative, publish=False):
+    """Where a reproduction script writes ``relative`` (a path under docs/): there with ``--publish``, else
+    the same path under runs/ (scratch), so rerunning a script leaves the committed docs as they are."""
+    return Path(repo) / relative if publish else Path(repo) / "runs" / relative
+
+
+PUBLISH_HELP = "write into docs/ (default: the same paths under runs/docs/, leaving the committed docs as they are)"
+
+
 def _writable_folder(folder, option, path):
     if not folder.exists():
         raise OutputError(f"{option} {path}: the folder {folder} does not exist; create it or choose another path")
