@@ -226,18 +226,43 @@ def test_enet_reads_its_activation():
 
 def test_the_recipe_names_every_model_family_the_builders_build_and_reads_without_tensorflow():
     """The schema lists each family, decoder, encoder and activation once (TensorFlow-free); the
-    builders build exactly those."""
+    builders build exactly those, and a recipe loads without importing TensorFlow."""
     import subprocess
     import sys
 
     from navseg_keras.lite import recipe
     from navseg_keras.model.builders import DECODERS, ENCODERS, MODEL_BUILDERS
 
-    assert set(recipe.MODEL_KEYS) == set(MODEL_BUILDERS)
+    assert set(recipe.MODEL_FAMILIES) == set(MODEL_BUILDERS)
     assert set(recipe.DECODERS) == set(DECODERS) and set(recipe.ENCODERS) == set(ENCODERS)
     script = ("import sys; from navseg_keras.lite.recipe import load_config, resolve_config_path; "
               "c = load_config(resolve_config_path('general_without_dhcn_navseg_pruned')); "
               "assert c.data.augment.vignette_probability == 0.3 and c.export.calib_n == 240, c.export; "
               "assert 'tensorflow' not in sys.modules and 'keras' not in sys.modules, 'TensorFlow imported'")
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+
+
+def test_a_new_model_family_is_one_module_and_one_registry_line(tmp_path):
+    """A family in a module of its own, named by one MODEL_FAMILIES line: a recipe takes its model.name
+    and its key, and the builders build it (in a fresh process, as the registry is read at import)."""
+    import subprocess
+    import sys
+
+    (tmp_path / "tiny_family.py").write_text(
+        "from navseg_keras.backend import keras\n"
+        "def build_tiny(input_shape, num_classes=2, width=8):\n"
+        "    inputs = keras.Input(input_shape)\n"
+        "    hidden = keras.layers.Conv2D(width, 3, padding='same')(inputs)\n"
+        "    return keras.Model(inputs, keras.layers.Conv2D(num_classes, 1)(hidden))\n")
+    script = ("from navseg_keras.lite import recipe_schema\n"
+              "recipe_schema.MODEL_FAMILIES['tiny'] = ('tiny_family:build_tiny', ('width',))\n"
+              "recipe_schema.MODEL_KEYS['tiny'] = ('width',)\n"
+              "from navseg_keras.lite.recipe import load_config\n"
+              "from navseg_keras.model.builders import build_from_config\n"
+              "c = load_config(None, ['model.name=tiny', 'model.width=4', 'data.input_size=64x32'])\n"
+              "model = build_from_config(c.model, (32, 64))\n"
+              "assert model.layers[1].filters == 4 and model.output_shape == (None, 32, 64, 2), model.output_shape\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300,
+                          cwd=tmp_path, env={**__import__("os").environ, "PYTHONPATH": str(tmp_path)})
     assert done.returncode == 0, done.stderr[-2000:]

@@ -22,6 +22,7 @@ from navseg_keras.lite.recipe_schema import (  # noqa: F401  (the schema, re-exp
     DECODERS,
     ENCODERS,
     MIXES,
+    MODEL_FAMILIES,
     MODEL_KEYS,
     RANGES,
     AugmentConfig,

@@ -195,13 +195,21 @@ CHOICES = {
     "export.io_type": ("uint8", "int8", "float"),
     "eval.resolution": ("label", "input"),
 }
-# Every model family by its model.name, with the model.* keys it reads (any other key must keep its
-# default); navseg_keras/model/builders.py builds each (tests/test_config.py checks the two agree).
-MODEL_KEYS = {"navseg": ("width", "internal_ratio", "activation", "dilated", "decoder", "encoder"),
-              "enet": ("width", "internal_ratio", "activation"),
-              "navseg_v2": ("width", "internal_ratio", "activation"),
-              "fast_scnn": (), "lraspp_mobilenetv3_small": (), "lraspp_mobilenetv3_small_minimalistic": (),
-              "twinlitenet_plus_nano": (), "twinlitenet_plus_small": ()}
+# The model registry, every family listed once: model.name -> (its builder, "module:function", called
+# with the input shape and these model.* keys; any other key must keep its default). The module also
+# registers the family's custom layers. A new family is its module and one line here.
+MODEL_FAMILIES = {
+    "navseg": ("navseg_keras.model.builders:build_navseg",
+               ("width", "internal_ratio", "activation", "dilated", "decoder", "encoder")),
+    "navseg_v2": ("navseg_keras.model.navseg_v2:build_navseg_v2", ("width", "internal_ratio", "activation")),
+    "enet": ("navseg_keras.model.builders:build_enet", ("width", "internal_ratio", "activation")),
+    "fast_scnn": ("navseg_keras.model.peers:build_fast_scnn", ()),
+    "lraspp_mobilenetv3_small": ("navseg_keras.model.peers:build_lraspp_mobilenetv3_small", ()),
+    "lraspp_mobilenetv3_small_minimalistic": ("navseg_keras.model.peers:build_lraspp_mobilenetv3_small_minimalistic", ()),
+    "twinlitenet_plus_nano": ("navseg_keras.model.peers:build_twinlitenet_plus_nano", ()),
+    "twinlitenet_plus_small": ("navseg_keras.model.peers:build_twinlitenet_plus_small", ()),
+}
+MODEL_KEYS = {name: keys for name, (_, keys) in MODEL_FAMILIES.items()}  # what each family reads
 DECODERS = ("enet", "skip")  # navseg's model.decoder: Table 1's ENet-style decoder, or the lighter skip one
 ENCODERS = ("table1", "shallow")  # navseg's model.encoder
 ACTIVATIONS = ("relu", "prelu", "relu6", "elu", "swish", "hard_swish")  # model.activation

@@ -4,23 +4,17 @@ Both builders take the same argument names and name their blocks ``stage{S}_bloc
 pruning, export and profiling find layers by name. The layouts are data tables, not copied calls.
 """
 
+import importlib
 from dataclasses import dataclass
 
 from navseg_keras.backend import keras
+from navseg_keras.lite.recipe_schema import MODEL_FAMILIES
 from navseg_keras.model.layers import (
     ENetBottleneck,
     FactorizedBlock,
     InitialBlock,
     SkipUpsampleBlock,
     UpsampleBlock,
-)
-from navseg_keras.model.navseg_v2 import build_navseg_v2
-from navseg_keras.model.peers import (
-    build_fast_scnn,
-    build_lraspp_mobilenetv3_small,
-    build_lraspp_mobilenetv3_small_minimalistic,
-    build_twinlitenet_plus_nano,
-    build_twinlitenet_plus_small,
 )
 
 layers = keras.layers
@@ -231,15 +225,13 @@ def build_enet(input_shape=(256, 512, 3), num_classes=2, width=128, internal_rat
     return keras.Model(inputs, logits, name=name or "enet")
 
 
-# The model registry: every name a config's model.name may take, listed once. The peers
-# (navseg_keras.model.peers) take only the input shape and the number of classes.
-MODEL_BUILDERS = {"navseg": build_navseg, "navseg_v2": build_navseg_v2, "enet": build_enet, "fast_scnn": build_fast_scnn,
-                  "lraspp_mobilenetv3_small": build_lraspp_mobilenetv3_small,
-                  "lraspp_mobilenetv3_small_minimalistic": build_lraspp_mobilenetv3_small_minimalistic,
-                  "twinlitenet_plus_nano": build_twinlitenet_plus_nano,
-                  "twinlitenet_plus_small": build_twinlitenet_plus_small}
-PEERS = ("fast_scnn", "lraspp_mobilenetv3_small", "lraspp_mobilenetv3_small_minimalistic", "twinlitenet_plus_nano",
-         "twinlitenet_plus_small")
+def _builder(path):
+    module, function = path.split(":")
+    return getattr(importlib.import_module(module), function)
+
+
+# The registry's builders (navseg_keras.lite.recipe_schema.MODEL_FAMILIES lists each family once).
+MODEL_BUILDERS = {name: _builder(path) for name, (path, _) in MODEL_FAMILIES.items()}
 
 
 def build_model(name, **kwargs):
@@ -252,13 +244,6 @@ def build_model(name, **kwargs):
 def build_from_config(model_config, size):
     """The model a config's ``model`` section describes, at ``size`` (height, width)."""
     m = model_config
-    shape = (*size, 3)
-    if m.name in PEERS:
-        return MODEL_BUILDERS[m.name](shape)
-    own = {} if m.activation is None else {"activation": m.activation}  # None: the model's own activation
-    if m.name == "enet":
-        return build_enet(shape, width=m.width, internal_ratio=m.internal_ratio, **own)
-    if m.name == "navseg_v2":
-        return build_navseg_v2(shape, width=m.width, internal_ratio=m.internal_ratio, **own)
-    return build_navseg(shape, width=m.width, internal_ratio=m.internal_ratio, dilated=m.dilated, decoder=m.decoder,
-                        encoder=m.encoder, **own)
+    # the keys the family reads; activation None: the model's own
+    kwargs = {key: getattr(m, key) for key in MODEL_FAMILIES[m.name][1] if not (key == "activation" and m.activation is None)}
+    return MODEL_BUILDERS[m.name]((*size, 3), **kwargs)

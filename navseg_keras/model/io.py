@@ -13,8 +13,8 @@ def load_keras_model(path, compile=False):
     that needs their classes registered, which :func:`navseg_keras.training.run_dir.load_checkpoint`
     does. Inference, export and pruning load uncompiled.
     """
-    import navseg_keras.model.layers  # noqa: F401  (registers the custom layers)
-    import navseg_keras.model.peers  # noqa: F401  (and the peers' own, TwinLiteNet+'s MatMul)
+    import navseg_keras.model.builders  # noqa: F401  (imports every family's module: their custom layers register)
+    import navseg_keras.model.layers  # noqa: F401  (the shared blocks)
     from navseg_keras.backend import keras
 
     path = Path(path)
