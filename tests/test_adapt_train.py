@@ -120,3 +120,24 @@ def test_self_adapts_without_labels_guards_the_result_and_never_touches_the_pare
     else:
         assert code == 2 and (run / "refused.keras").is_file() and not (run / "adapted.keras").exists()
         assert "the adapted model is refused" in out.err
+
+
+@pytest.mark.slow
+def test_adapting_the_shipped_model_to_a_site_it_does_badly_on_beats_the_parent_on_held_back_frames(tmp_path):
+    """navseg_general finds a third of the synthetic scenes' ground (0.334 ground IoU); 60 steps of adapt
+    train on four of six frames raised the two held-back ones to 0.391 here. A fine-tune that does not
+    reach the adapted file (the parent copied, the epochs ignored) leaves after == before and fails."""
+    from conftest import REPO
+
+    site = tmp_path / "site"
+    for i in range(6):
+        image, mask = scene(200 + i, 256, 512)
+        write_png(site / "images" / f"site_{i}.png", image)
+        write_png(site / "masks" / f"site_{i}.png", mask)
+    (site / "labels.json").write_text(json.dumps({"ground_ids": [1], "void_ids": [255]}))
+    run = tmp_path / "adapted"
+    assert adapt(["train", "--data", str(site), "--model", str(REPO / "saved_models" / "navseg_general.keras"),
+                  "--out", str(run), "--epochs", "6", "--steps", "10", "--holdout", "0.34", "--threads", "2"]) == 0
+    report = json.loads((run / "adapt_report.json").read_text())
+    assert len(report["held_back"]) == 2 and report["ground_iou_before"] < 0.5
+    assert report["ground_iou_after"] >= report["ground_iou_before"] + 0.03, report
