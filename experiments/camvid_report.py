@@ -217,9 +217,9 @@ def size_text(size):
 
 def augment_text(runs):
     """The training augmentation, read from a run's config.yaml."""
-    import yaml
+    from navseg_keras.lite.recipe import load_config, to_dict
 
-    augment = yaml.safe_load((runs / "enet" / "config.yaml").read_text())["data"].get("augment") or {}
+    augment = to_dict(load_config(runs / "enet" / "config.yaml"))["data"]["augment"]
     if not augment.get("enabled"):
         return "No augmentation."
     return ("Every model trains with the robustness augmentation (navseg_keras.data.augment: scale, flip, "
@@ -238,9 +238,9 @@ def extension_text(extended_from, epochs):
 
 def distill_text(runs):
     """How the pruned model was fine-tuned, read from its run's config.yaml."""
-    import yaml
+    from navseg_keras.lite.recipe import load_config, to_dict
 
-    config = yaml.safe_load((runs / "navseg_pruned" / "config.yaml").read_text())
+    config = to_dict(load_config(runs / "navseg_pruned" / "config.yaml"))
     prune, distill = config["prune"], config.get("distill") or {}
     text = f"The pruned model is trained as navseg-128 for {prune['epoch']} epochs, pruned, and fine-tuned for the rest"
     if distill.get("teacher"):

@@ -53,13 +53,15 @@ def candidate(candidates, name, zoo):
 def check(candidates, name, zoo):
     """The candidate's model, its int8 scores re-measured; raises SystemExit naming what is wrong."""
     from navseg_keras.evaluate import rescore
-    from navseg_keras.lite.zoo import card_scores, differences
+    from navseg_keras.lite.zoo import card_scores, differences, other_scores
 
     model = candidate(candidates, name, zoo)
     kind, stated = card_scores(model)
     int8 = candidates / model.int8_file()
-    measured = rescore(int8, kind, REPO, SHARED)
-    if wrong := differences(stated, measured):
+    wrong = differences(stated, rescore(int8, kind, REPO, SHARED))
+    if others := other_scores(model):
+        wrong += differences(others, rescore(int8, "general", REPO, SHARED))
+    if wrong:
         raise SystemExit(f"{name}: refused, {int8.name} does not score what {name}.yaml states: "
                          + "; ".join(f"{d} stated {s:.4f}, measured {m}" for d, s, m in wrong))
     return model

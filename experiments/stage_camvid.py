@@ -18,6 +18,7 @@ from pathlib import Path
 import yaml
 
 from navseg_keras.lite import zoo_entries
+from navseg_keras.lite.recipe import load_config, to_dict
 
 REPO = Path(__file__).resolve().parents[1]
 # (card and file name, title); None: a pruned model, titled from its run's config (pruned_title).
@@ -89,7 +90,7 @@ def main():
         if args.only and name not in args.only:
             continue
         run = Path(run_of.get(name, runs / name))
-        config = yaml.safe_load((run / "config.yaml").read_text())
+        config = to_dict(load_config(run / "config.yaml"))  # the run's resolved recipe, through the one loader
         title = title or pruned_title(config)
         # Without the optimizer state (two Adam moments per weight): a third of the file.
         _save_unless_unchanged(load_keras_model(run / "best.keras", compile=False), out / f"{name}.keras")

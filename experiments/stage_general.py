@@ -25,6 +25,7 @@ from pathlib import Path
 import yaml
 
 from navseg_keras.lite import zoo_entries
+from navseg_keras.lite.recipe import load_config, to_dict
 
 REPO = Path(__file__).resolve().parents[1]
 DOMAINS = zoo_entries.DOMAINS
@@ -55,15 +56,14 @@ LOO_MODELS = {"navseg": ("", "navseg_general", "navseg_general"),
 def config_of(run):
     """The file under configs/ whose train.run_dir is ``run``: the recipe's last step, for the card."""
     for path in sorted((REPO / "configs").glob("*.yaml")):
-        train = (yaml.safe_load(path.read_text()) or {}).get("train") or {}
-        if train.get("run_dir") == Path(run).as_posix():
+        if load_config(path).train.run_dir == Path(run).as_posix():
             return path.relative_to(REPO).as_posix()
     raise SystemExit(f"error: no file under configs/ has train.run_dir: {run}")
 
 
 def _run_facts(run):
     """``(config, complexity)`` of a run folder: its config.yaml and metrics.json's complexity counts."""
-    config = yaml.safe_load((Path(run) / "config.yaml").read_text())
+    config = to_dict(load_config(Path(run) / "config.yaml"))  # the run's resolved recipe, through the one loader
     return config, json.loads((Path(run) / "metrics.json").read_text())["complexity"]
 
 
