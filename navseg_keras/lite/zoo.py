@@ -1,7 +1,7 @@
 """The shipped models as data: ``saved_models/zoo.yaml`` names each model's files, config, data and
 licence, purpose, size and scores (with the evaluation that printed them), and everything a reader
-sees of the zoo is rendered from it: each model card, saved_models/README.md and the README's model
-table (``render_card``, ``render_index``, ``render_table``). The ship step (experiments/ship.py) is
+sees of the zoo is rendered from it: each model card and saved_models/README.md (``render_card``,
+``render_index``; the README's model table and docs/reports/generalization.md: ``zoo_report``). The ship step (experiments/ship.py) is
 the one writer; ``navseg zoo`` lists it and ``navseg zoo --check`` says whether the files on disk
 agree with it.
 
@@ -335,13 +335,6 @@ The int8 row: `{evaluation_command(model)}` (the fp32 row with the `.keras` file
 """
 
 
-def _int8_summary(zoo, model):
-    scores = model.scores["int8"]
-    if model.evaluation == "camvid":
-        return f"{scores['camvid']['ground_iou']:.4f} (CamVid only)"
-    return " / ".join(f"{scores[s]['ground_iou']:.4f}" for s in EVALUATIONS["general"][0])
-
-
 def render_index(zoo):
     """saved_models/README.md: one row a model."""
     rows = [f"| [{m.name}]({m.name}.md) | {m.title} | {m.purpose} | {', '.join(f'`{f}`' for f in m.files)} |"
@@ -350,30 +343,6 @@ def render_index(zoo):
             "Generated from [zoo.yaml](zoo.yaml) by experiments/ship.py (the one step that writes this folder); "
             "each card names its data, licence, config and the command that printed its scores.\n\n"
             "| model | what it is | purpose | files |\n|---|---|---|---|\n" + "\n".join(rows) + "\n")
-
-
-TABLE_BEGIN = "<!-- zoo table: generated from saved_models/zoo.yaml by experiments/ship.py -->"
-TABLE_END = "<!-- end of zoo table -->"
-
-
-def render_table(zoo):
-    """The README's model table: each model's purpose, data, licence and int8 ground IoU."""
-    lines = [TABLE_BEGIN, "",
-             "| model | purpose | learned from | int8 ground IoU: CamVid / LUMS campus / DHCN indoor val | licence |",
-             "|---|---|---|---|---|"]
-    for m in zoo.models:
-        data = " + ".join(zoo.datasets[k].title for k in m.data)
-        lines.append(f"| [{m.name}](saved_models/{m.name}.md) | {m.purpose} | {data} | {_int8_summary(zoo, m)} "
-                     f"| {licence_short(zoo, m)} |")
-    return "\n".join([*lines, "", TABLE_END])
-
-
-def replace_table(text, table):
-    """``text`` with the part between the zoo table's markers replaced by ``table``."""
-    if TABLE_BEGIN not in text or TABLE_END not in text:
-        raise UserError(f"no zoo table markers ({TABLE_BEGIN!r} ... {TABLE_END!r}) in the README")
-    head, rest = text.split(TABLE_BEGIN, 1)
-    return head + table + rest.split(TABLE_END, 1)[1]
 
 
 def rendered(zoo):

@@ -1,13 +1,46 @@
-"""docs/reports/generalization.md, rendered from saved_models/zoo.yaml: every score in it is a shipped
-model's, as its card states it (experiments/ship.py writes it with the cards; tests/lite/test_zoo.py
-fails when the file is not what the zoo renders)."""
+"""The checkout's files rendered from saved_models/zoo.yaml beside the cards: the README's model table and
+docs/reports/generalization.md. Every score in them is a shipped model's, as its card states it
+(experiments/ship.py writes them with the cards; tests/lite/test_zoo.py fails when a file is not what the
+zoo renders)."""
 
 from pathlib import Path
 
-from navseg_keras.lite.zoo import EVALUATIONS, ZOO_FILE, render_table, replace_table
+from navseg_keras.lite.errors import UserError
+from navseg_keras.lite.zoo import EVALUATIONS, ZOO_FILE, licence_short
 
 DOMAINS = EVALUATIONS["general"][0]
 REPORT = "docs/reports/generalization.md"
+
+
+def _int8_summary(zoo, model):
+    scores = model.scores["int8"]
+    if model.evaluation == "camvid":
+        return f"{scores['camvid']['ground_iou']:.4f} (CamVid only)"
+    return " / ".join(f"{scores[s]['ground_iou']:.4f}" for s in EVALUATIONS["general"][0])
+
+
+TABLE_BEGIN = "<!-- zoo table: generated from saved_models/zoo.yaml by experiments/ship.py -->"
+TABLE_END = "<!-- end of zoo table -->"
+
+
+def render_table(zoo):
+    """The README's model table: each model's purpose, data, licence and int8 ground IoU."""
+    lines = [TABLE_BEGIN, "",
+             "| model | purpose | learned from | int8 ground IoU: CamVid / LUMS campus / DHCN indoor val | licence |",
+             "|---|---|---|---|---|"]
+    for m in zoo.models:
+        data = " + ".join(zoo.datasets[k].title for k in m.data)
+        lines.append(f"| [{m.name}](saved_models/{m.name}.md) | {m.purpose} | {data} | {_int8_summary(zoo, m)} "
+                     f"| {licence_short(zoo, m)} |")
+    return "\n".join([*lines, "", TABLE_END])
+
+
+def replace_table(text, table):
+    """``text`` with the part between the zoo table's markers replaced by ``table``."""
+    if TABLE_BEGIN not in text or TABLE_END not in text:
+        raise UserError(f"no zoo table markers ({TABLE_BEGIN!r} ... {TABLE_END!r}) in the README")
+    head, rest = text.split(TABLE_BEGIN, 1)
+    return head + table + rest.split(TABLE_END, 1)[1]
 
 
 def _domain_scores(model, quant):

@@ -9,6 +9,7 @@ import yaml
 from conftest import REPO
 
 from navseg_keras.lite import zoo as Z
+from navseg_keras.lite import zoo_report
 from navseg_keras.lite.errors import UserError
 from navseg_keras.lite.zoo_report import repo_problems
 
@@ -61,11 +62,11 @@ def test_every_card_states_its_data_licence_and_the_command_behind_its_scores():
 
 def test_the_readme_table_is_replaced_between_its_markers_only():
     zoo = Z.load_zoo(ZOO_DIR)
-    table = Z.render_table(zoo)
+    table = zoo_report.render_table(zoo)
     text = f"before\n{table.replace('0.9355', '0.1')}\nafter\n"
-    assert Z.replace_table(text, table) == f"before\n{table}\nafter\n"
+    assert zoo_report.replace_table(text, table) == f"before\n{table}\nafter\n"
     with pytest.raises(UserError, match="no zoo table markers"):
-        Z.replace_table("no table here", table)
+        zoo_report.replace_table("no table here", table)
 
 
 @pytest.mark.parametrize("damage, message", [
