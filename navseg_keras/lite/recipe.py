@@ -154,12 +154,20 @@ def parse_override(text):
 
 def packaged_configs():
     """The folder of the shipped configs: the repository's configs/, installed as navseg_keras.configs."""
-    from importlib.resources import files
+    import importlib.util
 
+    installed = Path(__file__).resolve().parents[1] / "configs"  # a wheel: site-packages/navseg_keras/configs
+    if installed.is_dir():
+        return installed
+    # An editable install maps the data package onto the checkout's configs/. (importlib.resources.files
+    # gives a MultiplexedPath for it, whose str() is not a path: packaged names were not found from a wheel.)
     try:
-        return Path(str(files("navseg_keras.configs")))
-    except ModuleNotFoundError:  # a checkout on sys.path without an install
-        return Path(__file__).resolve().parents[2] / "configs"
+        spec = importlib.util.find_spec("navseg_keras.configs")
+    except ModuleNotFoundError:
+        spec = None
+    if spec is not None and spec.submodule_search_locations:
+        return Path(next(iter(spec.submodule_search_locations)))
+    return Path(__file__).resolve().parents[2] / "configs"  # a checkout on sys.path without an install
 
 
 def resolve_config_path(name_or_path):
