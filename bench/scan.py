@@ -83,7 +83,7 @@ def cost(camera, frame, mask, models, threads, frames):
 
 def geometry(camera, mask):
     from navseg_keras.lite.freespace import freespace_boundary
-    from navseg_keras.lite.scan.camera import camera_from_mapping
+    from navseg_keras.lite.scan.camera_files import camera_from_mapping
     from navseg_keras.lite.scan.projection import GroundProjector
     from navseg_keras.lite.scan.scene import beam_truth, steady_beams, true_contacts
 
@@ -117,7 +117,7 @@ def geometry(camera, mask):
 
 def main():
     from navseg_keras.lite.machine import machine_line
-    from navseg_keras.lite.scan.camera import camera_from_mapping
+    from navseg_keras.lite.scan.camera_files import camera_from_mapping
     from navseg_keras.lite.scan.scene import render
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -19,7 +19,8 @@ TF_FREE_ENTRY_POINTS = ("navseg_keras", "navseg_keras.lite.runtime", "navseg_ker
                         "navseg_keras.lite.selection", "navseg_keras.profiling", "navseg_keras.bag",
                         "navseg_keras.lite.ros.rosbag", "navseg_keras.lite.ros.bagrun", "navseg_keras.lite.ros.ros2_zenoh",
                         "navseg_keras.lite.ros.foxglove_view", "navseg_keras.lite.scan",
-                        "navseg_keras.lite.scan.scene")
+                        "navseg_keras.lite.scan.scene", "navseg_keras.lite.recipe", "navseg_keras.lite.zoo_command",
+                        "navseg_keras.lite.zoo_report", "navseg_keras.lite.zoo_entries")
 
 
 def _modules():
@@ -155,8 +156,8 @@ def test_every_error_class_of_the_package_derives_from_the_one_user_error():
 
 
 def test_no_module_grows_past_what_one_reader_holds():
-    """A module past 600 lines is split by what its parts do (lite/runtime.py became modelfile,
-    backends, delegation and runtime at 440)."""
+    """A module past 400 lines is split by what its parts do (lite/runtime.py became modelfile,
+    backends, delegation and runtime; lite/scan/camera.py gave its file formats to camera_files)."""
     long = [f"{path.relative_to(REPO)}: {n} lines" for _, path, _ in _modules()
-            if (n := len(path.read_text().splitlines())) > 600]
+            if (n := len(path.read_text().splitlines())) > 400]
     assert not long, long

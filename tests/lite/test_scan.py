@@ -15,7 +15,7 @@ from conftest import SHIPPED_INT8
 from navseg_keras.lite.freespace import freespace_boundary
 from navseg_keras.lite.predictor import Predictor
 from navseg_keras.lite.scan import CameraError, GroundScanner, load_camera
-from navseg_keras.lite.scan.camera import camera_from_mapping
+from navseg_keras.lite.scan.camera_files import camera_from_mapping
 from navseg_keras.lite.scan.grid import FREE, OCCUPIED, UNKNOWN, draw_inset
 from navseg_keras.lite.scan.projection import NO_RETURN, OK, TOO_CLOSE, UNSURE, GroundProjector
 from navseg_keras.lite.scan.scene import Box, beam_truth, cast, render, steady_beams, true_contacts

@@ -17,7 +17,7 @@ from navseg_keras.lite.freespace import freespace_boundary
 from navseg_keras.lite.ros.bagrun import run_bag
 from navseg_keras.lite.ros.rosbag import open_bag, write_image_bag
 from navseg_keras.lite.scan import GroundScanner, load_camera
-from navseg_keras.lite.scan.camera import camera_from_mapping
+from navseg_keras.lite.scan.camera_files import camera_from_mapping
 from navseg_keras.lite.scan.grid import OCCUPIED
 from navseg_keras.lite.scan.messages import (
     GRID_TOPIC,
