@@ -20,15 +20,18 @@ from navseg_keras.lite.cli import (
     add_backend_flag,
     add_models_flag,
     add_no_amx_flag,
+    add_recipe_flags,
     add_threads_flag,
     apply_no_amx_flag,
     check_positive,
     check_threads,
+    load_recipe,
     run_main,
 )
 from navseg_keras.lite.corruptions import CorruptionError, resolve_corruptions, resolve_severities
 from navseg_keras.lite.inputs import read_json
 from navseg_keras.lite.outputs import atomic_target, check_output_dir, write_text_atomic
+from navseg_keras.lite.recipe import EvalConfig
 from navseg_keras.lite.robustness import format_markdown, plot_heatmap, run_benchmark, summarize
 from navseg_keras.predictors import load_predictor
 
@@ -54,11 +57,29 @@ def _names(paths):
     return names
 
 
+def _dataset(args, recipe):
+    """The one dataset scored: ``--data``, else the recipe's ``eval.datasets`` or ``data.dataset`` (its grouping kept)."""
+    from navseg_keras.lite.datasets import dataset_specs
+    from navseg_keras.lite.recipe import data_specs
+
+    if args.data:
+        return dataset_specs(args.data)[0]
+    if recipe is None:
+        raise UserError("--data KIND:PATH or --config RECIPE is required (or --from-json to rewrite earlier reports)")
+    datasets = data_specs(recipe.eval.datasets, recipe)
+    if len(datasets) > 1:
+        raise UserError(f"--config {args.config}: its data holds {len(datasets)} datasets "
+                        f"({', '.join(d.name for d in datasets)}); the benchmark scores one: give --data or "
+                        "--set eval.datasets=KIND:PATH")
+    return datasets[0]
+
+
 def _main(argv):
     parser = ArgumentParser(prog="navseg robustness", description=__doc__.splitlines()[0])
     add_models_flag(parser, help=".tflite or .keras files")
     parser.add_argument("--data", help="dataset spec KIND:PATH, e.g. camvid:../shared/datasets/camvid")
-    parser.add_argument("--split", default="val", help="the split scored (default val)")
+    add_recipe_flags(parser, "eval section (its one dataset, else data.dataset, with its label grouping, and the split)")
+    parser.add_argument("--split", help="the split scored (default: the recipe's eval.split, else val)")
     parser.add_argument("--corruptions", default="all", help="names and groups: all, imagenet-c, imagenet-c-extra, robot")
     parser.add_argument("--severities", default="1-5", help="e.g. 1-5 or 1,3,5")
     parser.add_argument("--images", type=int, help="score the first N pairs only (evenly spaced)")
@@ -74,8 +95,11 @@ def _main(argv):
     args = parser.parse_args(argv)
     if args.from_json:
         return _rewrite(Path(args.from_json), Path(args.out))
-    if not args.models or not args.data:
-        raise UserError("--model and --data are required (or --from-json to rewrite earlier reports)")
+    recipe = load_recipe(args)
+    dataset = _dataset(args, recipe)
+    args.split = args.split or (recipe.eval.split if recipe else EvalConfig.split)
+    if not args.models:
+        raise UserError("--model is required (or --from-json to rewrite earlier reports)")
     args.threads = check_threads(args.threads)
     out = check_output_dir(args.out, "--out")  # before the benchmark's hours, not after them
     try:
@@ -86,7 +110,8 @@ def _main(argv):
     apply_no_amx_flag(args)
     from navseg_keras.lite.datasets import find_split, validate_split
 
-    split = validate_split(find_split(args.data, args.split), skip_bad=args.skip_bad, skip_hint="--skip-bad")
+    split = validate_split(find_split(dataset.spec, args.split, dataset.ground_ids, dataset.void_ids),
+                           skip_bad=args.skip_bad, skip_hint="--skip-bad")
     if args.images is not None:
         check_positive(args.images, "--images")
         picks = np.linspace(0, len(split.pairs) - 1, min(args.images, len(split.pairs))).round().astype(int)
@@ -99,9 +124,9 @@ def _main(argv):
         raise UserError(f"--baseline {baseline}: not one of the models ({', '.join(names)})")
     results = summarize(run_benchmark(predictors, split, corruptions, severities, args.seed), baseline)
     command = "python -m navseg_keras.robustness " + " ".join(argv if argv is not None else sys.argv[1:])
-    header = (f"Printed by `{command}`: {len(split.pairs)} images of `{args.data}` split {args.split}, scored at "
+    header = (f"Printed by `{command}`: {len(split.pairs)} images of `{dataset.spec}` split {args.split}, scored at "
               f"each label's own resolution; mCE against {baseline or 'no baseline'}.")
-    payload = {"command": command, "header": header, "data": args.data, "split": args.split,
+    payload = {"command": command, "header": header, "data": dataset.spec, "split": args.split,
                "images": len(split.pairs), "severities": severities, "baseline": baseline,
                "models": dict(zip(names, args.models, strict=True)), "results": results}
     return _write(payload, out)

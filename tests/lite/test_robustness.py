@@ -105,3 +105,13 @@ def test_robustness_command_writes_its_reports_and_names_bad_input(tmp_path):
         assert bad.returncode == 2 and fragment in bad.stderr and bad.stderr.count("\n") == 1, bad.stderr
     missing = _command("--model", str(tmp_path / "none.tflite"), "--data", data)
     assert missing.returncode == 2 and "model file not found" in missing.stderr
+    # --config: the recipe's one dataset (its grouping kept) and its eval split; a recipe of two is refused
+    recipe = tmp_path / "recipe.yaml"
+    recipe.write_text(f"data:\n  dataset:\n    - spec: {data}\n      name: site\n      void_ids: [255]\n")
+    result = _command("--model", str(SHIPPED_INT8), "--config", str(recipe), "--corruptions", "night",
+                      "--severities", "1", "--out", str(tmp_path / "out2"), "--threads", "1")
+    assert result.returncode == 0, result.stderr
+    assert json.loads((tmp_path / "out2" / "robustness.json").read_text())["data"] == data
+    recipe.write_text(f"data:\n  dataset: [{data}, {data}x]\n")
+    two = _command("--model", str(SHIPPED_INT8), "--config", str(recipe))
+    assert two.returncode == 2 and "the benchmark scores one: give --data" in two.stderr, two.stderr
