@@ -1,5 +1,8 @@
-"""Small datasets written in each supported layout, for the tests."""
+"""What several test modules share: small datasets written in each supported layout, and running a
+command as a user does (``python -m``) with its one-line error checked."""
 
+import subprocess
+import sys
 from pathlib import Path
 
 import cv2
@@ -72,3 +75,21 @@ def tiny_train_args(run_dir, cache, *extra):
     """Command-line arguments for a seconds-long training run on synthetic scenes."""
     sets = [*TINY_TRAIN, f"train.run_dir={run_dir}", f"data.dataset=synthetic:{cache}", *extra]
     return [arg for s in sets for arg in ("--set", s)]
+
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def run_module(*args, timeout=300):
+    """``python -m ARGS`` from the checkout, its output captured."""
+    return subprocess.run([sys.executable, "-m", *args], cwd=REPO, capture_output=True, text=True, timeout=timeout)
+
+
+def one_line_error(result, *fragments):
+    """Asserts that a command failed with exit 2 and one ``error:`` line holding every fragment; returns the line."""
+    assert result.returncode == 2, result.stdout + result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), result.stderr
+    for fragment in fragments:
+        assert fragment in lines[0], lines[0]
+    return lines[0]

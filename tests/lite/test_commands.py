@@ -11,6 +11,7 @@ import cv2
 import numpy as np
 import pytest
 from conftest import REPO, SHIPPED_INT8
+from fixtures import one_line_error, run_module
 
 from navseg_keras.lite.datasets import find_split, validate_split
 from navseg_keras.lite.evaluation import evaluate_predictor
@@ -26,16 +27,8 @@ def synthetic(tmp_path_factory):
     return f"folder:{os.path.dirname(os.path.dirname(split.pairs[0][0]))}"
 
 
-def _one_line_error(result, *fragments):
-    assert result.returncode == 2, result.stdout + result.stderr
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), result.stderr
-    for fragment in fragments:
-        assert fragment in lines[0], lines[0]
 
 
-def _command(*args, timeout=300):
-    return subprocess.run([sys.executable, "-m", *args], cwd=REPO, capture_output=True, text=True, timeout=timeout)
 
 
 def test_evaluate_scores_at_the_labels_resolution_by_default(synthetic):
@@ -51,7 +44,7 @@ def test_evaluate_scores_at_the_labels_resolution_by_default(synthetic):
 
 
 def test_evaluate_command_without_tensorflow(synthetic, tmp_path):
-    result = _command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--data", synthetic, "--split", "val",
+    result = run_module("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--data", synthetic, "--split", "val",
                       "--out", str(tmp_path / "eval"), "--threads", "1")
     assert result.returncode == 0, result.stderr
     report = json.loads((tmp_path / "eval" / "report.json").read_text())
@@ -61,29 +54,29 @@ def test_evaluate_command_without_tensorflow(synthetic, tmp_path):
 def test_evaluate_command_refuses_broken_models_and_options(synthetic, tmp_path):
     random_bytes = tmp_path / "random.tflite"
     random_bytes.write_bytes(np.random.default_rng(1).bytes(2048))
-    _one_line_error(_command("navseg_keras.evaluate", "--model", str(random_bytes), "--data", synthetic),
+    one_line_error(run_module("navseg_keras.evaluate", "--model", str(random_bytes), "--data", synthetic),
                     "random.tflite is not a TFLite model")
     cut = tmp_path / "cut.tflite"
     cut.write_bytes(SHIPPED_INT8.read_bytes()[:4000])
-    _one_line_error(_command("navseg_keras.evaluate", "--model", str(cut), "--data", synthetic),
+    one_line_error(run_module("navseg_keras.evaluate", "--model", str(cut), "--data", synthetic),
                     "cut.tflite could not be loaded by LiteRT")
-    _one_line_error(_command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--data", synthetic,
+    one_line_error(run_module("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--data", synthetic,
                              "--threads", "0"), "--threads 0")
 
 
 def test_profile_command_refuses_zero_runs_and_runs_without_tensorflow(tmp_path):
-    _one_line_error(_command("navseg_keras.profile", "--models", str(SHIPPED_INT8), "--runs", "0"), "--runs 0")
-    result = _command("navseg_keras.profile", "--models", str(SHIPPED_INT8), "--runs", "3", "--warmup", "1",
+    one_line_error(run_module("navseg_keras.profile", "--models", str(SHIPPED_INT8), "--runs", "0"), "--runs 0")
+    result = run_module("navseg_keras.profile", "--models", str(SHIPPED_INT8), "--runs", "3", "--warmup", "1",
                       "--threads", "1", "--no-memory", "--out", str(tmp_path / "p"))
     assert result.returncode == 0, result.stderr
     assert json.loads((tmp_path / "p" / "profile.json").read_text())[0]["kind"] == "int8"
 
 
 def test_profile_times_every_installed_backend_under_load(tmp_path):
-    _one_line_error(_command("navseg_keras.profile", "--models", str(SHIPPED_INT8), "--backends", "tvm"),
+    one_line_error(run_module("navseg_keras.profile", "--models", str(SHIPPED_INT8), "--backends", "tvm"),
                     "unknown backend 'tvm'")
-    _one_line_error(_command("navseg_keras.profile", "--models", str(SHIPPED_INT8), "--load", "-1"), "--load -1")
-    result = _command("navseg_keras.profile", "--models", str(SHIPPED_INT8), "--runs", "2", "--warmup", "1",
+    one_line_error(run_module("navseg_keras.profile", "--models", str(SHIPPED_INT8), "--load", "-1"), "--load -1")
+    result = run_module("navseg_keras.profile", "--models", str(SHIPPED_INT8), "--runs", "2", "--warmup", "1",
                       "--threads", "1", "--no-memory", "--backends", "installed", "--load", "1",
                       "--out", str(tmp_path / "p"))
     assert result.returncode == 0, result.stderr
@@ -99,7 +92,7 @@ def test_profile_times_every_installed_backend_under_load(tmp_path):
 def test_stream_refuses_a_missing_camera_and_unwritable_outputs(tmp_path):
     with pytest.raises(StreamError, match="no camera with index 7"):
         open_source("7")
-    _one_line_error(_command("navseg_keras.stream", "--model", str(SHIPPED_INT8), "--source", "7"), "camera")
+    one_line_error(run_module("navseg_keras.stream", "--model", str(SHIPPED_INT8), "--source", "7"), "camera")
     frames = [np.zeros((48, 64, 3), np.uint8)]
     runtime = SegmentationRuntime(SHIPPED_INT8, num_threads=1)
     with pytest.raises(StreamError, match="does not exist"):
@@ -171,10 +164,10 @@ def test_bad_masks_are_named_by_the_mask_and_evaluate_names_its_own_option(tmp_p
     for i, value in enumerate((3, 20)):  # 20 is no CamVid label
         cv2.imwrite(str(root / "val" / f"f{i}.png"), np.zeros((36, 48, 3), np.uint8))
         cv2.imwrite(str(root / "valannot" / f"f{i}.png"), np.full((36, 48), value, np.uint8))
-    result = _command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--data", f"camvid:{root}")
-    _one_line_error(result, f"{root / 'valannot' / 'f1.png'}: label values [20] outside the mapping",
+    result = run_module("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--data", f"camvid:{root}")
+    one_line_error(result, f"{root / 'valannot' / 'f1.png'}: label values [20] outside the mapping",
                     "set --skip-bad to skip")
-    result = _command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--data", f"camvid:{root}",
+    result = run_module("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--data", f"camvid:{root}",
                       "--skip-bad", "--out", str(tmp_path / "eval"))
     assert result.returncode == 0, result.stderr
     assert json.loads((tmp_path / "eval" / "report.json").read_text())["skipped_pairs"] == 1
@@ -194,7 +187,7 @@ def test_evaluate_on_several_datasets_prints_a_row_each_and_their_mean(synthetic
         cv2.imwrite(str(second / "val" / "masks" / f"s{i}.png"), mask)
     config = tmp_path / "run.yaml"
     config.write_text(f"data:\n  dataset:\n    - spec: folder:{second}\n      name: indoor\n      void_ids: [255]\n")
-    result = _command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--data", synthetic,
+    result = run_module("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--data", synthetic,
                       "--datasets-from", str(config), "--out", str(tmp_path / "eval"), "--threads", "1")
     assert result.returncode == 0, result.stderr
     report = json.loads((tmp_path / "eval" / "report.json").read_text())
@@ -213,22 +206,22 @@ def test_evaluate_on_several_datasets_prints_a_row_each_and_their_mean(synthetic
     for i in range(2):
         cv2.imwrite(str(second / "train" / "images" / f"t{i}.png"), image)
         cv2.imwrite(str(second / "train" / "masks" / f"t{i}.png"), mask)
-    result = _command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--config", str(tmp_path / "recipe.yaml"),
+    result = run_module("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--config", str(tmp_path / "recipe.yaml"),
                       "--out", str(tmp_path / "eval2"), "--threads", "1")
     assert result.returncode == 0, result.stderr
     report = json.loads((tmp_path / "eval2" / "report.json").read_text())
     assert report["split"] == "train" and report["images"] == 2 and report["dataset"] == "indoor"
-    result = _command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--config", str(tmp_path / "recipe.yaml"),
+    result = run_module("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--config", str(tmp_path / "recipe.yaml"),
                       "--set", "eval.split=val", "--split", "train", "--out", str(tmp_path / "eval3"), "--threads", "1")
     assert json.loads((tmp_path / "eval3" / "report.json").read_text())["split"] == "train"  # the flag wins
-    _one_line_error(_command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--data", synthetic,
+    one_line_error(run_module("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--data", synthetic,
                              "--set", "eval.split=val"), "--set overrides a recipe's keys: give --config NAME too")
-    _one_line_error(_command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--config",
+    one_line_error(run_module("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--config",
                              str(tmp_path / "recipe.yaml"), "--set", "eval.resolution=full"),
                     "eval.resolution must be one of label, input, got 'full'")
 
-    _one_line_error(_command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8)), "give --data")
-    _one_line_error(_command("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--data", synthetic,
+    one_line_error(run_module("navseg_keras.evaluate", "--model", str(SHIPPED_INT8)), "give --data")
+    one_line_error(run_module("navseg_keras.evaluate", "--model", str(SHIPPED_INT8), "--data", synthetic,
                              "--data", synthetic), "both named 'folder_320x240_seed1_n4'")
 
 
@@ -239,10 +232,10 @@ def test_one_entry_point_runs_every_command():
     scripts = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["scripts"]
     assert scripts.pop("navseg") == "navseg_keras.__main__:main"
     assert {f"navseg-{name}": f"{module}:main" for name, (module, _) in COMMANDS.items()} == scripts
-    listed = _command("navseg_keras", "--help")
+    listed = run_module("navseg_keras", "--help")
     assert listed.returncode == 0 and all(f"  {name} " in listed.stdout for name in COMMANDS)
-    _one_line_error(_command("navseg_keras", "streem"), "unknown command 'streem'", "stream")
-    _one_line_error(_command("navseg_keras", "stream", "--model", str(SHIPPED_INT8), "--source", "7"),
+    one_line_error(run_module("navseg_keras", "streem"), "unknown command 'streem'", "stream")
+    one_line_error(run_module("navseg_keras", "stream", "--model", str(SHIPPED_INT8), "--source", "7"),
                     "no camera with index 7")
 
 
@@ -255,13 +248,13 @@ def test_one_flag_grammar_for_several_models():
     for argv in (["--model", "a", "--model", "b"], ["--model", "a", "b"], ["--models", "a", "b"]):
         assert parser.parse_args(argv).models == ["a", "b"]
     for module in ("navseg_keras.profile", "navseg_keras.robustness"):
-        shown = _command(module, "--help")
+        shown = run_module(module, "--help")
         assert shown.returncode == 0 and "--model MODEL [MODEL ...]" in shown.stdout, shown.stdout
 
 
 def test_stream_takes_one_source_a_video_or_a_live_topic():
     for extra in ([], ["--source", "x.mkv", "--ros2", "zenoh"]):
-        _one_line_error(_command("navseg_keras.stream", "--model", str(SHIPPED_INT8), *extra),
+        one_line_error(run_module("navseg_keras.stream", "--model", str(SHIPPED_INT8), *extra),
                         "give one of --source", "or --ros2 zenoh")
 
 

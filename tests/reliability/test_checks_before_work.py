@@ -8,14 +8,12 @@ says what it did.
 import json
 import os
 import shutil
-import subprocess
-import sys
 
 import cv2
 import numpy as np
 import pytest
 from conftest import REPO, SHIPPED_INT8
-from fixtures import folder_dataset, tiny_train_args, write_png
+from fixtures import folder_dataset, one_line_error, run_module, tiny_train_args, write_png
 
 from navseg_keras.lite.datasets import DatasetError, find_split, read_labels, read_rgb, validate_split
 from navseg_keras.lite.outputs import (
@@ -25,20 +23,6 @@ from navseg_keras.lite.outputs import (
     check_output_file,
     write_text_atomic,
 )
-
-
-def _command(*args, timeout=300):
-    return subprocess.run([sys.executable, "-m", *args], cwd=REPO, capture_output=True, text=True, timeout=timeout)
-
-
-def _one_line(result, *fragments):
-    assert result.returncode == 2, result.stdout + result.stderr
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), result.stderr
-    for fragment in fragments:
-        assert fragment in lines[0], lines[0]
-    return lines[0]
-
 
 # -- 2. every output path is checked before the work starts ------------------------------------
 
@@ -82,13 +66,13 @@ def test_every_command_refuses_an_unwritable_output_before_working(tmp_path, arg
     a_file = tmp_path / "taken"
     a_file.write_text("x")
     args = [a.format(file=a_file, tmp=tmp_path) for a in args]
-    _one_line(_command(*args), *fragments)
+    one_line_error(run_module(*args), *fragments)
 
 
 def test_export_refuses_an_out_that_is_a_file_before_converting(tmp_path):
     a_file = tmp_path / "taken"
     a_file.write_text("x")
-    _one_line(_command("navseg_keras.export", "--model", str(REPO / "saved_models" / "navseg_pruned.keras"),
+    one_line_error(run_module("navseg_keras.export", "--model", str(REPO / "saved_models" / "navseg_pruned.keras"),
                        "--out", str(a_file), "--quant", "fp32"), "--out", "is a file")
 
 
