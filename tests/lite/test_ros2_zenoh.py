@@ -106,7 +106,7 @@ def test_stream_on_a_live_topic_as_a_ros2_node_sees_it(tmp_path):
         deadline = time.monotonic() + 120
         while not any("/MS/" in t for t in tokens) and time.monotonic() < deadline:
             time.sleep(0.05)  # the stream's subscription is declared: it hears what follows
-        time.sleep(0.3)
+        time.sleep(1.0)  # and matched on the router (0.3 s lost the first sample once, on a loaded 2-core machine)
         sequence = 0
         camera.put(b"no attachment: rmw_zenoh drops this")
         while not stop.is_set():
@@ -121,7 +121,7 @@ def test_stream_on_a_live_topic_as_a_ros2_node_sees_it(tmp_path):
     publisher.start()
     try:
         stdout, stderr = stream.communicate(timeout=240)
-        time.sleep(0.5)  # the last samples in flight
+        time.sleep(1.5)  # the last samples in flight
     finally:
         stop.set()
         publisher.join()
