@@ -2,7 +2,7 @@
 
 ``python -m navseg_keras.prune analyze --model M.keras [--out DIR]`` prints per-layer and
 per-stage filter L1 statistics and writes ``l1_distributions.png`` and ``l1_stats.json``.
-``python -m navseg_keras.prune apply --model M.keras --out P.keras [--fraction 0.5]
+``python -m navseg_keras.prune apply --model M.keras --output P.keras [--fraction 0.5]
 [--stages stage3] [--method l1|random]`` writes the pruned (not fine-tuned) model. To prune and
 fine-tune in one run, use the training config's ``prune`` section
 (``python -m navseg_keras.train --config camvid_navseg_prune``).
@@ -55,7 +55,7 @@ def _apply(args):
     from navseg_keras.model.io import load_keras_model
     from navseg_keras.training.pruning import PruningError, apply_plan, make_plan
 
-    check_output_file(args.out, "--out", (".keras",))
+    check_output_file(args.out, "--output", (".keras",))
     if not 0 < args.fraction < 1:
         raise UserError(f"--fraction {args.fraction}: give the share of filters to remove, in (0, 1)")
     if args.seed < 0:
@@ -85,7 +85,8 @@ def _main(argv):
     analyze.add_argument("--out", help="folder for the PNG and JSON (default: runs/prune/MODEL)")
     apply = commands.add_parser("apply", help="prune a model (no fine-tuning)")
     apply.add_argument("--model", required=True, help="the .keras model to prune")
-    apply.add_argument("--out", required=True, help="output .keras file")
+    # --output names a file, as stream's does; --out names folders on every command (--out here still works)
+    apply.add_argument("--output", "--out", dest="out", required=True, help="the pruned model, a .keras file")
     apply.add_argument("--fraction", type=float, default=0.5, help="share of stage 3's channels removed (default 0.5)")
     apply.add_argument("--stages", default="stage3", help="comma-separated stages")
     apply.add_argument("--method", default="l1", choices=("l1", "random"), help="which channels go: smallest L1 norm, or random (the control)")

@@ -58,8 +58,8 @@ def test_output_checks_name_the_path_and_the_fault(tmp_path):
      ["--out", "is a file"]),
     (["navseg_keras.robustness", "--model", str(SHIPPED_INT8), "--data", "synthetic", "--out", "{file}"],
      ["--out", "is a file"]),
-    (["navseg_keras.prune", "apply", "--model", "{tmp}/m.keras", "--out", "{tmp}/pruned.h5"],
-     ["--out", "expected a .keras file"]),
+    (["navseg_keras.prune", "apply", "--model", "{tmp}/m.keras", "--output", "{tmp}/pruned.h5"],
+     ["--output", "expected a .keras file"]),
     (["navseg_keras.prune", "analyze", "--model", "{tmp}/m.keras", "--out", "{file}"], ["--out", "is a file"]),
 ])
 def test_every_command_refuses_an_unwritable_output_before_working(tmp_path, args, fragments):
