@@ -1,6 +1,6 @@
 """Ground segmentation of a ROS bag's image topic, written as a new ROS 2 bag.
 
-``python -m navseg_keras.bag --model M.tflite --input BAG --topic TOPIC --output DIR [--copy-all]``
+``python -m navseg_keras.bag --model M.tflite --input BAG --topic TOPIC --out DIR [--copy-all]``
 
 BAG is a ROS 1 ``.bag``, a ROS 2 bag folder (sqlite3 or MCAP storage) or a ``.mcap``/``.db3``
 file; TOPIC a ``sensor_msgs/msg/Image`` (bgr8, rgb8, mono8, yuv422 and the like) or
@@ -57,7 +57,9 @@ def _main(argv):
                         help="ROS 1 .bag, ROS 2 bag folder, .mcap or .db3 file (--source as in navseg stream; "
                              "--input, its earlier name, still works)")
     parser.add_argument("--topic", required=True, help="the image topic to segment (Image or CompressedImage)")
-    parser.add_argument("--output", required=True, help="folder for the new ROS 2 bag (MCAP); must not exist")
+    # --out names folders on every command, and a ROS 2 bag is a folder (--output, its earlier name, still works)
+    parser.add_argument("--out", "--output", dest="output", required=True,
+                        help="folder for the new ROS 2 bag (MCAP); must not exist")
     parser.add_argument("--copy-all", action="store_true", help="pass every input topic through unchanged")
     parser.add_argument("--no-overlay", action="store_true",
                         help="leave out /navseg/overlay (a frame-sized bgr8 picture for people: a planner reads the "

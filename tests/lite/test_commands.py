@@ -328,3 +328,15 @@ def test_every_flag_has_help_and_one_type_across_commands():
             types.setdefault(flag, {}).setdefault(kind, []).append(where)
     twice = {flag: kinds for flag, kinds in types.items() if len(kinds) > 1}
     assert not twice, f"flags with two types: {twice}"
+
+
+def test_out_names_a_folder_and_output_a_file_on_every_command():
+    """One meaning each: --out is a folder wherever it is a flag's name (its help says so), --output a file
+    (an old name kept as an alias is not checked)."""
+    for where, action in _parsers():
+        name = action.option_strings[0] if action.option_strings else None
+        if name == "--out":
+            assert "folder" in action.help, f"navseg {where} --out: {action.help!r} (--out names folders; a file "
+            "is --output)"
+        if name == "--output":
+            assert "folder" not in action.help.split("(")[0], f"navseg {where} --output: {action.help!r}"
