@@ -3,6 +3,7 @@
 attachments, the liveliness tokens and the CDR payloads. Loopback only; no TensorFlow, no ROS."""
 
 import json
+import re
 import socket
 import subprocess
 import sys
@@ -106,10 +107,12 @@ def test_stream_on_a_live_topic_as_a_ros2_node_sees_it(tmp_path):
         deadline = time.monotonic() + 120
         while not any("/MS/" in t for t in tokens) and time.monotonic() < deadline:
             time.sleep(0.05)  # the stream's subscription is declared: it hears what follows
-        time.sleep(1.0)  # and matched on the router (0.3 s lost the first sample once, on a loaded 2-core machine)
+        time.sleep(0.3)
         sequence = 0
-        camera.put(b"no attachment: rmw_zenoh drops this")
         while not stop.is_set():
+            # one without attachment before each frame: however the first ones race the subscription's
+            # matching on a loaded machine, some reach the stream, which must drop and count them
+            camera.put(b"no attachment: rmw_zenoh drops this")
             sequence += 1
             header = store.types["std_msgs/msg/Header"](
                 stamp=store.types["builtin_interfaces/msg/Time"](sec=100 + sequence, nanosec=5), frame_id="front")
@@ -121,13 +124,15 @@ def test_stream_on_a_live_topic_as_a_ros2_node_sees_it(tmp_path):
     publisher.start()
     try:
         stdout, stderr = stream.communicate(timeout=240)
-        time.sleep(1.5)  # the last samples in flight
+        deadline = time.monotonic() + 10  # the last samples in flight, on every topic
+        while len({key.split("/")[2] for key, _, _ in samples}) < 6 and time.monotonic() < deadline:
+            time.sleep(0.1)
     finally:
         stop.set()
         publisher.join()
     try:
         assert stream.returncode == 0, stderr
-        assert "ros2: received" in stdout and "without attachment 1" in stdout, stdout
+        assert "ros2: received" in stdout and re.search(r"without attachment [1-9]", stdout), stdout
         ours = [t for t in tokens if "/navseg" in t]
         kinds = {t.split("/")[5] for t in ours}
         assert kinds >= {"NN", "MS", "MP"}, tokens
@@ -151,11 +156,16 @@ def test_stream_on_a_live_topic_as_a_ros2_node_sees_it(tmp_path):
         key, payload, _ = by_topic["scan"][0]
         assert key.startswith("0/navseg/scan/sensor_msgs::msg::dds_::LaserScan_/RIHS01_")
         scan = store.deserialize_cdr(payload, "sensor_msgs/msg/LaserScan")
-        assert scan.header.frame_id == "camera_ground" and scan.header.stamp == mask.header.stamp
+        # each topic's publisher keeps the newest frame: under load a topic may skip one another did not,
+        # so a scan's stamp is one of the masks', not necessarily the first's
+        stamps = {(m.header.stamp.sec, m.header.stamp.nanosec) for m in
+                  (store.deserialize_cdr(p, "sensor_msgs/msg/Image") for _, p, _ in by_topic["mask"])}
+        assert scan.header.frame_id == "camera_ground" and (scan.header.stamp.sec, scan.header.stamp.nanosec) in stamps
         assert len(scan.ranges) == 160 and scan.angle_max > 0 > scan.angle_min
         diagnostics = store.deserialize_cdr(by_topic["diagnostics"][0][1], "diagnostic_msgs/msg/DiagnosticArray")
         values = {v.key: float(v.value) for v in diagnostics.status[0].values}
-        assert 0 <= values["confidence"] <= 1 and diagnostics.header.stamp == mask.header.stamp
+        assert 0 <= values["confidence"] <= 1
+        assert (diagnostics.header.stamp.sec, diagnostics.header.stamp.nanosec) in stamps
         grid = store.deserialize_cdr(by_topic["grid"][0][1], "nav_msgs/msg/OccupancyGrid")
         assert grid.info.width * grid.info.height == len(grid.data) > 0
     finally:
