@@ -38,9 +38,11 @@ PURPOSES = {
     "measurement": "an estimate of a site the recipe never saw (leave-one-domain-out), and a parent to measure "
                    "adaptation with; use the general model on a robot",
 }
-MODEL_KEYS = {"name", "title", "purpose", "files", "input_size", "parameters", "trainable_parameters", "gmacs",
-              "data", "unseen", "config", "reproduce", "about", "use", "evaluation", "scores"}
-DATASET_KEYS = {"title", "source", "licence", "restricts", "what", "ground", "train_frames", "val_frames"}
+# The fields of an entry, in the order zoo.yaml lists them (a Model or a Dataset has each, but the key).
+MODEL_KEYS_ORDER = ("name", "title", "purpose", "files", "input_size", "parameters", "trainable_parameters", "gmacs",
+                    "data", "unseen", "config", "reproduce", "about", "use", "evaluation", "scores")
+DATASET_KEYS_ORDER = ("title", "source", "licence", "restricts", "what", "ground", "train_frames", "val_frames")
+MODEL_KEYS, DATASET_KEYS = set(MODEL_KEYS_ORDER), set(DATASET_KEYS_ORDER)
 
 
 @dataclass
@@ -173,11 +175,6 @@ def dump_zoo(zoo):
     header = ("# The shipped models as data: experiments/ship.py writes this file and renders every card and\n"
               "# saved_models/README.md from it (navseg_keras/lite/zoo.py); edit a model by shipping it again.\n")
     return header + yaml.safe_dump(data, sort_keys=False, allow_unicode=True, width=100)
-
-
-DATASET_KEYS_ORDER = ("title", "source", "licence", "restricts", "what", "ground", "train_frames", "val_frames")
-MODEL_KEYS_ORDER = ("name", "title", "purpose", "files", "input_size", "parameters", "trainable_parameters", "gmacs",
-                    "data", "unseen", "config", "reproduce", "about", "use", "evaluation", "scores")
 
 
 def model_dict(model):
