@@ -38,10 +38,10 @@ def video_frames(path, count):
 
 
 def main():
-    from navseg_keras.lite.machine import machine_line
+    from navseg_keras.lite.core.machine import machine_line
     from navseg_keras.lite.ros.bagrun import run_bag
     from navseg_keras.lite.ros.rosbag import write_image_bag
-    from navseg_keras.predictors import load_predictor
+    from navseg_keras.model_files import load_predictor
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--models", default=",".join(str(REPO / "saved_models" / f"{m}.tflite")

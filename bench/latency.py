@@ -17,7 +17,7 @@ navseg-64 fp32 / ENet fp32 <= 0.45, navseg-64 int8 / ENet fp32 <= 0.30, and navs
 achieved GFLOP/s (2 x MACs / latency) against numpy's fp32 matmul GFLOP/s on the same threads.
 
 On a CPU with Intel AMX it then runs the same files again in a child process that keeps XNNPACK
-off AMX (``--no-amx``; navseg_keras.lite.amx): XNNPACK chooses its kernels once per process, so the
+off AMX (``--no-amx``; navseg_keras.lite.runtime.amx): XNNPACK chooses its kernels once per process, so the
 two cannot share one. Each process's ratios are to its own ENet fp32 run, which AMX does not
 touch (XNNPACK uses AMX for int8 only).
 """
@@ -54,7 +54,7 @@ def build_models(folder, size, enet_int8=False):
     """Random-weight exports at ``size``; returns the files this script times (ENet int8 is only
     written, with ``enet_int8``: XNNPACK does not delegate its int8 PReLU, so it is no target)."""
     from navseg_keras.export import convert
-    from navseg_keras.lite.synthetic import generate_scene
+    from navseg_keras.lite.core.synthetic import generate_scene
     from navseg_keras.model.builders import build_enet, build_navseg
 
     height, width = size
@@ -84,9 +84,9 @@ def main():
                         "enet_int8.tflite) for navseg-profile and bench/corun.py")
     add_no_amx_flag(parser)
     args = parser.parse_args()
-    from navseg_keras.lite import amx
-    from navseg_keras.lite.cli import parse_size
-    from navseg_keras.profiling import profile_models
+    from navseg_keras.lite.core.sizes import parse_size
+    from navseg_keras.lite.runtime import amx
+    from navseg_keras.timing import profile_models
 
     apply_no_amx_flag(args)
 
@@ -110,8 +110,8 @@ def main():
 
 
 def report(rows, threads):
-    from navseg_keras.lite import amx
-    from navseg_keras.profiling import format_table
+    from navseg_keras.lite.runtime import amx
+    from navseg_keras.timing import format_table
 
     print(format_table(rows))
     print()

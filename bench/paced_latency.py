@@ -78,7 +78,7 @@ def measure(paths, threads, fps_list, frames, rounds):
 
 
 def report(paths, threads, modes, times):
-    from navseg_keras.lite import amx
+    from navseg_keras.lite.runtime import amx
 
     print(f"\n{threads} thread(s), XNNPACK on Intel AMX: {amx.amx_state()}; ms per frame, p50 / p90 "
           "(x paced p50 / back-to-back p50)")

@@ -70,7 +70,7 @@ def main():
     parser.add_argument("--out", default="runs/pareto")
     parser.add_argument("--evals", help="the general mix: the evaluate --datasets-from reports (runs/general/eval)")
     args = parser.parse_args()
-    from navseg_keras.profiling import profile_models
+    from navseg_keras.timing import profile_models
 
     entries = collect_general(args.runs, args.evals) if args.evals else collect(args.runs)
     if not entries:

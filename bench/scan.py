@@ -48,11 +48,11 @@ def median_ms(work, frames):
 
 
 def cost(camera, frame, mask, models, threads, frames):
-    from navseg_keras.lite.freespace import freespace_boundary
+    from navseg_keras.lite.masks.freespace import freespace_boundary
     from navseg_keras.lite.ros.rosbag import output_typestore
     from navseg_keras.lite.scan import GroundScanner
     from navseg_keras.lite.scan.messages import ground_messages
-    from navseg_keras.predictors import load_predictor
+    from navseg_keras.model_files import load_predictor
 
     scanner = GroundScanner(camera)
     boundary = freespace_boundary(mask)
@@ -82,7 +82,7 @@ def cost(camera, frame, mask, models, threads, frames):
 
 
 def geometry(camera, mask):
-    from navseg_keras.lite.freespace import freespace_boundary
+    from navseg_keras.lite.masks.freespace import freespace_boundary
     from navseg_keras.lite.scan.camera_files import camera_from_mapping
     from navseg_keras.lite.scan.projection import GroundProjector
     from navseg_keras.lite.scan.scene import beam_truth, steady_beams, true_contacts
@@ -116,7 +116,7 @@ def geometry(camera, mask):
 
 
 def main():
-    from navseg_keras.lite.machine import machine_line
+    from navseg_keras.lite.core.machine import machine_line
     from navseg_keras.lite.scan.camera_files import camera_from_mapping
     from navseg_keras.lite.scan.scene import render
 

@@ -4,7 +4,7 @@
                          [--video ../shared/videos/solidWhiteRight.mp4] [--fps 10] [--threads 1]
                          [--busy-cores 1] [--interval 60] [--no-pin] [--out runs/soak]
 
-``navseg_keras.lite.stream.run_stream`` runs as ``navseg-stream --realtime`` runs it, writing the
+``navseg_keras.lite.video.runner.run_stream`` runs as ``navseg-stream --realtime`` runs it, writing the
 free-space lines, on a camera made of the video: decoded again on every loop (the decoder is
 part of what is soaked) and delivered at ``--fps``, so frames that arrive while the model is
 busy are dropped by the stream's realtime policy and counted. The stream keeps the newest frame
@@ -186,10 +186,10 @@ def plot(rows, path):
 
 def main(argv=None):
     from navseg_keras.lite.cli import UserError, check_threads
-    from navseg_keras.lite.machine import cpu_name
-    from navseg_keras.lite.outputs import check_output_dir
+    from navseg_keras.lite.core.machine import cpu_name
+    from navseg_keras.lite.core.outputs import check_output_dir
     from navseg_keras.lite.runtime import SegmentationRuntime
-    from navseg_keras.lite.stream import StreamStats, run_stream
+    from navseg_keras.lite.video.runner import StreamStats, run_stream
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", default=str(DEFAULT_MODEL), help=".tflite file")

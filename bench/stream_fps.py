@@ -30,7 +30,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from navseg_keras.lite.engine import Sink
+from navseg_keras.lite.video.engine import Sink
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_VIDEO = REPO.parent / "shared" / "videos" / "solidWhiteRight.mp4"
@@ -65,8 +65,8 @@ class Ros2Messages(Sink):
 
 def stream_once(predictor, video, outputs, folder, realtime=False, fps=None):
     from navseg_keras.lite.scan import GroundScanner, load_camera
-    from navseg_keras.lite.sources import open_source, paced
-    from navseg_keras.lite.stream import run_stream
+    from navseg_keras.lite.video.runner import run_stream
+    from navseg_keras.lite.video.sources import open_source, paced
 
     folder = Path(tempfile.mkdtemp(dir=folder))
     kwargs = {"freespace": folder / "freespace.jsonl"}
@@ -108,9 +108,9 @@ def decode_only(video):
 
 def table(models, video, threads, rounds, load):
     """Measures every model and output set; prints each line as it comes; returns the report's data."""
-    from navseg_keras.lite.machine import machine_line
-    from navseg_keras.predictors import load_predictor
-    from navseg_keras.profiling import busy_cores
+    from navseg_keras.lite.core.machine import machine_line
+    from navseg_keras.model_files import load_predictor
+    from navseg_keras.timing import busy_cores
 
     capture = cv2.VideoCapture(str(video))
     ok, frame = capture.read()
@@ -207,9 +207,9 @@ def markdown(report, command):
 PROBE = """
 import json, sys, time
 start = time.perf_counter()
-from navseg_keras.profiling import own_peak_rss_kb
-from navseg_keras.lite.stream import run_stream
-from navseg_keras.predictors import load_predictor
+from navseg_keras.timing import own_peak_rss_kb
+from navseg_keras.lite.video.runner import run_stream
+from navseg_keras.model_files import load_predictor
 predictor = load_predictor(sys.argv[1], 2)
 summary = run_stream(predictor, sys.argv[2], max_frames=int(sys.argv[3]))
 print(json.dumps({"first_frame_s": round(time.perf_counter() - start - (summary["frames_processed"] - 1)
@@ -242,7 +242,7 @@ def footprint(model, keras_model, video, frames=20):
 def codecs(video, model_size=(256, 512), count=100):
     """ms a frame to encode the video's first ``count`` frames with each of OpenCV's encoders, at the
     frame's size and at the model's."""
-    from navseg_keras.lite.sinks import VIDEO_CODECS
+    from navseg_keras.lite.video.sinks import VIDEO_CODECS
 
     capture, frames = cv2.VideoCapture(str(video)), []
     while len(frames) < count:
@@ -269,9 +269,9 @@ def codecs(video, model_size=(256, 512), count=100):
 
 def compare_backends(model, video, backends, threads, load, repeats):
     """The whole stream on each runtime, alternated, under ``load`` busy cores; prints medians."""
-    from navseg_keras.lite.stream import run_stream
-    from navseg_keras.predictors import load_predictor
-    from navseg_keras.profiling import busy_cores
+    from navseg_keras.lite.video.runner import run_stream
+    from navseg_keras.model_files import load_predictor
+    from navseg_keras.timing import busy_cores
 
     predictors = {b: load_predictor(model, threads, backend=b) for b in backends}
     runs = {b: [] for b in backends}

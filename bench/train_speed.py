@@ -39,10 +39,10 @@ def main():
     args = parser.parse_args()
     if args.variants:
         return training_variants(*parse_size_arg(args.size), args)
-    from navseg_keras.backend import keras, tf
-    from navseg_keras.lite.cli import parse_size
-    from navseg_keras.lite.synthetic import generate_scene
+    from navseg_keras.lite.core.sizes import parse_size
+    from navseg_keras.lite.core.synthetic import generate_scene
     from navseg_keras.model.builders import build_enet, build_navseg
+    from navseg_keras.tfkeras import keras, tf
     from navseg_keras.training.losses import MaskedSparseCrossEntropy
     from navseg_keras.training.metrics import fit_metrics
 
@@ -75,7 +75,7 @@ def main():
 
 
 def parse_size_arg(text):
-    from navseg_keras.lite.cli import parse_size
+    from navseg_keras.lite.core.sizes import parse_size
 
     return parse_size(text, "--size")
 
@@ -83,8 +83,8 @@ def parse_size_arg(text):
 @contextlib.contextmanager
 def keras_training_paths():
     """Builds and traces with Keras's own BatchNormalization and Conv2D training steps."""
-    from navseg_keras.backend import keras
     from navseg_keras.model.layers.common import FusedBatchNormalization, PointwiseConv2D
+    from navseg_keras.tfkeras import keras
 
     saved = FusedBatchNormalization.call, PointwiseConv2D.call
     FusedBatchNormalization.call = keras.layers.BatchNormalization.call
@@ -97,7 +97,7 @@ def keras_training_paths():
 
 @contextlib.contextmanager
 def dtype_policy(name):
-    from navseg_keras.backend import keras
+    from navseg_keras.tfkeras import keras
 
     keras.mixed_precision.set_global_policy(name)
     try:
@@ -108,9 +108,9 @@ def dtype_policy(name):
 
 def training_variants(height, width, args):
     """navseg-128 trained in several ways on one batch, alternated; medians, best rounds, ratios."""
-    from navseg_keras.backend import keras, tf
-    from navseg_keras.lite.synthetic import generate_scene
+    from navseg_keras.lite.core.synthetic import generate_scene
     from navseg_keras.model.builders import build_navseg
+    from navseg_keras.tfkeras import keras, tf
     from navseg_keras.training.losses import MaskedSparseCrossEntropy
     from navseg_keras.training.metrics import fit_metrics
 
@@ -155,11 +155,11 @@ def augmentation_rates(height, width, args):
     """navseg-128 fit on the tf.data stream of a synthetic split, augmentation off and on, alternated."""
     import tempfile
 
-    from navseg_keras.backend import keras
     from navseg_keras.data.augment import AugmentConfig
     from navseg_keras.data.pipeline import train_dataset
-    from navseg_keras.lite.datasets import find_split, validate_split
+    from navseg_keras.lite.core.datasets import find_split, validate_split
     from navseg_keras.model.builders import build_navseg
+    from navseg_keras.tfkeras import keras
     from navseg_keras.training.losses import MaskedSparseCrossEntropy
     from navseg_keras.training.metrics import fit_metrics
 

@@ -1,5 +1,5 @@
 # navseg-128 on Cityscapes fine annotations (pretraining, as the paper did before its own data).
-# Ground: road, sidewalk, parking, rail track, ground, terrain (navseg_keras/lite/labels.py).
+# Ground: road, sidewalk, parking, rail track, ground, terrain (navseg_keras/lite/core/labels.py).
 model:
   name: navseg
   width: 128

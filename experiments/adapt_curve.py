@@ -7,12 +7,12 @@
 
 For every strategy, frame count and seed it does what a user does with navseg-adapt: ``select``
 picks the frames from the domain's train images with the selector model
-(navseg_keras.lite.selection), their labels are the domain's own masks (a user's corrected
+(navseg_keras.lite.labelling.selection), their labels are the domain's own masks (a user's corrected
 pre-labels), ``train`` fine-tunes the parent on all of them with the measured recipe
-(navseg_keras.training.adaptation, ``holdout=0``), and the adapted model is scored on the
+(navseg_keras.training.site_finetune, ``holdout=0``), and the adapted model is scored on the
 domain's val split at the labels' resolution, beside the parent. A cell whose result.json was made
 from the same parent file (its SHA-256), recipe, strategy, count and seed is not run again, so a
-killed run resumes; anything else is redone (navseg_keras.lite.provenance). With ``--export`` each adapted model is also exported
+killed run resumes; anything else is redone (navseg_keras.lite.core.provenance). With ``--export`` each adapted model is also exported
 to int8 as ``navseg-adapt export`` does (calibrated on its site frames), train plus export is
 timed, and the int8 file is scored too. Prints the table (mean and spread over seeds) and writes
 OUT/curve.json and OUT/curve.md.
@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navseg_keras.lite.provenance import content_key, load_current, save_keyed
+from navseg_keras.lite.core.provenance import content_key, load_current, save_keyed
 
 
 def site_folder(chosen, split, root, ground_ids, void_ids):
@@ -54,9 +54,9 @@ def _recipe_note(row, default):
 
 
 def score(model, spec, ground_ids, void_ids, threads):
-    from navseg_keras.lite.datasets import find_split, validate_split
-    from navseg_keras.lite.evaluation import evaluate_predictor
-    from navseg_keras.predictors import load_predictor
+    from navseg_keras.lite.core.datasets import find_split, validate_split
+    from navseg_keras.lite.scoring.scores import evaluate_predictor
+    from navseg_keras.model_files import load_predictor
 
     split = find_split(spec, "val", ground_ids, void_ids)
     validate_split(split)
@@ -64,11 +64,11 @@ def score(model, spec, ground_ids, void_ids, threads):
 
 
 def main():
-    from navseg_keras.lite.datasets import find_split
-    from navseg_keras.lite.selection import candidate_frames, select
-    from navseg_keras.lite.selection import score as score_candidates
-    from navseg_keras.predictors import load_predictor
-    from navseg_keras.training.adaptation import RECIPE, adapt
+    from navseg_keras.lite.core.datasets import find_split
+    from navseg_keras.lite.labelling.selection import candidate_frames, select
+    from navseg_keras.lite.labelling.selection import score as score_candidates
+    from navseg_keras.model_files import load_predictor
+    from navseg_keras.training.site_finetune import RECIPE, adapt
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--parent", required=True, help="the .keras model adapted")

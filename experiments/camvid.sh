@@ -50,7 +50,7 @@ $PY -m navseg_keras.profile --models "$OUT/enet/tflite/best_fp32.tflite" "$OUT/e
     --threads 1,2 --runs 100 --out "$OUT/profile"
 # XNNPACK's int8 AMX kernels are slow on narrow layers; on an AMX CPU profile once more without them
 # (another process: XNNPACK picks its kernels once per process).
-if $PY -c "from navseg_keras.lite.amx import has_amx; raise SystemExit(0 if has_amx() else 1)"; then
+if $PY -c "from navseg_keras.lite.runtime.amx import has_amx; raise SystemExit(0 if has_amx() else 1)"; then
   $PY -m navseg_keras.profile --no-amx --models "$OUT/enet/tflite/best_fp32.tflite" \
       "$OUT/navseg128/tflite/best_int8.tflite" "$OUT/navseg_pruned/tflite/best_int8.tflite" \
       --threads 1,2 --runs 100 --out "$OUT/profile_no_amx"

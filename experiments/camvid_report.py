@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navseg_keras.lite.outputs import PUBLISH_HELP, docs_target
+from navseg_keras.lite.core.outputs import PUBLISH_HELP, docs_target
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -141,8 +141,8 @@ def overlays(runs, img, prefix, count=3):
     """Pruned int8 model's predictions on evenly spaced CamVid val frames, errors coloured."""
     import cv2
 
-    from navseg_keras.lite.datasets import find_split, read_labels, validate_split
-    from navseg_keras.lite.overlay import overlay
+    from navseg_keras.lite.core.datasets import find_split, read_labels, validate_split
+    from navseg_keras.lite.masks.overlay import overlay
     from navseg_keras.lite.runtime import SegmentationRuntime
 
     config = (runs / "navseg_pruned" / "config.yaml").read_text()

@@ -11,7 +11,7 @@ deployed); exports the model to fp32 ``.tflite`` as ``navseg_keras.export`` does
 every fp32 and int8 file interleaved at the models' own input size. Ratios are to the first
 model's fp32 file; IoU differences are in points (hundredths) against the first model's Keras
 score. XNNPACK picks its int8 kernels once per process: run once more with ``--no-amx`` for the
-int8 rows without Intel AMX (the faster choice for these narrow models; navseg_keras.lite.amx).
+int8 rows without Intel AMX (the faster choice for these narrow models; navseg_keras.lite.runtime.amx).
 """
 
 import argparse
@@ -33,9 +33,9 @@ def main():
     apply_no_amx_flag(args)
     from navseg_keras.evaluate import evaluate_path
     from navseg_keras.export import convert
-    from navseg_keras.lite import amx
+    from navseg_keras.lite.runtime import amx
     from navseg_keras.model.io import load_keras_model
-    from navseg_keras.profiling import profile_models
+    from navseg_keras.timing import profile_models
 
     keras_files = [Path(m) for m in args.models]
     for path in keras_files:

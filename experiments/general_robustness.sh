@@ -6,11 +6,11 @@
 # frames, int8, one thread.
 #   bash experiments/general_robustness.sh
 # Interrupted? Run it again: the training resumes, and an export, benchmark or evaluation made from the
-# same files (their SHA-256, navseg_keras.lite.provenance) is not redone; a changed input redoes it.
+# same files (their SHA-256, navseg_keras.lite.core.provenance) is not redone; a changed input redoes it.
 source "$(dirname "$0")/general_env.sh"
 RUN=runs/general/navseg128_512x256
 $PY -m navseg_keras.train --config configs/general_navseg128.yaml
-fresh() { $PY -m navseg_keras.lite.provenance "$@"; }  # check OUTPUT INPUTS... / record OUTPUT INPUTS...
+fresh() { $PY -m navseg_keras.lite.core.provenance "$@"; }  # check OUTPUT INPUTS... / record OUTPUT INPUTS...
 fresh check $RUN/tflite/best_int8.tflite $RUN/best.keras || {
   $PY -m navseg_keras.export --config general_navseg128 --set export.quant=int8 &&
     fresh record $RUN/tflite/best_int8.tflite $RUN/best.keras; }

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navseg_keras.lite.outputs import PUBLISH_HELP, docs_target
+from navseg_keras.lite.core.outputs import PUBLISH_HELP, docs_target
 
 REPO = Path(__file__).resolve().parents[1]
 SECTORS_DEG = {"left lane (8 to 20 deg)": (8, 20), "ahead (-3 to 3 deg)": (-3, 3),
@@ -30,11 +30,11 @@ def main():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from navseg_keras.lite.overlay import draw_overlay
+    from navseg_keras.lite.masks.overlay import draw_overlay
     from navseg_keras.lite.scan import GroundScanner, load_camera
     from navseg_keras.lite.scan.grid import FREE, OCCUPIED, with_inset
-    from navseg_keras.lite.stream import run_stream
-    from navseg_keras.predictors import load_predictor
+    from navseg_keras.lite.video.runner import run_stream
+    from navseg_keras.model_files import load_predictor
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", default=str(REPO / "saved_models" / "navseg_general_int8.tflite"))

@@ -11,8 +11,8 @@ with what differs, unless its int8 file scores what its entry states by the eval
 (navseg_keras.evaluate.rescore: each val split at its labels' resolution, each stated score within
 0.002). Then it prints what it replaces (each file's SHA-256 before and after, the scores before and
 after), copies the files, merges the entry into --to/zoo.yaml and renders every card and the index
-from it (navseg_keras/lite/zoo.py), and the README's model table and docs/reports/generalization.md
-(navseg_keras/lite/zoo_report.py) when --to is this checkout's saved_models/.
+from it (navseg_keras/lite/zoo/catalog.py), and the README's model table and docs/reports/generalization.md
+(navseg_keras/lite/zoo/report.py) when --to is this checkout's saved_models/.
 """
 
 import argparse
@@ -31,9 +31,9 @@ def digest(path):
 
 def candidate(candidates, name, zoo):
     """The staged entry of ``name`` as a zoo model (checked against ``zoo``'s datasets)."""
-    from navseg_keras.lite.errors import UserError
-    from navseg_keras.lite.inputs import read_yaml
-    from navseg_keras.lite.zoo import parse_model
+    from navseg_keras.lite.core.errors import UserError
+    from navseg_keras.lite.core.textfiles import read_yaml
+    from navseg_keras.lite.zoo.catalog import parse_model
 
     path = candidates / f"{name}.yaml"
     if not path.exists():
@@ -53,7 +53,7 @@ def candidate(candidates, name, zoo):
 def check(candidates, name, zoo):
     """The candidate's model, its int8 scores re-measured; raises SystemExit naming what is wrong."""
     from navseg_keras.evaluate import rescore
-    from navseg_keras.lite.zoo import card_scores, differences, other_scores
+    from navseg_keras.lite.zoo.catalog import card_scores, differences, other_scores
 
     model = candidate(candidates, name, zoo)
     kind, stated = card_scores(model)
@@ -70,8 +70,8 @@ def check(candidates, name, zoo):
 def render(zoo, target, dry_run=False):
     """Writes every file rendered from ``zoo`` into ``target`` (and, for the checkout's zoo, the README's
     table and docs/reports/generalization.md)."""
-    from navseg_keras.lite.zoo import dump_zoo, rendered
-    from navseg_keras.lite.zoo_report import repo_files
+    from navseg_keras.lite.zoo.catalog import dump_zoo, rendered
+    from navseg_keras.lite.zoo.report import repo_files
 
     outputs = {target / name: text for name, text in rendered(zoo).items()}
     outputs[target / "zoo.yaml"] = dump_zoo(zoo)
@@ -87,7 +87,7 @@ def render(zoo, target, dry_run=False):
 
 
 def ship(candidates, target, zoo, model, dry_run=False):
-    from navseg_keras.lite.zoo import card_scores, with_model
+    from navseg_keras.lite.zoo.catalog import card_scores, with_model
 
     old = next((m for m in zoo.models if m.name == model.name), None)
     before = card_scores(old)[1] if old else None
@@ -104,8 +104,8 @@ def ship(candidates, target, zoo, model, dry_run=False):
 
 
 def main(argv=None):
-    from navseg_keras.lite.errors import UserError
-    from navseg_keras.lite.zoo import load_zoo
+    from navseg_keras.lite.core.errors import UserError
+    from navseg_keras.lite.zoo.catalog import load_zoo
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("names", nargs="*", metavar="NAME")

@@ -19,7 +19,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from navseg_keras.lite.outputs import PUBLISH_HELP, docs_target
+from navseg_keras.lite.core.outputs import PUBLISH_HELP, docs_target
 
 REPO = Path(__file__).resolve().parents[1]
 FIELD_OF_VIEW_DEG = 58.0  # assumed, horizontal

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import yaml
 
-from navseg_keras.lite import zoo_entries
+from navseg_keras.lite.zoo import entries as zoo_entries
 from navseg_keras.lite.recipe import load_config, to_dict
 
 REPO = Path(__file__).resolve().parents[1]

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navseg_keras.lite.outputs import PUBLISH_HELP, docs_target
+from navseg_keras.lite.core.outputs import PUBLISH_HELP, docs_target
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -18,7 +18,7 @@ COMMANDS = {
     "bag": ("navseg_keras.bag", "segment a ROS 1 or ROS 2 bag's image topic into a new ROS 2 bag (MCAP)"),
     "robustness": ("navseg_keras.robustness", "scores under ImageNet-C's and a site robot's corruptions, with mCE"),
     "adapt": ("navseg_keras.adapt", "site adaptation: select frames, import labels, train, export; label-free (self)"),
-    "zoo": ("navseg_keras.lite.zoo_command", "the shipped models from saved_models/zoo.yaml; --check that the files agree"),
+    "zoo": ("navseg_keras.lite.zoo.command", "the shipped models from saved_models/zoo.yaml; --check that the files agree"),
     "summary": ("navseg_keras.summary", "parameters, MACs and sizes of the model family at an input size"),
 }
 

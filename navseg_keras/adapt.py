@@ -1,7 +1,7 @@
 """Site adaptation, stage by stage: pick the frames worth labelling, bring the labels back.
 
 ``python -m navseg_keras.adapt select --source VIDEO_OR_DIR --model M --count K --out DIR``
-    picks K frames of a site video or image folder (navseg_keras.lite.selection: spread over
+    picks K frames of a site video or image folder (navseg_keras.lite.labelling.selection: spread over
     time and appearance, weighted to where the model is unsure) and writes them to DIR/images/
     with the model's masks as pre-labels, polygons labelled ``ground`` and ``not_ground``, in
     three formats: LabelMe (a JSON beside each image), CVAT "images 1.1" (DIR/cvat_annotations.xml)
@@ -12,11 +12,11 @@
     ``--set data.dataset=folder:DIR`` trains on.
 ``python -m navseg_keras.adapt train --data DIR --model M.keras --out RUN``
     fine-tunes the parent model on those frames at its own input size
-    (navseg_keras.training.adaptation: a share held back scores it before and after), and writes
+    (navseg_keras.training.site_finetune: a share held back scores it before and after), and writes
     RUN/adapted.keras, RUN/adapt_report.md and overlays of the frames that changed most.
 ``python -m navseg_keras.adapt self --source VIDEO_OR_DIR --model M.keras --out RUN [--teacher T ...]``
     without labels: the teachers' (default: the parent's) confident pixels on the site's frames,
-    mirrored and averaged, train the parent (navseg_keras.lite.pseudolabels); the result is kept
+    mirrored and averaged, train the parent (navseg_keras.lite.labelling.pseudolabels); the result is kept
     only if it stays sane beside its parent on those frames, and otherwise set aside as refused.
 ``python -m navseg_keras.adapt export --run RUN``
     writes RUN/export/adapted_fp32.tflite and adapted_int8.tflite, calibrated on the site's frames
@@ -40,15 +40,6 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from navseg_keras.lite.annotations import (
-    LabelNames,
-    mask_from_shapes,
-    mask_to_shapes,
-    read_labels,
-    write_coco,
-    write_cvat,
-    write_labelme,
-)
 from navseg_keras.lite.cli import (
     ArgumentParser,
     UserError,
@@ -58,10 +49,18 @@ from navseg_keras.lite.cli import (
     load_recipe,
     run_main,
 )
-from navseg_keras.lite.outputs import check_output_dir, write_text_atomic
-from navseg_keras.lite.pseudolabels import DEFAULT_FRAMES, DEFAULT_THRESHOLD
-from navseg_keras.lite.recipe import ExportConfig
-from navseg_keras.lite.selection import (
+from navseg_keras.lite.core.outputs import check_output_dir, write_text_atomic
+from navseg_keras.lite.labelling.annotations import (
+    LabelNames,
+    mask_from_shapes,
+    mask_to_shapes,
+    read_labels,
+    write_coco,
+    write_cvat,
+    write_labelme,
+)
+from navseg_keras.lite.labelling.pseudolabels import DEFAULT_FRAMES, DEFAULT_THRESHOLD
+from navseg_keras.lite.labelling.selection import (
     DEFAULT_STRATEGY,
     MAX_CANDIDATES,
     STRATEGIES,
@@ -69,6 +68,7 @@ from navseg_keras.lite.selection import (
     score,
     select,
 )
+from navseg_keras.lite.recipe import ExportConfig
 
 
 def _empty_out(out, option="--out"):
@@ -85,7 +85,7 @@ def _empty_out(out, option="--out"):
 
 
 def run_select(args):
-    from navseg_keras.predictors import load_predictor
+    from navseg_keras.model_files import load_predictor
 
     if args.count < 1:
         raise UserError(f"--count {args.count}: give at least 1 frame to label")
@@ -154,7 +154,7 @@ def run_import(args):
 
 
 def run_train(args):
-    from navseg_keras.training.adaptation import RECIPE, adapt
+    from navseg_keras.training.site_finetune import RECIPE, adapt
 
     threads = check_threads(args.threads)
     recipe = {key: value for key, value in (("epochs", args.epochs), ("steps_per_epoch", args.steps),
@@ -180,10 +180,10 @@ def run_self(args):
     parent on them, and the guard; the parent is never overwritten, a refused model is set aside."""
     import os
 
-    from navseg_keras.lite.pseudolabels import guard, write_pseudo_labels
-    from navseg_keras.lite.selection import candidate_frames
-    from navseg_keras.predictors import load_predictor
-    from navseg_keras.training.adaptation import adapt
+    from navseg_keras.lite.labelling.pseudolabels import guard, write_pseudo_labels
+    from navseg_keras.lite.labelling.selection import candidate_frames
+    from navseg_keras.model_files import load_predictor
+    from navseg_keras.training.site_finetune import adapt
 
     threads = check_threads(args.threads)
     parent, out = Path(args.model), Path(args.out)

@@ -29,7 +29,7 @@ from navseg_keras.lite.cli import (
     open_scanner,
     run_main,
 )
-from navseg_keras.lite.outputs import check_output_file, write_text_atomic
+from navseg_keras.lite.core.outputs import check_output_file, write_text_atomic
 
 
 def _progress():
@@ -75,7 +75,7 @@ def _main(argv):
     args = parser.parse_args(argv)
     from navseg_keras.lite.ros.bagrun import format_summary, run_bag
     from navseg_keras.lite.ros.rosbag import open_bag
-    from navseg_keras.predictors import load_predictor
+    from navseg_keras.model_files import load_predictor
 
     args.threads = check_threads(args.threads)
     if args.summary_json:

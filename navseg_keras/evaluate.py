@@ -26,18 +26,18 @@ from navseg_keras.lite.cli import (
     load_recipe,
     run_main,
 )
-from navseg_keras.lite.datasets import dataset_specs
-from navseg_keras.lite.evaluation import RESOLUTIONS, evaluate_predictor
-from navseg_keras.lite.outputs import check_output_dir, write_text_atomic
+from navseg_keras.lite.core.datasets import dataset_specs
+from navseg_keras.lite.core.outputs import check_output_dir, write_text_atomic
 from navseg_keras.lite.recipe import EvalConfig, data_specs
-from navseg_keras.predictors import load_predictor
+from navseg_keras.lite.scoring.scores import RESOLUTIONS, evaluate_predictor
+from navseg_keras.model_files import load_predictor
 
 SCORE_COLUMNS = ("recall", "precision", "accuracy", "ground_iou", "mean_iou", "f1")
 
 
 def evaluate_split(predictor, dataset, split_name, resolution="label", overlays_dir=None, skip_bad=False):
     """Evaluates an open predictor on one :class:`DatasetSpec`'s split; returns the report."""
-    from navseg_keras.lite.datasets import find_dataset_split, validate_split
+    from navseg_keras.lite.core.datasets import find_dataset_split, validate_split
 
     split = validate_split(find_dataset_split(dataset, split_name), skip_bad=skip_bad, skip_hint="--skip-bad")
     report = evaluate_predictor(predictor, split, resolution, overlays_dir)
@@ -163,10 +163,10 @@ def _main(argv):
 
 def rescore(model, kind, repo, shared, threads=1):
     """``{dataset: ground IoU}`` of ``model`` by the evaluation a shipped card of ``kind`` states
-    (:func:`navseg_keras.lite.zoo.card_scores`), run as this command runs it, on LiteRT."""
+    (:func:`navseg_keras.lite.zoo.catalog.card_scores`), run as this command runs it, on LiteRT."""
     import tempfile
 
-    from navseg_keras.lite.zoo import CAMVID_METRICS, evaluation_args
+    from navseg_keras.lite.zoo.catalog import CAMVID_METRICS, evaluation_args
 
     with tempfile.TemporaryDirectory() as out:
         code = main(["--model", str(model), *evaluation_args(kind, repo, shared), "--split", "val",

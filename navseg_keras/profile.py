@@ -7,14 +7,13 @@ alike. Peak resident memory is measured per model in a fresh subprocess. Prints 
 row's ratio to the first model at the same thread count, and writes ``profile.json`` and
 ``profile.png``. "weights" counts stored weight values: for a ``.tflite`` file that is after
 batch-norm folding (every convolution gains a bias), for a ``.keras`` file Keras's total. The
-engine is :mod:`navseg_keras.profiling`.
+engine is :mod:`navseg_keras.timing`.
 """
 
 import json
 import resource
 from dataclasses import asdict
 
-from navseg_keras.lite import amx
 from navseg_keras.lite.cli import (
     ArgumentParser,
     UserError,
@@ -25,8 +24,9 @@ from navseg_keras.lite.cli import (
     check_threads,
     run_main,
 )
-from navseg_keras.lite.outputs import check_output_dir, write_text_atomic
-from navseg_keras.profiling import (  # noqa: F401  (the engine's names, importable from the command as before)
+from navseg_keras.lite.core.outputs import check_output_dir, write_text_atomic
+from navseg_keras.lite.runtime import amx
+from navseg_keras.timing import (  # noqa: F401  (the engine's names, importable from the command as before)
     Row,
     TimedModel,
     busy_cores,

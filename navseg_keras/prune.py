@@ -14,7 +14,12 @@ from pathlib import Path
 import numpy as np
 
 from navseg_keras.lite.cli import ArgumentParser, UserError, run_main
-from navseg_keras.lite.outputs import atomic_target, check_output_dir, check_output_file, write_text_atomic
+from navseg_keras.lite.core.outputs import (
+    atomic_target,
+    check_output_dir,
+    check_output_file,
+    write_text_atomic,
+)
 
 
 def stage_table(rows):
@@ -31,7 +36,7 @@ def stage_table(rows):
 
 def _analyze(args):
     from navseg_keras.model.io import load_keras_model
-    from navseg_keras.training.pruning import l1_statistics, plot_l1_distributions
+    from navseg_keras.training.filter_pruning import l1_statistics, plot_l1_distributions
 
     out = check_output_dir(args.out or Path("runs") / "prune" / Path(args.model).stem, "--out")
     model = load_keras_model(args.model, compile=False)
@@ -53,7 +58,7 @@ def _analyze(args):
 def _apply(args):
     from navseg_keras.model.complexity import complexity
     from navseg_keras.model.io import load_keras_model
-    from navseg_keras.training.pruning import PruningError, apply_plan, make_plan
+    from navseg_keras.training.filter_pruning import PruningError, apply_plan, make_plan
 
     check_output_file(args.out, "--output", (".keras",))
     if not 0 < args.fraction < 1:

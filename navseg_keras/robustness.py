@@ -28,12 +28,17 @@ from navseg_keras.lite.cli import (
     load_recipe,
     run_main,
 )
-from navseg_keras.lite.corruptions import CorruptionError, resolve_corruptions, resolve_severities
-from navseg_keras.lite.inputs import read_json
-from navseg_keras.lite.outputs import atomic_target, check_output_dir, write_text_atomic
+from navseg_keras.lite.core.outputs import atomic_target, check_output_dir, write_text_atomic
+from navseg_keras.lite.core.textfiles import read_json
 from navseg_keras.lite.recipe import EvalConfig
-from navseg_keras.lite.robustness import format_markdown, plot_heatmap, run_benchmark, summarize
-from navseg_keras.predictors import load_predictor
+from navseg_keras.lite.scoring.corruption_benchmark import (
+    format_markdown,
+    plot_heatmap,
+    run_benchmark,
+    summarize,
+)
+from navseg_keras.lite.scoring.corruptions import CorruptionError, resolve_corruptions, resolve_severities
+from navseg_keras.model_files import load_predictor
 
 
 def _names(paths):
@@ -59,7 +64,7 @@ def _names(paths):
 
 def _dataset(args, recipe):
     """The one dataset scored: ``--data``, else the recipe's ``eval.datasets`` or ``data.dataset`` (its grouping kept)."""
-    from navseg_keras.lite.datasets import dataset_specs
+    from navseg_keras.lite.core.datasets import dataset_specs
     from navseg_keras.lite.recipe import data_specs
 
     if args.data:
@@ -108,7 +113,7 @@ def _main(argv):
     except CorruptionError as error:
         raise UserError(str(error)) from None
     apply_no_amx_flag(args)
-    from navseg_keras.lite.datasets import find_split, validate_split
+    from navseg_keras.lite.core.datasets import find_split, validate_split
 
     split = validate_split(find_split(dataset.spec, args.split, dataset.ground_ids, dataset.void_ids),
                            skip_bad=args.skip_bad, skip_hint="--skip-bad")

@@ -15,7 +15,7 @@ cleanly and prints the summary. A source that stops delivering is named in one l
 ends with its outputs closed (exit 2), or with ``--reconnect`` waits for it and resumes. A ``.tflite``
 model runs on LiteRT without TensorFlow; a ``.keras`` model is accepted too. ``--foxglove``
 serves a live Foxglove view (navseg_keras.lite.ros.foxglove_view), ``--foxglove-mcap`` records it. The engine is
-:func:`navseg_keras.lite.stream.run_stream`.
+:func:`navseg_keras.lite.video.runner.run_stream`.
 """
 
 import json
@@ -35,11 +35,11 @@ from navseg_keras.lite.cli import (
     open_foxglove_view,
     open_scanner,
 )
-from navseg_keras.lite.outputs import check_output_file, write_text_atomic
+from navseg_keras.lite.core.outputs import check_output_file, write_text_atomic
 from navseg_keras.lite.ros.ros2_zenoh import DEFAULT_ROUTER
-from navseg_keras.lite.sinks import VIDEO_CODECS, video_size
-from navseg_keras.lite.stream import Reconnect, StreamError, format_summary, run_stream
-from navseg_keras.predictors import load_predictor
+from navseg_keras.lite.video.runner import Reconnect, StreamError, format_summary, run_stream
+from navseg_keras.lite.video.sinks import VIDEO_CODECS, video_size
+from navseg_keras.model_files import load_predictor
 
 
 def main(argv=None) -> int:

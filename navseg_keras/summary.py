@@ -5,8 +5,9 @@ Usage: ``python -m navseg_keras.summary [--input-size 512x256] [--summary-json o
 
 import json
 
-from navseg_keras.lite.cli import ArgumentParser, parse_size, run_main
-from navseg_keras.lite.outputs import check_output_file, write_text_atomic
+from navseg_keras.lite.cli import ArgumentParser, run_main
+from navseg_keras.lite.core.outputs import check_output_file, write_text_atomic
+from navseg_keras.lite.core.sizes import parse_size
 
 
 def summary_rows(input_size=(256, 512)):

@@ -3,7 +3,7 @@
 With no arguments it trains the quickstart: navseg on the built-in synthetic scenes. A config
 is a file path or the name of a shipped one (``configs/``: quickstart, camvid_navseg, ...);
 ``--set`` overrides come last. Killing the run and repeating the command resumes it. The
-training itself is :func:`navseg_keras.training.train.train`.
+training itself is :func:`navseg_keras.training.fit.train`.
 """
 
 
@@ -18,7 +18,7 @@ def _main(argv):
     parser.add_argument("--init-from", help="a .keras model to copy matching weights from (transfer learning)")
     args = parser.parse_args(argv)
     from navseg_keras.lite.recipe import load_config, resolve_config_path
-    from navseg_keras.training.train import train
+    from navseg_keras.training.fit import train
 
     overrides = list(args.set)
     if args.init_from:

@@ -1,5 +1,5 @@
 # The shipped models as data: experiments/ship.py writes this file and renders every card and
-# saved_models/README.md from it (navseg_keras/lite/zoo.py); edit a model by shipping it again.
+# saved_models/README.md from it (navseg_keras/lite/zoo/catalog.py); edit a model by shipping it again.
 datasets:
   camvid:
     title: CamVid

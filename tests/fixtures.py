@@ -8,7 +8,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from navseg_keras.lite.synthetic import generate_scene
+from navseg_keras.lite.core.synthetic import generate_scene
 
 
 def write_png(path, array):

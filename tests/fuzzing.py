@@ -8,7 +8,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from navseg_keras.lite.errors import UserError
+from navseg_keras.lite.core.errors import UserError
 
 FEW, MANY = 40, 400  # examples per reader: the default suite, the slow set
 DEADLINE_MS = 5000  # a case slower than this fails: a reader that hangs is a bug

@@ -13,7 +13,7 @@ import pytest
 from conftest import REPO
 
 from navseg_keras.export import convert
-from navseg_keras.lite import amx
+from navseg_keras.lite.runtime import amx
 from navseg_keras.model.builders import build_navseg
 
 linux_x86_64 = pytest.mark.skipif(not amx._is_linux_x86_64(), reason="AMX and its seccomp refusal are Linux x86-64 only")
@@ -22,7 +22,7 @@ linux_x86_64 = pytest.mark.skipif(not amx._is_linux_x86_64(), reason="AMX and it
 PROBE = """
 import ctypes, json, sys
 import numpy as np
-from navseg_keras.lite import amx
+from navseg_keras.lite.runtime import amx
 from navseg_keras.lite.runtime import SegmentationRuntime
 runtime = SegmentationRuntime(sys.argv[1], num_threads=1)
 frame = np.random.default_rng(0).integers(0, 256, (1, *runtime.input_size, 3), dtype=np.uint8)
@@ -64,7 +64,7 @@ def test_no_amx_refuses_the_permission_and_keeps_outputs_bit_identical(int8_mode
 
 @linux_x86_64
 def test_refusing_amx_after_a_model_is_loaded_is_an_error(int8_model):
-    code = ("from navseg_keras.lite import amx; from navseg_keras.lite.runtime import SegmentationRuntime\n"
+    code = ("from navseg_keras.lite.runtime import amx; from navseg_keras.lite.runtime import SegmentationRuntime\n"
             f"SegmentationRuntime({str(int8_model)!r})\n"
             "try:\n    amx.deny_amx()\nexcept amx.AmxError as error:\n    print(error)")
     result = _python(["-c", code])

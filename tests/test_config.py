@@ -87,7 +87,7 @@ def test_base_configs_merge_in_order_under_the_file(tmp_path):
 @pytest.mark.parametrize("left_out, kept", [("dhcn", {"camvid", "lums_campus"}),
                                             ("lums", {"camvid", "dhcn_indoor"})])
 def test_leave_one_domain_out_recipes_are_the_general_ones_on_two_datasets(left_out, kept):
-    from navseg_keras.lite.datasets import dataset_specs
+    from navseg_keras.lite.core.datasets import dataset_specs
 
     general = load_config(resolve_config_path("general_navseg_pruned"))
     loo = load_config(resolve_config_path(f"general_without_{left_out}_navseg_pruned"))
@@ -102,7 +102,7 @@ def test_leave_one_domain_out_recipes_are_the_general_ones_on_two_datasets(left_
 
 
 def test_leaving_camvid_out_starts_from_no_model_that_saw_camvid():
-    from navseg_keras.lite.datasets import dataset_specs
+    from navseg_keras.lite.core.datasets import dataset_specs
 
     general = load_config(resolve_config_path("general_navseg_pruned"))
     camvid_pruned = load_config(resolve_config_path("camvid512_navseg_pruned"))
@@ -124,7 +124,7 @@ def test_every_shipped_model_names_the_config_it_was_trained_with():
     import re
     import zipfile
 
-    from navseg_keras.lite.cli import parse_size
+    from navseg_keras.lite.core.sizes import parse_size
 
     repo = Path(__file__).resolve().parents[1]
     cards = sorted(p for p in (repo / "saved_models").glob("*.md") if p.name != "README.md")
@@ -250,12 +250,12 @@ def test_a_new_model_family_is_one_module_and_one_registry_line(tmp_path):
     import sys
 
     (tmp_path / "tiny_family.py").write_text(
-        "from navseg_keras.backend import keras\n"
+        "from navseg_keras.tfkeras import keras\n"
         "def build_tiny(input_shape, num_classes=2, width=8):\n"
         "    inputs = keras.Input(input_shape)\n"
         "    hidden = keras.layers.Conv2D(width, 3, padding='same')(inputs)\n"
         "    return keras.Model(inputs, keras.layers.Conv2D(num_classes, 1)(hidden))\n")
-    script = ("from navseg_keras.lite import recipe_schema\n"
+    script = ("from navseg_keras.lite.recipe import schema as recipe_schema\n"
               "recipe_schema.MODEL_FAMILIES['tiny'] = ('tiny_family:build_tiny', ('width',))\n"
               "recipe_schema.MODEL_KEYS['tiny'] = ('width',)\n"
               "from navseg_keras.lite.recipe import load_config\n"

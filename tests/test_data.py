@@ -8,16 +8,16 @@ from fixtures import camvid_dataset, cityscapes_dataset, folder_dataset, kitti_d
 
 from navseg_keras.data.augment import AugmentConfig, augment
 from navseg_keras.data.pipeline import eval_dataset, train_dataset
-from navseg_keras.lite import labels as L
-from navseg_keras.lite.datasets import (
+from navseg_keras.lite.core import labels as L
+from navseg_keras.lite.core.datasets import (
     DatasetError,
     class_frequencies,
     find_split,
     read_labels,
     validate_split,
 )
-from navseg_keras.lite.labels import VOID
-from navseg_keras.lite.synthetic import generate_scene
+from navseg_keras.lite.core.labels import VOID
+from navseg_keras.lite.core.synthetic import generate_scene
 
 
 def test_synthetic_scenes_are_deterministic_and_exact():

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from navseg_keras.lite.cli import UserError
-from navseg_keras.lite.labels import VOID
+from navseg_keras.lite.core.labels import VOID
 from navseg_keras.lite.recipe import ConfigError, load_config
 from navseg_keras.model.builders import build_navseg
 from navseg_keras.training.distill import DistillationLoss, load_teacher

@@ -8,14 +8,14 @@ import pytest
 from ai_edge_litert.interpreter import Interpreter
 from conftest import CAMVID, REPO, extra, random_navseg64, require
 
-from navseg_keras.backend import keras, tf
 from navseg_keras.export import ExportError, builtin_op_problems, convert, export_model
 from navseg_keras.export.rewrites import subpixel_transposed_convs
-from navseg_keras.lite.delegation import delegation_report
 from navseg_keras.lite.runtime import RuntimeModelError, SegmentationRuntime
+from navseg_keras.lite.runtime.delegation import delegation_report
 from navseg_keras.model.builders import build_enet, build_navseg
 from navseg_keras.model.layers import InitialBlock
 from navseg_keras.model.layers.unpooling import MaxUnpooling2D
+from navseg_keras.tfkeras import keras, tf
 
 SIZE = (64, 128)
 
@@ -97,7 +97,7 @@ def test_int8_unpooling_keeps_one_position_per_window(tmp_path):
 
 
 def test_skip_decoder_exports_fully_delegated_and_int8_keeps_its_masks(tmp_path):
-    from navseg_keras.lite.synthetic import generate_scene
+    from navseg_keras.lite.core.synthetic import generate_scene
 
     model = random_navseg64(SIZE, decoder="skip")
     images = np.stack([generate_scene(i, *SIZE)[0] for i in range(8)]).astype(np.float32) / 255.0
@@ -250,7 +250,7 @@ def test_delegation_report_counts_nodes(small_model, tmp_path):
 
 
 def test_runtime_imports_without_tensorflow():
-    code = ("import sys, navseg_keras.lite.runtime, navseg_keras.lite.overlay; "
+    code = ("import sys, navseg_keras.lite.runtime, navseg_keras.lite.masks.overlay; "
             "bad = [m for m in ('tensorflow', 'keras') if m in sys.modules]; "
             "print(bad); sys.exit(1 if bad else 0)")
     result = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True)
@@ -269,9 +269,9 @@ def test_onnx_export_matches_keras(small_model, tmp_path):
 def test_one_predictor_interface_for_keras_and_tflite(small_model, tmp_path):
     """The .keras and the fp32 .tflite file of one model, opened by load_predictor, give the same
     masks through the same preprocessing, at a frame size other than the model's."""
-    from navseg_keras.lite.predictor import Predictor
-    from navseg_keras.lite.synthetic import generate_scene
-    from navseg_keras.predictors import load_predictor
+    from navseg_keras.lite.core.synthetic import generate_scene
+    from navseg_keras.lite.runtime.predictor import Predictor
+    from navseg_keras.model_files import load_predictor
 
     path = tmp_path / "m.tflite"
     path.write_bytes(convert(keras.saving.load_model(small_model), "fp32"))
@@ -287,7 +287,7 @@ def test_one_predictor_interface_for_keras_and_tflite(small_model, tmp_path):
 @pytest.mark.slow
 def test_openvino_int8_by_nncf_is_verified_and_profiled(small_model, tmp_path):
     extra("nncf", "NNCF quantizes for OpenVINO: pip install nncf")
-    from navseg_keras.profiling import profile_models
+    from navseg_keras.timing import profile_models
 
     report = export_model(small_model, tmp_path, ("fp32",), calib_spec=f"synthetic:{tmp_path / 'syn'}",
                           calib_n=8, verify_n=6, formats=("tflite", "openvino"))

@@ -10,12 +10,12 @@ from conftest import REPO, random_navseg64
 from navseg_keras.evaluate import evaluate_path
 from navseg_keras.export import convert
 from navseg_keras.lite.cli import UserError
-from navseg_keras.lite.delegation import delegation_report
+from navseg_keras.lite.core.synthetic import generate_scene
 from navseg_keras.lite.runtime import RuntimeModelError, SegmentationRuntime
-from navseg_keras.lite.synthetic import generate_scene
+from navseg_keras.lite.runtime.delegation import delegation_report
 from navseg_keras.model.io import load_keras_model
-from navseg_keras.predictors import load_predictor
-from navseg_keras.profiling import profile_models
+from navseg_keras.model_files import load_predictor
+from navseg_keras.timing import profile_models
 
 SIZE = (64, 128)
 

@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from navseg_keras.backend import keras, tf
 from navseg_keras.model.layers import (
     ENetBottleneck,
     FactorizedBlock,
@@ -13,6 +12,7 @@ from navseg_keras.model.layers import (
     conv_macs,
 )
 from navseg_keras.model.layers.unpooling import MaxUnpooling2D, first_max_mask, unpool_in_phase_space
+from navseg_keras.tfkeras import keras, tf
 
 
 def argmax_unpool_reference(updates, pool_input):

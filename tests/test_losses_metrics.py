@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from navseg_keras.lite.scores import SCORES, confusion_matrix, scores
+from navseg_keras.lite.scoring.scores import SCORES, confusion_matrix, scores
 from navseg_keras.training.losses import MaskedSparseCrossEntropy, enet_class_weights
 from navseg_keras.training.metrics import SegmentationScore
 

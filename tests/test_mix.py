@@ -9,7 +9,7 @@ import pytest
 from fixtures import folder_dataset, write_png
 
 from navseg_keras.data.pipeline import mix_order, train_dataset
-from navseg_keras.lite.datasets import (
+from navseg_keras.lite.core.datasets import (
     DatasetError,
     dataset_specs,
     find_dataset_split,

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from conftest import REPO
 
-from navseg_keras.backend import keras
 from navseg_keras.lite.runtime import SegmentationRuntime
 from navseg_keras.model.builders import build_enet, build_navseg
 from navseg_keras.model.complexity import complexity
+from navseg_keras.tfkeras import keras
 
 # (layer name, output shape) for every row of the paper's Table 1 at 512x256 (H x W x C here).
 TABLE1 = [
@@ -143,7 +143,7 @@ def test_shipped_models_load_safely_and_match_their_int8_files(name, params):
     assert runtime.input_size == tuple(model.input_shape[1:3])
     # A scene, not noise: the int8 ranges were calibrated on real frames (noise agrees on 0.96 for
     # navseg_general, real val frames on 0.996 in its export report).
-    from navseg_keras.lite.synthetic import generate_scene
+    from navseg_keras.lite.core.synthetic import generate_scene
 
     image = (generate_scene(5, *runtime.input_size)[0][None] / 255.0).astype(np.float32)
     agreement = np.mean(np.argmax(runtime.logits(image), -1) == np.argmax(model(image, training=False), -1))

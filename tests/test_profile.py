@@ -8,7 +8,7 @@ from navseg_keras.export import convert
 from navseg_keras.model.builders import build_enet, build_navseg
 from navseg_keras.model.complexity import complexity
 from navseg_keras.profile import main
-from navseg_keras.profiling import format_table, profile_models, tflite_params_and_macs
+from navseg_keras.timing import format_table, profile_models, tflite_params_and_macs
 
 
 @pytest.fixture(scope="module")
@@ -63,7 +63,7 @@ def test_profile_cli_writes_json_and_chart(two_models, tmp_path):
 def test_keras_rows_name_the_thread_count_tensorflow_runs_with(tmp_path):
     """TensorFlow fixes its threads once per process: a .keras row asked for 1 and then 2 threads
     says what TF really used, not what was asked."""
-    from navseg_keras.backend import tf
+    from navseg_keras.tfkeras import tf
 
     path = tmp_path / "m.keras"
     build_navseg((32, 64, 3), width=64).save(path)

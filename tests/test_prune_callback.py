@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from navseg_keras.backend import keras, tf
 from navseg_keras.model.builders import build_enet, build_navseg
 from navseg_keras.model.complexity import complexity
+from navseg_keras.tfkeras import keras, tf
+from navseg_keras.training.filter_pruning import PruningError, removal_masks
 from navseg_keras.training.losses import MaskedSparseCrossEntropy
 from navseg_keras.training.prune_callback import L1FilterPruning
-from navseg_keras.training.pruning import PruningError, removal_masks
 
 SHAPE = (32, 64, 3)
 

@@ -10,7 +10,7 @@ from conftest import REPO
 
 from navseg_keras.model.builders import build_navseg
 from navseg_keras.model.complexity import complexity
-from navseg_keras.training.pruning import (
+from navseg_keras.training.filter_pruning import (
     PruningError,
     apply_plan,
     filter_l1,
@@ -83,8 +83,8 @@ def test_l1_plan_keeps_the_strongest_stream_channels():
 
 
 def test_pruned_model_saves_and_exports(tmp_path):
-    from navseg_keras.backend import keras
     from navseg_keras.export import convert
+    from navseg_keras.tfkeras import keras
 
     model = _randomized(build_navseg(SHAPE, width=128))
     pruned = apply_plan(model, make_plan(model))

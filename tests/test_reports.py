@@ -126,7 +126,7 @@ def _shipped_run(tmp_path, config_text, params, stem, keras_scores, int8_scores)
 
 def _rendered(entry):
     """The card the zoo renders from a staged entry (checked against the shipped zoo's datasets)."""
-    from navseg_keras.lite.zoo import load_zoo, parse_model, render_card
+    from navseg_keras.lite.zoo.catalog import load_zoo, parse_model, render_card
 
     zoo = load_zoo(EXPERIMENTS.parent / "saved_models")
     return render_card(zoo, parse_model(entry, zoo, "the staged entry"))
@@ -181,8 +181,8 @@ def test_each_general_card_names_the_config_that_trains_its_run():
 
 
 def test_the_generalization_doc_is_rendered_from_the_zoo_with_the_unseen_domain_in_bold():
-    from navseg_keras.lite.zoo import load_zoo
-    from navseg_keras.lite.zoo_report import render_generalization
+    from navseg_keras.lite.zoo.catalog import load_zoo
+    from navseg_keras.lite.zoo.report import render_generalization
 
     zoo = load_zoo(EXPERIMENTS.parent / "saved_models")
     zoo.model("navseg_general_without_dhcn").scores["int8"]["dhcn_indoor"]["ground_iou"] = 0.8531

@@ -9,7 +9,7 @@ import sys
 import yaml
 from conftest import CAMVID, REPO, require
 
-from navseg_keras.lite.zoo import check, load_zoo, model_dict
+from navseg_keras.lite.zoo.catalog import check, load_zoo, model_dict
 
 ZOO = REPO / "saved_models"
 

@@ -10,7 +10,7 @@ import pytest
 from conftest import CAMVID, REPO, SHARED, require
 
 from navseg_keras.evaluate import rescore
-from navseg_keras.lite.zoo import card_scores, differences, load_zoo, other_scores
+from navseg_keras.lite.zoo.catalog import card_scores, differences, load_zoo, other_scores
 
 ZOO = load_zoo(REPO / "saved_models")
 

@@ -9,9 +9,9 @@ import pytest
 from conftest import VIDEO, extra, require
 
 from navseg_keras.lite.cli import UserError
-from navseg_keras.lite.freespace import flicker, freespace_boundary
-from navseg_keras.lite.stream import StreamError, open_source, run_stream
-from navseg_keras.predictors import load_predictor
+from navseg_keras.lite.masks.freespace import flicker, freespace_boundary
+from navseg_keras.lite.video.runner import StreamError, open_source, run_stream
+from navseg_keras.model_files import load_predictor
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +35,7 @@ def test_freespace_boundary_on_known_masks():
 
 
 def test_freespace_boundary_on_synthetic_scene():
-    from navseg_keras.lite.synthetic import generate_scene
+    from navseg_keras.lite.core.synthetic import generate_scene
 
     _, mask = generate_scene(4, 64, 128)
     boundary = freespace_boundary(mask)

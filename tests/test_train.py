@@ -94,7 +94,7 @@ def test_finetune_from_keeps_a_pruned_layout_at_another_size(tmp_path, capsys):
     """A pruned model's channel map is layout, not weights: init_from into model.* would lose it."""
     from navseg_keras.model.builders import build_navseg
     from navseg_keras.model.io import load_keras_model
-    from navseg_keras.training.pruning import apply_plan, make_plan
+    from navseg_keras.training.filter_pruning import apply_plan, make_plan
     from navseg_keras.training.transfer import model_at_size, transfer_weights
 
     wide = build_navseg((64, 128, 3), width=128)
@@ -152,9 +152,9 @@ def test_unwritable_run_dir_is_reported_before_training(tmp_path, capsys):
 
 
 def test_freeze_fixes_the_named_layers_and_refuses_a_prefix_that_names_none():
-    from navseg_keras.lite.errors import UserError
+    from navseg_keras.lite.core.errors import UserError
     from navseg_keras.model.builders import build_navseg
-    from navseg_keras.training.train import freeze_layers
+    from navseg_keras.training.fit import freeze_layers
 
     model = build_navseg((64, 128, 3), width=64)
     trainable_before = sum(int(np.prod(w.shape)) for w in model.trainable_weights)

@@ -46,12 +46,12 @@ def main():
     parser.add_argument("--rounds", type=int, default=3)
     args = parser.parse_args()
 
-    from navseg_keras.backend import tf
     from navseg_keras.data.augment import augment
     from navseg_keras.data.pipeline import eval_dataset
-    from navseg_keras.lite.cli import parse_size
-    from navseg_keras.lite.datasets import find_split, validate_split
+    from navseg_keras.lite.core.datasets import find_split, validate_split
+    from navseg_keras.lite.core.sizes import parse_size
     from navseg_keras.lite.recipe import load_config
+    from navseg_keras.tfkeras import tf
 
     height, width = parse_size(args.size)
     config = load_config("configs/general_data.yaml").data.augment

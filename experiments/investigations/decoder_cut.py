@@ -20,14 +20,14 @@ import tempfile
 import numpy as np
 
 # a sibling: Python puts the script's folder first on the path
-from navseg_keras.lite.interleaved import time_named, write_numbered
+from navseg_keras.lite.runtime.interleaved import time_named, write_numbered
 
 
 def build(folder, size, decoders, encoders=("table1",)):
-    from navseg_keras.backend import keras
     from navseg_keras.export import convert
-    from navseg_keras.lite.synthetic import generate_scene
+    from navseg_keras.lite.core.synthetic import generate_scene
     from navseg_keras.model.builders import build_enet, build_navseg
+    from navseg_keras.tfkeras import keras
 
     height, width = size
     calib = np.stack([generate_scene(i, height, width)[0] for i in range(16)]).astype(np.float32) / 255.0
@@ -47,7 +47,7 @@ def build(folder, size, decoders, encoders=("table1",)):
 
 
 def main():
-    from navseg_keras.lite.cli import parse_size
+    from navseg_keras.lite.core.sizes import parse_size
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", default="512x256")

@@ -39,11 +39,11 @@ def main():
     parser.add_argument("--size", default="512x256")
     args = parser.parse_args()
     from navseg_keras.export import convert
-    from navseg_keras.lite.cli import parse_size
-    from navseg_keras.lite.delegation import delegation_report
-    from navseg_keras.lite.synthetic import generate_scene
+    from navseg_keras.lite.core.sizes import parse_size
+    from navseg_keras.lite.core.synthetic import generate_scene
+    from navseg_keras.lite.runtime.delegation import delegation_report
     from navseg_keras.model.builders import build_enet, build_navseg
-    from navseg_keras.profiling import format_table, profile_models
+    from navseg_keras.timing import format_table, profile_models
 
     height, width = parse_size(args.size, "--size")
     calib = np.stack([generate_scene(i, height, width)[0] for i in range(16)]).astype(np.float32) / 255.0

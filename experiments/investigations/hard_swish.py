@@ -21,13 +21,13 @@ from pathlib import Path
 import numpy as np
 
 # a sibling: Python puts the script's folder first on the path
-from navseg_keras.lite.interleaved import time_named, write_numbered
+from navseg_keras.lite.runtime.interleaved import time_named, write_numbered
 
 
 @contextlib.contextmanager
 def hard_swish_replaced(model, function):
     """While active, the model's hard-swish Activation layers compute ``function`` instead."""
-    from navseg_keras.backend import keras
+    from navseg_keras.tfkeras import keras
 
     layers = [layer for layer in model.layers if isinstance(layer, keras.layers.Activation)
               and layer.activation is keras.activations.hard_swish]
@@ -41,10 +41,10 @@ def hard_swish_replaced(model, function):
 
 
 def build(folder, size):
-    from navseg_keras.backend import tf
     from navseg_keras.export import convert
-    from navseg_keras.lite.synthetic import generate_scene
+    from navseg_keras.lite.core.synthetic import generate_scene
     from navseg_keras.model.peers import build_lraspp_mobilenetv3_small
+    from navseg_keras.tfkeras import tf
 
     height, width = size
     calib = np.stack([generate_scene(i, height, width)[0] for i in range(16)]).astype(np.float32) / 255.0
@@ -58,8 +58,8 @@ def build(folder, size):
 
 
 def main():
-    from navseg_keras.lite.cli import parse_size
-    from navseg_keras.lite.delegation import delegation_report
+    from navseg_keras.lite.core.sizes import parse_size
+    from navseg_keras.lite.runtime.delegation import delegation_report
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", default="512x256")

@@ -25,8 +25,8 @@ CHAIN = 21
 
 
 def export_chains(folder):
-    from navseg_keras.backend import keras
     from navseg_keras.export import convert
+    from navseg_keras.tfkeras import keras
 
     keras.utils.set_random_seed(0)
     for shape in SHAPES:
@@ -43,7 +43,7 @@ def export_chains(folder):
 
 
 def report(median_us):
-    from navseg_keras.lite import amx
+    from navseg_keras.lite.runtime import amx
 
     print(f"XNNPACK on Intel AMX: {amx.amx_state()}; one 1x1 convolution, relu fused, p50")
     print(f"{'H x W x C':<14} {'fp32 us':>8} {'GMAC/s':>7} {'int8 us':>8} {'GMAC/s':>7} {'int8/fp32':>9}")
@@ -57,7 +57,7 @@ def report(median_us):
 
 def main():
     from navseg_keras.lite.cli import add_no_amx_flag, apply_no_amx_flag
-    from navseg_keras.lite.interleaved import time_all
+    from navseg_keras.lite.runtime.interleaved import time_all
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=30)
@@ -65,7 +65,7 @@ def main():
     add_no_amx_flag(parser)
     parser.add_argument("--folder", help=argparse.SUPPRESS)  # the child reuses the parent's files
     args = parser.parse_args()
-    from navseg_keras.lite import amx
+    from navseg_keras.lite.runtime import amx
 
     apply_no_amx_flag(args)
     with tempfile.TemporaryDirectory() as tmp:

@@ -45,7 +45,7 @@ def graph_layers(path):
     """``{(op, input shape, kernel or second input shape, output shape): count}`` of a .tflite
     file's convolutions and of its element-wise ops between two tensors of the output's shape
     (residual adds, the unpooling mask's SUB, MUL, MAXIMUM; not broadcasts against constants)."""
-    from navseg_keras.lite.backends import litert_interpreter
+    from navseg_keras.lite.runtime.backends import litert_interpreter
 
     interpreter = litert_interpreter(path)
     interpreter.allocate_tensors()
@@ -61,7 +61,7 @@ def graph_layers(path):
 
 
 def macs_of(key):
-    from navseg_keras.profiling import conv_op_macs
+    from navseg_keras.timing import conv_op_macs
 
     op, inp, kernel, out = key
     return conv_op_macs(op, [inp, kernel], out) if op in CONV_OPS else 0
@@ -69,7 +69,7 @@ def macs_of(key):
 
 def one_layer_model(key):
     """The op of ``key`` alone, on batch-1 inputs of its shapes."""
-    from navseg_keras.backend import keras
+    from navseg_keras.tfkeras import keras
 
     op, inp, kernel, out = key
     x = keras.Input(inp[1:], batch_size=1)
@@ -87,8 +87,8 @@ def one_layer_model(key):
 
 def to_tflite(model):
     """fp32 TFLite bytes; ``navseg_keras.export.convert`` takes models of one image input only."""
-    from navseg_keras.backend import silenced_stderr, tf
     from navseg_keras.export import convert
+    from navseg_keras.tfkeras import silenced_stderr, tf
 
     if len(model.inputs) == 1:
         return convert(model, "fp32")
@@ -120,7 +120,7 @@ def time_in_rounds(fns, rounds, burst=10, settle_s=0.03):
 
 
 def interpreter_for(path, threads):
-    from navseg_keras.lite.backends import litert_interpreter
+    from navseg_keras.lite.runtime.backends import litert_interpreter
 
     interpreter = litert_interpreter(path, threads)
     interpreter.allocate_tensors()
@@ -157,11 +157,11 @@ def main():
     apply_no_amx_flag(args)
     from threadpoolctl import threadpool_limits
 
-    from navseg_keras.backend import keras
     from navseg_keras.export import convert
-    from navseg_keras.lite.cli import parse_size
+    from navseg_keras.lite.core.sizes import parse_size
     from navseg_keras.lite.runtime import SegmentationRuntime
     from navseg_keras.model.builders import build_navseg
+    from navseg_keras.tfkeras import keras
 
     height, width = parse_size(args.size, "--size")
     keras.utils.set_random_seed(0)

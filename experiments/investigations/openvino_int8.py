@@ -29,7 +29,7 @@ def nncf_irs(folder, out, size, count=16):
     """NNCF's int8 IR of each fp32 file in ``folder``, written to ``out``, calibrated on the
     synthetic scenes the TFLite int8 files of ``build_models`` are calibrated on."""
     from navseg_keras.export.openvino import quantize_with_nncf
-    from navseg_keras.lite.synthetic import generate_scene
+    from navseg_keras.lite.core.synthetic import generate_scene
 
     height, width = size
     calib = np.stack([generate_scene(i, height, width)[0] for i in range(count)]).astype(np.float32) / 255.0
@@ -68,8 +68,8 @@ def main():
     args = parser.parse_args()
     from latency import build_models  # a sibling script: Python puts the script's folder first on the path
 
-    from navseg_keras.lite.cli import parse_size
-    from navseg_keras.profiling import busy_cores, format_table, profile_models
+    from navseg_keras.lite.core.sizes import parse_size
+    from navseg_keras.timing import busy_cores, format_table, profile_models
 
     threads = tuple(int(t) for t in args.threads.split(","))
     with tempfile.TemporaryDirectory() as tmp:

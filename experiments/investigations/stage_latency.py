@@ -44,7 +44,7 @@ OWN_SECTION = "stage 3 (encoder, 64 ch)"  # navseg's only section unlike ENet's:
 def time_interleaved(paths, threads, runs, warmup=10):
     """p50 ms per file, interleaved. Not profile.profile_models: its SegmentationRuntime refuses
     the cuts, whose outputs are feature maps, not (1, H, W, classes) logits."""
-    from navseg_keras.lite.backends import litert_interpreter
+    from navseg_keras.lite.runtime.backends import litert_interpreter
 
     interpreters = []
     for path in paths:
@@ -74,16 +74,16 @@ def main():
     parser.add_argument("--decoder", choices=("enet", "skip"), default="enet", help="navseg's decoder")
     add_no_amx_flag(parser)
     args = parser.parse_args()
-    from navseg_keras.lite import amx
+    from navseg_keras.lite.runtime import amx
 
     apply_no_amx_flag(args)
-    from navseg_keras.backend import keras
     from navseg_keras.export import convert
-    from navseg_keras.lite.cli import parse_size
-    from navseg_keras.lite.synthetic import generate_scene
+    from navseg_keras.lite.core.sizes import parse_size
+    from navseg_keras.lite.core.synthetic import generate_scene
     from navseg_keras.model.builders import build_enet, build_navseg
     from navseg_keras.model.complexity import count_macs
     from navseg_keras.model.layers import unpooling
+    from navseg_keras.tfkeras import keras
 
     height, width = parse_size(args.size, "--size")
     calib = np.stack([generate_scene(i, height, width)[0] for i in range(8)]).astype(np.float32) / 255.0

@@ -8,7 +8,7 @@ brightness, contrast, saturation, hue, grey frames, white balance (colour temper
 exposure gamma, a low-light draw (gain and gamma down to night), vignetting, sensor noise, blur
 and JPEG compression. The camera keys added for the general model (``aspect_jitter``, ``tint``,
 ``gamma``, ``vignette_*``, ``distortion_*``, ``hue``, ``grayscale_probability``) default to off, so the CamVid recipes are unchanged. Fog, snow, frost, elastic, pixelate, spatter and zoom / glass blur are left out on
-purpose: the robustness benchmark reports them as unseen (``navseg_keras.lite.corruptions.UNSEEN``).
+purpose: the robustness benchmark reports them as unseen (``navseg_keras.lite.scoring.corruptions.UNSEEN``).
 
 Every draw comes from the element's stateless seed, so an epoch's batches are a function of
 ``(seed, epoch, position)`` and a resumed run sees the batches an uninterrupted one would.
@@ -16,9 +16,9 @@ Every draw comes from the element's stateless seed, so an epoch's batches are a 
 
 import math
 
-from navseg_keras.backend import tf
-from navseg_keras.lite.labels import VOID
+from navseg_keras.lite.core.labels import VOID
 from navseg_keras.lite.recipe import AugmentConfig  # noqa: F401  (the schema, TensorFlow-free; read here)
+from navseg_keras.tfkeras import tf
 
 
 def _uniform(seed, low, high):

@@ -8,16 +8,16 @@ therefore sees exactly the batches an uninterrupted run would have seen from tha
 
 import numpy as np
 
-from navseg_keras.backend import tf
 from navseg_keras.data.augment import AugmentConfig, augment
-from navseg_keras.lite.datasets import DatasetError
-from navseg_keras.lite.labels import VOID
+from navseg_keras.lite.core.datasets import DatasetError
+from navseg_keras.lite.core.labels import VOID
+from navseg_keras.tfkeras import tf
 
 AUTOTUNE = tf.data.AUTOTUNE
 
 
 def decode_like_opencv(data, channels):
-    """Decodes image bytes to the pixels ``navseg_keras.lite.datasets.read_rgb`` (OpenCV) gives.
+    """Decodes image bytes to the pixels ``navseg_keras.lite.core.datasets.read_rgb`` (OpenCV) gives.
 
     JPEG through the accurate integer DCT (libjpeg's default, OpenCV's; TensorFlow's default
     differs by up to 14 levels); PNG and BMP are lossless either way; EXIF orientation is ignored

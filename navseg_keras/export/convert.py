@@ -6,7 +6,7 @@ import re
 import numpy as np
 
 from navseg_keras.export.rewrites import delegated_unpooling, subpixel_transposed_convs, unpool_sharpness
-from navseg_keras.lite.errors import UserError
+from navseg_keras.lite.core.errors import UserError
 
 QUANTIZATIONS = ("fp32", "fp16", "dynamic", "int8")
 IO_TYPES = ("uint8", "int8", "float")
@@ -26,7 +26,7 @@ def _frozen_function(model, subpixel=True, sharpness=None, phase_space=False):
     """
     from tensorflow.python.framework.convert_to_constants import convert_variables_to_constants_v2
 
-    from navseg_keras.backend import tf
+    from navseg_keras.tfkeras import tf
 
     height, width, channels = model.input_shape[1:]
 
@@ -76,7 +76,7 @@ def convert(model, quant, calibration_images=None, io_type="int8", subpixel=True
     (default: float quantizations only) unpools in the 2x2 phase layout, which is faster in
     float graphs and slower in int8 ones.
     """
-    from navseg_keras.backend import silenced_stderr, tf
+    from navseg_keras.tfkeras import silenced_stderr, tf
 
     if quant not in QUANTIZATIONS:
         raise ExportError(f"unknown quantization {quant!r}; use {', '.join(QUANTIZATIONS)}")

@@ -8,7 +8,7 @@ from navseg_keras.export.convert import ExportError, convert
 from navseg_keras.export.onnx import export_onnx, verify_onnx
 from navseg_keras.export.openvino import quantize_with_nncf
 from navseg_keras.export.verify import load_images, verify
-from navseg_keras.lite.outputs import atomic_target, check_output_dir, write_text_atomic
+from navseg_keras.lite.core.outputs import atomic_target, check_output_dir, write_text_atomic
 
 # Below this share of pixels agreeing with Keras an export is not put in place: a catastrophe check
 # (a trained int8 model agrees on about 0.99; a random test model's int8 on about 0.9). Raise it
@@ -37,8 +37,8 @@ def export_model(model_path, out_dir, quants=("fp32", "int8"), calib_spec=None, 
     renamed into place only when it agrees with Keras on at least ``min_agreement`` of the pixels,
     so a verified export is never replaced by one that failed.
     """
-    from navseg_keras.lite.backends import openvino_version
-    from navseg_keras.lite.delegation import delegation_report
+    from navseg_keras.lite.runtime.backends import openvino_version
+    from navseg_keras.lite.runtime.delegation import delegation_report
     from navseg_keras.model.io import load_keras_model
 
     if "int8" in quants and not calib_spec:
@@ -98,7 +98,7 @@ def export_model(model_path, out_dir, quants=("fp32", "int8"), calib_spec=None, 
 
 def _export_openvino_int8(model, model_path, out_dir, report, calib, verify_images, verify_labels):
     """NNCF's int8 of the fp32 export (the one just written, else a temporary one), verified on OpenVINO."""
-    from navseg_keras.lite.modelfile import model_file_kb
+    from navseg_keras.lite.runtime.modelfile import model_file_kb
 
     path = out_dir / f"{Path(model_path).stem}_openvino_int8.xml"
     with tempfile.TemporaryDirectory() as tmp:

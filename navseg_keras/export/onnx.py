@@ -19,7 +19,7 @@ def export_onnx(model, path, opset=17):
         import tf2onnx
     except ImportError:
         raise ExportError("ONNX export needs tf2onnx and onnxruntime: pip install 'navseg-keras[onnx]'") from None
-    from navseg_keras.backend import silenced_stderr
+    from navseg_keras.tfkeras import silenced_stderr
 
     with tempfile.TemporaryDirectory() as tmp:
         tflite_path = Path(tmp) / "model.tflite"
@@ -34,7 +34,7 @@ def verify_onnx(onnx_path, model, images, labels):
     """Agreement of an ONNX file (run with onnxruntime) with the Keras model on ``images``."""
     import onnxruntime
 
-    from navseg_keras.lite.scores import confusion_matrix, scores
+    from navseg_keras.lite.scoring.scores import confusion_matrix, scores
 
     session = onnxruntime.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
     name = session.get_inputs()[0].name

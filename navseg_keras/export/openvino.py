@@ -21,7 +21,7 @@ def quantize_with_nncf(fp32_tflite, calibration_images, out_path):
     except ImportError as error:
         raise ExportError(f"--format openvino needs OpenVINO and NNCF ({error.name} is not installed): "
                           "pip install 'navseg-keras[openvino]' nncf") from None
-    from navseg_keras.lite.quiet import stderr_silenced
+    from navseg_keras.lite.core.quiet import stderr_silenced
 
     model = openvino.Core().read_model(str(fp32_tflite))
     dataset = nncf.Dataset([image[None] for image in calibration_images])

@@ -16,7 +16,7 @@ import numpy as np
 
 def _is_subpixel_transpose(layer):
     """A transposed conv that a stride-1 conv + DEPTH_TO_SPACE computes exactly (output = s x input)."""
-    from navseg_keras.backend import keras
+    from navseg_keras.tfkeras import keras
 
     if not isinstance(layer, keras.layers.Conv2DTranspose):
         return False
@@ -64,7 +64,7 @@ def subpixel_transposed_convs(model):
     shadowed on the instance while the export traces the model, then restored; nothing else of
     the model changes. Yields the number of layers rewritten.
     """
-    from navseg_keras.backend import tf
+    from navseg_keras.tfkeras import tf
 
     def subpixel_call(layer):
         bias = None if layer.bias is None else np.asarray(layer.bias)

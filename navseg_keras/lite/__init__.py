@@ -1,7 +1,16 @@
-"""The TensorFlow-free half: what a board installs (LiteRT, numpy and OpenCV only).
+"""The TensorFlow-free half: what a board installs (LiteRT, numpy and OpenCV only), in rooms by job.
 
-Runtime and predictor interface, the one preprocessing definition, dataset layouts and labels,
-the synthetic scenes, scores, evaluation, the free-space boundary, video streams, overlays and
-AMX control. Nothing here imports TensorFlow, Keras or another room of the package
-(``tests/lite/test_layout.py`` checks it); the TensorFlow half builds on this one, never the reverse.
+- ``core``: user errors, text files and sizes, outputs, label groupings, dataset layouts, synthetic scenes
+- ``runtime``: model files, backends (LiteRT, OpenVINO), the predictor interface and its preprocessing
+- ``masks``: the free-space boundary, confidence, overlays
+- ``scoring``: Table 2 scores, on a split and under corruptions
+- ``video``: sources, the frame engine, sinks, ``run_stream``; ``scan``: the ground plane, LaserScan,
+  OccupancyGrid; ``ros``: bags and live ROS 2 topics
+- ``labelling``: frames to label, labelling-tool formats, pseudo-labels
+- ``recipe``: the one typed config of every command; ``zoo``: the shipped models as data
+- ``cli``: what the commands share (one-line errors, common flags)
+
+Nothing here imports TensorFlow, Keras or another room of the package, and the rooms import each
+other without a cycle (``tests/lite/test_layout.py`` checks both); the TensorFlow half builds on this
+one, never the reverse.
 """

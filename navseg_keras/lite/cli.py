@@ -4,9 +4,7 @@ import argparse
 import os
 import sys
 
-from navseg_keras.lite.errors import UserError  # noqa: F401  (the commands' one error base, re-exported)
-
-MAX_SIDE = 4096  # pixels a side of a model's input
+from navseg_keras.lite.core.errors import UserError  # noqa: F401  (the commands' one error base, re-exported)
 
 
 class ArgumentParser(argparse.ArgumentParser):
@@ -17,33 +15,16 @@ class ArgumentParser(argparse.ArgumentParser):
         self.exit(2, f"error: {message} (see {self.prog} --help)\n")
 
 
-def parse_size(text, option="--input-size"):
-    """Parses ``WIDTHxHEIGHT`` (e.g. ``512x256``) into ``(height, width)``."""
-    if not isinstance(text, str):
-        # YAML reads 0x40 as the hexadecimal number 64, and 512x256 stays a string.
-        raise UserError(f"{option} expects WIDTHxHEIGHT such as 512x256; got the number {text!r} "
-                        "(YAML reads 0x.. as hexadecimal: quote the value, e.g. '512x256')")
-    try:
-        width, height = (int(part) for part in text.lower().split("x"))
-    except ValueError:
-        raise UserError(f"{option} expects WIDTHxHEIGHT such as 512x256; got {text!r}") from None
-    if width <= 0 or height <= 0 or width % 8 or height % 8:
-        raise UserError(f"{option} {text}: width and height must be positive multiples of 8")
-    if width > MAX_SIDE or height > MAX_SIDE:  # a batch of such frames would not fit in memory
-        raise UserError(f"{option} {text}: at most {MAX_SIDE} pixels a side; the paper's size is 512x256")
-    return height, width
-
-
 def add_no_amx_flag(parser):
     parser.add_argument("--no-amx", action="store_true",
-                        help="keep XNNPACK off Intel AMX: faster int8 for these narrow models (navseg_keras.lite.amx)")
+                        help="keep XNNPACK off Intel AMX: faster int8 for these narrow models (navseg_keras.lite.runtime.amx)")
 
 
 def apply_no_amx_flag(args):
     """Acts on ``--no-amx`` before any model is loaded; children inherit it through the environment."""
     if not args.no_amx:
         return
-    from navseg_keras.lite import amx
+    from navseg_keras.lite.runtime import amx
 
     os.environ[amx.ENV_VAR] = "1"
     try:
@@ -98,7 +79,7 @@ def add_threads_flag(parser, default=2):
 def add_backend_flag(parser):
     """``--backend``, one default for every command: litert, the API's (scores reproduce the cards';
     ``auto`` picks the fastest installed runtime by timing it)."""
-    from navseg_keras.lite.backends import BACKENDS
+    from navseg_keras.lite.runtime.backends import BACKENDS
 
     default = BACKENDS[0]
     parser.add_argument("--backend", default=default, choices=(*BACKENDS, "auto"),
@@ -113,7 +94,7 @@ def check_threads(threads, option="--threads"):
     refused (LiteRT would read them as 'choose for me'), and so are counts above this process's cores
     (more threads than cores only contend), the limit in the message. Takes and returns one count or
     a tuple (without repeats)."""
-    from navseg_keras.lite.backends import available_cores
+    from navseg_keras.lite.runtime.backends import available_cores
 
     counts = tuple(threads) if isinstance(threads, (tuple, list)) else (threads,)
     if not counts:
@@ -145,7 +126,7 @@ def open_foxglove_view(args):
     ``--foxglove-mcap`` ask for, or None."""
     if not (args.foxglove or args.foxglove_mcap):
         return None
-    from navseg_keras.lite.outputs import check_output_file
+    from navseg_keras.lite.core.outputs import check_output_file
     from navseg_keras.lite.ros.foxglove_view import FoxgloveView
 
     if args.foxglove_mcap:

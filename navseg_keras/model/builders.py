@@ -7,8 +7,7 @@ pruning, export and profiling find layers by name. The layouts are data tables, 
 import importlib
 from dataclasses import dataclass
 
-from navseg_keras.backend import keras
-from navseg_keras.lite.recipe_schema import MODEL_FAMILIES
+from navseg_keras.lite.recipe.schema import MODEL_FAMILIES
 from navseg_keras.model.layers import (
     ENetBottleneck,
     FactorizedBlock,
@@ -16,6 +15,7 @@ from navseg_keras.model.layers import (
     SkipUpsampleBlock,
     UpsampleBlock,
 )
+from navseg_keras.tfkeras import keras
 
 layers = keras.layers
 
@@ -230,7 +230,7 @@ def _builder(path):
     return getattr(importlib.import_module(module), function)
 
 
-# The registry's builders (navseg_keras.lite.recipe_schema.MODEL_FAMILIES lists each family once).
+# The registry's builders (navseg_keras.lite.recipe.schema.MODEL_FAMILIES lists each family once).
 MODEL_BUILDERS = {name: _builder(path) for name, (path, _) in MODEL_FAMILIES.items()}
 
 

@@ -4,8 +4,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from navseg_keras.backend import keras
 from navseg_keras.model.layers import conv_macs
+from navseg_keras.tfkeras import keras
 
 _CONV_TYPES = (keras.layers.Conv2D, keras.layers.DepthwiseConv2D, keras.layers.Conv2DTranspose)
 

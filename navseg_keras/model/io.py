@@ -3,7 +3,7 @@
 import zipfile
 from pathlib import Path
 
-from navseg_keras.lite.errors import UserError
+from navseg_keras.lite.core.errors import UserError
 
 
 def load_keras_model(path, compile=False):
@@ -15,7 +15,7 @@ def load_keras_model(path, compile=False):
     """
     import navseg_keras.model.builders  # noqa: F401  (imports every family's module: their custom layers register)
     import navseg_keras.model.layers  # noqa: F401  (the shared blocks)
-    from navseg_keras.backend import keras
+    from navseg_keras.tfkeras import keras
 
     path = Path(path)
     if not path.exists():

@@ -1,11 +1,11 @@
-"""A ``.keras`` model behind the predictor interface of :mod:`navseg_keras.lite.predictor`."""
+"""A ``.keras`` model behind the predictor interface of :mod:`navseg_keras.lite.runtime.predictor`."""
 
 import numpy as np
 
-from navseg_keras.backend import set_tf_threads, tf
-from navseg_keras.lite.backends import capped_threads
-from navseg_keras.lite.predictor import Predictor
+from navseg_keras.lite.runtime.backends import capped_threads
+from navseg_keras.lite.runtime.predictor import Predictor
 from navseg_keras.model.io import load_keras_model
+from navseg_keras.tfkeras import set_tf_threads, tf
 
 
 class KerasPredictor(Predictor):

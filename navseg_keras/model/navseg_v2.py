@@ -18,9 +18,9 @@ factorized block (1x1 projection, 3x3 depthwise, 1x1 expansion, residual) and mo
 Inputs in [0, 1], logits at the input size, like ``build_navseg``; height and width multiples of 16.
 """
 
-from navseg_keras.backend import keras
 from navseg_keras.model.layers import FactorizedBlock
 from navseg_keras.model.layers.common import batch_norm, check_activation, make_activation
+from navseg_keras.tfkeras import keras
 
 layers = keras.layers
 

@@ -20,8 +20,8 @@ Two departures, both to stay on TFLite builtins at this project's input sizes:
   averages with fixed depthwise convolutions (see ``_image_pyramid``), which int8 quantizes.
 """
 
-from navseg_keras.backend import keras
 from navseg_keras.model.layers.common import BN_MOMENTUM, SERIALIZATION_PACKAGE
+from navseg_keras.tfkeras import keras
 
 layers = keras.layers
 # Every peer's batch norms use BN_MOMENTUM (torchvision's 0.1): moving statistics that keep up from scratch.

@@ -13,9 +13,9 @@ keep plain labels; the loss and the metrics read both forms.
 
 from pathlib import Path
 
-from navseg_keras.backend import keras, tf
-from navseg_keras.lite.errors import UserError
-from navseg_keras.lite.labels import VOID
+from navseg_keras.lite.core.errors import UserError
+from navseg_keras.lite.core.labels import VOID
+from navseg_keras.tfkeras import keras, tf
 from navseg_keras.training.losses import MaskedSparseCrossEntropy, labels_of
 
 ops = keras.ops

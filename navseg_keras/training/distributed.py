@@ -22,7 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from navseg_keras.lite.errors import UserError
+from navseg_keras.lite.core.errors import UserError
 
 
 def cluster_role():
@@ -49,7 +49,7 @@ def train_multi_worker(config):
     ``metrics`` is the metrics.json payload the chief writes (``None`` on the other workers).
     Pruning is refused by the config's validation.
     """
-    from navseg_keras.backend import keras, tf
+    from navseg_keras.tfkeras import keras, tf
     from navseg_keras.training.run_dir import RunLock, check_run_dir
 
     _, task_id, chief = cluster_role()
@@ -66,11 +66,11 @@ def train_multi_worker(config):
 
 def _train_loop(config, strategy, run_dir, task_id, chief):
     """The multi-worker loop proper, run while the chief holds the run directory's lock."""
-    from navseg_keras.backend import tf
     from navseg_keras.data.pipeline import epoch_steps, train_dataset
     from navseg_keras.lite.recipe import save_config
     from navseg_keras.model.builders import build_from_config
     from navseg_keras.model.io import load_keras_model
+    from navseg_keras.tfkeras import tf
     from navseg_keras.training.inputs import prepare_data
     from navseg_keras.training.optim import compile_model, fit_schedule_to_phase
     from navseg_keras.training.run_dir import MONITOR, load_checkpoint, read_state, save_atomic, write_json

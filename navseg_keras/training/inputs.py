@@ -2,7 +2,7 @@
 
 from dataclasses import dataclass
 
-from navseg_keras.lite.cli import parse_size
+from navseg_keras.lite.core.sizes import parse_size
 
 
 @dataclass
@@ -58,7 +58,7 @@ def prepare_data(config):
     """Finds and validates the train and val splits of every dataset; computes class weights if asked."""
     import numpy as np
 
-    from navseg_keras.lite.datasets import (
+    from navseg_keras.lite.core.datasets import (
         class_frequencies,
         dataset_specs,
         find_dataset_split,

@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from navseg_keras.backend import keras
-from navseg_keras.lite.labels import VOID
+from navseg_keras.lite.core.labels import VOID
+from navseg_keras.tfkeras import keras
 
 ops = keras.ops
 

@@ -1,11 +1,11 @@
 """The paper's Table 2 scores and IoU as streaming Keras metrics for ``fit()``.
 
-The formulas are those of :mod:`navseg_keras.lite.scores` (numpy), so training logs and reports agree.
+The formulas are those of :mod:`navseg_keras.lite.scoring.scores` (numpy), so training logs and reports agree.
 """
 
-from navseg_keras.backend import keras
-from navseg_keras.lite.labels import VOID
-from navseg_keras.lite.scores import SCORES
+from navseg_keras.lite.core.labels import VOID
+from navseg_keras.lite.scoring.scores import SCORES
+from navseg_keras.tfkeras import keras
 from navseg_keras.training.losses import labels_of
 
 ops = keras.ops

@@ -1,6 +1,6 @@
 """The optimizer and learning-rate schedule of a run, and compiling a model with the run's loss."""
 
-from navseg_keras.backend import keras
+from navseg_keras.tfkeras import keras
 
 
 def make_schedule(config, total_steps):

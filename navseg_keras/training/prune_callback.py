@@ -2,10 +2,10 @@
 
 It follows tensorflow-model-optimization's shape (``prune_low_magnitude`` + ``UpdatePruningStep``,
 then ``strip_pruning``), for structural pruning: at ``at_epoch`` the callback ranks filters by
-L1 norm with :func:`navseg_keras.training.pruning.make_plan` (the plan the training command uses)
+L1 norm with :func:`navseg_keras.training.filter_pruning.make_plan` (the plan the training command uses)
 and from then on holds the removed filters at exactly zero, so the rest of ``fit`` trains the
 pruned network inside the wide one. After ``fit``, :meth:`L1FilterPruning.compact` builds the
-genuinely narrower model with :func:`~navseg_keras.training.pruning.apply_plan`.
+genuinely narrower model with :func:`~navseg_keras.training.filter_pruning.apply_plan`.
 
     pruning = L1FilterPruning(at_epoch=10, stages=("stage3",), fraction=0.5, log_dir="runs/p")
     model.fit(train, epochs=30, callbacks=[pruning])
@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from navseg_keras.backend import keras
-from navseg_keras.training.pruning import (
+from navseg_keras.tfkeras import keras
+from navseg_keras.training.filter_pruning import (
     METHODS,
     PruningError,
     apply_plan,
@@ -61,7 +61,7 @@ class L1FilterPruning(keras.callbacks.Callback):
         log_dir: where to write ``l1_statistics.json``, ``l1_distributions.png`` and
             ``prune_plan.json`` at pruning time (nothing written when None).
 
-    After pruning, ``plan`` holds the :class:`~navseg_keras.training.pruning.PrunePlan`.
+    After pruning, ``plan`` holds the :class:`~navseg_keras.training.filter_pruning.PrunePlan`.
     """
 
     def __init__(self, at_epoch=0, stages=("stage3",), fraction=0.5, method="l1", seed=0, log_dir=None):

@@ -13,8 +13,8 @@ import shutil
 import socket
 from pathlib import Path
 
-from navseg_keras.lite.errors import UserError
-from navseg_keras.lite.outputs import describe_write_error
+from navseg_keras.lite.core.errors import UserError
+from navseg_keras.lite.core.outputs import describe_write_error
 
 MONITOR = "val_ground_iou"
 MIN_FREE_MB = 200  # several checkpoints of the largest model, with room to spare
@@ -216,7 +216,7 @@ def make_run_state_callback(run_dir, phase, best_so_far):
     """A Keras callback that writes last.keras, best.keras and state.json at the end of each finite epoch."""
     import math
 
-    from navseg_keras.backend import keras
+    from navseg_keras.tfkeras import keras
 
     class RunState(keras.callbacks.Callback):
         def __init__(self):

@@ -39,10 +39,10 @@ def model_at_size(source_path, size):
     8; this is how a shipped model (a pruned one included, whose layout ``model.*`` cannot
     describe) is fine-tuned on a new site at that site's resolution.
     """
-    from navseg_keras.backend import keras
-    from navseg_keras.lite.errors import UserError
+    from navseg_keras.lite.core.errors import UserError
     from navseg_keras.model.builders import check_input_shape
     from navseg_keras.model.io import load_keras_model
+    from navseg_keras.tfkeras import keras
 
     source = load_keras_model(source_path)
     channels = source.input_shape[-1]

@@ -1,18 +1,18 @@
 """Validation scores during training: batched through tf.data at the model's input size.
 
-The evaluate command scores at each label's own resolution (:mod:`navseg_keras.lite.evaluation`);
+The evaluate command scores at each label's own resolution (:mod:`navseg_keras.lite.scoring.scores`);
 training compares its epochs at the model size, which is faster and the same for every epoch.
 """
 
 import numpy as np
 
-from navseg_keras.lite.scores import confusion_matrix, ground_iou, summarize
+from navseg_keras.lite.scoring.scores import confusion_matrix, ground_iou, summarize
 
 
 def evaluate_keras(model, split, batch_size=8):
     """Table 2 scores of a Keras model on a validated split, at the model's input size."""
-    from navseg_keras.backend import tf
     from navseg_keras.data.pipeline import eval_dataset
+    from navseg_keras.tfkeras import tf
 
     size = tuple(model.input_shape[1:3])
     predict = tf.function(lambda x: tf.argmax(model(x, training=False), axis=-1))
@@ -51,7 +51,7 @@ def make_dataset_validation_callback(val_sets):
     callbacks after it read (log.csv, TensorBoard, the progress line, the best checkpoint). Put
     it first in ``callbacks`` and give ``fit`` no ``validation_data``.
     """
-    from navseg_keras.backend import keras
+    from navseg_keras.tfkeras import keras
 
     class DatasetValidation(keras.callbacks.Callback):
         def on_epoch_end(self, epoch, logs=None):

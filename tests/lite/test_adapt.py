@@ -10,7 +10,9 @@ import pytest
 from conftest import CAMVID, SHIPPED_INT8, VIDEO, extra, require
 
 from navseg_keras.adapt import main as adapt
-from navseg_keras.lite.annotations import (
+from navseg_keras.lite.core.datasets import find_split
+from navseg_keras.lite.core.synthetic import generate_scene
+from navseg_keras.lite.labelling.annotations import (
     AnnotationError,
     LabelNames,
     mask_from_shapes,
@@ -20,9 +22,7 @@ from navseg_keras.lite.annotations import (
     write_cvat,
     write_labelme,
 )
-from navseg_keras.lite.datasets import find_split
-from navseg_keras.lite.selection import Candidate, k_center, select
-from navseg_keras.lite.synthetic import generate_scene
+from navseg_keras.lite.labelling.selection import Candidate, k_center, select
 
 NAMES = LabelNames(("ground",))
 

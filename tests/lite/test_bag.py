@@ -15,8 +15,9 @@ from conftest import REPO, SHIPPED_INT8, extra
 
 extra("rosbags.image", "navseg-bag needs the ROS extra: pip install 'navseg-keras[ros]'")
 
-from navseg_keras.lite.confidence import boundary_confidence  # noqa: E402
-from navseg_keras.lite.freespace import boundary_vertices, freespace_boundary  # noqa: E402
+from navseg_keras.lite.core.synthetic import generate_scene  # noqa: E402
+from navseg_keras.lite.masks.confidence import boundary_confidence  # noqa: E402
+from navseg_keras.lite.masks.freespace import boundary_vertices, freespace_boundary  # noqa: E402
 from navseg_keras.lite.ros.bagrun import run_bag  # noqa: E402
 from navseg_keras.lite.ros.rosbag import (  # noqa: E402
     BOUNDARY_TOPIC,
@@ -30,7 +31,6 @@ from navseg_keras.lite.ros.rosbag import (  # noqa: E402
     write_image_bag,
 )
 from navseg_keras.lite.runtime import SegmentationRuntime  # noqa: E402
-from navseg_keras.lite.synthetic import generate_scene  # noqa: E402
 
 TOPIC = "/camera/image_raw"
 
@@ -81,7 +81,7 @@ def test_each_bag_format_and_encoding_is_segmented_and_reads_back(tmp_path, runt
     assert (overlay.encoding, overlay.height, overlay.width, overlay.step) == ("bgr8", 120, 160, 480)
     points = outputs[BOUNDARY_TOPIC][3][1].polygon.points
     boundary = freespace_boundary(expected)
-    # the boundary is found at the model's resolution (navseg_keras.lite.freespace.frame_boundary): within
+    # the boundary is found at the model's resolution (navseg_keras.lite.masks.freespace.frame_boundary): within
     # a row of the full-size mask's in most columns, a row off on average
     published = np.interp(np.arange(160), [p.x for p in points], [p.y for p in points])
     assert [p.x for p in points][0] == 0 and [p.x for p in points][-1] == 159

@@ -13,10 +13,10 @@ import pytest
 from conftest import REPO, SHIPPED_INT8
 from fixtures import one_line_error, run_module
 
-from navseg_keras.lite.datasets import find_split, validate_split
-from navseg_keras.lite.evaluation import evaluate_predictor
+from navseg_keras.lite.core.datasets import find_split, validate_split
 from navseg_keras.lite.runtime import SegmentationRuntime
-from navseg_keras.lite.stream import StreamError, open_source, run_stream
+from navseg_keras.lite.scoring.scores import evaluate_predictor
+from navseg_keras.lite.video.runner import StreamError, open_source, run_stream
 
 
 @pytest.fixture(scope="module")

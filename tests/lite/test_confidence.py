@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from conftest import SHIPPED_INT8
 
-from navseg_keras.lite.confidence import (
+from navseg_keras.lite.core.synthetic import generate_scene
+from navseg_keras.lite.masks.confidence import (
     auroc,
     boundary_confidence,
     calibration_error,
@@ -18,8 +19,7 @@ from navseg_keras.lite.confidence import (
     spearman,
 )
 from navseg_keras.lite.runtime import SegmentationRuntime
-from navseg_keras.lite.stream import StreamError, run_stream
-from navseg_keras.lite.synthetic import generate_scene
+from navseg_keras.lite.video.runner import StreamError, run_stream
 
 
 def pixels_at(temperature, count=200_000, seed=0):

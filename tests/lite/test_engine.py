@@ -1,4 +1,4 @@
-"""The frame pipeline (navseg_keras.lite.engine): sinks and their policies, the realtime slot, the
+"""The frame pipeline (navseg_keras.lite.video.engine): sinks and their policies, the realtime slot, the
 reused buffers, the boundary found at the model's resolution, the int8 probability table."""
 
 import threading
@@ -9,15 +9,15 @@ import numpy as np
 import pytest
 from conftest import SHIPPED_INT8, VIDEO
 
-from navseg_keras.lite.engine import Engine, Sink
-from navseg_keras.lite.frames import PostProcess
-from navseg_keras.lite.freespace import frame_boundary, freespace_boundary
-from navseg_keras.lite.predictor import Predictor, ground_probability, resize_to
+from navseg_keras.lite.core.synthetic import generate_scene
+from navseg_keras.lite.masks.freespace import frame_boundary, freespace_boundary
 from navseg_keras.lite.runtime import SegmentationRuntime
-from navseg_keras.lite.sinks import VideoSink, video_size
-from navseg_keras.lite.sources import Frame
-from navseg_keras.lite.stream import StreamError, StreamStats, run_stream
-from navseg_keras.lite.synthetic import generate_scene
+from navseg_keras.lite.runtime.predictor import Predictor, ground_probability, resize_to
+from navseg_keras.lite.video.engine import Engine, Sink
+from navseg_keras.lite.video.frames import PostProcess
+from navseg_keras.lite.video.runner import StreamError, StreamStats, run_stream
+from navseg_keras.lite.video.sinks import VideoSink, video_size
+from navseg_keras.lite.video.sources import Frame
 
 
 class Brightness(Predictor):

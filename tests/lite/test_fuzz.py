@@ -16,8 +16,8 @@ from fuzzing import broken, broken_bytes, fuzz_tests, one_line_or_result
 from hypothesis import strategies as st
 from test_scan import calibration
 
-from navseg_keras.lite.annotations import LabelNames, mask_from_shapes, read_labels
-from navseg_keras.lite.modelfile import check_tflite_file
+from navseg_keras.lite.labelling.annotations import LabelNames, mask_from_shapes, read_labels
+from navseg_keras.lite.runtime.modelfile import check_tflite_file
 from navseg_keras.lite.scan import GroundScanner, load_camera
 
 SMALL = {"image_width": 64, "image_height": 48, "camera_matrix": {"rows": 3, "cols": 3, "data": [

@@ -11,16 +11,16 @@ from conftest import REPO
 
 PACKAGE = REPO / "navseg_keras"
 # What a board runs: importing these must not import TensorFlow or Keras.
-TF_FREE_ENTRY_POINTS = ("navseg_keras", "navseg_keras.lite.runtime", "navseg_keras.lite.stream",
-                        "navseg_keras.lite.evaluation", "navseg_keras.lite.datasets", "navseg_keras.lite.overlay",
-                        "navseg_keras.lite.robustness", "navseg_keras.predictors", "navseg_keras.evaluate",
+TF_FREE_ENTRY_POINTS = ("navseg_keras", "navseg_keras.lite.runtime", "navseg_keras.lite.video.runner",
+                        "navseg_keras.lite.scoring.scores", "navseg_keras.lite.core.datasets", "navseg_keras.lite.masks.overlay",
+                        "navseg_keras.lite.scoring.corruption_benchmark", "navseg_keras.model_files", "navseg_keras.evaluate",
                         "navseg_keras.profile", "navseg_keras.stream", "navseg_keras.robustness",
-                        "navseg_keras.adapt", "navseg_keras.__main__", "navseg_keras.lite.annotations",
-                        "navseg_keras.lite.selection", "navseg_keras.profiling", "navseg_keras.bag",
+                        "navseg_keras.adapt", "navseg_keras.__main__", "navseg_keras.lite.labelling.annotations",
+                        "navseg_keras.lite.labelling.selection", "navseg_keras.timing", "navseg_keras.bag",
                         "navseg_keras.lite.ros.rosbag", "navseg_keras.lite.ros.bagrun", "navseg_keras.lite.ros.ros2_zenoh",
                         "navseg_keras.lite.ros.foxglove_view", "navseg_keras.lite.scan",
-                        "navseg_keras.lite.scan.scene", "navseg_keras.lite.recipe", "navseg_keras.lite.zoo_command",
-                        "navseg_keras.lite.zoo_report", "navseg_keras.lite.zoo_entries")
+                        "navseg_keras.lite.scan.scene", "navseg_keras.lite.recipe", "navseg_keras.lite.zoo.command",
+                        "navseg_keras.lite.zoo.report", "navseg_keras.lite.zoo.entries")
 
 
 def _modules():
@@ -42,7 +42,10 @@ def _imports(tree, top_level_only=False):
 
 
 def _room(module):
+    """``model``, ``training``, ...; inside the TensorFlow-free half its own rooms: ``lite.video``, ``lite.core``."""
     parts = module.split(".")
+    if len(parts) > 2 and parts[1] == "lite":
+        return f"lite.{parts[2]}"
     return parts[1] if len(parts) > 1 else "navseg_keras"
 
 
@@ -96,13 +99,17 @@ def test_entry_points_of_the_base_install_do_not_import_tensorflow():
 
 def test_no_import_cycles_between_rooms_or_modules():
     rooms, modules = defaultdict(set), defaultdict(set)
+    known = {name for name, _, _ in _modules()}
     for name, _, tree in _modules():
         for target, _names in _imports(tree):
             if _room(target) != _room(name):
                 rooms[_room(name)].add(_room(target))
-        for target, _names in _imports(tree, top_level_only=True):
-            if target != name:
-                modules[name].add(target)
+        for target, names in _imports(tree, top_level_only=True):
+            # ``from navseg_keras.lite.runtime import amx`` imports the module runtime.amx, not runtime's own code
+            submodules = {f"{target}.{n}" for n in names} & known
+            for imported in submodules or {target}:
+                if imported != name:
+                    modules[name].add(imported)
     assert _cycle(rooms) is None, f"rooms import each other in a cycle: {_cycle(rooms)}"
     assert _cycle(modules) is None, f"modules import each other in a cycle: {_cycle(modules)}"
 
@@ -153,6 +160,49 @@ def test_every_error_class_of_the_package_derives_from_the_one_user_error():
                 if not bases & {"UserError", "DatasetError", "ConfigError", "OutputError", "ExportError"}:
                     offenders.append(f"{path.relative_to(REPO)}: {node.name}({', '.join(sorted(bases))})")
     assert not offenders, offenders
+
+
+def _name_bases(name):
+    """``profiling`` -> {profiling, profil}, ``adaptation`` -> {adaptation, adapt, adaptat}: what a name
+    means, with and without an ending that makes a noun or a verb or a plural of it."""
+    return {name} | {name.removesuffix(ending) for ending in ("ation", "ion", "ing", "s", "e")
+                     if name.endswith(ending) and len(name) - len(ending) >= 4}
+
+
+def _names_clash(a, b):
+    return bool(_name_bases(a) & _name_bases(b))
+
+
+def _module_names():
+    """``(dotted name, floor, name, is_package)`` of every module and package of the package."""
+    for name, path, _ in _modules():
+        parts = name.split(".")
+        if path.name == "__main__.py" or len(parts) == 1:
+            continue
+        yield name, ".".join(parts[:-1]), parts[-1], path.name == "__init__.py"
+
+
+def test_no_two_modules_on_different_floors_share_a_name():
+    """``python -m navseg_keras.stream`` and ``lite/stream.py``, ``prune.py`` and ``training/pruning.py``:
+    a reader cannot tell which one a name means. Packages clash only on the very same name."""
+    names = list(_module_names())
+    clashes = [f"{a} and {b}" for i, (a, floor_a, name_a, pkg_a) in enumerate(names)
+               for b, floor_b, name_b, pkg_b in names[i + 1:]
+               if floor_a != floor_b and (name_a == name_b or (not pkg_a and not pkg_b and _names_clash(name_a, name_b)))]
+    assert not clashes, clashes
+
+
+@pytest.mark.parametrize(("a", "b"), [("stream", "stream"), ("prune", "pruning"), ("profile", "profiling"),
+                                      ("adapt", "adaptation"), ("evaluate", "evaluation"), ("backend", "backends"),
+                                      ("predictor", "predictors")])
+def test_the_name_rule_catches_the_pairs_the_layout_had(a, b):
+    assert _names_clash(a, b)
+
+
+@pytest.mark.parametrize(("a", "b"), [("scores", "scoring"), ("camera", "camera_files"), ("labels", "selection"),
+                                      ("train", "fit"), ("bag", "bagrun")])
+def test_the_name_rule_lets_distinct_names_be(a, b):
+    assert not _names_clash(a, b)
 
 
 def test_no_module_grows_past_what_one_reader_holds():

@@ -14,7 +14,7 @@ import pytest
 from conftest import REPO, SHIPPED_INT8
 
 from navseg_keras.lite.runtime import SegmentationRuntime
-from navseg_keras.lite.stream import Reconnect, StreamError, StreamStats, open_source, run_stream
+from navseg_keras.lite.video.runner import Reconnect, StreamError, StreamStats, open_source, run_stream
 
 FPS = 30
 

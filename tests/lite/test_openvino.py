@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from conftest import SHIPPED_INT8, extra
 
+from navseg_keras.lite.core.synthetic import generate_scene
 from navseg_keras.lite.runtime import RuntimeModelError, SegmentationRuntime
-from navseg_keras.lite.synthetic import generate_scene
 
 
 def test_unknown_or_missing_backend_is_named(monkeypatch):
@@ -37,7 +37,7 @@ def test_openvino_runs_the_shipped_int8_file_like_litert():
 
 def test_auto_backend_picks_an_installed_runtime_and_says_which(capsys):
     from navseg_keras.lite.runtime import fastest_runtime, installed_backends
-    from navseg_keras.predictors import load_predictor
+    from navseg_keras.model_files import load_predictor
 
     runtime, medians = fastest_runtime(SHIPPED_INT8, num_threads=1, trials=3)
     assert set(medians) == set(installed_backends()) and runtime.backend == min(medians, key=medians.get)
@@ -63,7 +63,7 @@ def _float_ir(folder, size=(32, 48)):
 
 def test_openvino_ir_runs_through_the_shared_pre_and_post_processing(tmp_path):
     extra("openvino", "OpenVINO is the optional [openvino] extra")
-    from navseg_keras.predictors import load_predictor
+    from navseg_keras.model_files import load_predictor
 
     path = _float_ir(tmp_path)
     runtime = load_predictor(path, threads=1)  # the default --backend (litert) names .tflite runtimes

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from navseg_keras.lite.overlay import FALSE_RGB, GROUND_RGB, MISSED_RGB, draw_overlay, overlay
+from navseg_keras.lite.masks.overlay import FALSE_RGB, GROUND_RGB, MISSED_RGB, draw_overlay, overlay
 
 
 def _float_blend(image, where, colour, alpha=0.45):

@@ -3,7 +3,7 @@
 import io
 import sys
 
-from navseg_keras.lite.progress import progress
+from navseg_keras.lite.core.progress import progress
 
 
 class Terminal(io.StringIO):

@@ -1,7 +1,7 @@
-"""Results keyed by content (navseg_keras.lite.provenance): a cached result is reused only while its
+"""Results keyed by content (navseg_keras.lite.core.provenance): a cached result is reused only while its
 input files and settings are the ones it was made from."""
 
-from navseg_keras.lite.provenance import content_key, load_current, main, save_keyed
+from navseg_keras.lite.core.provenance import content_key, load_current, main, save_keyed
 
 
 def test_a_result_is_current_only_for_the_same_file_contents_and_settings(tmp_path):

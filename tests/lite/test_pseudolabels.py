@@ -4,15 +4,15 @@ refuses a student that drifted from its parent. Predictors here are stand-ins wi
 import numpy as np
 import pytest
 
-from navseg_keras.lite.labels import VOID
-from navseg_keras.lite.predictor import Prediction
-from navseg_keras.lite.pseudolabels import (
+from navseg_keras.lite.core.labels import VOID
+from navseg_keras.lite.labelling.pseudolabels import (
     PseudoLabelError,
     guard,
     pseudo_label,
     teacher_probability,
     write_pseudo_labels,
 )
+from navseg_keras.lite.runtime.predictor import Prediction
 
 
 class Constant:

@@ -29,7 +29,7 @@ def test_every_shipped_recipe_gives_evaluate_and_export_their_data(path):
 
 def test_a_recipe_set_needs_a_config_and_a_wrong_value_is_named():
     from navseg_keras.lite.cli import load_recipe
-    from navseg_keras.lite.errors import UserError
+    from navseg_keras.lite.core.errors import UserError
 
     with pytest.raises(UserError, match="--set overrides a recipe's keys: give --config NAME too"):
         load_recipe(argparse.Namespace(config=None, set=["export.calib_n=5"]))

@@ -9,7 +9,12 @@ import numpy as np
 import pytest
 from conftest import REPO, SHIPPED_INT8, extra
 
-from navseg_keras.lite.corruptions import (
+from navseg_keras.lite.core.datasets import find_split, validate_split
+from navseg_keras.lite.core.labels import VOID
+from navseg_keras.lite.core.synthetic import generate_scene
+from navseg_keras.lite.runtime import SegmentationRuntime
+from navseg_keras.lite.scoring.corruption_benchmark import run_benchmark, summarize
+from navseg_keras.lite.scoring.corruptions import (
     CORRUPTIONS,
     ROBOT,
     CorruptionError,
@@ -17,11 +22,6 @@ from navseg_keras.lite.corruptions import (
     resolve_corruptions,
     resolve_severities,
 )
-from navseg_keras.lite.datasets import find_split, validate_split
-from navseg_keras.lite.labels import VOID
-from navseg_keras.lite.robustness import run_benchmark, summarize
-from navseg_keras.lite.runtime import SegmentationRuntime
-from navseg_keras.lite.synthetic import generate_scene
 
 
 @pytest.mark.parametrize("name", sorted(ROBOT))

@@ -18,6 +18,7 @@ from conftest import REPO, SHIPPED_INT8, extra
 zenoh = extra("zenoh", "live ROS 2 topics need eclipse-zenoh: pip install 'navseg-keras[zenoh]'")
 extra("rosbags", "ROS messages need rosbags: pip install 'navseg-keras[ros]'")
 
+from navseg_keras.lite.core.synthetic import generate_scene  # noqa: E402
 from navseg_keras.lite.ros.ros2_zenoh import (  # noqa: E402
     Ros2Error,
     attachment,
@@ -30,7 +31,6 @@ from navseg_keras.lite.ros.ros2_zenoh import (  # noqa: E402
 )
 from navseg_keras.lite.ros.rosbag import image_message, output_typestore  # noqa: E402
 from navseg_keras.lite.runtime import SegmentationRuntime  # noqa: E402
-from navseg_keras.lite.synthetic import generate_scene  # noqa: E402
 
 CAMERA = "/camera/image_raw"
 IMAGE_HASH = "RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47"

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from conftest import SHIPPED_INT8
 
-from navseg_keras.lite.predictor import Predictor, check_frame
+from navseg_keras.lite.core.synthetic import generate_scene
 from navseg_keras.lite.runtime import RuntimeModelError, SegmentationRuntime, litert_version
-from navseg_keras.lite.synthetic import generate_scene
+from navseg_keras.lite.runtime.predictor import Predictor, check_frame
 
 
 @pytest.fixture(scope="module")
@@ -113,7 +113,7 @@ def test_predict_from_several_threads_gives_what_one_thread_gives(runtime):
 
 
 def test_mask_functions_refuse_a_probability_map(runtime):
-    from navseg_keras.lite.freespace import flicker, freespace_boundary
+    from navseg_keras.lite.masks.freespace import flicker, freespace_boundary
 
     result = runtime.predict(generate_scene(3, 60, 80)[0])
     assert freespace_boundary(result.mask).shape == (80,)

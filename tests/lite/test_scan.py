@@ -12,14 +12,14 @@ import pytest
 import yaml
 from conftest import SHIPPED_INT8
 
-from navseg_keras.lite.freespace import freespace_boundary
-from navseg_keras.lite.predictor import Predictor
+from navseg_keras.lite.masks.freespace import freespace_boundary
+from navseg_keras.lite.runtime.predictor import Predictor
 from navseg_keras.lite.scan import CameraError, GroundScanner, load_camera
 from navseg_keras.lite.scan.camera_files import camera_from_mapping
 from navseg_keras.lite.scan.grid import FREE, OCCUPIED, UNKNOWN, draw_inset
 from navseg_keras.lite.scan.projection import NO_RETURN, OK, TOO_CLOSE, UNSURE, GroundProjector
 from navseg_keras.lite.scan.scene import Box, beam_truth, cast, render, steady_beams, true_contacts
-from navseg_keras.lite.stream import run_stream
+from navseg_keras.lite.video.runner import run_stream
 
 WIDTH, HEIGHT = 960, 540
 K = [600.0, 0.0, 478.3, 0.0, 602.0, 265.1, 0.0, 0.0, 1.0]
@@ -323,7 +323,7 @@ def test_the_projection_is_pure_geometry(scene):
 
 
 def test_columns_with_a_blurred_boundary_are_unsure_with_min_confidence(scene):
-    from navseg_keras.lite.confidence import column_confidence
+    from navseg_keras.lite.masks.confidence import column_confidence
 
     camera, _, mask, boundary = scene
     sharp = mask.astype(np.float32)

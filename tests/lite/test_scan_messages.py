@@ -13,7 +13,7 @@ from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from rosbags.typesys import Stores, get_typestore
 from test_scan import BOXES, SceneColours, calibration
 
-from navseg_keras.lite.freespace import freespace_boundary
+from navseg_keras.lite.masks.freespace import freespace_boundary
 from navseg_keras.lite.ros.bagrun import run_bag
 from navseg_keras.lite.ros.rosbag import open_bag, write_image_bag
 from navseg_keras.lite.scan import GroundScanner, load_camera

@@ -8,10 +8,10 @@ import pytest
 import yaml
 from conftest import REPO
 
-from navseg_keras.lite import zoo as Z
-from navseg_keras.lite import zoo_report
-from navseg_keras.lite.errors import UserError
-from navseg_keras.lite.zoo_report import repo_problems
+from navseg_keras.lite.zoo import catalog as Z
+from navseg_keras.lite.zoo import report as zoo_report
+from navseg_keras.lite.core.errors import UserError
+from navseg_keras.lite.zoo.report import repo_problems
 
 ZOO_DIR = REPO / "saved_models"
 RAW = yaml.safe_load((ZOO_DIR / "zoo.yaml").read_text())
@@ -88,7 +88,7 @@ def test_a_broken_entry_is_one_line_naming_the_field(damage, message):
 
 
 def test_navseg_zoo_lists_by_purpose_and_its_check_fails_on_a_stray_file(tmp_path, capsys):
-    from navseg_keras.lite.zoo_command import main
+    from navseg_keras.lite.zoo.command import main
 
     assert main(["--zoo", str(ZOO_DIR), "--purpose", "measurement"]) == 0
     lines = capsys.readouterr().out.splitlines()

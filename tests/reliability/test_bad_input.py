@@ -46,7 +46,7 @@ def test_a_second_run_into_a_locked_run_dir_fails_at_once_naming_the_holder(tmp_
 
 @pytest.mark.slow
 def test_a_full_disk_mid_run_is_one_line_and_the_rerun_resumes(tmp_path, capsys, monkeypatch):
-    from navseg_keras.backend import keras
+    from navseg_keras.tfkeras import keras
 
     run, cache = tmp_path / "run", tmp_path / "cache"
     real_save, saves = keras.Model.save, []

@@ -15,8 +15,8 @@ import pytest
 from conftest import REPO, SHIPPED_INT8
 from fixtures import folder_dataset, one_line_error, run_module, tiny_train_args, write_png
 
-from navseg_keras.lite.datasets import DatasetError, find_split, read_labels, read_rgb, validate_split
-from navseg_keras.lite.outputs import (
+from navseg_keras.lite.core.datasets import DatasetError, find_split, read_labels, read_rgb, validate_split
+from navseg_keras.lite.core.outputs import (
     OutputError,
     atomic_target,
     check_output_dir,
@@ -166,7 +166,7 @@ def test_two_images_with_one_stem_are_refused(tmp_path):
 
 def test_the_stream_resizes_frames_of_another_size_counts_them_and_replaces_old_outputs(tmp_path):
     from navseg_keras.lite.runtime import SegmentationRuntime
-    from navseg_keras.lite.stream import StreamError, run_stream
+    from navseg_keras.lite.video.runner import StreamError, run_stream
 
     frames = tmp_path / "frames"
     for i, (h, w) in enumerate([(120, 160), (120, 160), (90, 200)]):

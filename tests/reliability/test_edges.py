@@ -131,7 +131,7 @@ NAMES = ["site données é", "frames 1 ü"]
 
 @pytest.mark.slow
 def test_paths_with_spaces_and_non_ascii_names_work_in_every_command(tmp_path, capsys):
-    from navseg_keras.lite.stream import run_stream
+    from navseg_keras.lite.video.runner import run_stream
 
     root = folder_dataset(tmp_path / NAMES[0], count=4, height=64, width=96)
     for split in ("train", "val"):  # file names with spaces and accents too

@@ -76,9 +76,9 @@ def test_nan_loss_stops_training_with_a_clear_message(tmp_path, capsys):
 
 
 def test_unsafe_keras_file_is_refused(tmp_path):
-    from navseg_keras.backend import keras
     from navseg_keras.lite.cli import UserError
     from navseg_keras.model.io import load_keras_model
+    from navseg_keras.tfkeras import keras
 
     inputs = keras.Input((4, 4, 3))
     model = keras.Model(inputs, keras.layers.Lambda(lambda x: x * 2)(inputs))
@@ -105,9 +105,9 @@ def test_truncated_files_are_named(tmp_path):
 
 def test_corrupt_video_frames_are_counted(tmp_path):
     from navseg_keras.export import convert
-    from navseg_keras.lite.stream import run_stream
+    from navseg_keras.lite.video.runner import run_stream
     from navseg_keras.model.builders import build_navseg
-    from navseg_keras.predictors import load_predictor
+    from navseg_keras.model_files import load_predictor
 
     path = tmp_path / "m.tflite"
     path.write_bytes(convert(build_navseg((64, 128, 3), width=64), "fp32"))

@@ -17,9 +17,15 @@ import pytest
 from conftest import SHIPPED_INT8
 from fixtures import folder_dataset, write_png
 
-from navseg_keras.lite.backends import available_cores
-from navseg_keras.lite.datasets import IMAGE_SUFFIXES, MASK_SUFFIXES, DatasetError, find_split, validate_split
-from navseg_keras.lite.synthetic import generate_scene
+from navseg_keras.lite.core.datasets import (
+    IMAGE_SUFFIXES,
+    MASK_SUFFIXES,
+    DatasetError,
+    find_split,
+    validate_split,
+)
+from navseg_keras.lite.core.synthetic import generate_scene
+from navseg_keras.lite.runtime.backends import available_cores
 
 
 def write_image(path, array_bgr):
@@ -160,7 +166,7 @@ def test_robustness_keeps_two_models_of_one_file_name(tmp_path):
 
     a, b = tmp_path / "a" / "x" / "m.tflite", tmp_path / "b" / "x" / "m.tflite"
     assert _names([str(a), str(b), str(tmp_path / "n.tflite")]) == ["a/x/m", "b/x/m", "n"]
-    from navseg_keras.lite.errors import UserError
+    from navseg_keras.lite.core.errors import UserError
 
     with pytest.raises(UserError, match="given twice"):
         _names([str(a), str(tmp_path / "a" / "x" / ".." / "x" / "m.tflite")])
@@ -181,8 +187,8 @@ def test_threads_past_the_cores_are_refused_before_any_work(tmp_path, capsys, co
 
 
 def test_an_input_size_past_memory_is_refused_with_the_limit():
-    from navseg_keras.lite.cli import MAX_SIDE, parse_size
-    from navseg_keras.lite.errors import UserError
+    from navseg_keras.lite.core.errors import UserError
+    from navseg_keras.lite.core.sizes import MAX_SIDE, parse_size
 
     assert parse_size(f"{MAX_SIDE}x256") == (256, MAX_SIDE)
     with pytest.raises(UserError, match=f"--input-size 80000x80000: at most {MAX_SIDE} pixels a side"):

@@ -1,7 +1,7 @@
 """Segments one image topic of a ROS bag into a new ROS 2 bag: the engine of ``navseg-bag``.
 
 Messages stream through in the bag's time order, one at a time (memory stays bounded whatever the
-bag's length), on the frame pipeline of :mod:`navseg_keras.lite.engine`: reading and decoding in its
+bag's length), on the frame pipeline of :mod:`navseg_keras.lite.video.engine`: reading and decoding in its
 reader thread, the model in the caller's, encoding and writing in the bag sink's thread. The output
 is a :class:`~navseg_keras.lite.ros.rosbag.SegmentedBagWriter`, readable at any point. A frame that
 does not decode is counted, named and skipped.
@@ -9,9 +9,7 @@ does not decode is counted, named and skipped.
 
 import time
 
-from navseg_keras.lite.engine import Engine, Passthrough, Sink
-from navseg_keras.lite.frames import PostProcess
-from navseg_keras.lite.outputs import describe_write_error
+from navseg_keras.lite.core.outputs import describe_write_error
 from navseg_keras.lite.ros.rosbag import (
     BOUNDARY_TOPIC,
     DIAGNOSTICS_TOPIC,
@@ -30,8 +28,10 @@ from navseg_keras.lite.ros.rosbag import (
 )
 from navseg_keras.lite.ros.topics import frame_messages
 from navseg_keras.lite.scan.messages import GRID_TOPIC, GRID_TYPE, SCAN_TOPIC, SCAN_TYPE
-from navseg_keras.lite.sources import Frame
-from navseg_keras.lite.stream import StreamStats
+from navseg_keras.lite.video.engine import Engine, Passthrough, Sink
+from navseg_keras.lite.video.frames import PostProcess
+from navseg_keras.lite.video.runner import StreamStats
+from navseg_keras.lite.video.sources import Frame
 
 IMAGE = "sensor_msgs/msg/Image"
 POLYGON = "geometry_msgs/msg/PolygonStamped"

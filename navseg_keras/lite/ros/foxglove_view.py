@@ -19,10 +19,10 @@ import time
 
 import cv2
 
-from navseg_keras.lite.errors import UserError
-from navseg_keras.lite.freespace import boundary_vertices
-from navseg_keras.lite.newest import NewestWorker
+from navseg_keras.lite.core.errors import UserError
+from navseg_keras.lite.masks.freespace import boundary_vertices
 from navseg_keras.lite.scan.messages import foxglove_grid, foxglove_scan
+from navseg_keras.lite.video.newest import NewestWorker
 
 IMAGE_TOPIC = "/navseg/image"
 MASK_TOPIC = "/navseg/mask"

@@ -28,8 +28,7 @@ import struct
 import threading
 import time
 
-from navseg_keras.lite.errors import UserError
-from navseg_keras.lite.newest import NewestWorker
+from navseg_keras.lite.core.errors import UserError
 from navseg_keras.lite.ros.rosbag import (
     BOUNDARY_TOPIC,
     DIAGNOSTICS_TOPIC,
@@ -44,6 +43,7 @@ from navseg_keras.lite.ros.rosbag import (
 )
 from navseg_keras.lite.ros.topics import frame_messages
 from navseg_keras.lite.scan.messages import GRID_TOPIC, GRID_TYPE, SCAN_TOPIC, SCAN_TYPE
+from navseg_keras.lite.video.newest import NewestWorker
 
 ADMIN_SPACE = "@ros2_lv"
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
@@ -192,7 +192,7 @@ class RmwPublisher:
 class ImageSubscription:
     """The frames of an image topic (Image or CompressedImage), an iterable for ``run_stream``.
 
-    Yields :class:`~navseg_keras.lite.stream.Frame` objects; the i-th frame's ROS header is
+    Yields :class:`~navseg_keras.lite.video.runner.Frame` objects; the i-th frame's ROS header is
     :meth:`header` ``(i)`` (the outputs copy it). Samples without the rmw attachment, of another
     type, or that do not decode are counted (and the undecodable ones yielded as bad frames).
     """
@@ -239,7 +239,7 @@ class ImageSubscription:
         return self._headers.get(index)
 
     def __iter__(self):
-        from navseg_keras.lite.sources import Frame
+        from navseg_keras.lite.video.sources import Frame
 
         while not self._stop.is_set():
             try:

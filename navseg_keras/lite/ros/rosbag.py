@@ -7,7 +7,7 @@ ground / 1 ground, at the input's resolution, the input's header), :data:`OVERLA
 (bgr8), :data:`BOUNDARY_TOPIC` (``geometry_msgs/msg/PolygonStamped`` in pixels: x = column,
 y = the row where the ground reaching the bottom edge ends; the polyline's vertices, where the
 row changes, so that every column's point lies on it) and :data:`DIAGNOSTICS_TOPIC` (the frame's
-confidence, navseg_keras.lite.confidence).
+confidence, navseg_keras.lite.masks.confidence).
 
 The output is written in segments: each finished segment is a complete MCAP file listed in the
 bag's metadata.yaml (rewritten atomically after each), so a killed run leaves a bag that reads,
@@ -24,8 +24,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from navseg_keras.lite.errors import UserError
-from navseg_keras.lite.freespace import boundary_vertices
+from navseg_keras.lite.core.errors import UserError
+from navseg_keras.lite.masks.freespace import boundary_vertices
 
 MASK_TOPIC = "/navseg/mask"
 OVERLAY_TOPIC = "/navseg/overlay"
@@ -264,7 +264,7 @@ class SegmentedBagWriter:
 
         from ruamel.yaml import YAML  # rosbags' own YAML library: the metadata reads back as it wrote it
 
-        from navseg_keras.lite.outputs import write_text_atomic
+        from navseg_keras.lite.core.outputs import write_text_atomic
 
         stream = StringIO()
         yaml = YAML(typ="safe")

@@ -1,7 +1,7 @@
 """The messages navseg publishes for each frame, serialized: one list for the bag, the ROS 2 node and
 the benchmarks, so that every output carries the same topics and types."""
 
-from navseg_keras.lite.overlay import draw_overlay
+from navseg_keras.lite.masks.overlay import draw_overlay
 from navseg_keras.lite.ros.rosbag import (
     BOUNDARY_TOPIC,
     DIAGNOSTICS_TOPIC,

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from navseg_keras.lite.errors import UserError
+from navseg_keras.lite.core.errors import UserError
 
 ASPECT_TOLERANCE = 0.01  # frames of another size are taken when their aspect ratio is the calibration's
 

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navseg_keras.lite.inputs import InputError, parse_yaml, read_text
+from navseg_keras.lite.core.textfiles import InputError, parse_yaml, read_text
 from navseg_keras.lite.scan.camera import (
     Camera,
     CameraError,

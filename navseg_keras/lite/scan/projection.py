@@ -95,7 +95,7 @@ class GroundProjector:
 
     def project(self, boundary, column_confidence=None):
         """The :class:`Scan` of a frame whose free-space boundary is ``boundary`` (length W, rows 0..H,
-        :func:`~navseg_keras.lite.freespace.freespace_boundary`); ``column_confidence`` (length W, in
+        :func:`~navseg_keras.lite.masks.freespace.freespace_boundary`); ``column_confidence`` (length W, in
         [0, 1]) marks the columns below ``scan.min_confidence`` unsure."""
         boundary = np.asarray(boundary)
         height = self.camera.height

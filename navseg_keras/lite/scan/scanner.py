@@ -4,7 +4,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from navseg_keras.lite.confidence import column_confidence
+from navseg_keras.lite.masks.confidence import column_confidence
 from navseg_keras.lite.scan.grid import GroundGrid
 from navseg_keras.lite.scan.projection import GroundProjector, Scan
 

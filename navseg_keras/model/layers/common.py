@@ -1,7 +1,7 @@
 """What every block shares: activations, batch norm, argument checks, MAC counting, shortcuts."""
 
-from navseg_keras.backend import keras, tf
 from navseg_keras.lite.recipe import ACTIVATIONS  # noqa: F401  (listed once, with the config schema)
+from navseg_keras.tfkeras import keras, tf
 
 ops = keras.ops
 layers = keras.layers

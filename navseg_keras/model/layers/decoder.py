@@ -1,6 +1,5 @@
 """The decoder entry blocks: ENet's unpooling upsample block and the lighter skip block."""
 
-from navseg_keras.backend import keras
 from navseg_keras.model.layers.common import (
     SERIALIZATION_PACKAGE,
     batch_norm,
@@ -11,6 +10,7 @@ from navseg_keras.model.layers.common import (
     pointwise_conv,
 )
 from navseg_keras.model.layers.unpooling import MaxUnpooling2D, nearest_upsample2x
+from navseg_keras.tfkeras import keras
 
 ops = keras.ops
 layers = keras.layers

@@ -1,6 +1,5 @@
 """The encoder blocks: ENet's initial block and the paper's Factorized Convolution Block."""
 
-from navseg_keras.backend import keras
 from navseg_keras.model.layers.common import (
     SERIALIZATION_PACKAGE,
     batch_norm,
@@ -13,6 +12,7 @@ from navseg_keras.model.layers.common import (
     pointwise_conv,
     spatial_dropout,
 )
+from navseg_keras.tfkeras import keras
 
 ops = keras.ops
 layers = keras.layers

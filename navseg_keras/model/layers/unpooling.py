@@ -8,8 +8,8 @@ each layer, which swaps EQUAL + CAST (not taken by XNNPACK) for a delegated comp
 float graphs the phase-space form.
 """
 
-from navseg_keras.backend import keras, tf
 from navseg_keras.model.layers.common import SERIALIZATION_PACKAGE
+from navseg_keras.tfkeras import keras, tf
 
 ops = keras.ops
 layers = keras.layers
