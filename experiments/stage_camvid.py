@@ -17,8 +17,8 @@ from pathlib import Path
 
 import yaml
 
-from navseg_keras.lite.zoo import entries as zoo_entries
 from navseg_keras.lite.recipe import load_config, to_dict
+from navseg_keras.lite.zoo import entries as zoo_entries
 
 REPO = Path(__file__).resolve().parents[1]
 # (card and file name, title); None: a pruned model, titled from its run's config (pruned_title).

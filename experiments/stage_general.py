@@ -24,8 +24,8 @@ from pathlib import Path
 
 import yaml
 
-from navseg_keras.lite.zoo import entries as zoo_entries
 from navseg_keras.lite.recipe import load_config, to_dict
+from navseg_keras.lite.zoo import entries as zoo_entries
 
 REPO = Path(__file__).resolve().parents[1]
 DOMAINS = zoo_entries.DOMAINS

@@ -8,9 +8,9 @@ import pytest
 import yaml
 from conftest import REPO
 
+from navseg_keras.lite.core.errors import UserError
 from navseg_keras.lite.zoo import catalog as Z
 from navseg_keras.lite.zoo import report as zoo_report
-from navseg_keras.lite.core.errors import UserError
 from navseg_keras.lite.zoo.report import repo_problems
 
 ZOO_DIR = REPO / "saved_models"
