@@ -1,6 +1,7 @@
 """Does the confidence predict failure on a domain the model never saw? Writes docs/reports/confidence.md.
 
     python experiments/confidence.py [--threads 2] [--out runs/confidence] [--publish]
+    python experiments/confidence.py --render-from docs/reports/data/confidence.json --doc OUT.md
 
 For each leave-one-domain-out model of saved_models/ (the general recipe without CamVid, without
 LUMS, without DHCN; int8), on its left-out domain's val split:
@@ -28,9 +29,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from navseg_keras.lite.outputs import PUBLISH_HELP, docs_target
+from navseg_keras.lite.core.outputs import PUBLISH_HELP, docs_target
 
 REPO = Path(__file__).resolve().parents[1]
+# What --publish leaves beside the report: the figures it shows, so that --render-from re-makes it
+DATA = REPO / "docs" / "reports" / "data" / "confidence.json"
 SHARED = REPO.parent / "shared" / "datasets"
 DOMAINS = {"camvid": f"camvid:{SHARED / 'camvid'}", "lums": f"folder:{SHARED / 'lums_campus'}",
            "dhcn": f"folder:{SHARED / 'dhcn_indoor'}"}
@@ -42,7 +45,7 @@ CANDIDATES = ("max_prob", "calibrated", "boundary", "flip")
 
 
 def frames(spec, limit=None):
-    from navseg_keras.lite.datasets import find_split, read_labels, read_rgb, validate_split
+    from navseg_keras.lite.core.datasets import find_split, read_labels, read_rgb, validate_split
 
     split = validate_split(find_split(spec, "val"))
     pairs = split.pairs
@@ -63,8 +66,8 @@ def score_domain(runtime, spec, temperature):
     """Per frame its IoU and the candidates, each computed on the probability at the model's size, as
     navseg stream computes its confidence; and the pixel sample (at the labels' size) the calibration
     error is measured on."""
-    from navseg_keras.lite.confidence import boundary_confidence, frame_confidence, pixel_sample
-    from navseg_keras.lite.predictor import resize_to
+    from navseg_keras.lite.masks.confidence import boundary_confidence, frame_confidence, pixel_sample
+    from navseg_keras.lite.runtime.predictor import resize_to
 
     rows, probabilities, all_labels = [], [], []
     for image, labels in frames(spec):
@@ -81,7 +84,7 @@ def score_domain(runtime, spec, temperature):
 
 def seen_pixels(runtime, specs):
     """The pixel sample of up to SEEN_FRAMES val frames of each seen domain: what the temperature is fitted on."""
-    from navseg_keras.lite.confidence import pixel_sample
+    from navseg_keras.lite.masks.confidence import pixel_sample
 
     probabilities, labels = [], []
     for spec in specs:
@@ -92,7 +95,7 @@ def seen_pixels(runtime, specs):
 
 
 def ranking(rows, name):
-    from navseg_keras.lite.confidence import auroc, spearman
+    from navseg_keras.lite.masks.confidence import auroc, spearman
 
     iou = np.array([r["iou"] for r in rows])
     score = np.array([r[name] for r in rows])
@@ -120,8 +123,8 @@ def reliability_plot(path, curves):
 
 
 def main():
-    from navseg_keras.lite.confidence import fit_temperature, reliability
-    from navseg_keras.lite.machine import machine_line
+    from navseg_keras.lite.core.machine import machine_line
+    from navseg_keras.lite.masks.confidence import fit_temperature, reliability
     from navseg_keras.lite.runtime import SegmentationRuntime
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -130,9 +133,13 @@ def main():
     parser.add_argument("--doc", help="default: docs/reports/confidence.md under runs/, or docs/ with --publish")
     parser.add_argument("--plot", help="default: docs/img/confidence_reliability.png under runs/, or docs/ with --publish")
     parser.add_argument("--publish", action="store_true", help=PUBLISH_HELP)
+    parser.add_argument("--render-from", metavar="JSON", help="write --doc from a run's confidence.json; measure nothing")
     args = parser.parse_args()
     args.doc = args.doc or docs_target(REPO, "docs/reports/confidence.md", args.publish)
     args.plot = args.plot or docs_target(REPO, "docs/img/confidence_reliability.png", args.publish)
+    if args.render_from:  # the report from a run's JSON: no model runs (tests/test_report_data.py)
+        Path(args.doc).write_text(render(json.loads(Path(args.render_from).read_text())))
+        return
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     started = time.time()
@@ -162,12 +169,29 @@ def main():
         chosen = max(CANDIDATES, key=lambda name: np.mean([results[d]["ranking"][name][1] or 0 for d in others]))
         folds[held_out] = {"chosen_on": others, "confidence": chosen, "auroc": results[held_out]["ranking"][chosen][1],
                            "spearman": results[held_out]["ranking"][chosen][0]}
-    (out / "confidence.json").write_text(json.dumps({"results": results, "folds": folds}, indent=2))
+    data = {"date": time.strftime("%Y-%m-%d"), "machine": machine_line(), "seconds": round(time.time() - started),
+            "results": results, "folds": folds}
+    (out / "confidence.json").write_text(json.dumps(data, indent=2))
     reliability_plot(args.plot, curves)
+    publish(args, data)
+    print(f"wrote {args.doc}, {args.plot} and {out / 'confidence.json'}")
+
+
+def publish(args, data):
+    """The report from ``data``; with --publish also its data, so that --render-from re-makes it."""
+    Path(args.doc).write_text(render(data))
+    if args.publish:
+        DATA.parent.mkdir(parents=True, exist_ok=True)
+        DATA.write_text(json.dumps(data, indent=2) + "\n")
+
+
+def render(data):
+    """docs/reports/confidence.md from the JSON a run wrote (nothing measured here)."""
+    results, folds = data["results"], data["folds"]
     command = "python experiments/confidence.py --publish"
     lines = [
         "# Does the confidence predict failure on a domain the model never saw?", "",
-        f"{time.strftime('%Y-%m-%d')}, {machine_line()}, `{command}` ({time.time() - started:.0f} s). Each "
+        f"{data['date']}, {data['machine']}, `{command}` ({data['seconds']:.0f} s). Each "
         "leave-one-domain-out model (int8) on the val split of the domain it never saw; a frame has failed "
         f"below {FAILED_BELOW:.2f} ground IoU. The candidates: `max_prob`, the mean of max(p, 1-p) over the "
         "frame; `calibrated`, the same at the temperature fitted on the two seen domains' val pixels; "
@@ -200,8 +224,7 @@ def main():
         lines.append(f"| {left_out} | {r['temperature']:.3f} | {r['ece_seen'][0]:.4f} | {r['ece_seen'][1]:.4f} | "
                      f"{r['ece_unseen'][0]:.4f} | {r['ece_unseen'][1]:.4f} |")
     lines += ["", "![reliability diagrams](../img/confidence_reliability.png)", ""]
-    Path(args.doc).write_text("\n".join(lines))
-    print(f"wrote {args.doc}, {args.plot} and {out / 'confidence.json'}")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

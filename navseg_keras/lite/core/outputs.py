@@ -29,6 +29,24 @@ def docs_target(repo, relative, publish=False):
 PUBLISH_HELP = "write into docs/ (default: the same paths under runs/docs/, leaving the committed docs as they are)"
 
 
+def generated_block(text, name):
+    """The text between ``<!-- generated: NAME -->`` and ``<!-- /generated: NAME -->`` in a report, or None."""
+    start, end = f"<!-- generated: {name} -->\n", f"<!-- /generated: {name} -->"
+    if start not in text or end not in text:
+        return None
+    return text.split(start, 1)[1].split(end, 1)[0]
+
+
+def with_generated_block(text, name, block):
+    """``text`` with its block ``name`` replaced by ``block`` (a report's other text is kept as written)."""
+    if generated_block(text, name) is None:
+        raise OutputError(f"no block <!-- generated: {name} --> ... <!-- /generated: {name} --> in the report; "
+                          "add the two markers where the table goes")
+    start, end = f"<!-- generated: {name} -->\n", f"<!-- /generated: {name} -->"
+    before, rest = text.split(start, 1)
+    return before + start + block + end + rest.split(end, 1)[1]
+
+
 def _writable_folder(folder, option, path):
     if not folder.exists():
         raise OutputError(f"{option} {path}: the folder {folder} does not exist; create it or choose another path")
