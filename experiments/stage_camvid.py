@@ -5,7 +5,8 @@ checks them, merges the entries into saved_models/zoo.yaml and renders the cards
     python experiments/stage_camvid.py --runs runs/camvid_512x256 --only navseg_pruned \
         --run navseg_pruned=runs/camvid_512x256/navseg_pruned_from_trained --command "..."
 
-Every figure in an entry is read from the run's metrics.json and evaluation reports; a pruned
+Every figure in an entry is read from the run's metrics.json and evaluation reports, and the int8 file's
+scores on the general mix's other val splits are measured here (2 minutes a model); a pruned
 model's title says how it was pruned and taught, from the run's config.yaml.
 """
 
@@ -21,6 +22,7 @@ from navseg_keras.lite.recipe import load_config, to_dict
 from navseg_keras.lite.zoo import entries as zoo_entries
 
 REPO = Path(__file__).resolve().parents[1]
+SHARED = REPO.parent / "shared"
 # (card and file name, title); None: a pruned model, titled from its run's config (pruned_title).
 MODELS = (("navseg_pruned", None),
           ("navseg128", "navseg-128, the paper's Table 1 network"),
@@ -52,8 +54,9 @@ def pruned_title(config):
     return f"{start} pruned to 64 channels in stage 3 by L1, {fine_tune}"
 
 
-def entry(name, title, run, command, config):
-    """The zoo entry of a CamVid model: every figure from the run's metrics.json and evaluation reports."""
+def entry(name, title, run, command, config, general_mix):
+    """The zoo entry of a CamVid model: every figure from the run's metrics.json and evaluation reports,
+    and ``general_mix`` (``{dataset: int8 ground IoU}`` on the general mix's val splits)."""
     metrics = json.loads((run / "metrics.json").read_text())
     source = pruned_from(config)
     epochs = (f"{metrics['epochs']} epochs of fine-tuning after pruning `{source}`" if source
@@ -61,6 +64,11 @@ def entry(name, title, run, command, config):
     scores = zoo_entries.camvid_scores(
         *(json.loads((run / folder / "report.json").read_text())["scores"]
           for folder in ("eval_best_keras", "eval_best_int8_tflite")))
+    # A CamVid card also states the int8 file on the general mix's other domains (never trained on):
+    # measured here by the evaluation experiments/ship.py re-measures it with.
+    for dataset, iou in general_mix.items():
+        if dataset != "camvid":
+            scores["int8"][dataset] = {"ground_iou": round(iou, 4)}
     augmented = config["data"].get("augment", {}).get("enabled", False)
     return zoo_entries.entry(
         name, title, PURPOSES[name], ("int8",), metrics["complexity"], config["data"]["input_size"], ["camvid"],
@@ -69,6 +77,7 @@ def entry(name, title, run, command, config):
 
 
 def main():
+    from navseg_keras.evaluate import rescore
     from navseg_keras.model.io import load_keras_model
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -95,7 +104,8 @@ def main():
         # Without the optimizer state (two Adam moments per weight): a third of the file.
         _save_unless_unchanged(load_keras_model(run / "best.keras", compile=False), out / f"{name}.keras")
         shutil.copy(run / "tflite" / "best_int8.tflite", out / f"{name}_int8.tflite")
-        (out / f"{name}.yaml").write_text(yaml.safe_dump(entry(name, title, run, args.command, config),
+        general_mix = rescore(out / f"{name}_int8.tflite", "general", REPO, SHARED, threads=2)
+        (out / f"{name}.yaml").write_text(yaml.safe_dump(entry(name, title, run, args.command, config, general_mix),
                                                          sort_keys=False, width=100))
         print(f"staged {name} in {out} (python experiments/ship.py {name} ships it)")
 

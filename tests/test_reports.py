@@ -200,3 +200,25 @@ def test_the_unpruned_control_gets_an_entry_that_names_its_config_and_its_scores
     assert "| int8 `.tflite` | 0.9370 | 0.9440 | 0.9360 | 0.9390 |" in card
     assert "- Config: `configs/general_navseg128.yaml`" in card and "(3 epochs at 512x256 on the mix)" in card
     assert "CC BY 4.0" in card
+
+
+def test_a_camvid_entry_states_its_int8_scores_on_the_general_mixs_other_domains(tmp_path):
+    """stage_camvid measures the int8 file on the general mix (ship.py re-measures the same figures): a
+    reshipped CamVid card keeps its lums_campus and dhcn_indoor scores instead of losing them."""
+    from navseg_keras.lite.zoo.catalog import load_zoo, other_scores, parse_model
+
+    cards = load_script("stage_camvid")
+    run = tmp_path / "run"
+    scores = {"recall": 0.98, "precision": 0.94, "accuracy": 0.97, "ground_iou": 0.93, "mean_iou": 0.94}
+    for folder in ("eval_best_keras", "eval_best_int8_tflite"):
+        (run / folder).mkdir(parents=True)
+        (run / folder / "report.json").write_text(json.dumps({"scores": scores}))
+    (run / "metrics.json").write_text(json.dumps({"epochs": 3, "complexity": {"total_params": 75173,
+                                                                              "trainable_params": 69893,
+                                                                              "macs": 271e6}}))
+    config = {"data": {"input_size": "512x256"}, "model": {"decoder": "enet"}, "prune": {}, "train": {},
+              "distill": {"teacher": None}}
+    staged = cards.entry("navseg128", "navseg-128", run, "bash experiments/camvid.sh", config,
+                         {"camvid": 0.9288, "lums_campus": 0.9282, "dhcn_indoor": 0.8702})
+    model = parse_model(staged, load_zoo(EXPERIMENTS.parent / "saved_models" / "zoo.yaml"), "the staged entry")
+    assert other_scores(model) == {"lums_campus": 0.9282, "dhcn_indoor": 0.8702}
