@@ -5,6 +5,9 @@
 [--reconnect [--reconnect-timeout SECONDS]] [--foxglove HOST:PORT] [--foxglove-mcap FILE]
 [--camera cam.yaml [--scan scan.jsonl]]``
 
+``--config RECIPE`` (instead of ``--model``) streams the file ``navseg export --config RECIPE`` wrote from the
+recipe's run: what a recipe trained is what a robot runs, by one name.
+
 ``... --ros2 zenoh --input-topic /camera/image_raw [--zenoh-router tcp/127.0.0.1:7447]`` runs on a
 live ROS 2 topic instead, beside nodes on rmw_zenoh (navseg_keras.lite.ros.ros2_zenoh, docs/guides/ros2.md).
 
@@ -21,6 +24,7 @@ serves a live Foxglove view (navseg_keras.lite.ros.foxglove_view), ``--foxglove-
 import json
 import os
 import sys
+from pathlib import Path
 
 from navseg_keras.lite.cli import (
     ArgumentParser,
@@ -29,9 +33,11 @@ from navseg_keras.lite.cli import (
     add_camera_flag,
     add_foxglove_flags,
     add_no_amx_flag,
+    add_recipe_flags,
     add_threads_flag,
     apply_no_amx_flag,
     check_threads,
+    load_recipe,
     open_foxglove_view,
     open_scanner,
 )
@@ -42,9 +48,24 @@ from navseg_keras.lite.video.sinks import VIDEO_CODECS, video_size
 from navseg_keras.model_files import load_predictor
 
 
+def recipe_model(recipe, config):
+    """The model a recipe made: the file ``navseg export --config`` wrote from its run (int8 if it made one)."""
+    if recipe is None:
+        raise UserError("--model is required (or give --config RECIPE: its exported model is streamed)")
+    quants = [q.strip() for q in recipe.export.quant.split(",") if q.strip()]
+    quant = "int8" if "int8" in quants else quants[0]
+    model = Path(recipe.train.run_dir) / "tflite" / f"best_{quant}.tflite"
+    if not model.is_file():
+        raise UserError(f"--config {config}: {model} does not exist; export the recipe's run first "
+                        f"(navseg export --config {config}) or give --model")
+    return str(model)
+
+
 def main(argv=None) -> int:
     parser = ArgumentParser(prog="navseg stream", description=__doc__.splitlines()[0])
-    parser.add_argument("--model", required=True, help=".tflite (LiteRT, no TensorFlow) or .keras")
+    parser.add_argument("--model", help=".tflite (LiteRT, no TensorFlow) or .keras (default with --config: the "
+                                        "file navseg export --config wrote for the recipe, its int8 one if it made one)")
+    add_recipe_flags(parser, "exported model (train.run_dir/tflite)")
     parser.add_argument("--source", help="video file, stream URL, camera index, image folder or glob")
     parser.add_argument("--ros2", choices=("zenoh",),
                         help="instead of --source: subscribe to a live ROS 2 image topic and publish /navseg/mask, "
@@ -95,6 +116,7 @@ def main(argv=None) -> int:
     add_no_amx_flag(parser)
     args = parser.parse_args(argv)
     try:
+        args.model = args.model or recipe_model(load_recipe(args), args.config)
         args.threads = check_threads(args.threads)
         if args.summary_json:
             check_output_file(args.summary_json, "--summary-json", (".json",))

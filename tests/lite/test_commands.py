@@ -340,3 +340,25 @@ def test_out_names_a_folder_and_output_a_file_on_every_command():
             "is --output)"
         if name == "--output":
             assert "folder" not in action.help.split("(")[0], f"navseg {where} --output: {action.help!r}"
+
+
+def test_stream_config_streams_the_file_the_recipes_export_wrote(tmp_path):
+    """``navseg stream --config RECIPE``: the recipe's run's int8 export, by the recipe's name alone."""
+    recipe = tmp_path / "recipe.yaml"
+    run = tmp_path / "run"
+    recipe.write_text(f"base: camvid_navseg\ntrain:\n  run_dir: {run}\n")
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    for i in range(3):
+        cv2.imwrite(str(frames / f"{i}.png"), np.full((64, 96, 3), 40 * i, np.uint8))
+    missing = run_module("navseg_keras.stream", "--config", str(recipe), "--source", str(frames))
+    one_line_error(missing, f"{run / 'tflite' / 'best_int8.tflite'} does not exist")
+    assert f"navseg export --config {recipe}" in missing.stderr
+    (run / "tflite").mkdir(parents=True)
+    (run / "tflite" / "best_int8.tflite").write_bytes(SHIPPED_INT8.read_bytes())
+    summary = tmp_path / "summary.json"
+    result = run_module("navseg_keras.stream", "--config", str(recipe), "--source", str(frames), "--threads", "1",
+                        "--summary-json", str(summary))
+    assert result.returncode == 0, result.stderr
+    assert json.loads(summary.read_text())["frames_processed"] == 3
+    one_line_error(run_module("navseg_keras.stream", "--source", str(frames)), "--model is required")
