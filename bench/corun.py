@@ -1,7 +1,7 @@
 """Segmentation beside a SLAM front end on one machine: each alone, then both at once, with ratios.
 
     python bench/corun.py [--video ../shared/videos/solidWhiteRight.mp4] [--models A.tflite ...]
-                          [--threads 1,2] [--seconds 20] [--backend litert] [--out runs/corun]
+                          [--thread-counts 1,2] [--seconds 20] [--backend litert] [--out runs/corun]
 
 The paper's point is one board for segmentation and SLAM. The SLAM stand-in is a visual-odometry
 front end built from OpenCV only, in its own process on one OpenCV thread: ORB features (1000
@@ -25,6 +25,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from navseg_keras.lite.cli import add_thread_counts_flags, thread_counts
 
 REPO = Path(__file__).resolve().parents[1]
 CAMERA_FPS = 30.0
@@ -136,7 +138,7 @@ def main():
     parser.add_argument("--video", default=str(REPO.parent / "shared" / "videos" / "solidWhiteRight.mp4"))
     parser.add_argument("--models", nargs="+", default=[str(REPO / "saved_models" / f"{name}_int8.tflite")
                                                         for name in ("enet", "navseg_pruned", "navseg_skip_pruned")])
-    parser.add_argument("--threads", default="1,2")
+    add_thread_counts_flags(parser, default="1,2")
     parser.add_argument("--seconds", type=float, default=20.0)
     parser.add_argument("--backend", default="auto", help="litert, openvino, or auto (the faster one installed "
                         "for each file and thread count; the kind column says which ran)")
@@ -144,7 +146,7 @@ def main():
     args = parser.parse_args()
     if not Path(args.video).exists():
         raise SystemExit(f"error: video not found: {args.video} (give --video)")
-    threads = [int(t) for t in args.threads.split(",")]
+    threads = list(thread_counts(args))
     slam_alone = run([(slam_worker, (args.video,))], args.seconds)["slam"]
     print(f"SLAM stand-in alone: {slam_alone['fps']:.1f} frames/s on one core, peak {slam_alone['peak_rss_mb']:.0f} MB")
     rows = []

@@ -1,6 +1,6 @@
 """ENet fp32 against navseg-64 fp32 and int8 on LiteRT, side by side, and the machine's matmul rate.
 
-    python bench/latency.py [--runs 100] [--threads 1,2] [--size 512x256] [--models DIR] [--no-amx]
+    python bench/latency.py [--runs 100] [--thread-counts 1,2] [--size 512x256] [--models DIR] [--no-amx]
                             [--save-models DIR]
 
 Without --models it builds the files with random weights (latency does not depend on the
@@ -73,11 +73,16 @@ def build_models(folder, size, enet_int8=False):
 
 
 def main():
-    from navseg_keras.lite.cli import add_no_amx_flag, apply_no_amx_flag
+    from navseg_keras.lite.cli import (
+        add_no_amx_flag,
+        add_thread_counts_flags,
+        apply_no_amx_flag,
+        thread_counts,
+    )
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=100)
-    parser.add_argument("--threads", default="1,2")
+    add_thread_counts_flags(parser, default="1,2")
     parser.add_argument("--size", default="512x256")
     parser.add_argument("--models", help="folder with enet_fp32/navseg64_fp32/navseg64_int8 .tflite files")
     parser.add_argument("--save-models", metavar="DIR", help="build the files into DIR and keep them (with "
@@ -90,7 +95,7 @@ def main():
 
     apply_no_amx_flag(args)
 
-    threads = tuple(int(t) for t in args.threads.split(","))
+    threads = thread_counts(args)
     with tempfile.TemporaryDirectory() as tmp:
         if args.models:
             paths = [Path(args.models) / f"{n}.tflite" for n in ("enet_fp32", "navseg64_fp32", "navseg64_int8")]
@@ -105,7 +110,7 @@ def main():
         report(rows, threads)
         if amx.amx_state() == "used":
             print("\nthe same files, XNNPACK kept off AMX (--no-amx, a child process):", flush=True)
-            subprocess.run([sys.executable, __file__, "--runs", str(args.runs), "--threads", args.threads,
+            subprocess.run([sys.executable, __file__, "--runs", str(args.runs), "--thread-counts", ",".join(map(str, threads)),
                             "--models", str(Path(paths[0]).parent), "--no-amx"], check=True)
 
 

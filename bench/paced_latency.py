@@ -1,6 +1,6 @@
 """Latency per frame at a camera's pace, against back to back: what a robot's frame loop sees.
 
-    python bench/paced_latency.py [--fps 30,15] [--frames 30] [--rounds 2] [--threads 1,2]
+    python bench/paced_latency.py [--fps 30,15] [--frames 30] [--rounds 2] [--thread-counts 1,2]
                                   [--models A.tflite B.tflite ...] [--no-amx]
 
 bench/latency.py and ``navseg_keras.profile`` run the models back to back, as benchmarks do. A
@@ -96,13 +96,18 @@ def report(paths, threads, modes, times):
 
 
 def main():
-    from navseg_keras.lite.cli import add_no_amx_flag, apply_no_amx_flag
+    from navseg_keras.lite.cli import (
+        add_no_amx_flag,
+        add_thread_counts_flags,
+        apply_no_amx_flag,
+        thread_counts,
+    )
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--fps", default="30,15", help="camera frame rates to pace at")
     parser.add_argument("--frames", type=int, default=30, help="frames per model, mode and round")
     parser.add_argument("--rounds", type=int, default=2)
-    parser.add_argument("--threads", default="1,2")
+    add_thread_counts_flags(parser, default="1,2")
     parser.add_argument("--models", nargs="+", help=".tflite files (default: navseg-64 as bench/latency.py builds it)")
     add_no_amx_flag(parser)
     args = parser.parse_args()
@@ -115,7 +120,7 @@ def main():
             from latency import build_models
 
             paths = [p for p in build_models(tmp, (256, 512)) if p.stem in DEFAULT_FILES]
-        for threads in (int(t) for t in args.threads.split(",")):
+        for threads in thread_counts(args):
             modes, times = measure(paths, threads, fps_list, args.frames, args.rounds)
             report(paths, threads, modes, times)
 

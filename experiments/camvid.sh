@@ -47,13 +47,13 @@ $PY -m navseg_keras.prune analyze --model "$OUT/navseg_pruned/before_prune.keras
 $PY -m navseg_keras.profile --models "$OUT/enet/tflite/best_fp32.tflite" "$OUT/enet/tflite/best_int8.tflite" \
     "$OUT/navseg128/tflite/best_fp32.tflite" "$OUT/navseg128/tflite/best_int8.tflite" \
     "$OUT/navseg_pruned/tflite/best_fp32.tflite" "$OUT/navseg_pruned/tflite/best_int8.tflite" \
-    --threads 1,2 --runs 100 --out "$OUT/profile"
+    --thread-counts 1,2 --runs 100 --out "$OUT/profile"
 # XNNPACK's int8 AMX kernels are slow on narrow layers; on an AMX CPU profile once more without them
 # (another process: XNNPACK picks its kernels once per process).
 if $PY -c "from navseg_keras.lite.runtime.amx import has_amx; raise SystemExit(0 if has_amx() else 1)"; then
   $PY -m navseg_keras.profile --no-amx --models "$OUT/enet/tflite/best_fp32.tflite" \
       "$OUT/navseg128/tflite/best_int8.tflite" "$OUT/navseg_pruned/tflite/best_int8.tflite" \
-      --threads 1,2 --runs 100 --out "$OUT/profile_no_amx"
+      --thread-counts 1,2 --runs 100 --out "$OUT/profile_no_amx"
 fi
 command="CAMVID=$CAMVID SIZE=$SIZE EPOCHS=$EPOCHS PRUNE_AT=$PRUNE_AT bash experiments/camvid.sh"
 if [ "$REPORT" != reports/results.md ]; then command="REPORT=$REPORT IMG_PREFIX=$IMG_PREFIX CARDS=$CARDS $command"; fi

@@ -1,6 +1,6 @@
 """Latency, memory, size, parameters and MACs of several models side by side (Table 3).
 
-``python -m navseg_keras.profile --model a.tflite b.tflite c.keras --threads 1,2 --runs 200
+``python -m navseg_keras.profile --model a.tflite b.tflite c.keras --thread-counts 1,2 --runs 200
 [--warmup 20] [--out DIR]`` loads every model, warms each up, then times them interleaved
 (one inference of each model in turn, ``runs`` rounds), so that machine load affects all rows
 alike. Peak resident memory is measured per model in a fresh subprocess. Prints a table with each
@@ -19,10 +19,11 @@ from navseg_keras.lite.cli import (
     UserError,
     add_models_flag,
     add_no_amx_flag,
+    add_thread_counts_flags,
     apply_no_amx_flag,
     check_positive,
-    check_threads,
     run_main,
+    thread_counts,
 )
 from navseg_keras.lite.core.outputs import check_output_dir, write_text_atomic
 from navseg_keras.lite.runtime import amx
@@ -45,7 +46,7 @@ from navseg_keras.timing import (  # noqa: F401  (the engine's names, importable
 def _main(argv):
     parser = ArgumentParser(prog="navseg profile", description=__doc__.splitlines()[0])
     add_models_flag(parser, required=True)
-    parser.add_argument("--threads", default="1,2", help="comma-separated thread counts")
+    add_thread_counts_flags(parser)
     parser.add_argument("--runs", type=int, default=200, help="timed runs per model and thread count")
     parser.add_argument("--warmup", type=int, default=20, help="untimed runs first")
     parser.add_argument("--no-memory", action="store_true", help="skip the per-model memory subprocesses")
@@ -60,11 +61,7 @@ def _main(argv):
     add_no_amx_flag(parser)
     args = parser.parse_args(argv)
     apply_no_amx_flag(args)
-    try:
-        threads = tuple(int(t) for t in args.threads.split(","))
-    except ValueError:
-        raise UserError(f"--threads expects numbers such as 1,2; got {args.threads!r}") from None
-    threads = check_threads(threads)
+    threads = thread_counts(args)
     check_positive(args.runs, "--runs")
     check_output_dir(args.out, "--out")  # before the timing, not after it
     if args.warmup < 0:

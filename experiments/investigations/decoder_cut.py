@@ -1,7 +1,7 @@
 """How much of navseg-64's time the decoder's last, highest-resolution stages cost: logits at 1/1,
 1/2 and 1/4 of the input, ENet fp32 beside, on LiteRT in one process.
 
-    python experiments/investigations/decoder_cut.py [--size 512x256] [--threads 2,1] [--runs 40] [--decoders enet,skip]
+    python experiments/investigations/decoder_cut.py [--size 512x256] [--thread-counts 2,1] [--runs 40] [--decoders enet,skip]
                                 [--encoders table1,shallow]
 
 ``--encoders`` builds each decoder on each encoder of ``navseg_keras.model.builders.ENCODERS``
@@ -18,6 +18,8 @@ import argparse
 import tempfile
 
 import numpy as np
+
+from navseg_keras.lite.cli import add_thread_counts_flags, thread_counts
 
 # a sibling: Python puts the script's folder first on the path
 from navseg_keras.lite.runtime.interleaved import time_named, write_numbered
@@ -51,14 +53,14 @@ def main():
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", default="512x256")
-    parser.add_argument("--threads", default="2,1")
+    add_thread_counts_flags(parser, default="2,1")
     parser.add_argument("--runs", type=int, default=40)
     parser.add_argument("--decoders", default="enet,skip")
     parser.add_argument("--encoders", default="table1")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as folder:
         stems = build(folder, parse_size(args.size, "--size"), args.decoders.split(","), args.encoders.split(","))
-        for threads in (int(t) for t in args.threads.split(",")):
+        for threads in thread_counts(args):
             medians = time_named(folder, stems, threads, args.runs)  # interleaved, as experiments/investigations/int8_kernels.py times
             print(f"{threads} thread(s), median of {args.runs} interleaved runs:")
             for name, ms in medians.items():

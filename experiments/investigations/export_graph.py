@@ -1,6 +1,6 @@
 """What each of the export's graph rewrites buys on LiteRT, step by step, side by side.
 
-    python experiments/investigations/export_graph.py [--runs 60] [--threads 2] [--size 512x256]
+    python experiments/investigations/export_graph.py [--runs 60] [--thread-counts 2] [--size 512x256]
 
 Exports ENet (fp32) and navseg-64 (fp32 and int8) with random weights (latency does not depend
 on their values), cumulatively:
@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from navseg_keras.lite.cli import add_thread_counts_flags, thread_counts
+
 STEPS = {  # name: (step it follows, convert() keyword arguments)
     "plain": (None, dict(subpixel=False, delegated_unpool=False, io_type="uint8")),
     "subpixel": ("plain", dict(subpixel=True, delegated_unpool=False, io_type="uint8")),
@@ -35,7 +37,7 @@ STEPS = {  # name: (step it follows, convert() keyword arguments)
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=60)
-    parser.add_argument("--threads", default="2")
+    add_thread_counts_flags(parser, default="2")
     parser.add_argument("--size", default="512x256")
     args = parser.parse_args()
     from navseg_keras.export import convert
@@ -50,7 +52,7 @@ def main():
     models = {"enet": build_enet((height, width, 3)), "navseg64": build_navseg((height, width, 3), width=64)}
     # int8 PReLU is not delegated: ENet int8 is not a deployment target here.
     rows_of = [("enet", "fp32"), ("navseg64", "fp32"), ("navseg64", "int8")]
-    threads = tuple(int(t) for t in args.threads.split(","))
+    threads = thread_counts(args)
     with tempfile.TemporaryDirectory() as tmp:
         paths, nodes = [], {}
         for name, quant in rows_of:

@@ -1,6 +1,6 @@
 """What LR-ASPP's int8 HARD_SWISH nodes, which XNNPACK does not take, cost on LiteRT.
 
-    python experiments/investigations/hard_swish.py [--size 512x256] [--threads 2,1] [--runs 40]
+    python experiments/investigations/hard_swish.py [--size 512x256] [--thread-counts 2,1] [--runs 40]
 
 LR-ASPP MobileNetV3-Small (navseg_keras.model.peers, random weights: latency does not depend on
 their values) exported three ways through ``navseg_keras.export.convert``: fp32, int8 as the export
@@ -19,6 +19,8 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from navseg_keras.lite.cli import add_thread_counts_flags, thread_counts
 
 # a sibling: Python puts the script's folder first on the path
 from navseg_keras.lite.runtime.interleaved import time_named, write_numbered
@@ -63,7 +65,7 @@ def main():
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", default="512x256")
-    parser.add_argument("--threads", default="2,1")
+    add_thread_counts_flags(parser, default="2,1")
     parser.add_argument("--runs", type=int, default=40)
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as folder:
@@ -73,7 +75,7 @@ def main():
             print(f"LR-ASPP {name}: XNNPACK takes {report['delegated']}/{report['nodes']} nodes in "
                   f"{report['partitions']} partitions; left out: {', '.join(report['not_delegated_ops']) or 'none'}")
         exported = "int8, HARD_SWISH (as exported)"
-        for threads in (int(t) for t in args.threads.split(",")):
+        for threads in thread_counts(args):
             medians = time_named(folder, stems, threads, args.runs)
             print(f"{threads} thread(s), median of {args.runs} interleaved runs:")
             for name, ms in medians.items():

@@ -1,6 +1,6 @@
 """Three int8 paths on OpenVINO and LiteRT, side by side: NNCF's IR against the TFLite int8 file.
 
-    python experiments/investigations/openvino_int8.py [--models DIR] [--size 512x256] [--threads 2] [--runs 100] [--load 0]
+    python experiments/investigations/openvino_int8.py [--models DIR] [--size 512x256] [--thread-counts 2] [--runs 100] [--load 0]
                                   [--kernels]
 
 For ENet, navseg-64 and navseg-64 with the skip decoder, one process times interleaved: the fp32
@@ -21,6 +21,8 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from navseg_keras.lite.cli import add_thread_counts_flags, thread_counts
 
 MODELS = ("enet", "navseg64", "navseg64_skip")
 
@@ -61,7 +63,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--models", help="folder with {enet,navseg64,navseg64_skip}_{fp32,int8}.tflite")
     parser.add_argument("--size", default="512x256")
-    parser.add_argument("--threads", default="2")
+    add_thread_counts_flags(parser, default="2")
     parser.add_argument("--runs", type=int, default=100)
     parser.add_argument("--load", type=int, default=0, metavar="N", help="cores kept busy while timing")
     parser.add_argument("--kernels", action="store_true", help="print OpenVINO's time per node type and kernel")
@@ -71,7 +73,7 @@ def main():
     from navseg_keras.lite.core.sizes import parse_size
     from navseg_keras.timing import busy_cores, format_table, profile_models
 
-    threads = tuple(int(t) for t in args.threads.split(","))
+    threads = thread_counts(args)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(args.models or tmp)
         if not args.models:

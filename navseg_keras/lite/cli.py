@@ -72,8 +72,37 @@ def load_recipe(args):
     return load_config(resolve_config_path(args.config), args.set)
 
 
+def _one_thread_count(text):
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"takes one count, such as 2; got {text!r} (several: --thread-counts "
+                                         f"{text})") from None
+
+
 def add_threads_flag(parser, default=2):
-    parser.add_argument("--threads", type=int, default=default, help="CPU threads for the model (LiteRT/XNNPACK)")
+    parser.add_argument("--threads", type=_one_thread_count, default=default, metavar="N",
+                        help="CPU threads for the model (LiteRT/XNNPACK)")
+
+
+def add_thread_counts_flags(parser, default="1,2"):
+    """What a timing command runs at: ``--thread-counts 1,2`` (each timed side by side), or ``--threads N``,
+    the one count every other command takes, for that count alone."""
+    parser.add_argument("--threads", type=_one_thread_count, metavar="N",
+                        help="time at this one thread count (instead of --thread-counts)")
+    parser.add_argument("--thread-counts", default=default, metavar="LIST",
+                        help=f"comma-separated thread counts, each timed (default: {default})")
+
+
+def thread_counts(args):
+    """The checked counts of :func:`add_thread_counts_flags`'s flags, as a tuple."""
+    if args.threads is not None:
+        return check_threads((args.threads,))
+    try:
+        counts = tuple(int(t) for t in args.thread_counts.split(","))
+    except ValueError:
+        raise UserError(f"--thread-counts expects numbers such as 1,2; got {args.thread_counts!r}") from None
+    return check_threads(counts, "--thread-counts")
 
 
 def add_backend_flag(parser):

@@ -275,7 +275,7 @@ def test_every_command_names_itself_as_navseg_command_in_its_usage_and_errors(ca
 
 
 # A flag that may differ from its meaning elsewhere, and why; anything else with two types fails below.
-FLAG_EXCEPTIONS = {("--threads", "profile"): "profile times several thread counts: comma-separated, 1,2"}
+FLAG_EXCEPTIONS = {}  # none left: profile takes --threads N like every command, and --thread-counts 1,2
 
 
 def _parsers():
@@ -362,3 +362,15 @@ def test_stream_config_streams_the_file_the_recipes_export_wrote(tmp_path):
     assert result.returncode == 0, result.stderr
     assert json.loads(summary.read_text())["frames_processed"] == 3
     one_line_error(run_module("navseg_keras.stream", "--source", str(frames)), "--model is required")
+
+
+def test_profile_takes_one_thread_count_or_several_by_their_own_flags(tmp_path):
+    """--threads is one count on every command; profile's sweep is --thread-counts, and the old list form
+    is refused in one line that names the new flag."""
+    one_line_error(run_module("navseg_keras.profile", "--models", str(SHIPPED_INT8), "--threads", "1,2"),
+                   "--threads", "--thread-counts 1,2")
+    out = tmp_path / "p"
+    result = run_module("navseg_keras.profile", "--models", str(SHIPPED_INT8), "--threads", "1", "--runs", "2",
+                        "--warmup", "0", "--no-memory", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert {row["threads"] for row in json.loads((out / "profile.json").read_text())} == {1}

@@ -106,7 +106,7 @@ def test_thread_counts_above_the_cores_are_refused_with_the_limit():
 def test_profile_labels_rows_with_the_threads_it_ran(tmp_path, capsys):
     cores = available_cores()
     out = tmp_path / "profile"
-    code = _main("navseg_keras.profile")(["--models", MODEL, "--threads", f"1,{cores},1", "--runs", "2",
+    code = _main("navseg_keras.profile")(["--models", MODEL, "--thread-counts", f"1,{cores},1", "--runs", "2",
                                           "--warmup", "1", "--no-memory", "--out", str(out)])
     assert code == 0
     rows = json.loads((out / "profile.json").read_text())
