@@ -1,6 +1,6 @@
 """What bag I/O costs navseg-bag at model speed: the model alone against the whole bag run, in one process.
 
-    python bench/bag_io.py [--models saved_models/lraspp_general_fp32.tflite,saved_models/navseg_general_int8.tflite]
+    python bench/bag_io.py [--models saved_models/lraspp_general_fp32.tflite saved_models/navseg_general_int8.tflite]
                            [--video ../shared/videos/solidWhiteRight.mp4] [--frames 100] [--threads 2] [--rounds 5]
 
 The real video's first ``--frames`` frames are written as a ROS 2 bag (MCAP) twice: as JPEG
@@ -14,6 +14,7 @@ decoding, encoding and writing. Targets: at most 15% at LR-ASPP's speed, 5% at n
 """
 
 import argparse
+import json
 import shutil
 import sys
 import tempfile
@@ -22,6 +23,9 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+
+from navseg_keras.lite.cli import add_threads_flag
+from navseg_keras.lite.core.outputs import write_report_data
 
 REPO = Path(__file__).resolve().parents[1]
 TARGETS = {"lraspp_general": 0.15, "navseg_general": 0.05}  # by the model file's name; others are reported only
@@ -44,14 +48,22 @@ def main():
     from navseg_keras.model_files import load_predictor
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--models", default=",".join(str(REPO / "saved_models" / f"{m}.tflite")
-                                                     for m in ("lraspp_general_fp32", "navseg_general_int8")))
-    parser.add_argument("--video", default=str(REPO.parent / "shared" / "videos" / "solidWhiteRight.mp4"))
-    parser.add_argument("--frames", type=int, default=100)
-    parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--models", nargs="+", default=[str(REPO / "saved_models" / f"{m}.tflite")
+                                                        for m in ("lraspp_general_fp32", "navseg_general_int8")],
+                        help=".tflite files, each timed alone and in navseg-bag")
+    parser.add_argument("--video", default=str(REPO.parent / "shared" / "videos" / "solidWhiteRight.mp4"),
+                        help="the video whose frames make the input bags")
+    parser.add_argument("--frames", type=int, default=100, help="frames of the video in each bag")
+    add_threads_flag(parser)
+    parser.add_argument("--rounds", type=int, default=5, help="alternated rounds; medians are printed")
     parser.add_argument("--report", help="also write the table as markdown here (docs/reports/bag_io.md)")
+    parser.add_argument("--render-from", metavar="JSON",
+                        help="write --report from the data a run left beside its report; measure nothing")
     args = parser.parse_args()
+    if args.render_from:
+        data = json.loads(Path(args.render_from).read_text())
+        Path(args.report).write_text(markdown(data["rows"], data["setting"], data["command"]))
+        return 0
     if not Path(args.video).exists():
         parser.error(f"--video {args.video}: no such file (it ships in ../shared beside the checkout)")
     frames = list(video_frames(args.video, args.frames))
@@ -67,7 +79,7 @@ def main():
         for encoding in ("jpeg", "bgr8"):
             bags[encoding] = work / f"in_{encoding}"
             write_image_bag(bags[encoding], frames, "/camera/image_raw", "mcap", encoding)
-        for model in args.models.split(","):
+        for model in args.models:
             predictor = load_predictor(model, args.threads, backend="litert", announce=False)
             batches = [predictor.preprocess(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)) for frame in frames]
             target = next((t for name, t in TARGETS.items() if Path(model).stem.startswith(name)), None)
@@ -100,7 +112,9 @@ def main():
     finally:
         shutil.rmtree(work, ignore_errors=True)
     if args.report:
-        Path(args.report).write_text(markdown(rows, setting, "python bench/bag_io.py " + " ".join(sys.argv[1:])))
+        command = "python bench/bag_io.py " + " ".join(sys.argv[1:])
+        Path(args.report).write_text(markdown(rows, setting, command))
+        write_report_data(args.report, {"rows": rows, "setting": setting, "command": command})
     return 1 if failed else 0
 
 

@@ -135,14 +135,16 @@ def run(workers, seconds):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--video", default=str(REPO.parent / "shared" / "videos" / "solidWhiteRight.mp4"))
+    parser.add_argument("--video", default=str(REPO.parent / "shared" / "videos" / "solidWhiteRight.mp4"),
+                        help="the video the segmenter streams")
     parser.add_argument("--models", nargs="+", default=[str(REPO / "saved_models" / f"{name}_int8.tflite")
-                                                        for name in ("enet", "navseg_pruned", "navseg_skip_pruned")])
+                                                        for name in ("enet", "navseg_pruned", "navseg_skip_pruned")],
+                        help=".tflite files, each timed alone and beside the co-running work")
     add_thread_counts_flags(parser, default="1,2")
-    parser.add_argument("--seconds", type=float, default=20.0)
+    parser.add_argument("--seconds", type=float, default=20.0, help="how long each co-run lasts")
     parser.add_argument("--backend", default="auto", help="litert, openvino, or auto (the faster one installed "
                         "for each file and thread count; the kind column says which ran)")
-    parser.add_argument("--out", default="runs/corun")
+    parser.add_argument("--out", default="runs/corun", help="folder for the table (corun.json)")
     args = parser.parse_args()
     if not Path(args.video).exists():
         raise SystemExit(f"error: video not found: {args.video} (give --video)")

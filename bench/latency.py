@@ -1,6 +1,6 @@
 """ENet fp32 against navseg-64 fp32 and int8 on LiteRT, side by side, and the machine's matmul rate.
 
-    python bench/latency.py [--runs 100] [--thread-counts 1,2] [--size 512x256] [--models DIR] [--no-amx]
+    python bench/latency.py [--runs 100] [--thread-counts 1,2] [--size 512x256] [--models-dir DIR] [--no-amx]
                             [--save-models DIR]
 
 Without --models it builds the files with random weights (latency does not depend on the
@@ -81,10 +81,10 @@ def main():
     )
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=100)
+    parser.add_argument("--runs", type=int, default=100, help="timed runs per model and thread count")
     add_thread_counts_flags(parser, default="1,2")
-    parser.add_argument("--size", default="512x256")
-    parser.add_argument("--models", help="folder with enet_fp32/navseg64_fp32/navseg64_int8 .tflite files")
+    parser.add_argument("--size", default="512x256", help="WIDTHxHEIGHT of the built models")
+    parser.add_argument("--models-dir", help="folder with enet_fp32/navseg64_fp32/navseg64_int8 .tflite files")
     parser.add_argument("--save-models", metavar="DIR", help="build the files into DIR and keep them (with "
                         "enet_int8.tflite) for navseg-profile and bench/corun.py")
     add_no_amx_flag(parser)
@@ -97,9 +97,9 @@ def main():
 
     threads = thread_counts(args)
     with tempfile.TemporaryDirectory() as tmp:
-        if args.models:
-            paths = [Path(args.models) / f"{n}.tflite" for n in ("enet_fp32", "navseg64_fp32", "navseg64_int8")]
-            paths += [p for p in (Path(args.models) / f"{n}.tflite" for n in FP16_FILES + SKIP_FILES)
+        if args.models_dir:
+            paths = [Path(args.models_dir) / f"{n}.tflite" for n in ("enet_fp32", "navseg64_fp32", "navseg64_int8")]
+            paths += [p for p in (Path(args.models_dir) / f"{n}.tflite" for n in FP16_FILES + SKIP_FILES)
                       if p.exists()]
         else:
             folder = args.save_models or tmp
@@ -111,7 +111,7 @@ def main():
         if amx.amx_state() == "used":
             print("\nthe same files, XNNPACK kept off AMX (--no-amx, a child process):", flush=True)
             subprocess.run([sys.executable, __file__, "--runs", str(args.runs), "--thread-counts", ",".join(map(str, threads)),
-                            "--models", str(Path(paths[0]).parent), "--no-amx"], check=True)
+                            "--models-dir", str(Path(paths[0]).parent), "--no-amx"], check=True)
 
 
 def report(rows, threads):

@@ -1,6 +1,6 @@
 """Latency per frame at a camera's pace, against back to back: what a robot's frame loop sees.
 
-    python bench/paced_latency.py [--fps 30,15] [--frames 30] [--rounds 2] [--thread-counts 1,2]
+    python bench/paced_latency.py [--frame-rates 30,15] [--frames 30] [--rounds 2] [--thread-counts 1,2]
                                   [--models A.tflite B.tflite ...] [--no-amx]
 
 bench/latency.py and ``navseg_keras.profile`` run the models back to back, as benchmarks do. A
@@ -104,15 +104,15 @@ def main():
     )
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--fps", default="30,15", help="camera frame rates to pace at")
+    parser.add_argument("--frame-rates", default="30,15", help="comma-separated camera frame rates to pace at")
     parser.add_argument("--frames", type=int, default=30, help="frames per model, mode and round")
-    parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--rounds", type=int, default=2, help="alternated rounds; medians are printed")
     add_thread_counts_flags(parser, default="1,2")
     parser.add_argument("--models", nargs="+", help=".tflite files (default: navseg-64 as bench/latency.py builds it)")
     add_no_amx_flag(parser)
     args = parser.parse_args()
     apply_no_amx_flag(args)
-    fps_list = [float(f) for f in args.fps.split(",")]
+    fps_list = [float(f) for f in args.frame_rates.split(",")]
     with tempfile.TemporaryDirectory() as tmp:
         if args.models:
             paths = args.models

@@ -1,8 +1,8 @@
 """Latency against accuracy for every trained model: which sit on the Pareto front.
 
-    python bench/pareto.py --runs runs/camvid_512x256 [--threads 2] [--runs-per-model 100]
+    python bench/pareto.py --runs-dir runs/camvid_512x256 [--threads 2] [--runs-per-model 100]
                            [--backend litert] [--out runs/pareto]
-    python bench/pareto.py --runs runs/general --evals runs/general/eval   # the models of the general mix
+    python bench/pareto.py --runs-dir runs/general --evals runs/general/eval   # the models of the general mix
 
 Reads every run folder under ``--runs`` that experiments/camvid.sh (or experiments/peers.sh)
 finished: ``tflite/best_fp32.tflite`` and ``tflite/best_int8.tflite``, and the CamVid val ground
@@ -22,6 +22,8 @@ printed beside it.
 import argparse
 import json
 from pathlib import Path
+
+from navseg_keras.lite.cli import add_threads_flag
 
 
 def collect(runs):
@@ -63,18 +65,18 @@ def camvid_cell(entry):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", required=True, help="folder of run folders (experiments/camvid.sh's OUT)")
-    parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--runs-per-model", type=int, default=100)
-    parser.add_argument("--backend", default="litert")
-    parser.add_argument("--out", default="runs/pareto")
+    parser.add_argument("--runs-dir", required=True, help="folder of run folders (experiments/camvid.sh's OUT)")
+    add_threads_flag(parser)
+    parser.add_argument("--runs-per-model", type=int, default=100, help="timed runs of each model")
+    parser.add_argument("--backend", default="litert", help="the runtime the models are timed on (litert, openvino)")
+    parser.add_argument("--out", default="runs/pareto", help="folder for the table and the plot")
     parser.add_argument("--evals", help="the general mix: the evaluate --datasets-from reports (runs/general/eval)")
     args = parser.parse_args()
     from navseg_keras.timing import profile_models
 
-    entries = collect_general(args.runs, args.evals) if args.evals else collect(args.runs)
+    entries = collect_general(args.runs_dir, args.evals) if args.evals else collect(args.runs_dir)
     if not entries:
-        raise SystemExit(f"error: no finished runs with tflite/best_*.tflite and eval reports under {args.runs}")
+        raise SystemExit(f"error: no finished runs with tflite/best_*.tflite and eval reports under {args.runs_dir}")
     rows = profile_models([e["path"] for e in entries], (args.threads,), args.runs_per_model, warmup=10,
                           measure_memory=False, backends=(args.backend,))
     for entry, row in zip(entries, rows, strict=True):

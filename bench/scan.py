@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from navseg_keras.lite.cli import add_threads_flag
+
 REPO = Path(__file__).resolve().parents[1]
 MODELS = [REPO / "saved_models" / "navseg_general_int8.tflite",
           REPO / "saved_models" / "lraspp_minimalistic_general_int8.tflite"]
@@ -121,8 +123,8 @@ def main():
     from navseg_keras.lite.scan.scene import render
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--models", nargs="*", default=[str(m) for m in MODELS], help=".tflite files to time beside")
-    parser.add_argument("--threads", type=int, default=2, help="CPU threads for the models")
+    parser.add_argument("--models", nargs="+", default=[str(m) for m in MODELS], help=".tflite files to time beside")
+    add_threads_flag(parser)
     parser.add_argument("--frames", type=int, default=200, help="timed repetitions of each step")
     args = parser.parse_args()
     camera = camera_from_mapping(CALIBRATION, "bench/scan.py")

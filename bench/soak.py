@@ -185,7 +185,7 @@ def plot(rows, path):
 
 
 def main(argv=None):
-    from navseg_keras.lite.cli import UserError, check_threads
+    from navseg_keras.lite.cli import UserError, add_threads_flag, check_threads
     from navseg_keras.lite.core.machine import cpu_name
     from navseg_keras.lite.core.outputs import check_output_dir
     from navseg_keras.lite.runtime import SegmentationRuntime
@@ -194,16 +194,16 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", default=str(DEFAULT_MODEL), help=".tflite file")
     parser.add_argument("--video", default=str(DEFAULT_VIDEO), help="a real video, looped as the camera")
-    parser.add_argument("--minutes", type=float, default=30.0)
+    parser.add_argument("--minutes", type=float, default=30.0, help="how long the stream runs")
     parser.add_argument("--fps", type=float, default=10.0,
                         help="the camera's frame rate (10: what navseg_general int8 sustains on one 2 GHz Xeon core)")
-    parser.add_argument("--threads", type=int, default=1, help="the model's threads")
+    add_threads_flag(parser, default=1)
     parser.add_argument("--busy-cores", type=int, default=1, help="processes spinning beside the stream")
     parser.add_argument("--interval", type=float, default=60.0, help="seconds between samples")
     parser.add_argument("--no-pin", action="store_true",
                         help="leave the stream and the busy cores to the scheduler (default: the busy "
                              "processes on the last cores, the stream on the others, as a robot pins SLAM)")
-    parser.add_argument("--out", default="runs/soak")
+    parser.add_argument("--out", default="runs/soak", help="folder for the stream's outputs and the soak's report")
     args = parser.parse_args(argv)
     try:
         for value, option in ((args.minutes, "--minutes"), (args.fps, "--fps"), (args.interval, "--interval")):

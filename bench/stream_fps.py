@@ -1,6 +1,6 @@
 """The stream against the model it runs: model-only fps, end-to-end fps per output set, latency.
 
-    python bench/stream_fps.py [--models A.tflite,B.tflite] [--video ../shared/videos/solidWhiteRight.mp4]
+    python bench/stream_fps.py [--models A.tflite B.tflite] [--video ../shared/videos/solidWhiteRight.mp4]
                                [--threads 2] [--rounds 3] [--load 1]
     python bench/stream_fps.py --codecs          # the overlay video's encoders, at the frame's and the model's size
     python bench/stream_fps.py --footprint [--model M.tflite --keras M.keras]
@@ -30,6 +30,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from navseg_keras.lite.cli import add_threads_flag
+from navseg_keras.lite.core.outputs import write_report_data
 from navseg_keras.lite.video.engine import Sink
 
 REPO = Path(__file__).resolve().parents[1]
@@ -292,9 +294,9 @@ def compare_backends(model, video, backends, threads, load, repeats):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--video", default=str(SHARED_VIDEO))
-    parser.add_argument("--models", help="comma-separated .tflite files (default: " + ", ".join(DEFAULT_MODELS) + ")")
-    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--video", default=str(SHARED_VIDEO), help="the video streamed")
+    parser.add_argument("--models", nargs="+", help=".tflite files (default: " + ", ".join(DEFAULT_MODELS) + ")")
+    add_threads_flag(parser)
     parser.add_argument("--rounds", type=int, default=3, help="alternated rounds; medians are printed")
     parser.add_argument("--load", type=int, default=1, metavar="N", help="cores kept busy in the --realtime run")
     parser.add_argument("--report", help="also write the tables as markdown here (docs/reports/stream.md)")
@@ -305,7 +307,13 @@ def main():
     parser.add_argument("--keras", default=str(REPO / "saved_models" / "navseg_general.keras"), help="with --footprint")
     parser.add_argument("--backends", help="comma-separated runtimes to compare (litert,openvino)")
     parser.add_argument("--repeats", type=int, default=3, help="alternated rounds (with --backends)")
+    parser.add_argument("--render-from", metavar="JSON",
+                        help="write --report from the data a run left beside its report; measure nothing")
     args = parser.parse_args()
+    if args.render_from:
+        data = json.loads(Path(args.render_from).read_text())
+        Path(args.report).write_text(markdown(data["report"], data["command"]))
+        return
     if not Path(args.video).exists():
         raise SystemExit(f"--video {args.video}: not found (the shared video lives in ../shared/videos)")
     if args.codecs:
@@ -314,12 +322,13 @@ def main():
         return footprint(args.model, args.keras, args.video)
     if args.backends:
         return compare_backends(args.model, args.video, args.backends.split(","), args.threads, args.load, args.repeats)
-    models = args.models.split(",") if args.models else [str(REPO / "saved_models" / f"{m}.tflite")
+    models = args.models if args.models else [str(REPO / "saved_models" / f"{m}.tflite")
                                                           for m in DEFAULT_MODELS]
     report = table(models, args.video, args.threads, args.rounds, args.load)
     if args.report:
         command = "python bench/stream_fps.py " + " ".join(sys.argv[1:])
         Path(args.report).write_text(markdown(report, command))
+        write_report_data(args.report, {"report": report, "command": command})
 
 
 if __name__ == "__main__":

@@ -30,9 +30,9 @@ import numpy as np
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--size", default="512x256")
-    parser.add_argument("--batch", type=int, default=8)
-    parser.add_argument("--steps", type=int, default=6)
+    parser.add_argument("--size", default="512x256", help="WIDTHxHEIGHT of the model and its batches")
+    parser.add_argument("--batch", type=int, default=8, help="images a training step")
+    parser.add_argument("--steps", type=int, default=6, help="timed steps of each variant and round")
     parser.add_argument("--rounds", type=int, default=2, help="alternations of augmentation off and on")
     parser.add_argument("--skip-models", action="store_true", help="only the augmentation comparison")
     parser.add_argument("--variants", action="store_true", help="only the ways to train faster")

@@ -24,4 +24,4 @@ for peer in "${models[@]}"; do
       --set "train.run_dir=$OUT/$peer"
   PY=$PY bash experiments/export_and_score.sh "$OUT/$peer" "$CAMVID"
 done
-$PY bench/pareto.py --runs "$OUT" --threads 2 --out "$OUT/pareto"
+$PY bench/pareto.py --runs-dir "$OUT" --threads 2 --out "$OUT/pareto"

@@ -93,3 +93,80 @@ def one_line_error(result, *fragments):
     for fragment in fragments:
         assert fragment in lines[0], lines[0]
     return lines[0]
+
+
+def command_flags():
+    """``(where, action)`` of every flag of every command (subcommands' too), caught as the command is about
+    to parse: what the CLI-vocabulary tests walk."""
+    import argparse
+    import importlib
+
+    from navseg_keras.__main__ import COMMANDS
+
+    class Caught(Exception):
+        pass
+
+    found = []
+
+    def walk(parser, where):
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for name, sub in action.choices.items():
+                    walk(sub, f"{where} {name}")
+            elif action.option_strings and action.option_strings != ["-h", "--help"]:
+                found.append((where, action))
+
+    def grab(self, *args, **kwargs):
+        walk(self, self.prog.removeprefix("navseg "))
+        raise Caught
+
+    original = argparse.ArgumentParser.parse_args
+    argparse.ArgumentParser.parse_args = grab
+    try:
+        for module, _ in COMMANDS.values():
+            try:
+                importlib.import_module(module).main([])
+            except Caught:
+                pass
+            except ImportError:  # a command of the TensorFlow half, in the TensorFlow-free venv
+                continue
+    finally:
+        argparse.ArgumentParser.parse_args = original
+    return found
+
+
+def bench_flags():
+    """``(script, action)`` of every flag of the bench/ scripts, caught as each is about to parse."""
+    import argparse
+    import importlib.util
+
+    class Caught(Exception):
+        pass
+
+    found = []
+
+    def grab(self, *args, **kwargs):
+        found.extend((self.prog, action) for action in self._actions
+                     if action.option_strings and action.option_strings != ["-h", "--help"])
+        raise Caught
+
+    original, argv = argparse.ArgumentParser.parse_args, sys.argv
+    argparse.ArgumentParser.parse_args = grab
+    try:
+        for path in sorted((REPO / "bench").glob("*.py")):
+            spec = importlib.util.spec_from_file_location(f"bench_{path.stem}", path)
+            module = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(module)
+            sys.argv = [str(path)]
+            try:
+                module.main()
+            except Caught:
+                pass
+    finally:
+        argparse.ArgumentParser.parse_args, sys.argv = original, argv
+    return found
+
+
+def flag_kind(action):
+    """What a flag takes: its type's name and how many values (``nargs``)."""
+    return f"{getattr(action.type, '__name__', 'str')}{'' if action.nargs is None else f' x{action.nargs}'}"

@@ -46,10 +46,10 @@ def run_main(body, argv):
 
 
 def add_models_flag(parser, required=False, help=".tflite, OpenVINO .xml or .keras files"):
-    """``--model M`` for commands that compare models: repeat it, or give several after one
-    (``--models`` is the same flag); ``args.models`` is the list."""
-    parser.add_argument("--model", "--models", dest="models", action="extend", nargs="+", required=required,
-                        metavar="MODEL", help=f"{help}; repeat --model or give several")
+    """``--models A B`` for commands that compare models: several after one flag, or the flag repeated
+    (``--model``, the name elsewhere of one file, is kept as an alias); ``args.models`` is the list."""
+    parser.add_argument("--models", "--model", dest="models", action="extend", nargs="+", required=required,
+                        metavar="MODEL", help=f"{help}; give several, or repeat --models")
 
 
 def add_recipe_flags(parser, reads):

@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 import pytest
 from conftest import REPO, SHIPPED_INT8
-from fixtures import one_line_error, run_module
+from fixtures import command_flags, flag_kind, one_line_error, run_module
 
 from navseg_keras.lite.core.datasets import find_split, validate_split
 from navseg_keras.lite.runtime import SegmentationRuntime
@@ -278,54 +278,13 @@ def test_every_command_names_itself_as_navseg_command_in_its_usage_and_errors(ca
 FLAG_EXCEPTIONS = {}  # none left: profile takes --threads N like every command, and --thread-counts 1,2
 
 
-def _parsers():
-    """Every command's parser (subcommands' too), caught as the command is about to parse."""
-    import argparse
-    import importlib
-
-    from navseg_keras.__main__ import COMMANDS
-
-    class Caught(Exception):
-        pass
-
-    found = []
-
-    def walk(parser, where):
-        for action in parser._actions:
-            if isinstance(action, argparse._SubParsersAction):
-                for name, sub in action.choices.items():
-                    walk(sub, f"{where} {name}")
-            elif action.option_strings and action.option_strings != ["-h", "--help"]:
-                found.append((where, action))
-
-    def grab(self, *args, **kwargs):
-        walk(self, self.prog.removeprefix("navseg "))
-        raise Caught
-
-    original = argparse.ArgumentParser.parse_args
-    argparse.ArgumentParser.parse_args = grab
-    try:
-        for module, _ in COMMANDS.values():
-            try:
-                importlib.import_module(module).main([])
-            except Caught:
-                pass
-            except ImportError:  # a command of the TensorFlow half, in the TensorFlow-free venv
-                continue
-    finally:
-        argparse.ArgumentParser.parse_args = original
-    return found
-
-
 def test_every_flag_has_help_and_one_type_across_commands():
     types = {}
-    for where, action in _parsers():
+    for where, action in command_flags():
         assert action.help, f"navseg {where} {'/'.join(action.option_strings)} has no help"
-        for flag in action.option_strings:
-            if (flag, where.split()[0]) in FLAG_EXCEPTIONS:
-                continue
-            kind = getattr(action.type, "__name__", "str")
-            types.setdefault(flag, {}).setdefault(kind, []).append(where)
+        flag = action.option_strings[0]  # its name: an old name kept as an alias is not checked
+        if (flag, where.split()[0]) not in FLAG_EXCEPTIONS:
+            types.setdefault(flag, {}).setdefault(flag_kind(action), []).append(where)
     twice = {flag: kinds for flag, kinds in types.items() if len(kinds) > 1}
     assert not twice, f"flags with two types: {twice}"
 
@@ -333,7 +292,7 @@ def test_every_flag_has_help_and_one_type_across_commands():
 def test_out_names_a_folder_and_output_a_file_on_every_command():
     """One meaning each: --out is a folder wherever it is a flag's name (its help says so), --output a file
     (an old name kept as an alias is not checked)."""
-    for where, action in _parsers():
+    for where, action in command_flags():
         name = action.option_strings[0] if action.option_strings else None
         if name == "--out":
             assert "folder" in action.help, f"navseg {where} --out: {action.help!r} (--out names folders; a file "

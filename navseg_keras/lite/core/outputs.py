@@ -9,6 +9,7 @@ renamed over it, so a kill or a full disk never leaves a truncated file where a 
 
 import contextlib
 import errno
+import json
 import os
 import shutil
 from pathlib import Path
@@ -27,6 +28,21 @@ def docs_target(repo, relative, publish=False):
 
 
 PUBLISH_HELP = "write into docs/ (default: the same paths under runs/docs/, leaving the committed docs as they are)"
+
+
+def report_data_path(report):
+    """Where a report's data goes: ``docs/reports/data/NAME.json`` beside ``docs/reports/NAME.md``."""
+    report = Path(report)
+    return report.parent / "data" / f"{report.stem}.json"
+
+
+def write_report_data(report, data):
+    """The figures a report shows, beside it (:func:`report_data_path`), so that a script's ``--render-from``
+    makes the same report again without measuring (tests/lite/test_report_data.py checks it does)."""
+    path = report_data_path(report)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(path, json.dumps(data, indent=2) + "\n")
+    return path
 
 
 def generated_block(text, name):
