@@ -21,11 +21,13 @@ OUT/curve.json and OUT/curve.md.
 import argparse
 import json
 import os
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from navseg_keras.lite.core.machine import machine_line
 from navseg_keras.lite.core.provenance import content_key, load_current, save_keyed
 
 
@@ -63,7 +65,50 @@ def score(model, spec, ground_ids, void_ids, threads):
     return evaluate_predictor(load_predictor(model, threads, announce=False), split)["scores"]["ground_iou"]
 
 
+def render(curve):
+    """The table of ``curve`` (a run's curve.json): mean and spread over seeds per strategy, count and recipe."""
+    parent, recipe = curve["parent"], curve["recipe"]
+    selector = curve.get("selector")
+    selector_note = (f"; its int8 file {selector}: {parent['selector_ground_iou']:.4f}"
+                     if selector and "selector_ground_iou" in parent else "")
+    lines = [f"Parent `{curve['parent_file']}` on `{curve['domain']}` val: ground IoU {parent['ground_iou']:.4f} "
+             f"(fp32 .keras, label resolution){selector_note}.", "", "| strategy | frames | seeds | ground IoU mean | "
+             "spread (min-max) | int8 mean | int8 spread | train + export (s) |", "|---|---|---|---|---|---|---|---|"]
+    summary = {}
+    for row in curve["cells"]:
+        summary.setdefault((row["strategy"], row["count"], _recipe_note(row, recipe)), []).append(row)
+    for (strategy, count, note), rows in summary.items():
+        values = [r["ground_iou"] for r in rows]
+        int8 = [r["ground_iou_int8"] for r in rows if "ground_iou_int8" in r]
+        seconds = [r["train_and_export_seconds"] for r in rows if "train_and_export_seconds" in r]
+        int8_cells = f"{np.mean(int8):.4f} | {min(int8):.4f}-{max(int8):.4f}" if int8 else "- | -"
+        lines.append(f"| {strategy}{note} | {count} | {len(values)} | {np.mean(values):.4f} | "
+                     f"{min(values):.4f}-{max(values):.4f} | {int8_cells} | "
+                     f"{f'{np.mean(seconds):.0f}' if seconds else '-'} |")
+    lines += ["", f"Recipe: {recipe} unless a row names a change."]
+    return "\n".join(lines) + "\n"
+
+
+def publish(curve, target):
+    """``DOC#NAME``: the table into DOC's generated block NAME, its data to docs/reports/data/NAME.json."""
+    from navseg_keras.lite.core.outputs import with_generated_block
+
+    doc, _, name = target.partition("#")
+    if not name:
+        raise SystemExit(f"--publish {target}: expected DOC#NAME, e.g. docs/reports/adaptation.md#adapt_camvid")
+    Path(doc).write_text(with_generated_block(Path(doc).read_text(), name, render(curve)))
+    data = Path(doc).parent / "data" / f"{name}.json"
+    data.parent.mkdir(parents=True, exist_ok=True)
+    data.write_text(json.dumps(curve, indent=2) + "\n")
+    print(f"wrote the block {name} of {doc} and {data}")
+
+
 def main():
+    if "--render-from" in sys.argv:  # the table from a run's curve.json: no model, no TensorFlow
+        parser = argparse.ArgumentParser(description="print the table of a run's curve.json")
+        parser.add_argument("--render-from", required=True, metavar="JSON")
+        print(render(json.loads(Path(parser.parse_args().render_from).read_text())), end="")
+        return
     from navseg_keras.lite.core.datasets import find_split
     from navseg_keras.lite.labelling.selection import candidate_frames, select
     from navseg_keras.lite.labelling.selection import score as score_candidates
@@ -89,6 +134,9 @@ def main():
                         help="table every finished cell under --out (any strategy, count, seed, recipe); run none")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--out", default="runs/adapt_curve")
+    parser.add_argument("--publish", metavar="DOC#NAME",
+                        help="also write the table into DOC's block <!-- generated: NAME --> and the curve to "
+                             "docs/reports/data/NAME.json (--render-from JSON prints it again, measuring nothing)")
     args = parser.parse_args()
     ground_ids = [int(v) for v in args.ground_ids.split(",") if v]
     void_ids = [int(v) for v in args.void_ids.split(",") if v]
@@ -165,24 +213,13 @@ def main():
                           else f"train {row.get('train_seconds', '?')} s")
                 print(f"{strategy:<18} {count:>3} frames, seed {seed}: ground IoU {row['ground_iou']:.4f}{int8} "
                       f"({timing}; {row['seconds']} s in all)", flush=True)
-    lines = [f"Parent `{args.parent}` on `{args.domain}` val: ground IoU {parent_iou:.4f} (fp32 .keras, label "
-             f"resolution){selector_note}.", "", "| strategy | frames | seeds | ground IoU mean | spread (min-max) | int8 mean | "
-             "int8 spread | train + export (s) |", "|---|---|---|---|---|---|---|---|"]
-    summary = {}
-    for row in results:
-        summary.setdefault((row["strategy"], row["count"], _recipe_note(row, RECIPE)), []).append(row)
-    for (strategy, count, note), rows in summary.items():
-        values = [r["ground_iou"] for r in rows]
-        int8 = [r["ground_iou_int8"] for r in rows if "ground_iou_int8" in r]
-        seconds = [r["train_and_export_seconds"] for r in rows if "train_and_export_seconds" in r]
-        int8_cells = f"{np.mean(int8):.4f} | {min(int8):.4f}-{max(int8):.4f}" if int8 else "- | -"
-        lines.append(f"| {strategy}{note} | {count} | {len(values)} | {np.mean(values):.4f} | "
-                     f"{min(values):.4f}-{max(values):.4f} | {int8_cells} | "
-                     f"{f'{np.mean(seconds):.0f}' if seconds else '-'} |")
-    lines += ["", f"Recipe: {RECIPE} unless a row names a change."]
-    (out / "curve.json").write_text(json.dumps({"parent": parent_scores, "cells": results}, indent=2))
-    (out / "curve.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
+    curve = {"parent_file": args.parent, "selector": args.selector, "domain": args.domain, "recipe": RECIPE,
+             "machine": machine_line(), "parent": parent_scores, "cells": results}
+    (out / "curve.json").write_text(json.dumps(curve, indent=2))
+    (out / "curve.md").write_text(render(curve))
+    print(render(curve), end="")
+    if args.publish:
+        publish(curve, args.publish)
 
 
 if __name__ == "__main__":

@@ -34,3 +34,9 @@ L=($PY experiments/adapt_curve.py --parent saved_models/lraspp_general_without_d
 "${A[@]}" --counts 10 --seeds 0 --strategies diverse_uncertain --recipe epochs=12,learning_rate=0.001
 # still to run
 "${A[@]}" --counts 10 --seeds 0,1,2 --strategies diverse --recipe epochs=8
+# the default (even, chosen on DHCN above) checked on a domain that took no part in choosing it: CamVid, with the
+# general model that never saw it (docs/reports/adaptation.md, last section; --publish writes its table)
+$PY experiments/adapt_curve.py --parent saved_models/navseg_general_without_camvid.keras \
+  --selector saved_models/navseg_general_without_camvid_int8.tflite --domain camvid:../shared/datasets/camvid \
+  --ground-ids 3,4 --void-ids 11 --export --out runs/adapt_camvid --counts 10 --seeds 0,1,2 \
+  --strategies even,random --recipe epochs=8 ${PUBLISH:+--publish docs/reports/adaptation.md#adapt_camvid}
