@@ -1,0 +1,67 @@
+"""Reports whose figures come from a run's JSON, kept beside them in docs/reports/data/: rendering that
+JSON again gives the committed text, so no figure in them was typed or edited by hand."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+from conftest import REPO
+
+from navseg_keras.lite.core.outputs import OutputError, generated_block, with_generated_block
+
+DATA = REPO / "docs" / "reports" / "data"
+# report, its data, the script that renders it, and the block of the report it writes (None: the whole file)
+REPORTS = [
+    ("docs/reports/confidence.md", "confidence.json", "experiments/confidence.py --doc", None),
+    ("docs/reports/adaptation.md", "adapt_camvid.json", "experiments/adapt_curve.py", "adapt_camvid"),
+    ("docs/reports/stream.md", "stream.json", "bench/stream_fps.py --report", None),
+    ("docs/reports/bag_io.md", "bag_io.json", "bench/bag_io.py --report", None),
+]
+
+
+def _render(script, data, tmp_path):
+    """What ``script --render-from data`` writes (to its report flag's file) or prints."""
+    script, _, report_flag = script.partition(" ")
+    command = [sys.executable, str(REPO / script), "--render-from", str(data)]
+    if not report_flag:
+        return subprocess.run(command, check=True, cwd=tmp_path, capture_output=True, text=True).stdout
+    out = tmp_path / "report.md"
+    subprocess.run([*command, report_flag, str(out)], check=True, cwd=tmp_path, capture_output=True)
+    return out.read_text()
+
+
+@pytest.mark.parametrize(("report", "data", "script", "block"), REPORTS, ids=[r[1] for r in REPORTS])
+def test_rendering_a_reports_data_again_gives_the_committed_report(report, data, script, block, tmp_path):
+    text = (REPO / report).read_text()
+    committed = text if block is None else generated_block(text, block)
+    assert committed is not None, f"{report} has no block {block}"
+    assert _render(script, DATA / data, tmp_path) == committed
+
+
+@pytest.mark.parametrize(("report", "data", "script", "block"), REPORTS, ids=[r[1] for r in REPORTS])
+def test_a_figure_changed_in_the_data_shows_in_the_rendered_report(report, data, script, block, tmp_path):
+    """The check above can fail: one score moved in the data is a different report."""
+    values = json.loads((DATA / data).read_text())
+    if "cells" in values:  # an adaptation curve
+        values["cells"][0]["ground_iou"] += 0.01
+    elif "results" in values:  # confidence
+        next(iter(values["results"].values()))["mean_iou"] += 0.01
+    elif "report" in values:  # the stream
+        values["report"]["models"][0]["model_only_fps"] += 1
+    else:  # bag I/O rows: model, ms alone, ...
+        values["rows"][0][1] += 1
+    moved = tmp_path / data
+    moved.write_text(json.dumps(values))
+    text = (REPO / report).read_text()
+    committed = text if block is None else generated_block(text, block)
+    assert _render(script, moved, tmp_path) != committed
+
+
+def test_a_block_is_replaced_between_its_markers_and_a_missing_one_is_named():
+    text = "intro\n<!-- generated: t -->\nold\n<!-- /generated: t -->\noutro\n"
+    new = with_generated_block(text, "t", "new\n")
+    assert new == "intro\n<!-- generated: t -->\nnew\n<!-- /generated: t -->\noutro\n"
+    assert generated_block(new, "t") == "new\n"
+    with pytest.raises(OutputError, match="generated: other"):
+        with_generated_block(text, "other", "x")
