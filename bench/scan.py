@@ -1,6 +1,8 @@
 """The camera as a laser scanner: what the projection costs beside the model, and how far it is off.
 
     python bench/scan.py [--models saved_models/navseg_general_int8.tflite ...] [--threads 2] [--frames 200]
+    python bench/scan.py --report docs/reports/scan.md      # the report, its data kept beside it
+    python bench/scan.py --render-from docs/reports/data/scan.json --report docs/reports/scan.md
 
 On a rendered scene (navseg_keras.lite.scan.scene: a flat checkered ground and four boxes at
 known positions, a 960x540 camera with barrel distortion, 0.8 m up, pitched 8 degrees down,
@@ -15,12 +17,15 @@ rolled 1.5 degrees), in one process:
 """
 
 import argparse
+import json
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 from navseg_keras.lite.cli import add_threads_flag
+from navseg_keras.lite.core.outputs import write_report_data
 
 REPO = Path(__file__).resolve().parents[1]
 MODELS = [REPO / "saved_models" / "navseg_general_int8.tflite",
@@ -70,17 +75,16 @@ def cost(camera, frame, mask, models, threads, frames):
 
     projection = median_ms(lambda: scanner.projector.project(boundary), frames)
     grid = median_ms(lambda: scanner.grid.occupancy(boundary, scanner.projector.project(boundary)), frames) - projection
-    total = median_ms(scan_and_messages, frames)
-    print(f"\ncost per frame at {camera.width} columns (median of {frames}):")
-    print(f"  LaserScan (projection, resampling)  {projection:7.3f} ms")
-    print(f"  {f'OccupancyGrid ({scanner.grid.nx}x{scanner.grid.ny} cells)':<36}{grid:7.3f} ms")
-    print(f"  both, with their messages in CDR    {total:7.3f} ms")
+    result = {"columns": camera.width, "frames": frames, "grid_cells": f"{scanner.grid.nx}x{scanner.grid.ny}",
+              "projection_ms": projection, "grid_ms": grid, "total_ms": median_ms(scan_and_messages, frames),
+              "threads": threads, "models": []}
     rgb = np.ascontiguousarray(frame[..., ::-1])
     for path in models:
         predictor = load_predictor(str(path), threads, backend="litert", announce=False)
         batch = predictor.preprocess(rgb)
         model = median_ms(lambda: predictor.logits(batch), max(20, frames // 4))  # noqa: B023 - called at once
-        print(f"  beside {path.name}: the model {model:.2f} ms; scan, grid and messages {total / model:.3f} of it")
+        result["models"].append({"model": path.name, "model_ms": model})
+    return result
 
 
 def geometry(camera, mask):
@@ -94,9 +98,7 @@ def geometry(camera, mask):
     truth = true_contacts(camera, boxes, boundary)
     true_range = np.hypot(truth[:, 0], truth[:, 1])
     true_bearing = np.degrees(np.arctan2(truth[:, 1], truth[:, 0]))
-    print("\ngeometry (columns that see a box's foot; beams that see a box, beyond 0.4 degree of its edges):")
-    print(f"  {'mount':<22} {'band m':<8} {'columns':>7} {'range err med':>13} {'max':>7} {'bearing max':>11} "
-          f"{'beams':>5} {'beam err max':>12}")
+    rows = []
     for label, pitch_error in (("as calibrated", 0.0), ("pitch_deg 5 too high", 5.0)):
         believed = camera_from_mapping({**CALIBRATION, "mount": {**CALIBRATION["mount"],
                                                                  "pitch_deg": CALIBRATION["mount"]["pitch_deg"]
@@ -112,9 +114,67 @@ def geometry(camera, mask):
             relative = np.abs(estimated - true_range)[columns] / true_range[columns]
             in_band = steady & (beams >= low) & (beams < high)
             beam_error = np.abs(scan.ranges[in_band] - beams[in_band]) / beams[in_band]
-            print(f"  {label:<22} {low:g}-{high:g}{'':<4} {columns.sum():>7} {np.median(relative):>12.2%} "
-                  f"{np.max(relative):>7.2%} {np.max(np.abs(bearing - true_bearing)[columns]):>9.3f} deg "
-                  f"{in_band.sum():>5} {np.nanmax(beam_error):>11.2%}")
+            rows.append({"mount": label, "low_m": low, "high_m": high, "columns": int(columns.sum()),
+                         "range_error_median": float(np.median(relative)), "range_error_max": float(np.max(relative)),
+                         "bearing_error_max_deg": float(np.max(np.abs(bearing - true_bearing)[columns])),
+                         "beams": int(in_band.sum()), "beam_error_max": float(np.nanmax(beam_error))})
+    return rows
+
+
+def table(report):
+    """The figures as the script prints them: geometry by mount and band, then the cost a frame."""
+    lines = [f"machine: {report['machine']}; rendered scene {report['scene']}", "",
+             "geometry (columns that see a box's foot; beams that see a box, beyond 0.4 degree of its edges):",
+             f"  {'mount':<22} {'band m':<8} {'columns':>7} {'range err med':>13} {'max':>7} {'bearing max':>11} "
+             f"{'beams':>5} {'beam err max':>12}"]
+    for row in report["geometry"]:
+        lines.append(f"  {row['mount']:<22} {row['low_m']:g}-{row['high_m']:g}{'':<4} {row['columns']:>7} "
+                     f"{row['range_error_median']:>12.2%} {row['range_error_max']:>7.2%} "
+                     f"{row['bearing_error_max_deg']:>9.3f} deg {row['beams']:>5} {row['beam_error_max']:>11.2%}")
+    cost = report["cost"]
+    grid_label = f"OccupancyGrid ({cost['grid_cells']} cells)"
+    lines += ["", f"cost per frame at {cost['columns']} columns (median of {cost['frames']}):",
+              f"  LaserScan (projection, resampling)  {cost['projection_ms']:7.3f} ms",
+              f"  {grid_label:<36}{cost['grid_ms']:7.3f} ms",
+              f"  both, with their messages in CDR    {cost['total_ms']:7.3f} ms"]
+    for row in cost["models"]:
+        lines.append(f"  beside {row['model']}: the model {row['model_ms']:.2f} ms; scan, grid and messages "
+                     f"{cost['total_ms'] / row['model_ms']:.3f} of it")
+    return "\n".join(lines)
+
+
+def markdown(report, command):
+    """docs/reports/scan.md from the run's data: the table, and what it says with the figures it says it with."""
+    rows = report["geometry"]
+    calibrated = [r for r in rows if r["mount"] == "as calibrated"]
+    tilted = [r for r in rows if r["mount"] != "as calibrated"]
+    cost = report["cost"]
+    fastest = min(cost["models"], key=lambda r: r["model_ms"]) if cost["models"] else None
+    far = max(r["high_m"] for r in calibrated)
+    return "\n".join([
+        "# The camera as a laser scanner: accuracy and cost", "",
+        f"{report['date']}, {report['machine']}, `{command}`. The scene is rendered with",
+        "known geometry (`navseg_keras.lite.scan.scene`): a flat checkered ground and four boxes 2 to 8 m away,",
+        "seen by a 960x540 camera with barrel distortion (k1 -0.28), 0.8 m up, pitched 8 degrees down and",
+        "rolled 1.5 degrees. The ground mask is the rendered one, so the figures measure the projection, not a",
+        "model. Columns are checked where they see a box's foot; beams where they see a box, leaving out those",
+        "within 0.4 degree of a box's edge (there a beam keeps the nearer surface of the columns it spans).", "",
+        "```", table(report), "```", "",
+        "What it says:", "",
+        f"- As calibrated, every column and beam that sees a box is within "
+        f"{max(max(r['range_error_max'], r['beam_error_max']) for r in calibrated):.1%} of its range to {far:g} m,",
+        f"  and its bearing within {max(r['bearing_error_max_deg'] for r in calibrated):.3f} degree: half a pixel "
+        "row at the contact is the whole error, and",
+        "  it grows with range (the ground is seen ever more edge-on).",
+        "- A pitch mis-measured by 5 degrees (believed 13 down where it is 8) reads every obstacle nearer:",
+        f"  {tilted[0]['range_error_median']:.0%} at {tilted[0]['low_m']:g}-{tilted[0]['high_m']:g} m, "
+        f"{tilted[-1]['range_error_median']:.0%} at {tilted[-1]['low_m']:g}-{tilted[-1]['high_m']:g} m (medians). "
+        "The mount's pitch is the setting to measure most carefully; a roll",
+        "  error tilts the scan instead.",
+        f"- The scan, the grid and both messages serialized cost {cost['total_ms']:.2f} ms a frame at "
+        f"{cost['columns']} columns"
+        + (f",\n  against {fastest['model_ms']:.1f} ms for the fastest model timed ({fastest['model']}, "
+           f"{cost['threads']} threads)." if fastest else "."), ""])
 
 
 def main():
@@ -126,12 +186,27 @@ def main():
     parser.add_argument("--models", nargs="+", default=[str(m) for m in MODELS], help=".tflite files to time beside")
     add_threads_flag(parser)
     parser.add_argument("--frames", type=int, default=200, help="timed repetitions of each step")
+    parser.add_argument("--report", help="write this markdown page (docs/reports/scan.md) and keep its data beside it")
+    parser.add_argument("--render-from", metavar="JSON",
+                        help="write --report from the data a run left beside its report; measure nothing")
     args = parser.parse_args()
+    if args.render_from:
+        if not args.report:
+            parser.error("--render-from needs --report, the page to write")
+        data = json.loads(Path(args.render_from).read_text())
+        Path(args.report).write_text(markdown(data["report"], data["command"]))
+        return
     camera = camera_from_mapping(CALIBRATION, "bench/scan.py")
     frame, mask = render(camera, scene_boxes())
-    print(f"machine: {machine_line()}; rendered scene {camera.width}x{camera.height}, {len(scene_boxes())} boxes")
-    geometry(camera, mask)
-    cost(camera, frame, mask, [Path(m) for m in args.models], args.threads, args.frames)
+    report = {"machine": machine_line(), "date": time.strftime("%Y-%m-%d"),
+              "scene": f"{camera.width}x{camera.height}, {len(scene_boxes())} boxes",
+              "geometry": geometry(camera, mask),
+              "cost": cost(camera, frame, mask, [Path(m) for m in args.models], args.threads, args.frames)}
+    print(table(report))
+    if args.report:
+        command = " ".join(["python bench/scan.py", *sys.argv[1:]])
+        Path(args.report).write_text(markdown(report, command))
+        write_report_data(args.report, {"report": report, "command": command})
 
 
 if __name__ == "__main__":

@@ -17,6 +17,7 @@ REPORTS = [
     ("docs/reports/adaptation.md", "adapt_camvid.json", "experiments/adapt_curve.py", "adapt_camvid"),
     ("docs/reports/stream.md", "stream.json", "bench/stream_fps.py --report", None),
     ("docs/reports/bag_io.md", "bag_io.json", "bench/bag_io.py --report", None),
+    ("docs/reports/scan.md", "scan.json", "bench/scan.py --report", None),
 ]
 
 
@@ -47,6 +48,8 @@ def test_a_figure_changed_in_the_data_shows_in_the_rendered_report(report, data,
         values["cells"][0]["ground_iou"] += 0.01
     elif "results" in values:  # confidence
         next(iter(values["results"].values()))["mean_iou"] += 0.01
+    elif "geometry" in values.get("report", {}):  # the scan
+        values["report"]["geometry"][0]["range_error_max"] += 0.01
     elif "report" in values:  # the stream
         values["report"]["models"][0]["model_only_fps"] += 1
     else:  # bag I/O rows: model, ms alone, ...
