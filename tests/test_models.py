@@ -268,19 +268,25 @@ def test_every_registered_model_loads_in_a_fresh_process(tmp_path):
 def test_model_cards_load_instruction_works_in_a_fresh_process():
     """Each shipped card's "load with `...(path)`" is run as written, in a process that imported
     nothing else: `keras.saving.load_model` after `import navseg_keras` failed there once (the
-    package's names load lazily, so the custom layers were never registered)."""
+    package's names load lazily, so the custom layers were never registered). The cards that name one
+    call share a process (its first load is the fresh one; fifteen processes cost CI a minute)."""
     import re
     import subprocess
     import sys
 
+    by_call = {}
     for card in sorted((REPO / "saved_models").glob("*.md")):
         if card.name == "README.md":
             continue
         call = re.search(r"load with `([\w.]+)\(path\)`", card.read_text())
         assert call, f"{card.name} names no load call"
-        module, function = call.group(1).rsplit(".", 1)
-        script = f"import {module}, sys; print({module}.{function}(sys.argv[1]).count_params())"
-        done = subprocess.run([sys.executable, "-c", script, str(card.with_suffix(".keras"))],
+        by_call.setdefault(call.group(1), []).append(card)
+    for call, cards in by_call.items():
+        module, function = call.rsplit(".", 1)
+        script = (f"import {module}, sys\n"
+                  f"for path in sys.argv[1:]: print(path, {module}.{function}(path).count_params())")
+        done = subprocess.run([sys.executable, "-c", script, *(str(c.with_suffix(".keras")) for c in cards)],
                               capture_output=True, text=True)
-        assert done.returncode == 0, f"{card.name}: {done.stderr[-1500:]}"
-        assert int(done.stdout.split()[-1]) > 0
+        assert done.returncode == 0, f"{call} on {[c.name for c in cards]}: {done.stderr[-1500:]}"
+        counts = dict(line.rsplit(" ", 1) for line in done.stdout.splitlines() if line.endswith(tuple("0123456789")))
+        assert len(counts) == len(cards) and all(int(n) > 0 for n in counts.values()), done.stdout
