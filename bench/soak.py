@@ -3,6 +3,8 @@
     python bench/soak.py [--model saved_models/navseg_general_int8.tflite] [--minutes 30]
                          [--video ../shared/videos/solidWhiteRight.mp4] [--fps 10] [--threads 1]
                          [--busy-cores 1] [--interval 60] [--no-pin] [--out runs/soak]
+                         [--report docs/reports/soak.md]
+    python bench/soak.py --render-from docs/reports/data/soak.json --report docs/reports/soak.md
 
 ``navseg_keras.lite.video.runner.run_stream`` runs as ``navseg-stream --realtime`` runs it, writing the
 free-space lines, on a camera made of the video: decoded again on every loop (the decoder is
@@ -28,6 +30,7 @@ import json
 import multiprocessing
 import os
 import sys
+import textwrap
 import threading
 import time
 from pathlib import Path
@@ -184,10 +187,62 @@ def plot(rows, path):
     plt.close(figure)
 
 
+def markdown(report, command):
+    """docs/reports/soak.md from a run's soak.json: every figure from the run."""
+    targets, rows, summary = report["targets"], report["rows"], report["summary"]
+    after_first = [row for row in rows if row["minute"] >= 1.0] or rows[-1:]
+
+    def target(name, value, wanted):
+        return value, f"{wanted} ({'met' if targets[name]['met'] else 'MISSED'})"
+
+    fds, threads = sorted({row["fds"] for row in after_first}), sorted({row["threads"] for row in after_first})
+    growth = targets["resident memory growth after the first minute"]["value"]
+    slope = targets["resident memory slope after the first minute, MB per hour (reported)"]["value"]
+    latency = report["latency_ms"]
+    table = [
+        ("duration", f"{report['minutes']:g} min: {report['frames_delivered']} frames delivered "
+                     f"({report['video_loops']} loops of the video)", ""),
+        ("resident memory", *target("resident memory growth after the first minute",
+                                    f"{after_first[0]['rss_mb']} MB at minute {after_first[0]['minute']:g}, "
+                                    f"{rows[-1]['rss_mb']} MB at minute {rows[-1]['minute']:g}: growth {growth:.2%}, "
+                                    f"slope {slope} MB/hour", f"at most {MEMORY_GROWTH_LIMIT:.0%}")),
+        ("open file descriptors", *target("distinct fd counts after the first minute",
+                                          f"{', '.join(map(str, fds))} at the samples after minute 1", "constant")),
+        ("threads", *target("distinct thread counts after the first minute",
+                            f"{', '.join(map(str, threads))} at the samples after minute 1", "constant")),
+        ("latency, frame delivered to mask ready, every frame",
+         *target("p99 / p50 latency", f"p50 {latency['p50']} ms, p99 {latency['p99']} ms: p99/p50 "
+                                      f"{targets['p99 / p50 latency']['value']}", f"at most {TAIL_RATIO_LIMIT}")),
+        ("frames", *target("frames delivered but not accounted for",
+                           f"{report['frames_delivered']} delivered = {summary['frames_processed']} processed + "
+                           f"{summary['frames_dropped']} dropped by the realtime policy + "
+                           f"{summary['bad_frames_skipped']} bad; {report['freespace_lines']} free-space lines "
+                           "written", "none lost")),
+    ]
+    worst = max(after_first, key=lambda row: row["latency_p99_ms"] or 0)
+    inference = summary["stages"]["inference"]["mean_ms"]
+    prose = [
+        "What it shows: the stream as a robot runs it, beside a busy core. `bench/soak.py` runs `run_stream` with "
+        "`--realtime` (the newest frame kept, later ones dropped and counted) and the free-space lines written, on a "
+        f"camera made of `{report['video']}` (decoded again on every loop, delivered at {report['fps']:g} fps), with "
+        f"{report['busy_cores']} busy process(es) spinning beside it, pinned apart as a robot pins SLAM. The model, "
+        f"`{report['model']}` on {report['threads']} thread(s), took {inference:.1f} ms a frame on its core.",
+        f"`{command}` on {report['machine']}, {report['date']}, printed:"]
+    closing = (f"The worst sample's p99 was {worst['latency_p99_ms']} ms (at minute {worst['minute']:g}). The "
+               "per-minute figures (resident memory, descriptors, threads, latency p50/p99, drops) are in the run's "
+               "`soak.csv` and `soak.png`, and in docs/reports/data/soak.json. The stream keeps its statistics in "
+               "bounded memory (running sums and the last 10,000 samples), so its summary does not grow with the "
+               "run's length.")
+    lines = ["# The soak: hours of streaming, measured", "", textwrap.fill(prose[0], 110), "", prose[1], "",
+             "| measured | value | target |", "|---|---|---|",
+             *(f"| {name} | {value} | {wanted} |" for name, value, wanted in table), "", textwrap.fill(closing, 110), ""]
+    return "\n".join(lines)
+
+
 def main(argv=None):
     from navseg_keras.lite.cli import UserError, add_threads_flag, check_threads
-    from navseg_keras.lite.core.machine import cpu_name
-    from navseg_keras.lite.core.outputs import check_output_dir
+    from navseg_keras.lite.core.machine import cpu_name, machine_line
+    from navseg_keras.lite.core.outputs import check_output_dir, write_report_data
     from navseg_keras.lite.runtime import SegmentationRuntime
     from navseg_keras.lite.video.runner import StreamStats, run_stream
 
@@ -204,7 +259,16 @@ def main(argv=None):
                         help="leave the stream and the busy cores to the scheduler (default: the busy "
                              "processes on the last cores, the stream on the others, as a robot pins SLAM)")
     parser.add_argument("--out", default="runs/soak", help="folder for the stream's outputs and the soak's report")
+    parser.add_argument("--report", help="also write this page (docs/reports/soak.md) and keep its data beside it")
+    parser.add_argument("--render-from", metavar="JSON",
+                        help="write --report from the data a run left beside its report; measure nothing")
     args = parser.parse_args(argv)
+    if args.render_from:
+        if not args.report:
+            parser.error("--render-from needs --report, the page to write")
+        data = json.loads(Path(args.render_from).read_text())
+        Path(args.report).write_text(markdown(data["report"], data["command"]))
+        return 0
     try:
         for value, option in ((args.minutes, "--minutes"), (args.fps, "--fps"), (args.interval, "--interval")):
             if not value > 0:
@@ -226,6 +290,7 @@ def main(argv=None):
     print(f"soak: {Path(args.model).name}, {args.threads} thread(s), {args.busy_cores} busy core(s), camera "
           f"{Path(args.video).name} looped at {args.fps:g} fps for {args.minutes:g} min, on {cpu_name()} "
           f"({os.cpu_count()} cores)", flush=True)
+    machine = machine_line()  # before the stream is pinned to its share of the cores
     stop = multiprocessing.Event()
     cores = sorted(os.sched_getaffinity(0))
     pin = not args.no_pin and args.busy_cores and len(cores) > args.busy_cores
@@ -259,8 +324,9 @@ def main(argv=None):
     latencies = np.concatenate(monitor.latencies)
     results = verdicts(rows, latencies, summary, camera)
     freespace_lines = sum(1 for _ in open(freespace))
-    report = {"model": args.model, "threads": args.threads, "busy_cores": args.busy_cores, "fps": args.fps,
-              "minutes": args.minutes, "cpu": cpu_name(), "video_loops": camera.loops,
+    report = {"model": Path(args.model).name, "video": Path(args.video).name, "threads": args.threads,
+              "busy_cores": args.busy_cores, "fps": args.fps, "minutes": args.minutes, "cpu": cpu_name(),
+              "machine": machine, "date": time.strftime("%Y-%m-%d"), "video_loops": camera.loops,
               "frames_delivered": camera.delivered, "freespace_lines": freespace_lines, "summary": summary,
               "rows": rows, "targets": {name: {"value": value, "limit": limit, "met": met}
                                         for name, (value, limit, met) in results.items()}}
@@ -275,6 +341,11 @@ def main(argv=None):
         target = "" if limit is None else f" (target {'<=' if 'growth' in name or 'p99' in name else '=='} {limit})"
         print(f"  {'met ' if met else 'MISSED'} {name}: {value}{target}")
     print(f"wrote {out / 'soak.csv'}, {out / 'soak.png'}, {out / 'soak.json'}")
+    if args.report:
+        command = " ".join(["python bench/soak.py", *(argv if argv is not None else sys.argv[1:])])
+        Path(args.report).write_text(markdown(report, command))
+        write_report_data(args.report, {"report": report, "command": command})
+        print(f"wrote {args.report} and its data")
     return 0 if all(met for _, _, met in results.values()) else 1
 
 

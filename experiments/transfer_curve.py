@@ -2,7 +2,8 @@
 
     python experiments/transfer_curve.py [--camvid ../shared/datasets/camvid] [--size 240x176]
         [--counts 10,25,50,100,0] [--seeds 0,1] [--steps 600] [--epochs 10] [--source-epochs 30]
-        [--reverse] [--out runs/transfer] [--report docs/reports/transfer.md]
+        [--reverse] [--out runs/transfer] [--report docs/reports/transfer.md] [--publish]
+    python experiments/transfer_curve.py --render-from docs/reports/data/transfer.json --report FILE
 
 Arms, each an ordinary ``navseg_keras.train`` run (so the script resumes when repeated):
 
@@ -16,7 +17,9 @@ Arms, each an ordinary ``navseg_keras.train`` run (so the script resumes when re
 Every target run has the same budget whatever N: ``--epochs`` epochs of ``--steps / --epochs``
 batches (``train.steps_per_epoch``), so a run with 10 frames sees them as often as it needs to
 take as many optimizer steps as a run with all 367. The subsets are nested per seed (the 10 frames
-are among the 25). Writes ``OUT/transfer.json``, the plot and the Markdown report.
+are among the 25). Writes ``OUT/transfer.json``, the plot and the Markdown report; with
+``--publish`` the report's data is kept beside it (docs/reports/data/transfer.json), from which
+``--render-from`` writes the same report again, training nothing.
 """
 
 import argparse
@@ -27,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navseg_keras.lite.core.outputs import PUBLISH_HELP, docs_target
+from navseg_keras.lite.core.outputs import PUBLISH_HELP, docs_target, write_report_data
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -91,7 +94,22 @@ def plot(panels, path):
     plt.close(fig)
 
 
+def render(data):
+    """The report from a run's transfer.json: every figure from it."""
+    sections = "\n\n".join(f"### {title}\n\n{table(results)}" for title, results in data["panels"].items())
+    return REPORT.format(command=data["command"], size=data["size"], steps=data["steps"], epochs=data["epochs"],
+                         seeds=", ".join(map(str, data["seeds"])), source_epochs=data["source_epochs"],
+                         sections=sections)
+
+
 def main():
+    if "--render-from" in sys.argv:  # the report from kept data: no training, no TensorFlow
+        parser = argparse.ArgumentParser(description="write the report of a run's transfer.json")
+        parser.add_argument("--render-from", required=True, metavar="JSON")
+        parser.add_argument("--report", required=True, help="the page to write")
+        args = parser.parse_args()
+        Path(args.report).write_text(render(json.loads(Path(args.render_from).read_text())))
+        return
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--camvid", default=str(REPO.parent / "shared" / "datasets" / "camvid"))
     parser.add_argument("--size", default="240x176")
@@ -123,19 +141,19 @@ def main():
         panels["synthetic target, CamVid source"] = curves(args, out / "reverse", [], camvid_all, seeds,
                                                            [c for c in counts if c])
     command = "python experiments/transfer_curve.py " + " ".join(sys.argv[1:])
-    (out / "transfer.json").write_text(json.dumps({"command": command, "size": args.size, "steps": args.steps,
-                                                   "epochs": args.epochs, "seeds": seeds, "panels": panels},
-                                                  indent=1))
-    image = Path(args.report).parent / "img" / "transfer_curve.png"
+    data = {"command": command, "size": args.size, "steps": args.steps, "epochs": args.epochs, "seeds": seeds,
+            "source_epochs": args.source_epochs, "panels": panels}
+    (out / "transfer.json").write_text(json.dumps(data, indent=1))
+    image = Path(args.report).parent.parent / "img" / "transfer_curve.png"  # docs/img, which the report links
     image.parent.mkdir(parents=True, exist_ok=True)
     plot(panels, image)
-    sections = "\n\n".join(f"### {title}\n\n{table(results)}" for title, results in panels.items())
     for title, results in panels.items():
         print(title)
         print(table(results))
-    Path(args.report).write_text(REPORT.format(command=command, size=args.size, steps=args.steps,
-                                               epochs=args.epochs, seeds=", ".join(map(str, seeds)),
-                                               source_epochs=args.source_epochs, sections=sections))
+    Path(args.report).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.report).write_text(render(data))
+    if args.publish:
+        write_report_data(args.report, data)
     print(f"wrote {args.report} and {image}")
 
 
