@@ -31,7 +31,8 @@ PUBLISH_HELP = "write into docs/ (default: the same paths under runs/docs/, leav
 
 
 def report_data_path(report):
-    """Where a report's data goes: ``docs/reports/data/NAME.json`` beside ``docs/reports/NAME.md``."""
+    """Where a report's data goes: ``data/NAME.json`` in the report's folder (``docs/reports/stream.md``
+    keeps ``docs/reports/data/stream.json``)."""
     report = Path(report)
     return report.parent / "data" / f"{report.stem}.json"
 
