@@ -14,7 +14,6 @@ decoding, encoding and writing. Targets: at most 15% at LR-ASPP's speed, 5% at n
 """
 
 import argparse
-import json
 import shutil
 import sys
 import tempfile
@@ -24,8 +23,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from navseg_keras.lite.cli import add_threads_flag
-from navseg_keras.lite.core.outputs import write_report_data
+from navseg_keras.lite.cli import add_report_flags, add_threads_flag, report_data_to_render
+from navseg_keras.lite.core.outputs import publish_report
 
 REPO = Path(__file__).resolve().parents[1]
 TARGETS = {"lraspp_general": 0.15, "navseg_general": 0.05}  # by the model file's name; others are reported only
@@ -56,13 +55,11 @@ def main():
     parser.add_argument("--frames", type=int, default=100, help="frames of the video in each bag")
     add_threads_flag(parser)
     parser.add_argument("--rounds", type=int, default=5, help="alternated rounds; medians are printed")
-    parser.add_argument("--report", help="also write the table as markdown here (docs/reports/bag_io.md)")
-    parser.add_argument("--render-from", metavar="JSON",
-                        help="write --report from the data a run left beside its report; measure nothing")
+    add_report_flags(parser, "docs/reports/bag_io.md")
     args = parser.parse_args()
-    if args.render_from:
-        data = json.loads(Path(args.render_from).read_text())
-        Path(args.report).write_text(markdown(data["rows"], data["setting"], data["command"]))
+    kept = report_data_to_render(args, parser)
+    if kept is not None:
+        Path(args.report).write_text(markdown(kept["rows"], kept["setting"], kept["command"]))
         return 0
     if not Path(args.video).exists():
         parser.error(f"--video {args.video}: no such file (it ships in ../shared beside the checkout)")
@@ -113,8 +110,7 @@ def main():
         shutil.rmtree(work, ignore_errors=True)
     if args.report:
         command = "python bench/bag_io.py " + " ".join(sys.argv[1:])
-        Path(args.report).write_text(markdown(rows, setting, command))
-        write_report_data(args.report, {"rows": rows, "setting": setting, "command": command})
+        publish_report(args.report, markdown(rows, setting, command), {"rows": rows, "setting": setting, "command": command})
     return 1 if failed else 0
 
 

@@ -17,15 +17,14 @@ rolled 1.5 degrees), in one process:
 """
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from navseg_keras.lite.cli import add_threads_flag
-from navseg_keras.lite.core.outputs import write_report_data
+from navseg_keras.lite.cli import add_report_flags, add_threads_flag, report_data_to_render
+from navseg_keras.lite.core.outputs import publish_report
 
 REPO = Path(__file__).resolve().parents[1]
 MODELS = [REPO / "saved_models" / "navseg_general_int8.tflite",
@@ -186,15 +185,11 @@ def main():
     parser.add_argument("--models", nargs="+", default=[str(m) for m in MODELS], help=".tflite files to time beside")
     add_threads_flag(parser)
     parser.add_argument("--frames", type=int, default=200, help="timed repetitions of each step")
-    parser.add_argument("--report", help="write this markdown page (docs/reports/scan.md) and keep its data beside it")
-    parser.add_argument("--render-from", metavar="JSON",
-                        help="write --report from the data a run left beside its report; measure nothing")
+    add_report_flags(parser, "docs/reports/scan.md")
     args = parser.parse_args()
-    if args.render_from:
-        if not args.report:
-            parser.error("--render-from needs --report, the page to write")
-        data = json.loads(Path(args.render_from).read_text())
-        Path(args.report).write_text(markdown(data["report"], data["command"]))
+    kept = report_data_to_render(args, parser)
+    if kept is not None:
+        Path(args.report).write_text(markdown(kept["report"], kept["command"]))
         return
     camera = camera_from_mapping(CALIBRATION, "bench/scan.py")
     frame, mask = render(camera, scene_boxes())
@@ -205,8 +200,7 @@ def main():
     print(table(report))
     if args.report:
         command = " ".join(["python bench/scan.py", *sys.argv[1:]])
-        Path(args.report).write_text(markdown(report, command))
-        write_report_data(args.report, {"report": report, "command": command})
+        publish_report(args.report, markdown(report, command), {"report": report, "command": command})
 
 
 if __name__ == "__main__":

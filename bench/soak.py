@@ -240,9 +240,15 @@ def markdown(report, command):
 
 
 def main(argv=None):
-    from navseg_keras.lite.cli import UserError, add_threads_flag, check_threads
+    from navseg_keras.lite.cli import (
+        UserError,
+        add_report_flags,
+        add_threads_flag,
+        check_threads,
+        report_data_to_render,
+    )
     from navseg_keras.lite.core.machine import cpu_name, machine_line
-    from navseg_keras.lite.core.outputs import check_output_dir, write_report_data
+    from navseg_keras.lite.core.outputs import check_output_dir, publish_report
     from navseg_keras.lite.runtime import SegmentationRuntime
     from navseg_keras.lite.video.runner import StreamStats, run_stream
 
@@ -259,15 +265,11 @@ def main(argv=None):
                         help="leave the stream and the busy cores to the scheduler (default: the busy "
                              "processes on the last cores, the stream on the others, as a robot pins SLAM)")
     parser.add_argument("--out", default="runs/soak", help="folder for the stream's outputs and the soak's report")
-    parser.add_argument("--report", help="also write this page (docs/reports/soak.md) and keep its data beside it")
-    parser.add_argument("--render-from", metavar="JSON",
-                        help="write --report from the data a run left beside its report; measure nothing")
+    add_report_flags(parser, "docs/reports/soak.md")
     args = parser.parse_args(argv)
-    if args.render_from:
-        if not args.report:
-            parser.error("--render-from needs --report, the page to write")
-        data = json.loads(Path(args.render_from).read_text())
-        Path(args.report).write_text(markdown(data["report"], data["command"]))
+    kept = report_data_to_render(args, parser)
+    if kept is not None:
+        Path(args.report).write_text(markdown(kept["report"], kept["command"]))
         return 0
     try:
         for value, option in ((args.minutes, "--minutes"), (args.fps, "--fps"), (args.interval, "--interval")):
@@ -343,8 +345,7 @@ def main(argv=None):
     print(f"wrote {out / 'soak.csv'}, {out / 'soak.png'}, {out / 'soak.json'}")
     if args.report:
         command = " ".join(["python bench/soak.py", *(argv if argv is not None else sys.argv[1:])])
-        Path(args.report).write_text(markdown(report, command))
-        write_report_data(args.report, {"report": report, "command": command})
+        publish_report(args.report, markdown(report, command), {"report": report, "command": command})
         print(f"wrote {args.report} and its data")
     return 0 if all(met for _, _, met in results.values()) else 1
 

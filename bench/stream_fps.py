@@ -30,8 +30,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from navseg_keras.lite.cli import add_threads_flag
-from navseg_keras.lite.core.outputs import write_report_data
+from navseg_keras.lite.cli import add_report_flags, add_threads_flag, report_data_to_render
+from navseg_keras.lite.core.outputs import publish_report
 from navseg_keras.lite.video.engine import Sink
 
 REPO = Path(__file__).resolve().parents[1]
@@ -299,7 +299,7 @@ def main():
     add_threads_flag(parser)
     parser.add_argument("--rounds", type=int, default=3, help="alternated rounds; medians are printed")
     parser.add_argument("--load", type=int, default=1, metavar="N", help="cores kept busy in the --realtime run")
-    parser.add_argument("--report", help="also write the tables as markdown here (docs/reports/stream.md)")
+    add_report_flags(parser, "docs/reports/stream.md")
     parser.add_argument("--codecs", action="store_true", help="time the overlay video's encoders instead")
     parser.add_argument("--footprint", action="store_true", help="start-up time and memory, .tflite against .keras")
     parser.add_argument("--model", default=str(REPO / "saved_models" / "navseg_general_int8.tflite"),
@@ -307,12 +307,10 @@ def main():
     parser.add_argument("--keras", default=str(REPO / "saved_models" / "navseg_general.keras"), help="with --footprint")
     parser.add_argument("--backends", help="comma-separated runtimes to compare (litert,openvino)")
     parser.add_argument("--repeats", type=int, default=3, help="alternated rounds (with --backends)")
-    parser.add_argument("--render-from", metavar="JSON",
-                        help="write --report from the data a run left beside its report; measure nothing")
     args = parser.parse_args()
-    if args.render_from:
-        data = json.loads(Path(args.render_from).read_text())
-        Path(args.report).write_text(markdown(data["report"], data["command"]))
+    kept = report_data_to_render(args, parser)
+    if kept is not None:
+        Path(args.report).write_text(markdown(kept["report"], kept["command"]))
         return
     if not Path(args.video).exists():
         raise SystemExit(f"--video {args.video}: not found (the shared video lives in ../shared/videos)")
@@ -327,8 +325,7 @@ def main():
     report = table(models, args.video, args.threads, args.rounds, args.load)
     if args.report:
         command = "python bench/stream_fps.py " + " ".join(sys.argv[1:])
-        Path(args.report).write_text(markdown(report, command))
-        write_report_data(args.report, {"report": report, "command": command})
+        publish_report(args.report, markdown(report, command), {"report": report, "command": command})
 
 
 if __name__ == "__main__":

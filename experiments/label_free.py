@@ -19,6 +19,9 @@ import textwrap
 import time
 from pathlib import Path
 
+from navseg_keras.lite.cli import add_report_flags, report_data_to_render
+from navseg_keras.lite.core.outputs import publish_report
+
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"
 MODELS = REPO / "saved_models"
@@ -159,23 +162,17 @@ def main():
     parser.add_argument("--frames", type=int, default=300, help="site frames pseudo-labelled")
     parser.add_argument("--threads", type=int, default=2, help="threads for the teachers, training and scoring")
     parser.add_argument("--out", default="runs/self/dhcn", help="folder for the run and each step's kept result")
-    parser.add_argument("--report", help="write this page (docs/reports/label_free.md) and keep its data beside it")
-    parser.add_argument("--render-from", metavar="JSON",
-                        help="write --report from the data a run left beside its report; measure nothing")
+    add_report_flags(parser, "docs/reports/label_free.md")
     args = parser.parse_args()
-    if args.render_from:
-        if not args.report:
-            parser.error("--render-from needs --report, the page to write")
-        Path(args.report).write_text(markdown(json.loads(Path(args.render_from).read_text())))
+    kept = report_data_to_render(args, parser)
+    if kept is not None:
+        Path(args.report).write_text(markdown(kept))
         return
     data = measure(args)
     page = markdown(data)
     print(page)
     if args.report:
-        from navseg_keras.lite.core.outputs import write_report_data
-
-        Path(args.report).write_text(page)
-        write_report_data(args.report, data)
+        publish_report(args.report, page, data)
 
 
 if __name__ == "__main__":

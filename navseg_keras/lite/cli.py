@@ -85,6 +85,28 @@ def add_threads_flag(parser, default=2):
                         help="CPU threads for the model (LiteRT/XNNPACK)")
 
 
+def add_report_flags(parser, page):
+    """``--report PAGE`` (a run writes the page and keeps its data beside it, core/outputs.publish_report) and
+    ``--render-from JSON`` (the page written again from that data, measuring nothing)."""
+    parser.add_argument("--report", metavar="PAGE", help=f"write this page ({page}) and keep its data beside it")
+    parser.add_argument("--render-from", metavar="JSON",
+                        help="write --report from the data a run left beside its report; measure nothing")
+
+
+def report_data_to_render(args, parser):
+    """The data ``--render-from`` names, or None when the run is to measure; without ``--report`` it is refused."""
+    import json
+    from pathlib import Path
+
+    if not args.render_from:
+        return None
+    if not args.report:
+        parser.error("--render-from needs --report, the page to write")
+    if not Path(args.render_from).is_file():
+        parser.error(f"--render-from {args.render_from}: no such file (a run's data is docs/reports/data/NAME.json)")
+    return json.loads(Path(args.render_from).read_text())
+
+
 def add_thread_counts_flags(parser, default="1,2"):
     """What a timing command runs at: ``--thread-counts 1,2`` (each timed side by side), or ``--threads N``,
     the one count every other command takes, for that count alone."""

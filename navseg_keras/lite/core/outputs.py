@@ -46,6 +46,12 @@ def write_report_data(report, data):
     return path
 
 
+def publish_report(report, text, data):
+    """Writes the page ``report`` and the data it was rendered from beside it (:func:`write_report_data`)."""
+    write_text_atomic(report, text)
+    return write_report_data(report, data)
+
+
 def generated_block(text, name):
     """The text between ``<!-- generated: NAME -->`` and ``<!-- /generated: NAME -->`` in a report, or None."""
     start, end = f"<!-- generated: {name} -->\n", f"<!-- /generated: {name} -->"
