@@ -18,6 +18,9 @@ REPORTS = [
     ("docs/reports/stream.md", "stream.json", "bench/stream_fps.py --report", None),
     ("docs/reports/bag_io.md", "bag_io.json", "bench/bag_io.py --report", None),
     ("docs/reports/scan.md", "scan.json", "bench/scan.py --report", None),
+    ("docs/reports/label_free.md", "label_free.json", "experiments/label_free.py --report", None),
+    ("docs/reports/soak.md", "soak.json", "bench/soak.py --report", None),
+    ("docs/reports/transfer.md", "transfer.json", "experiments/transfer_curve.py --report", None),
 ]
 
 
@@ -48,6 +51,12 @@ def test_a_figure_changed_in_the_data_shows_in_the_rendered_report(report, data,
         values["cells"][0]["ground_iou"] += 0.01
     elif "results" in values:  # confidence
         next(iter(values["results"].values()))["mean_iou"] += 0.01
+    elif "panels" in values:  # the transfer curve
+        next(iter(next(iter(values["panels"].values())).values()))["10"][0] += 0.01
+    elif "scores" in values:  # label-free adaptation
+        values["scores"]["label-free"]["ground_iou"]["dhcn_indoor"] += 0.01
+    elif "targets" in values.get("report", {}):  # the soak
+        values["report"]["latency_ms"]["p99"] += 1
     elif "geometry" in values.get("report", {}):  # the scan
         values["report"]["geometry"][0]["range_error_max"] += 0.01
     elif "report" in values:  # the stream
@@ -68,3 +77,13 @@ def test_a_block_is_replaced_between_its_markers_and_a_missing_one_is_named():
     assert generated_block(new, "t") == "new\n"
     with pytest.raises(OutputError, match="generated: other"):
         with_generated_block(text, "other", "x")
+
+
+def test_render_from_is_refused_in_one_line_without_a_page_or_with_a_missing_file(tmp_path):
+    for args, fragment in ((["--render-from", str(DATA / "scan.json")], "--render-from needs --report"),
+                           (["--render-from", str(tmp_path / "gone.json"), "--report", str(tmp_path / "p.md")],
+                            "gone.json: no such file")):
+        done = subprocess.run([sys.executable, str(REPO / "bench" / "scan.py"), *args], cwd=tmp_path,
+                              capture_output=True, text=True)
+        assert done.returncode == 2 and fragment in done.stderr.strip().splitlines()[-1], done.stderr
+        assert not (tmp_path / "p.md").exists()
