@@ -187,6 +187,10 @@ def plot(rows, path):
     plt.close(figure)
 
 
+def counted(number, one, many):
+    return f"{number} {one if number == 1 else many}"
+
+
 def markdown(report, command):
     """docs/reports/soak.md from a run's soak.json: every figure from the run."""
     targets, rows, summary = report["targets"], report["rows"], report["summary"]
@@ -201,7 +205,7 @@ def markdown(report, command):
     latency = report["latency_ms"]
     table = [
         ("duration", f"{report['minutes']:g} min: {report['frames_delivered']} frames delivered "
-                     f"({report['video_loops']} loops of the video)", ""),
+                     f"({counted(report['video_loops'], 'loop', 'loops')} of the video)", ""),
         ("resident memory", *target("resident memory growth after the first minute",
                                     f"{after_first[0]['rss_mb']} MB at minute {after_first[0]['minute']:g}, "
                                     f"{rows[-1]['rss_mb']} MB at minute {rows[-1]['minute']:g}: growth {growth:.2%}, "
@@ -225,8 +229,9 @@ def markdown(report, command):
         "What it shows: the stream as a robot runs it, beside a busy core. `bench/soak.py` runs `run_stream` with "
         "`--realtime` (the newest frame kept, later ones dropped and counted) and the free-space lines written, on a "
         f"camera made of `{report['video']}` (decoded again on every loop, delivered at {report['fps']:g} fps), with "
-        f"{report['busy_cores']} busy process(es) spinning beside it, pinned apart as a robot pins SLAM. The model, "
-        f"`{report['model']}` on {report['threads']} thread(s), took {inference:.1f} ms a frame on its core.",
+        f"{counted(report['busy_cores'], 'busy process', 'busy processes')} spinning beside it, pinned apart as a "
+        f"robot pins SLAM. The model, `{report['model']}` on {counted(report['threads'], 'thread', 'threads')}, took "
+        f"{inference:.1f} ms a frame on its core.",
         f"`{command}` on {report['machine']}, {report['date']}, printed:"]
     closing = (f"The worst sample's p99 was {worst['latency_p99_ms']} ms (at minute {worst['minute']:g}). The "
                "per-minute figures (resident memory, descriptors, threads, latency p50/p99, drops) are in the run's "
