@@ -91,16 +91,13 @@ def render(curve):
 
 def publish(curve, target):
     """``DOC#NAME``: the table into DOC's generated block NAME, its data to docs/reports/data/NAME.json."""
-    from navseg_keras.lite.core.outputs import with_generated_block
+    from navseg_keras.lite.core.outputs import with_generated_block, write_report_data
 
     doc, _, name = target.partition("#")
     if not name:
         raise SystemExit(f"--publish {target}: expected DOC#NAME, e.g. docs/reports/adaptation.md#adapt_camvid")
     Path(doc).write_text(with_generated_block(Path(doc).read_text(), name, render(curve)))
-    data = Path(doc).parent / "data" / f"{name}.json"
-    data.parent.mkdir(parents=True, exist_ok=True)
-    data.write_text(json.dumps(curve, indent=2) + "\n")
-    print(f"wrote the block {name} of {doc} and {data}")
+    print(f"wrote the block {name} of {doc} and {write_report_data(doc, curve, name)}")
 
 
 def main():

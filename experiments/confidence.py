@@ -29,11 +29,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from navseg_keras.lite.core.outputs import PUBLISH_HELP, docs_target
+from navseg_keras.lite.core.outputs import PUBLISH_HELP, docs_target, write_report_data
 
 REPO = Path(__file__).resolve().parents[1]
-# What --publish leaves beside the report: the figures it shows, so that --render-from re-makes it
-DATA = REPO / "docs" / "reports" / "data" / "confidence.json"
 SHARED = REPO.parent / "shared" / "datasets"
 DOMAINS = {"camvid": f"camvid:{SHARED / 'camvid'}", "lums": f"folder:{SHARED / 'lums_campus'}",
            "dhcn": f"folder:{SHARED / 'dhcn_indoor'}"}
@@ -180,9 +178,8 @@ def main():
 def publish(args, data):
     """The report from ``data``; with --publish also its data, so that --render-from re-makes it."""
     Path(args.doc).write_text(render(data))
-    if args.publish:
-        DATA.parent.mkdir(parents=True, exist_ok=True)
-        DATA.write_text(json.dumps(data, indent=2) + "\n")
+    if args.publish:  # docs/reports/data/confidence.json, beside the page
+        write_report_data(args.doc, data)
 
 
 def render(data):

@@ -30,17 +30,17 @@ def docs_target(repo, relative, publish=False):
 PUBLISH_HELP = "write into docs/ (default: the same paths under runs/docs/, leaving the committed docs as they are)"
 
 
-def report_data_path(report):
-    """Where a report's data goes: ``data/NAME.json`` in the report's folder (``docs/reports/stream.md``
-    keeps ``docs/reports/data/stream.json``)."""
+def report_data_path(report, name=None):
+    """Where a report's data goes: ``data/NAME.json`` in the report's folder, NAME the report's own
+    (``docs/reports/stream.md`` keeps ``docs/reports/data/stream.json``) or its block's."""
     report = Path(report)
-    return report.parent / "data" / f"{report.stem}.json"
+    return report.parent / "data" / f"{name or report.stem}.json"
 
 
-def write_report_data(report, data):
+def write_report_data(report, data, name=None):
     """The figures a report shows, beside it (:func:`report_data_path`), so that a script's ``--render-from``
     makes the same report again without measuring (tests/lite/test_report_data.py checks it does)."""
-    path = report_data_path(report)
+    path = report_data_path(report, name)
     path.parent.mkdir(parents=True, exist_ok=True)
     write_text_atomic(path, json.dumps(data, indent=2) + "\n")
     return path
