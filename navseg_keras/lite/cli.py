@@ -94,9 +94,11 @@ def add_report_flags(parser, page):
 
 
 def report_data_to_render(args, parser):
-    """The data ``--render-from`` names, or None when the run is to measure; without ``--report`` it is refused."""
-    import json
+    """The data ``--render-from`` names, or None when the run is to measure; without ``--report``, a missing
+    file or one that is not a JSON object, it is refused in one line."""
     from pathlib import Path
+
+    from navseg_keras.lite.core.textfiles import InputError, read_json
 
     if not args.render_from:
         return None
@@ -104,7 +106,10 @@ def report_data_to_render(args, parser):
         parser.error("--render-from needs --report, the page to write")
     if not Path(args.render_from).is_file():
         parser.error(f"--render-from {args.render_from}: no such file (a run's data is docs/reports/data/NAME.json)")
-    return json.loads(Path(args.render_from).read_text())
+    try:
+        return read_json(args.render_from, "--render-from")
+    except InputError as error:
+        parser.error(str(error))
 
 
 def add_thread_counts_flags(parser, default="1,2"):
