@@ -91,6 +91,21 @@ def test_run_folder_saved_before_the_distill_section_still_resumes(tmp_path):
         check_run_dir(tmp_path, load_config(None, [f"train.run_dir={tmp_path}", "distill.teacher=t.keras"]))
 
 
+def test_a_run_whose_starting_model_file_changed_since_is_refused(tmp_path):
+    from navseg_keras.training.run_dir import check_run_dir
+
+    source = tmp_path / "source.keras"
+    source.write_bytes(b"the first source model")
+    run = tmp_path / "run"
+    config = load_config(None, [f"train.run_dir={run}", f"train.init_from={source}"])
+    check_run_dir(run, config)  # a new run records what it starts from
+    (run / "state.json").write_text('{"epoch": 1, "phase": "train", "best": 0.5}')
+    check_run_dir(run, config)  # resumed: the same file
+    source.write_bytes(b"a retrained source model")
+    with pytest.raises(UserError, match=r"train.init_from=.*source.keras, whose contents have changed"):
+        check_run_dir(run, config)
+
+
 def test_teacher_sees_the_clean_frame_when_the_batch_carries_one():
     import tensorflow as tf
 

@@ -14,12 +14,13 @@ import socket
 from pathlib import Path
 
 from navseg_keras.lite.core.errors import UserError
-from navseg_keras.lite.core.outputs import describe_write_error
+from navseg_keras.lite.core.outputs import describe_write_error, write_text_atomic
 
 MONITOR = "val_ground_iou"
 MIN_FREE_MB = 200  # several checkpoints of the largest model, with room to spare
 STATE_FILE = "state.json"
 LOCK_FILE = ".lock"
+INPUTS_FILE = "inputs.json"  # the SHA-256 of the model files a run started from (its config names them by path)
 
 
 def _write_failed(path, error):
@@ -150,6 +151,32 @@ def check_run_dir(run_dir, config):
         if comparable(from_dict(yaml.safe_load(saved.read_text()))) != comparable(config):
             raise UserError(f"{run} holds a run with another config; resume it with the same config, "
                             "or set train.run_dir to a new folder")
+    _check_input_files(run, config)
+
+
+def _input_files(config):
+    """The model files ``config`` starts from or learns from, by setting: {key: path}."""
+    named = {"train.init_from": config.train.init_from, "train.finetune_from": config.train.finetune_from,
+             "distill.teacher": config.distill.teacher}
+    return {key: path for key, path in named.items() if path and Path(path).is_file()}
+
+
+def _check_input_files(run, config):
+    """A run resumed (or reused once finished) from a model file that has changed since it started is
+    another run: refused. A run starting records the files' SHA-256 in ``inputs.json``."""
+    from navseg_keras.lite.core.provenance import sha256
+
+    digests = {key: {"path": str(path), "sha256": sha256(path)} for key, path in _input_files(config).items()}
+    recorded = run / INPUTS_FILE
+    if (run / STATE_FILE).exists() and recorded.exists():
+        for key, was in json.loads(recorded.read_text()).items():
+            now = digests.get(key)
+            if now is not None and now["sha256"] != was["sha256"]:
+                raise UserError(f"{run} started from {key}={was['path']}, whose contents have changed since "
+                                f"(retrained?); set train.run_dir to a new folder for the new file, or restore the "
+                                "old one to resume")
+        return
+    write_text_atomic(recorded, json.dumps(digests, indent=1))
 
 
 class RunLock:
