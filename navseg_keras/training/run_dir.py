@@ -155,9 +155,10 @@ def check_run_dir(run_dir, config):
 
 
 def _input_files(config):
-    """The model files ``config`` starts from or learns from, by setting: {key: path}."""
-    named = {"train.init_from": config.train.init_from, "train.finetune_from": config.train.finetune_from,
-             "distill.teacher": config.distill.teacher}
+    """The model files ``config`` starts from, by setting: {key: path}. Not distill.teacher: it is read again at
+    every resume, and extending a finished run after its teacher was extended (experiments/camvid.sh's larger
+    EPOCHS) is meant to learn from the teacher as it is then."""
+    named = {"train.init_from": config.train.init_from, "train.finetune_from": config.train.finetune_from}
     return {key: path for key, path in named.items() if path and Path(path).is_file()}
 
 
