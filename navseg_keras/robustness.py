@@ -34,6 +34,7 @@ from navseg_keras.lite.recipe import EvalConfig
 from navseg_keras.lite.scoring.corruption_benchmark import (
     format_markdown,
     plot_heatmap,
+    results_from_json,
     run_benchmark,
     summarize,
 )
@@ -162,40 +163,16 @@ def _write(payload, out):
     return 0
 
 
-def _cell(cell):
-    """One scored cell of a robustness.json: its scores, with a ground IoU in [0, 1]."""
-    if not isinstance(cell, dict):
-        raise ValueError(f"a cell is {type(cell).__name__}, not scores")
-    value = cell["ground_iou"]
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value <= 1:
-        raise ValueError(f"ground_iou {value!r} is not a score in [0, 1]")
-    return dict(cell)
-
-
 def _rewrite(path, out):
     """The reports of an earlier run, written again (after a change to the report's format)."""
     payload = read_json(path, "--from-json")
     try:
-        severities = [int(s) for s in payload["severities"]]
-        results = {str(name): {"clean": _cell(r["clean"]),
-                               "corruptions": {str(c): {int(s): _cell(cell) for s, cell in by.items()}
-                                               for c, by in r["corruptions"].items()}}
-                   for name, r in payload["results"].items()}
+        severities, results = results_from_json(payload)
         command = str(payload["command"])
-        if not results or not severities:
-            raise ValueError("no models or no severities in it")
-        corruptions = set(next(iter(results.values()))["corruptions"])
-        for name, result in results.items():  # the report is a full table: every cell of every model
-            if set(result["corruptions"]) != corruptions or not corruptions:
-                raise ValueError(f"model {name} was scored on other corruptions than the first")
-            for corruption, by_severity in result["corruptions"].items():
-                if sorted(by_severity) != sorted(set(severities)):
-                    raise ValueError(f"model {name}, {corruption}: severities {sorted(by_severity)}, not {severities}")
         header = payload.get("header", f"Printed by `{command}`.")
-        baseline = payload.get("baseline")
-        if not isinstance(header, str) or not (baseline is None or isinstance(baseline, str)):
-            raise ValueError("its header or baseline is not text")
-        payload.update(header=header, severities=sorted(set(severities)), results=summarize(results, baseline))
+        if not isinstance(header, str):
+            raise ValueError("its header is not text")
+        payload.update(header=header, severities=severities, results=results)
     except (ValueError, KeyError, TypeError, AttributeError, ZeroDivisionError, OverflowError) as error:
         what = f"no {error}" if isinstance(error, KeyError) else str(error)
         raise UserError(f"--from-json {path}: not a robustness.json written by this command ({what})") from None

@@ -99,15 +99,50 @@ def summarize(results, baseline=None, groups=(("1-3", (1, 2, 3)), ("1-5", (1, 2,
     return results
 
 
-def format_markdown(results, severities, header=""):
-    """One table per model (corruption x severity ground IoU, mean, CE) and a summary table."""
-    lines = [header, ""] if header else []
-    lines += ["| model | clean | corrupted mIoU | severities 1-3 | relative | seen | unseen | mCE |",
-              "|---|---|---|---|---|---|---|---|"]
+def _score_cell(cell):
+    """One scored cell read back from JSON: its scores, with a ground IoU in [0, 1]."""
+    if not isinstance(cell, dict):
+        raise ValueError(f"a cell is {type(cell).__name__}, not scores")
+    value = cell["ground_iou"]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value <= 1:
+        raise ValueError(f"ground_iou {value!r} is not a score in [0, 1]")
+    return dict(cell)
 
-    def cell(value, digits=4):
-        return "" if value is None else f"{value:.{digits}f}"
 
+def results_from_json(payload):
+    """``(severities, results)`` of a robustness.json read back (its severity keys are text there),
+    checked to be a full table (every cell of every model) and summarized again (:func:`summarize`,
+    against its ``baseline``). Raises ValueError, KeyError or TypeError on anything else."""
+    severities = sorted({int(s) for s in payload["severities"]})
+    results = {str(name): {"clean": _score_cell(r["clean"]),
+                           "corruptions": {str(c): {int(s): _score_cell(cell) for s, cell in by.items()}
+                                           for c, by in r["corruptions"].items()}}
+               for name, r in payload["results"].items()}
+    if not results or not severities:
+        raise ValueError("no models or no severities in it")
+    corruptions = set(next(iter(results.values()))["corruptions"])
+    for name, result in results.items():
+        if set(result["corruptions"]) != corruptions or not corruptions:
+            raise ValueError(f"model {name} was scored on other corruptions than the first")
+        for corruption, by_severity in result["corruptions"].items():
+            if sorted(by_severity) != severities:
+                raise ValueError(f"model {name}, {corruption}: severities {sorted(by_severity)}, not {severities}")
+    baseline = payload.get("baseline")
+    if not (baseline is None or isinstance(baseline, str)):
+        raise ValueError("its baseline is not text")
+    return severities, summarize(results, baseline)
+
+
+def _cell(value, digits=4):
+    return "" if value is None else f"{value:.{digits}f}"
+
+
+def summary_tables(results, severities):
+    """The lines of the three tables over all models: the summary, the mean per severity and the mean
+    per corruption (the best model in bold in the last two)."""
+    cell = _cell
+    lines = ["| model | clean | corrupted mIoU | severities 1-3 | relative | seen | unseen | mCE |",
+             "|---|---|---|---|---|---|---|---|"]
     for name, result in results.items():
         s = result["summary"]
         lines.append(f"| {name} | {cell(result['clean']['ground_iou'])} | {cell(s['corrupted_miou'])} | "
@@ -128,6 +163,15 @@ def format_markdown(results, severities, header=""):
         unseen = " (unseen)" if corruption in UNSEEN else ""
         lines.append(f"| {corruption}{unseen} | " + " | ".join(f"**{m:.4f}**" if m == max(means) else f"{m:.4f}"
                                                              for m in means) + " |")
+    return lines
+
+
+def format_markdown(results, severities, header=""):
+    """The summary tables (:func:`summary_tables`) and one table per model (corruption x severity ground
+    IoU, mean, worst-image p10, CE)."""
+    cell = _cell
+    lines = [header, ""] if header else []
+    lines += summary_tables(results, severities)
     for name, result in results.items():
         lines += ["", f"### {name}", "",
                   "| corruption | " + " | ".join(f"sev {s}" for s in severities) + " | mean | worst-image p10 at sev 3 | CE |",
