@@ -11,8 +11,8 @@ data:
   augment:
     scale_max: 1.25
     # The 20-epoch demo keeps to the paper's augmentation: with the dusk, noise, blur, JPEG and
-    # warp draws on, these 20 epochs reached 0.8856 val ground IoU (docs/reports/robustness.md); they
-    # are for the longer schedules of the real-data configs.
+    # warp draws on, these 20 epochs score lower on the synthetic scenes; those draws are for the
+    # longer schedules of the real-data configs (docs/reports/robustness.md).
     colour_temperature: 0
     dark_probability: 0
     noise_probability: 0

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The general models under corruption (docs/reports/robustness.md, "The general models"): navseg_general
+# The general models under corruption (severities 1-3; the page docs/reports/robustness.md is written by
+# experiments/robustness_zoo.py, which scores the shipped files at every severity): navseg_general
 # against the unpruned navseg-128 it was pruned from (saved_models/navseg128, CamVid), that navseg-128
 # given navseg_general's mix fine-tuning (configs/general_navseg128.yaml, trained here when runs/ lacks
 # it; shipped as saved_models/navseg128_general), and lraspp_general; severities 1-3 on 50 CamVid val

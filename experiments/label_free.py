@@ -15,12 +15,11 @@ import json
 import shutil
 import subprocess
 import sys
-import textwrap
 import time
 from pathlib import Path
 
-from navseg_keras.lite.cli import add_report_flags, report_data_to_render
-from navseg_keras.lite.core.outputs import publish_report
+from navseg_keras.lite.cli import add_report_flags, measure_or_render
+from navseg_keras.lite.core.outputs import folded, shown_path
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"
@@ -86,12 +85,7 @@ def measure(args):
 
 
 def relative(path):
-    """``path`` as the page shows it: from the repository, or from ../shared."""
-    path = Path(path).resolve()
-    for root, shown in ((REPO, ""), (SHARED, "../shared/")):
-        if path.is_absolute() and path.is_relative_to(root):
-            return shown + str(path.relative_to(root))
-    return str(path)
+    return shown_path(path, REPO)
 
 
 def markdown(data):
@@ -139,15 +133,7 @@ def markdown(data):
         f"{data['adapt']['seconds'] / 60:.1f} minutes from frames to int8 file, against a 5-minute target. The next "
         "steps the numbers point to: a teacher stronger than the student on the site, a guard that checks agreement "
         "with the teachers on the frames held out of the fine-tuning, and fewer epochs.", ""]
-    return "\n".join(wrapped(lines))
-
-
-def wrapped(lines):
-    """Prose lines folded at 110 characters; code blocks and table rows as they are."""
-    fenced = False
-    for line in lines:
-        fenced ^= line.startswith("```")
-        yield line if fenced or line.startswith(("```", "|", "#")) or len(line) <= 110 else textwrap.fill(line, 110)
+    return "\n".join(folded(lines))
 
 
 def main():
@@ -163,16 +149,7 @@ def main():
     parser.add_argument("--threads", type=int, default=2, help="threads for the teachers, training and scoring")
     parser.add_argument("--out", default="runs/self/dhcn", help="folder for the run and each step's kept result")
     add_report_flags(parser, "docs/reports/label_free.md")
-    args = parser.parse_args()
-    kept = report_data_to_render(args, parser)
-    if kept is not None:
-        Path(args.report).write_text(markdown(kept))
-        return
-    data = measure(args)
-    page = markdown(data)
-    print(page)
-    if args.report:
-        publish_report(args.report, page, data)
+    measure_or_render(parser.parse_args(), parser, measure, markdown)
 
 
 if __name__ == "__main__":

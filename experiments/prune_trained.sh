@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # navseg pruned from a finished navseg-128, in the paper's order (train, prune, fine-tune), and
-# distilled from that same model during fine-tuning, then exported and scored: the recipe of
-# docs/reports/robustness.md's "pruning without losing robustness". camvid.sh's pruned model prunes after
+# distilled from that same model during fine-tuning, then exported and scored: the recipe of the
+# shipped navseg_pruned (its card), the most robust of the pruning recipes tried. camvid.sh's pruned model prunes after
 # 10 of 30 epochs and learns from ENet instead.
 #   CAMVID=../shared/datasets/camvid FROM=saved_models/navseg128.keras EPOCHS=20 bash experiments/prune_trained.sh
 # TEACHER=before_prune (default: the model as it was before pruning) or a .keras file;

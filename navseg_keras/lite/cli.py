@@ -112,6 +112,25 @@ def report_data_to_render(args, parser):
         parser.error(str(error))
 
 
+def measure_or_render(args, parser, measure, render):
+    """The report flags' one flow (:func:`add_report_flags`): with ``--render-from`` the page ``render(data)``
+    written to ``--report`` from kept data, measuring nothing; else ``measure(args)``, its page printed, and
+    with ``--report`` written with its data beside it (core/outputs.publish_report)."""
+    from pathlib import Path
+
+    from navseg_keras.lite.core.outputs import publish_report
+
+    kept = report_data_to_render(args, parser)
+    if kept is not None:
+        Path(args.report).write_text(render(kept))
+        return
+    data = measure(args)
+    page = render(data)
+    print(page)
+    if args.report:
+        publish_report(args.report, page, data)
+
+
 def add_thread_counts_flags(parser, default="1,2"):
     """What a timing command runs at: ``--thread-counts 1,2`` (each timed side by side), or ``--threads N``,
     the one count every other command takes, for that count alone."""

@@ -2,6 +2,7 @@
 JSON again gives the committed text, so no figure in them was typed or edited by hand."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -21,7 +22,24 @@ REPORTS = [
     ("docs/reports/label_free.md", "label_free.json", "experiments/label_free.py --report", None),
     ("docs/reports/soak.md", "soak.json", "bench/soak.py --report", None),
     ("docs/reports/transfer.md", "transfer.json", "experiments/transfer_curve.py --report", None),
+    ("docs/reports/robustness.md", "robustness.json", "experiments/robustness_zoo.py --report", None),
+    ("docs/reports/paper_tables.md", "paper_tables.json", "experiments/paper_tables.py --report", None),
 ]
+# Rendered from saved_models/zoo.yaml and checked against it by tests/lite/test_zoo.py.
+FROM_THE_ZOO = {"docs/reports/generalization.md"}
+# Pages whose figures were printed by the commands they name and copied in by hand, the runs not kept: each
+# says so under its title (TYPED_NOTE); what would let it be rendered from data.
+TYPED = {
+    "docs/reports/results.md": "experiments/camvid.sh's four CamVid training runs and the pruning ablation (hours each)",
+    "docs/reports/results_240x176.md": "the 240x176 models of the project's history",
+    "docs/reports/latency.md": "the --no-amx columns need an Intel CPU with AMX; the investigations keep no data",
+    "docs/reports/onboard.md": "bench/corun.py, the runtime comparisons and the peers' CamVid runs keep no data",
+    "docs/reports/navseg_v2.md": "bench/pareto.py over runs/general, not kept",
+    "docs/reports/skip_decoder.md": "the decoder's training runs over seeds and sizes",
+    "docs/reports/shallow_encoder.md": "the encoder's training runs",
+    "docs/reports/adaptation.md": "outside its CamVid block: the DHCN curves' runs",
+}
+TYPED_NOTE = "> Copied by hand"
 
 
 def _render(script, data, tmp_path):
@@ -47,7 +65,11 @@ def test_rendering_a_reports_data_again_gives_the_committed_report(report, data,
 def test_a_figure_changed_in_the_data_shows_in_the_rendered_report(report, data, script, block, tmp_path):
     """The check above can fail: one score moved in the data is a different report."""
     values = json.loads((DATA / data).read_text())
-    if "cells" in values:  # an adaptation curve
+    if "exports" in values:  # the paper's tables: Table 3's profile
+        values["profile"][0]["p50_ms"] += 1
+    elif "baseline" in values:  # the corruption benchmark
+        next(iter(values["results"].values()))["clean"]["ground_iou"] -= 0.01
+    elif "cells" in values:  # an adaptation curve
         values["cells"][0]["ground_iou"] += 0.01
     elif "results" in values:  # confidence
         next(iter(values["results"].values()))["mean_iou"] += 0.01
@@ -87,3 +109,46 @@ def test_render_from_is_refused_in_one_line_without_a_page_or_with_a_missing_fil
                               capture_output=True, text=True)
         assert done.returncode == 2 and fragment in done.stderr.strip().splitlines()[-1], done.stderr
         assert not (tmp_path / "p.md").exists()
+
+
+def _tables_outside_generated_blocks(page, text):
+    for _, _, _, block in (r for r in REPORTS if r[0] == page and r[3]):
+        text = text.replace(generated_block(text, block), "")
+    return [line for line in text.splitlines() if line.startswith("|")]
+
+
+@pytest.mark.parametrize("page", sorted(p.relative_to(REPO).as_posix() for p in (REPO / "docs" / "reports").glob("*.md")))
+def test_every_report_table_is_rendered_from_kept_data_or_its_page_says_it_was_copied_by_hand(page):
+    whole = {r[0] for r in REPORTS if r[3] is None} | FROM_THE_ZOO
+    text = (REPO / page).read_text()
+    if page in whole:
+        assert page not in TYPED, f"{page} is rendered: take it off TYPED"
+        return
+    typed = _tables_outside_generated_blocks(page, text)
+    if page not in TYPED:
+        assert not typed, (f"{page}: {len(typed)} table rows no run's data renders; render them from kept data "
+                           f"(core/outputs.publish_report) or list the page in TYPED with {TYPED_NOTE!r} under its title")
+        return
+    assert typed, f"{page} has no copied table left: take it off TYPED"
+    assert any(line.startswith(TYPED_NOTE) for line in text.splitlines()[:4]), f"{page}: no {TYPED_NOTE!r} under its title"
+
+
+def _how_made(page):
+    if page not in TYPED:
+        return "rendered from data"
+    return "partly rendered" if any(r[0] == page for r in REPORTS) else "copied by hand"
+
+
+def test_the_docs_index_says_which_reports_are_rendered_and_which_copied():
+    index = (REPO / "docs" / "README.md").read_text()
+    listed = set()
+    for row in (line for line in index.splitlines() if line.startswith("| [")):
+        pages = [f"docs/{link}" for link in re.findall(r"\]\((reports/[a-z0-9_]+\.md)\)", row)]
+        if not pages:  # a guide
+            continue
+        listed.update(pages)
+        says = row.rstrip(" |").rsplit("|", 1)[1].strip()
+        want = {_how_made(p) for p in pages}
+        assert len(want) == 1 and says == want.pop(), f"docs/README.md's row for {', '.join(pages)} says {says!r}"
+    missing = {p.relative_to(REPO).as_posix() for p in (REPO / "docs" / "reports").glob("*.md")} - listed
+    assert not missing, f"docs/README.md lists no row for {sorted(missing)}"

@@ -52,6 +52,30 @@ def publish_report(report, text, data):
     return write_report_data(report, data)
 
 
+def folded(lines, width=110):
+    """A report's lines with prose folded at ``width``: code blocks, tables, headings and images as they are,
+    a list item's continuation indented under it."""
+    import textwrap
+
+    fenced = False
+    for line in lines:
+        fenced ^= line.startswith("```")
+        if fenced or line.startswith(("```", "|", "#", "!")) or len(line) <= width:
+            yield line
+        else:
+            yield textwrap.fill(line, width, subsequent_indent="  " if line.startswith("- ") else "")
+
+
+def shown_path(path, repo):
+    """``path`` as a report shows it: from the repository ``repo``, from ../shared beside it, else as it is."""
+    path = Path(path).resolve()
+    repo = Path(repo).resolve()
+    for root, shown in ((repo, ""), (repo.parent / "shared", "../shared/")):
+        if path.is_relative_to(root):
+            return shown + str(path.relative_to(root))
+    return str(path)
+
+
 def generated_block(text, name):
     """The text between ``<!-- generated: NAME -->`` and ``<!-- /generated: NAME -->`` in a report, or None."""
     start, end = f"<!-- generated: {name} -->\n", f"<!-- /generated: {name} -->"
