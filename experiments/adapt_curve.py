@@ -91,13 +91,13 @@ def render(curve):
 
 def publish(curve, target):
     """``DOC#NAME``: the table into DOC's generated block NAME, its data to docs/reports/data/NAME.json."""
-    from navseg_keras.lite.core.outputs import with_generated_block, write_report_data
+    from navseg_keras.lite.core.outputs import OutputError, publish_block
 
-    doc, _, name = target.partition("#")
-    if not name:
-        raise SystemExit(f"--publish {target}: expected DOC#NAME, e.g. docs/reports/adaptation.md#adapt_camvid")
-    Path(doc).write_text(with_generated_block(Path(doc).read_text(), name, render(curve)))
-    print(f"wrote the block {name} of {doc} and {write_report_data(doc, curve, name)}")
+    try:
+        kept = publish_block(target, render(curve), curve)
+    except OutputError as error:
+        raise SystemExit(str(error)) from None
+    print(f"wrote the block {target.partition('#')[2]} of {target.partition('#')[0]} and {kept}")
 
 
 def main():

@@ -2,7 +2,8 @@
 
     python experiments/decoder_compare.py --models saved_models/enet.keras saved_models/navseg_pruned.keras \
         saved_models/navseg_skip_pruned.keras --data camvid:../shared/datasets/camvid \
-        [--split val] [--threads 2] [--runs 100] [--no-amx]
+        [--split val] [--threads 2] [--runs 100] [--no-amx] [--publish docs/reports/skip_decoder.md#decoder_compare]
+    python experiments/decoder_compare.py --render-from docs/reports/data/decoder_compare.json   # prints it again
 
 Made to weigh navseg's two decoders (Table 1's ENet-style unpooling decoder and the lighter
 ``decoder="skip"``) against ENet, each trained the same way: for every ``.keras`` model it scores
@@ -12,14 +13,43 @@ every fp32 and int8 file interleaved at the models' own input size. Ratios are t
 model's fp32 file; IoU differences are in points (hundredths) against the first model's Keras
 score. XNNPACK picks its int8 kernels once per process: run once more with ``--no-amx`` for the
 int8 rows without Intel AMX (the faster choice for these narrow models; navseg_keras.lite.runtime.amx).
+``--publish DOC#NAME`` writes the table into DOC's generated block NAME and keeps its data in
+docs/reports/data/NAME.json; ``--render-from`` prints the table from that data, measuring nothing.
 """
 
 import argparse
+import json
+import sys
 import tempfile
+import time
 from pathlib import Path
+
+COLUMNS = ("recall", "precision", "accuracy", "ground_iou")
+
+
+def render(data):
+    """The table of a run's data (what :func:`main` measured), Markdown."""
+    rows = data["rows"]
+    base_iou, base_ms = rows[0]["ground_iou"], rows[0]["mean_ms"]
+    lines = [f"Printed by `{data['command']}` on {data['machine']}, {data['date']}: {data['data']} {data['split']}, "
+             f"scored at each label's own resolution; LiteRT latency at {data['threads']} thread"
+             f"{'s' if data['threads'] > 1 else ''}, mean of {data['runs']} interleaved runs; XNNPACK on Intel AMX: "
+             f"{data['amx']}.", "",
+             "| model | file | recall | precision | accuracy | ground IoU | vs first (points) | weights | GMACs | ms | "
+             "latency / first fp32 |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['name']} | {r['file']} | " + " | ".join(f"{r[c]:.4f}" for c in COLUMNS)
+                     + f" | {100 * (r['ground_iou'] - base_iou):+.2f} | {r['params']:,} | {r['macs'] / 1e9:.3f} | "
+                     f"{r['mean_ms']:.2f} | {r['mean_ms'] / base_ms:.3f} |")
+    return "\n".join(lines) + "\n"
 
 
 def main():
+    if "--render-from" in sys.argv:  # the table from kept data: no model, no TensorFlow
+        parser = argparse.ArgumentParser(description="print the table of a run's kept data")
+        parser.add_argument("--render-from", required=True, metavar="JSON")
+        print(render(json.loads(Path(parser.parse_args().render_from).read_text())), end="")
+        return
     from navseg_keras.lite.cli import add_no_amx_flag, apply_no_amx_flag
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -29,7 +59,16 @@ def main():
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--runs", type=int, default=100)
     add_no_amx_flag(parser)
+    parser.add_argument("--publish", metavar="DOC#NAME", help="write the table into DOC's generated block NAME and "
+                                                             "keep its data in docs/reports/data/NAME.json")
     args = parser.parse_args()
+    if args.publish:  # before the minutes of work, not after them
+        from navseg_keras.lite.core.outputs import generated_block
+
+        doc, _, name = args.publish.partition("#")
+        if not name or not Path(doc).is_file() or generated_block(Path(doc).read_text(), name) is None:
+            parser.error(f"--publish {args.publish}: expected DOC#NAME, DOC a page holding the markers "
+                         f"<!-- generated: NAME --> and <!-- /generated: NAME -->")
     apply_no_amx_flag(args)
     from navseg_keras.evaluate import evaluate_path
     from navseg_keras.export import convert
@@ -55,17 +94,20 @@ def main():
             if int8.exists():
                 rows.append((name, "int8", evaluate_path(int8, args.data, args.split)["scores"], int8))
         timed = profile_models([r[3] for r in rows], (args.threads,), args.runs, warmup=10, measure_memory=False)
-    print(f"{args.data} {args.split}; LiteRT latency at {args.threads} thread(s), mean of {args.runs} interleaved "
-          f"runs; XNNPACK on Intel AMX: {amx.amx_state()}")
-    width = max(22, *(len(r[0]) for r in rows))
-    print(f"{'model':<{width}} {'file':<5} {'recall':>7} {'precis.':>7} {'accur.':>7} {'grd IoU':>7} {'vs 1st':>7} "
-          f"{'weights':>8} {'GMACs':>6} {'ms':>7} {'lat/1st':>7}")
-    base_iou, base_ms = rows[0][2]["ground_iou"], timed[0].mean_ms
-    for (name, label, s, _), t in zip(rows, timed, strict=True):
-        print(f"{name:<{width}} {label:<5} {s['recall']:7.4f} {s['precision']:7.4f} {s['accuracy']:7.4f} "
-              f"{s['ground_iou']:7.4f} {100 * (s['ground_iou'] - base_iou):+7.2f} {t.params:8,} "
-              f"{t.macs / 1e9:6.3f} {t.mean_ms:7.2f} {t.mean_ms / base_ms:7.3f}")
+    from navseg_keras.lite.core.machine import machine_line
 
+    data = {"command": "python experiments/decoder_compare.py " + " ".join(sys.argv[1:]), "machine": machine_line(),
+            "date": time.strftime("%Y-%m-%d"), "data": args.data, "split": args.split, "threads": args.threads,
+            "runs": args.runs, "amx": amx.amx_state(),
+            "rows": [{"name": name, "file": label, **{c: round(float(s[c]), 6) for c in COLUMNS},
+                      "params": int(t.params), "macs": int(t.macs), "mean_ms": round(float(t.mean_ms), 3)}
+                     for (name, label, s, _), t in zip(rows, timed, strict=True)]}
+    table = render(data)
+    print(table, end="")
+    if args.publish:
+        from navseg_keras.lite.core.outputs import publish_block
+
+        print(f"wrote the block {args.publish.partition('#')[2]} and {publish_block(args.publish, table, data)}")
 
 if __name__ == "__main__":
     main()

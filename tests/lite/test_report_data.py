@@ -16,6 +16,8 @@ DATA = REPO / "docs" / "reports" / "data"
 REPORTS = [
     ("docs/reports/confidence.md", "confidence.json", "experiments/confidence.py --doc", None),
     ("docs/reports/adaptation.md", "adapt_camvid.json", "experiments/adapt_curve.py", "adapt_camvid"),
+    ("docs/reports/adaptation.md", "adapt_dhcn.json", "experiments/adapt_curve.py", "adapt_dhcn"),
+    ("docs/reports/skip_decoder.md", "decoder_compare.json", "experiments/decoder_compare.py", "decoder_compare"),
     ("docs/reports/stream.md", "stream.json", "bench/stream_fps.py --report", None),
     ("docs/reports/bag_io.md", "bag_io.json", "bench/bag_io.py --report", None),
     ("docs/reports/scan.md", "scan.json", "bench/scan.py --report", None),
@@ -35,9 +37,9 @@ TYPED = {
     "docs/reports/latency.md": "the --no-amx columns need an Intel CPU with AMX; the investigations keep no data",
     "docs/reports/onboard.md": "bench/corun.py, the runtime comparisons and the peers' CamVid runs keep no data",
     "docs/reports/navseg_v2.md": "bench/pareto.py over runs/general, not kept",
-    "docs/reports/skip_decoder.md": "the decoder's training runs over seeds and sizes",
+    "docs/reports/skip_decoder.md": "outside its decoder_compare block: the decoder's training runs over seeds and sizes",
     "docs/reports/shallow_encoder.md": "the encoder's training runs",
-    "docs/reports/adaptation.md": "outside its CamVid block: the DHCN curves' runs",
+    "docs/reports/adaptation.md": "outside its two blocks: the other strategies' and schedules' runs",
 }
 TYPED_NOTE = "> Copied by hand"
 
@@ -67,6 +69,8 @@ def test_a_figure_changed_in_the_data_shows_in_the_rendered_report(report, data,
     values = json.loads((DATA / data).read_text())
     if "exports" in values:  # the paper's tables: Table 3's profile
         values["profile"][0]["p50_ms"] += 1
+    elif "amx" in values:  # the decoder comparison
+        values["rows"][0]["ground_iou"] += 0.01
     elif "baseline" in values:  # the corruption benchmark
         next(iter(values["results"].values()))["clean"]["ground_iou"] -= 0.01
     elif "cells" in values:  # an adaptation curve

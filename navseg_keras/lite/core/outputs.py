@@ -76,6 +76,16 @@ def shown_path(path, repo):
     return str(path)
 
 
+def publish_block(target, text, data):
+    """``DOC#NAME``: ``text`` into DOC's generated block NAME (:func:`with_generated_block`) and the data it was
+    rendered from to DOC's ``data/NAME.json`` (:func:`write_report_data`); returns that file."""
+    doc, _, name = target.partition("#")
+    if not name:
+        raise OutputError(f"--publish {target}: expected DOC#NAME, e.g. docs/reports/adaptation.md#adapt_camvid")
+    write_text_atomic(doc, with_generated_block(Path(doc).read_text(), name, text))
+    return write_report_data(doc, data, name)
+
+
 def generated_block(text, name):
     """The text between ``<!-- generated: NAME -->`` and ``<!-- /generated: NAME -->`` in a report, or None."""
     start, end = f"<!-- generated: {name} -->\n", f"<!-- /generated: {name} -->"
