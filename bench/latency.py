@@ -1,7 +1,8 @@
 """ENet fp32 against navseg-64 fp32 and int8 on LiteRT, side by side, and the machine's matmul rate.
 
     python bench/latency.py [--runs 100] [--thread-counts 1,2] [--size 512x256] [--models-dir DIR] [--no-amx]
-                            [--save-models DIR]
+                            [--save-models DIR] [--publish docs/reports/latency.md#latency_vs_enet]
+    python bench/latency.py --render-from docs/reports/data/latency_vs_enet.json     # prints that table again
 
 Without --models it builds the files with random weights (latency does not depend on the
 weights' values) and calibrates int8 on synthetic scenes; with --models it takes
@@ -19,10 +20,12 @@ achieved GFLOP/s (2 x MACs / latency) against numpy's fp32 matmul GFLOP/s on the
 On a CPU with Intel AMX it then runs the same files again in a child process that keeps XNNPACK
 off AMX (``--no-amx``; navseg_keras.lite.runtime.amx): XNNPACK chooses its kernels once per process, so the
 two cannot share one. Each process's ratios are to its own ENet fp32 run, which AMX does not
-touch (XNNPACK uses AMX for int8 only).
+touch (XNNPACK uses AMX for int8 only). ``--publish DOC#NAME`` writes the ratios of every process
+as a table into DOC's generated block NAME and keeps them in docs/reports/data/NAME.json.
 """
 
 import argparse
+import json
 import os
 import subprocess
 import sys
@@ -72,7 +75,59 @@ def build_models(folder, size, enet_int8=False):
     return [Path(folder) / f"{name}.tflite" for name in paths]
 
 
+RATIO_ROWS = (("navseg64_fp32", "navseg-64 fp32"), ("navseg64_int8", "navseg-64 int8"),
+              ("navseg64_skip_fp32", "navseg-64 skip fp32"), ("navseg64_skip_int8", "navseg-64 skip int8"),
+              ("navseg64_fp16 fp16 run", "navseg-64 fp16, fp16 arithmetic"),
+              ("enet_fp16 fp16 run", "ENet fp16, fp16 arithmetic"))
+
+
+def process_data(rows, threads):
+    """What one process measured, for the kept data: its AMX state and each file's ratio to ENet fp32 per thread
+    count, and navseg-64 fp32's share of the matmul rate."""
+    from navseg_keras.lite.runtime import amx
+
+    ratios, matmul = {}, {}
+    for t in threads:
+        by = _by_name(rows, t)
+        enet = by["enet_fp32"]
+        ratios[str(t)] = {name: round(by[name].mean_ms / enet.mean_ms, 4) for name, _ in RATIO_ROWS if name in by}
+        achieved = 2 * by["navseg64_fp32"].macs / (by["navseg64_fp32"].mean_ms / 1000) / 1e9
+        matmul[str(t)] = round(achieved / matmul_gflops(t), 4)
+    return {"amx": amx.amx_state(), "ratios": ratios, "matmul_share": matmul}
+
+
+def _by_name(rows, t):
+    return {Path(r.model).stem + (" fp16 run" if r.kind == "fp16 run" else ""): r for r in rows if r.threads == t}
+
+
+def render(data):
+    """The table of every process's ratios (AMX used and kept off, where both ran), Markdown."""
+    processes = data["processes"]
+    columns = [(i, t) for i, _ in enumerate(processes) for t in processes[0]["ratios"]]
+
+    def head(i, t):
+        state = {"used": "AMX used", "denied": "`--no-amx`"}.get(processes[i]["amx"], "")
+        return f"{t} thread{'s' if int(t) > 1 else ''}" + (f", {state}" if state else "")
+
+    lines = [f"Printed by `{data['command']}` on {data['machine']}, {data['date']} (random weights, {data['size']}, "
+             f"mean of {data['runs']} interleaved runs; XNNPACK on Intel AMX: {processes[0]['amx']}):", "",
+             "| ratio to ENet fp32 | " + " | ".join(head(i, t) for i, t in columns) + " |",
+             "|---|" + "---|" * len(columns)]
+    for name, label in RATIO_ROWS:
+        cells = [processes[i]["ratios"][t].get(name) for i, t in columns]
+        if any(c is not None for c in cells):
+            lines.append(f"| {label} | " + " | ".join("" if c is None else f"{c:.3f}" for c in cells) + " |")
+    lines.append("| navseg-64 fp32, share of numpy's matmul rate | "
+                 + " | ".join(f"{processes[i]['matmul_share'][t]:.1%}" for i, t in columns) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def main():
+    if "--render-from" in sys.argv:  # the table from kept data: nothing is built or timed
+        parser = argparse.ArgumentParser(description="print the table of a run's kept data")
+        parser.add_argument("--render-from", required=True, metavar="JSON")
+        print(render(json.loads(Path(parser.parse_args().render_from).read_text())), end="")
+        return
     from navseg_keras.lite.cli import (
         add_no_amx_flag,
         add_thread_counts_flags,
@@ -88,7 +143,17 @@ def main():
     parser.add_argument("--save-models", metavar="DIR", help="build the files into DIR and keep them (with "
                         "enet_int8.tflite) for navseg-profile and bench/corun.py")
     add_no_amx_flag(parser)
+    parser.add_argument("--publish", metavar="DOC#NAME", help="write the ratios into DOC's generated block NAME and "
+                                                             "keep them in docs/reports/data/NAME.json")
+    parser.add_argument("--process-data", metavar="JSON", help=argparse.SUPPRESS)  # the --no-amx child's ratios
     args = parser.parse_args()
+    if args.publish:  # before the minutes of work, not after them
+        from navseg_keras.lite.core.outputs import generated_block
+
+        doc, _, name = args.publish.partition("#")
+        if not name or not Path(doc).is_file() or generated_block(Path(doc).read_text(), name) is None:
+            parser.error(f"--publish {args.publish}: expected DOC#NAME, DOC a page holding the markers "
+                         "<!-- generated: NAME --> and <!-- /generated: NAME -->")
     from navseg_keras.lite.core.sizes import parse_size
     from navseg_keras.lite.runtime import amx
     from navseg_keras.timing import profile_models
@@ -108,10 +173,27 @@ def main():
         rows = profile_models(paths, threads, args.runs, warmup=10,
                               fp16=[p for p in paths if Path(p).stem in FP16_FILES])
         report(rows, threads)
+        processes = [process_data(rows, threads)] if args.publish or args.process_data else []
+        if args.process_data:
+            Path(args.process_data).write_text(json.dumps(processes[0]))
         if amx.amx_state() == "used":
             print("\nthe same files, XNNPACK kept off AMX (--no-amx, a child process):", flush=True)
+            child = Path(tmp) / "no_amx.json"
             subprocess.run([sys.executable, __file__, "--runs", str(args.runs), "--thread-counts", ",".join(map(str, threads)),
-                            "--models-dir", str(Path(paths[0]).parent), "--no-amx"], check=True)
+                            "--models-dir", str(Path(paths[0]).parent), "--no-amx", "--process-data", str(child)],
+                           check=True)
+            if args.publish:
+                processes.append(json.loads(child.read_text()))
+    if args.publish:
+        from navseg_keras.lite.core.machine import machine_line
+        from navseg_keras.lite.core.outputs import publish_block
+
+        command = "python bench/latency.py " + " ".join(sys.argv[1:])
+        data = {"command": command, "machine": machine_line(), "date": time.strftime("%Y-%m-%d"), "size": args.size,
+                "runs": args.runs, "processes": processes}
+        table = render(data)
+        print(table, end="")
+        print(f"wrote the block {args.publish.partition('#')[2]} and {publish_block(args.publish, table, data)}")
 
 
 def report(rows, threads):
@@ -122,7 +204,7 @@ def report(rows, threads):
     print()
     print(f"machine: {os.cpu_count()} CPUs; XNNPACK on Intel AMX: {amx.amx_state()}")
     for t in threads:
-        by = {Path(r.model).stem + (" fp16 run" if r.kind == "fp16 run" else ""): r for r in rows if r.threads == t}
+        by = _by_name(rows, t)
         enet, fp32, int8 = by["enet_fp32"], by["navseg64_fp32"], by["navseg64_int8"]
         peak = matmul_gflops(t)
         achieved = 2 * fp32.macs / (fp32.mean_ms / 1000) / 1e9

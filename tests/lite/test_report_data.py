@@ -18,6 +18,7 @@ REPORTS = [
     ("docs/reports/adaptation.md", "adapt_camvid.json", "experiments/adapt_curve.py", "adapt_camvid"),
     ("docs/reports/adaptation.md", "adapt_dhcn.json", "experiments/adapt_curve.py", "adapt_dhcn"),
     ("docs/reports/skip_decoder.md", "decoder_compare.json", "experiments/decoder_compare.py", "decoder_compare"),
+    ("docs/reports/latency.md", "latency_vs_enet.json", "bench/latency.py", "latency_vs_enet"),
     ("docs/reports/stream.md", "stream.json", "bench/stream_fps.py --report", None),
     ("docs/reports/bag_io.md", "bag_io.json", "bench/bag_io.py --report", None),
     ("docs/reports/scan.md", "scan.json", "bench/scan.py --report", None),
@@ -34,7 +35,7 @@ FROM_THE_ZOO = {"docs/reports/generalization.md"}
 TYPED = {
     "docs/reports/results.md": "experiments/camvid.sh's four CamVid training runs and the pruning ablation (hours each)",
     "docs/reports/results_240x176.md": "the 240x176 models of the project's history",
-    "docs/reports/latency.md": "the --no-amx columns need an Intel CPU with AMX; the investigations keep no data",
+    "docs/reports/latency.md": "outside its block: the Intel AMX figures and the investigations, which keep no data",
     "docs/reports/onboard.md": "bench/corun.py, the runtime comparisons and the peers' CamVid runs keep no data",
     "docs/reports/navseg_v2.md": "bench/pareto.py over runs/general, not kept",
     "docs/reports/skip_decoder.md": "outside its decoder_compare block: the decoder's training runs over seeds and sizes",
@@ -69,6 +70,8 @@ def test_a_figure_changed_in_the_data_shows_in_the_rendered_report(report, data,
     values = json.loads((DATA / data).read_text())
     if "exports" in values:  # the paper's tables: Table 3's profile
         values["profile"][0]["p50_ms"] += 1
+    elif "processes" in values:  # latency against ENet
+        values["processes"][0]["ratios"]["1"]["navseg64_fp32"] += 0.01
     elif "amx" in values:  # the decoder comparison
         values["rows"][0]["ground_iou"] += 0.01
     elif "baseline" in values:  # the corruption benchmark
