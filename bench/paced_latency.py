@@ -2,6 +2,8 @@
 
     python bench/paced_latency.py [--frame-rates 30,15] [--frames 30] [--rounds 2] [--thread-counts 1,2]
                                   [--models A.tflite B.tflite ...] [--no-amx]
+                                  [--publish docs/reports/latency.md#paced_latency]
+    python bench/paced_latency.py --render-from docs/reports/data/paced_latency.json   # prints that table again
 
 bench/latency.py and ``navseg_keras.profile`` run the models back to back, as benchmarks do. A
 robot runs one model per camera frame and waits for the next frame in between. This script
@@ -17,10 +19,13 @@ them):
 
 Each model runs ``--frames`` frames in each mode, in ``--rounds`` rounds that visit every
 model and mode in turn, so the machine's drift falls on all of them alike. Prints p50 and p90
-ms per frame and each paced p50's ratio to the back-to-back p50.
+ms per frame and each paced p50's ratio to the back-to-back p50. ``--publish DOC#NAME`` writes the
+p50s as a table into DOC's generated block NAME and keeps them in docs/reports/data/NAME.json.
 """
 
 import argparse
+import json
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -95,7 +100,36 @@ def report(paths, threads, modes, times):
         print(f"{Path(path).stem:<22}" + "".join(f"{cell:>26}" for cell in cells))
 
 
+def mode_label(mode):
+    return mode if mode == "back to back" else f"{mode[0]:g} fps, {mode[1]}"
+
+
+def p50s(paths, threads, modes, times):
+    """The kept data's rows: each model's p50 ms per frame in every mode."""
+    return [{"model": Path(path).stem, "threads": threads,
+             "p50_ms": {mode_label(m): round(float(np.median(times[path, m])), 3) for m in modes}} for path in paths]
+
+
+def render(data):
+    """The p50 table of a run's kept data, Markdown."""
+    labels = list(data["rows"][0]["p50_ms"])
+    lines = [f"Printed by `{data['command']}` on {data['machine']}, {data['date']} (random weights; p50 ms per frame "
+             f"over {data['rounds']} rounds of {data['frames']} frames; XNNPACK on Intel AMX: {data['amx']}; sleep: "
+             "the loop sleeps until the frame is due, spin: it busy-waits):", "",
+             "| model | threads | " + " | ".join(labels) + " |", "|---|---|" + "---|" * len(labels)]
+    for row in data["rows"]:
+        base = row["p50_ms"]["back to back"]
+        cells = [f"{v:.2f}" if k == "back to back" else f"{v:.2f} (x{v / base:.2f})" for k, v in row["p50_ms"].items()]
+        lines.append(f"| {row['model']} | {row['threads']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def main():
+    if "--render-from" in sys.argv:  # the table from kept data: nothing is built or timed
+        parser = argparse.ArgumentParser(description="print the table of a run's kept data")
+        parser.add_argument("--render-from", required=True, metavar="JSON")
+        print(render(json.loads(Path(parser.parse_args().render_from).read_text())), end="")
+        return
     from navseg_keras.lite.cli import (
         add_no_amx_flag,
         add_thread_counts_flags,
@@ -110,7 +144,16 @@ def main():
     add_thread_counts_flags(parser, default="1,2")
     parser.add_argument("--models", nargs="+", help=".tflite files (default: navseg-64 as bench/latency.py builds it)")
     add_no_amx_flag(parser)
+    parser.add_argument("--publish", metavar="DOC#NAME", help="write the p50s into DOC's generated block NAME and "
+                                                             "keep them in docs/reports/data/NAME.json")
     args = parser.parse_args()
+    if args.publish:  # before the minutes of work, not after them
+        from navseg_keras.lite.core.outputs import generated_block
+
+        doc, _, name = args.publish.partition("#")
+        if not name or not Path(doc).is_file() or generated_block(Path(doc).read_text(), name) is None:
+            parser.error(f"--publish {args.publish}: expected DOC#NAME, DOC a page holding the markers "
+                         "<!-- generated: NAME --> and <!-- /generated: NAME -->")
     apply_no_amx_flag(args)
     fps_list = [float(f) for f in args.frame_rates.split(",")]
     with tempfile.TemporaryDirectory() as tmp:
@@ -120,9 +163,22 @@ def main():
             from latency import build_models
 
             paths = [p for p in build_models(tmp, (256, 512)) if p.stem in DEFAULT_FILES]
+        rows = []
         for threads in thread_counts(args):
             modes, times = measure(paths, threads, fps_list, args.frames, args.rounds)
             report(paths, threads, modes, times)
+            rows += p50s(paths, threads, modes, times)
+    if args.publish:
+        from navseg_keras.lite.core.machine import machine_line
+        from navseg_keras.lite.core.outputs import publish_block
+        from navseg_keras.lite.runtime import amx
+
+        data = {"command": "python bench/paced_latency.py " + " ".join(sys.argv[1:]), "machine": machine_line(),
+                "date": time.strftime("%Y-%m-%d"), "amx": amx.amx_state(), "frames": args.frames,
+                "rounds": args.rounds, "rows": rows}
+        table = render(data)
+        print(table, end="")
+        print(f"wrote the block {args.publish.partition('#')[2]} and {publish_block(args.publish, table, data)}")
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ REPORTS = [
     ("docs/reports/adaptation.md", "adapt_dhcn.json", "experiments/adapt_curve.py", "adapt_dhcn"),
     ("docs/reports/skip_decoder.md", "decoder_compare.json", "experiments/decoder_compare.py", "decoder_compare"),
     ("docs/reports/latency.md", "latency_vs_enet.json", "bench/latency.py", "latency_vs_enet"),
+    ("docs/reports/latency.md", "paced_latency.json", "bench/paced_latency.py", "paced_latency"),
     ("docs/reports/stream.md", "stream.json", "bench/stream_fps.py --report", None),
     ("docs/reports/bag_io.md", "bag_io.json", "bench/bag_io.py --report", None),
     ("docs/reports/scan.md", "scan.json", "bench/scan.py --report", None),
@@ -70,6 +71,8 @@ def test_a_figure_changed_in_the_data_shows_in_the_rendered_report(report, data,
     values = json.loads((DATA / data).read_text())
     if "exports" in values:  # the paper's tables: Table 3's profile
         values["profile"][0]["p50_ms"] += 1
+    elif "rounds" in values and "amx" in values:  # latency at a camera's pace
+        values["rows"][0]["p50_ms"]["back to back"] += 1
     elif "processes" in values:  # latency against ENet
         values["processes"][0]["ratios"]["1"]["navseg64_fp32"] += 0.01
     elif "amx" in values:  # the decoder comparison
