@@ -2,6 +2,8 @@
 
     python bench/corun.py [--video ../shared/videos/solidWhiteRight.mp4] [--models A.tflite ...]
                           [--thread-counts 1,2] [--seconds 20] [--backend litert] [--out runs/corun]
+                          [--publish docs/reports/onboard.md#corun]
+    python bench/corun.py --render-from docs/reports/data/corun.json     # prints that table again
 
 The paper's point is one board for segmentation and SLAM. The SLAM stand-in is a visual-odometry
 front end built from OpenCV only, in its own process on one OpenCV thread: ORB features (1000
@@ -16,11 +18,14 @@ For every model and thread count it measures the stand-in alone (once), the segm
 and both together; prints the stand-in's frames per second, the segmenter's latency p50/p90 and
 frames per second, each process's peak memory, the slowdown of each beside the other, and
 whether both keep up with a 30 fps camera. Default models: the shipped int8 files.
+``--publish DOC#NAME`` writes the table and what it shows into DOC's generated block NAME and
+keeps the run's data in docs/reports/data/NAME.json.
 """
 
 import argparse
 import json
 import multiprocessing
+import sys
 import time
 from pathlib import Path
 
@@ -133,7 +138,42 @@ def run(workers, seconds):
     return reports
 
 
+def _span(values, digits=2):
+    low, high = min(values), max(values)
+    return f"{low:.{digits}f}" if f"{low:.{digits}f}" == f"{high:.{digits}f}" else f"{low:.{digits}f}-{high:.{digits}f}"
+
+
+def render(data):
+    """The co-run table of a run's data and what it shows, every figure from it, Markdown."""
+    slam_alone, rows = data["slam_alone"], data["rows"]
+    lines = [f"Printed by `{data['command']}` on {data['machine']}, {data['date']} ({data['seconds']:g} s per run). "
+             f"The stand-in alone: {slam_alone['fps']:.1f} frames/s on one core, {slam_alone['peak_rss_mb']:.0f} MB "
+             "peak. Beside it:", "",
+             "| model | runtime | threads | segmenter p50 alone | beside SLAM | segmenter fps beside | SLAM fps beside "
+             "| both >= 30 fps |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        seg, slam = r["beside_slam"], r["slam_beside"]
+        both = seg["fps"] >= CAMERA_FPS and slam["fps"] >= CAMERA_FPS
+        lines.append(f"| {r['model']} | {r['kind']} | {r['threads']} | {r['alone']['p50_ms']:.1f} ms | "
+                     f"{seg['p50_ms']:.1f} ms | {seg['fps']:.1f} | {slam['fps']:.1f} | {'yes' if both else 'no'} |")
+    lines.append("")
+    for count in sorted({r["threads"] for r in rows}):
+        at = [r for r in rows if r["threads"] == count]
+        slower = [r["beside_slam"]["p50_ms"] / r["alone"]["p50_ms"] for r in at]
+        slam = [r["slam_beside"]["fps"] / slam_alone["fps"] for r in at]
+        keep = [r["model"] for r in at if r["beside_slam"]["fps"] >= CAMERA_FPS and r["slam_beside"]["fps"] >= CAMERA_FPS]
+        lines.append(f"- {count} thread{'s' if count > 1 else ''}: the segmenter's p50 beside SLAM is x{_span(slower)} its "
+                     f"p50 alone, SLAM keeps x{_span(slam)} of its rate alone; both keep a 30 fps camera's pace with "
+                     + (", ".join(keep) if keep else "none of the models") + ".")
+    return "\n".join(lines) + "\n"
+
+
 def main():
+    if "--render-from" in sys.argv:  # the table from kept data: nothing is run
+        parser = argparse.ArgumentParser(description="print the table of a run's kept data")
+        parser.add_argument("--render-from", required=True, metavar="JSON")
+        print(render(json.loads(Path(parser.parse_args().render_from).read_text())), end="")
+        return
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--video", default=str(REPO.parent / "shared" / "videos" / "solidWhiteRight.mp4"),
                         help="the video the segmenter streams")
@@ -145,9 +185,18 @@ def main():
     parser.add_argument("--backend", default="auto", help="litert, openvino, or auto (the faster one installed "
                         "for each file and thread count; the kind column says which ran)")
     parser.add_argument("--out", default="runs/corun", help="folder for the table (corun.json)")
+    parser.add_argument("--publish", metavar="DOC#NAME", help="write the table into DOC's generated block NAME and "
+                                                             "keep the run's data in docs/reports/data/NAME.json")
     args = parser.parse_args()
     if not Path(args.video).exists():
         raise SystemExit(f"error: video not found: {args.video} (give --video)")
+    if args.publish:  # before the minutes of work, not after them
+        from navseg_keras.lite.core.outputs import generated_block
+
+        doc, _, name = args.publish.partition("#")
+        if not name or not Path(doc).is_file() or generated_block(Path(doc).read_text(), name) is None:
+            parser.error(f"--publish {args.publish}: expected DOC#NAME, DOC a page holding the markers "
+                         "<!-- generated: NAME --> and <!-- /generated: NAME -->")
     threads = list(thread_counts(args))
     slam_alone = run([(slam_worker, (args.video,))], args.seconds)["slam"]
     print(f"SLAM stand-in alone: {slam_alone['fps']:.1f} frames/s on one core, peak {slam_alone['peak_rss_mb']:.0f} MB")
@@ -176,6 +225,15 @@ def main():
                                                 "cores": multiprocessing.cpu_count(), "slam_alone": slam_alone,
                                                 "rows": rows}, indent=1))
     print(f"wrote {out / 'corun.json'}")
+    if args.publish:
+        from navseg_keras.lite.core.machine import machine_line
+        from navseg_keras.lite.core.outputs import publish_block
+
+        data = {"command": "python bench/corun.py " + " ".join(sys.argv[1:]), "machine": machine_line(),
+                "date": time.strftime("%Y-%m-%d"), "seconds": args.seconds, "slam_alone": slam_alone, "rows": rows}
+        table = render(data)
+        print(table, end="")
+        print(f"wrote the block {args.publish.partition('#')[2]} and {publish_block(args.publish, table, data)}")
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ REPORTS = [
     ("docs/reports/skip_decoder.md", "decoder_compare.json", "experiments/decoder_compare.py", "decoder_compare"),
     ("docs/reports/latency.md", "latency_vs_enet.json", "bench/latency.py", "latency_vs_enet"),
     ("docs/reports/latency.md", "paced_latency.json", "bench/paced_latency.py", "paced_latency"),
+    ("docs/reports/onboard.md", "corun.json", "bench/corun.py", "corun"),
     ("docs/reports/stream.md", "stream.json", "bench/stream_fps.py --report", None),
     ("docs/reports/bag_io.md", "bag_io.json", "bench/bag_io.py --report", None),
     ("docs/reports/scan.md", "scan.json", "bench/scan.py --report", None),
@@ -37,7 +38,7 @@ TYPED = {
     "docs/reports/results.md": "experiments/camvid.sh's four CamVid training runs and the pruning ablation (hours each)",
     "docs/reports/results_240x176.md": "the 240x176 models of the project's history",
     "docs/reports/latency.md": "outside its block: the Intel AMX figures and the investigations, which keep no data",
-    "docs/reports/onboard.md": "bench/corun.py, the runtime comparisons and the peers' CamVid runs keep no data",
+    "docs/reports/onboard.md": "outside its corun block: the runtime comparisons and the peers' CamVid runs keep no data",
     "docs/reports/navseg_v2.md": "bench/pareto.py over runs/general, not kept",
     "docs/reports/skip_decoder.md": "outside its decoder_compare block: the decoder's training runs over seeds and sizes",
     "docs/reports/shallow_encoder.md": "the encoder's training runs",
@@ -71,6 +72,8 @@ def test_a_figure_changed_in_the_data_shows_in_the_rendered_report(report, data,
     values = json.loads((DATA / data).read_text())
     if "exports" in values:  # the paper's tables: Table 3's profile
         values["profile"][0]["p50_ms"] += 1
+    elif "slam_alone" in values:  # segmentation beside SLAM
+        values["slam_alone"]["fps"] += 1
     elif "rounds" in values and "amx" in values:  # latency at a camera's pace
         values["rows"][0]["p50_ms"]["back to back"] += 1
     elif "processes" in values:  # latency against ENet
