@@ -31,7 +31,13 @@ from pathlib import Path
 
 import numpy as np
 
-from navseg_keras.lite.cli import add_thread_counts_flags, thread_counts
+from navseg_keras.lite.cli import (
+    add_publish_flag,
+    add_thread_counts_flags,
+    check_publish_target,
+    printed_from_kept_data,
+    thread_counts,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 CAMERA_FPS = 30.0
@@ -169,10 +175,7 @@ def render(data):
 
 
 def main():
-    if "--render-from" in sys.argv:  # the table from kept data: nothing is run
-        parser = argparse.ArgumentParser(description="print the table of a run's kept data")
-        parser.add_argument("--render-from", required=True, metavar="JSON")
-        print(render(json.loads(Path(parser.parse_args().render_from).read_text())), end="")
+    if printed_from_kept_data(render):  # the table from kept data: nothing is run
         return
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--video", default=str(REPO.parent / "shared" / "videos" / "solidWhiteRight.mp4"),
@@ -185,18 +188,11 @@ def main():
     parser.add_argument("--backend", default="auto", help="litert, openvino, or auto (the faster one installed "
                         "for each file and thread count; the kind column says which ran)")
     parser.add_argument("--out", default="runs/corun", help="folder for the table (corun.json)")
-    parser.add_argument("--publish", metavar="DOC#NAME", help="write the table into DOC's generated block NAME and "
-                                                             "keep the run's data in docs/reports/data/NAME.json")
+    add_publish_flag(parser, "docs/reports/onboard.md#corun")
     args = parser.parse_args()
+    check_publish_target(parser, args.publish)  # before the minutes of work, not after them
     if not Path(args.video).exists():
         raise SystemExit(f"error: video not found: {args.video} (give --video)")
-    if args.publish:  # before the minutes of work, not after them
-        from navseg_keras.lite.core.outputs import generated_block
-
-        doc, _, name = args.publish.partition("#")
-        if not name or not Path(doc).is_file() or generated_block(Path(doc).read_text(), name) is None:
-            parser.error(f"--publish {args.publish}: expected DOC#NAME, DOC a page holding the markers "
-                         "<!-- generated: NAME --> and <!-- /generated: NAME -->")
     threads = list(thread_counts(args))
     slam_alone = run([(slam_worker, (args.video,))], args.seconds)["slam"]
     print(f"SLAM stand-in alone: {slam_alone['fps']:.1f} frames/s on one core, peak {slam_alone['peak_rss_mb']:.0f} MB")

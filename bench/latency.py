@@ -35,6 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
+from navseg_keras.lite.cli import add_publish_flag, check_publish_target, printed_from_kept_data
+
 FP16_FILES = ("enet_fp16", "navseg64_fp16")  # run with fp16 arithmetic as well (XNNPACK FORCE_FP16)
 SKIP_FILES = ("navseg64_skip_fp32", "navseg64_skip_int8")  # the lighter decoder, not the paper's
 
@@ -123,10 +125,7 @@ def render(data):
 
 
 def main():
-    if "--render-from" in sys.argv:  # the table from kept data: nothing is built or timed
-        parser = argparse.ArgumentParser(description="print the table of a run's kept data")
-        parser.add_argument("--render-from", required=True, metavar="JSON")
-        print(render(json.loads(Path(parser.parse_args().render_from).read_text())), end="")
+    if printed_from_kept_data(render):  # the table from kept data: nothing is run
         return
     from navseg_keras.lite.cli import (
         add_no_amx_flag,
@@ -143,17 +142,10 @@ def main():
     parser.add_argument("--save-models", metavar="DIR", help="build the files into DIR and keep them (with "
                         "enet_int8.tflite) for navseg-profile and bench/corun.py")
     add_no_amx_flag(parser)
-    parser.add_argument("--publish", metavar="DOC#NAME", help="write the ratios into DOC's generated block NAME and "
-                                                             "keep them in docs/reports/data/NAME.json")
+    add_publish_flag(parser, "docs/reports/latency.md#latency_vs_enet")
     parser.add_argument("--process-data", metavar="JSON", help=argparse.SUPPRESS)  # the --no-amx child's ratios
     args = parser.parse_args()
-    if args.publish:  # before the minutes of work, not after them
-        from navseg_keras.lite.core.outputs import generated_block
-
-        doc, _, name = args.publish.partition("#")
-        if not name or not Path(doc).is_file() or generated_block(Path(doc).read_text(), name) is None:
-            parser.error(f"--publish {args.publish}: expected DOC#NAME, DOC a page holding the markers "
-                         "<!-- generated: NAME --> and <!-- /generated: NAME -->")
+    check_publish_target(parser, args.publish)  # before the minutes of work, not after them
     from navseg_keras.lite.core.sizes import parse_size
     from navseg_keras.lite.runtime import amx
     from navseg_keras.timing import profile_models

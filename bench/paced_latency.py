@@ -24,13 +24,14 @@ p50s as a table into DOC's generated block NAME and keeps them in docs/reports/d
 """
 
 import argparse
-import json
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+
+from navseg_keras.lite.cli import add_publish_flag, check_publish_target, printed_from_kept_data
 
 DEFAULT_FILES = ("navseg64_fp32", "navseg64_int8", "navseg64_skip_fp32", "navseg64_skip_int8")
 
@@ -125,10 +126,7 @@ def render(data):
 
 
 def main():
-    if "--render-from" in sys.argv:  # the table from kept data: nothing is built or timed
-        parser = argparse.ArgumentParser(description="print the table of a run's kept data")
-        parser.add_argument("--render-from", required=True, metavar="JSON")
-        print(render(json.loads(Path(parser.parse_args().render_from).read_text())), end="")
+    if printed_from_kept_data(render):  # the table from kept data: nothing is run
         return
     from navseg_keras.lite.cli import (
         add_no_amx_flag,
@@ -144,16 +142,9 @@ def main():
     add_thread_counts_flags(parser, default="1,2")
     parser.add_argument("--models", nargs="+", help=".tflite files (default: navseg-64 as bench/latency.py builds it)")
     add_no_amx_flag(parser)
-    parser.add_argument("--publish", metavar="DOC#NAME", help="write the p50s into DOC's generated block NAME and "
-                                                             "keep them in docs/reports/data/NAME.json")
+    add_publish_flag(parser, "docs/reports/latency.md#paced_latency")
     args = parser.parse_args()
-    if args.publish:  # before the minutes of work, not after them
-        from navseg_keras.lite.core.outputs import generated_block
-
-        doc, _, name = args.publish.partition("#")
-        if not name or not Path(doc).is_file() or generated_block(Path(doc).read_text(), name) is None:
-            parser.error(f"--publish {args.publish}: expected DOC#NAME, DOC a page holding the markers "
-                         "<!-- generated: NAME --> and <!-- /generated: NAME -->")
+    check_publish_target(parser, args.publish)  # before the minutes of work, not after them
     apply_no_amx_flag(args)
     fps_list = [float(f) for f in args.frame_rates.split(",")]
     with tempfile.TemporaryDirectory() as tmp:

@@ -21,12 +21,12 @@ OUT/curve.json and OUT/curve.md.
 import argparse
 import json
 import os
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from navseg_keras.lite.cli import printed_from_kept_data
 from navseg_keras.lite.core.machine import machine_line
 from navseg_keras.lite.core.provenance import content_key, load_current, save_keyed
 
@@ -101,10 +101,7 @@ def publish(curve, target):
 
 
 def main():
-    if "--render-from" in sys.argv:  # the table from a run's curve.json: no model, no TensorFlow
-        parser = argparse.ArgumentParser(description="print the table of a run's curve.json")
-        parser.add_argument("--render-from", required=True, metavar="JSON")
-        print(render(json.loads(Path(parser.parse_args().render_from).read_text())), end="")
+    if printed_from_kept_data(render):  # the table from kept data: nothing is run
         return
     from navseg_keras.lite.core.datasets import find_split
     from navseg_keras.lite.labelling.selection import candidate_frames, select

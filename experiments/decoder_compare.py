@@ -18,11 +18,12 @@ docs/reports/data/NAME.json; ``--render-from`` prints the table from that data, 
 """
 
 import argparse
-import json
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from navseg_keras.lite.cli import add_publish_flag, check_publish_target, printed_from_kept_data
 
 COLUMNS = ("recall", "precision", "accuracy", "ground_iou")
 
@@ -45,10 +46,7 @@ def render(data):
 
 
 def main():
-    if "--render-from" in sys.argv:  # the table from kept data: no model, no TensorFlow
-        parser = argparse.ArgumentParser(description="print the table of a run's kept data")
-        parser.add_argument("--render-from", required=True, metavar="JSON")
-        print(render(json.loads(Path(parser.parse_args().render_from).read_text())), end="")
+    if printed_from_kept_data(render):  # the table from kept data: nothing is run
         return
     from navseg_keras.lite.cli import add_no_amx_flag, apply_no_amx_flag
 
@@ -59,16 +57,9 @@ def main():
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--runs", type=int, default=100)
     add_no_amx_flag(parser)
-    parser.add_argument("--publish", metavar="DOC#NAME", help="write the table into DOC's generated block NAME and "
-                                                             "keep its data in docs/reports/data/NAME.json")
+    add_publish_flag(parser, "docs/reports/skip_decoder.md#decoder_compare")
     args = parser.parse_args()
-    if args.publish:  # before the minutes of work, not after them
-        from navseg_keras.lite.core.outputs import generated_block
-
-        doc, _, name = args.publish.partition("#")
-        if not name or not Path(doc).is_file() or generated_block(Path(doc).read_text(), name) is None:
-            parser.error(f"--publish {args.publish}: expected DOC#NAME, DOC a page holding the markers "
-                         f"<!-- generated: NAME --> and <!-- /generated: NAME -->")
+    check_publish_target(parser, args.publish)  # before the minutes of work, not after them
     apply_no_amx_flag(args)
     from navseg_keras.evaluate import evaluate_path
     from navseg_keras.export import convert

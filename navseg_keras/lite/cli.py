@@ -131,6 +131,45 @@ def measure_or_render(args, parser, measure, render):
         publish_report(args.report, page, data)
 
 
+def printed_from_kept_data(render, argv=None):
+    """A block-publishing script's ``--render-from JSON``: prints ``render(data)`` from the kept data and returns
+    True (the script then stops, having measured nothing); False when the flag is not given."""
+    argv = sys.argv[1:] if argv is None else argv
+    if "--render-from" not in argv:
+        return False
+    parser = ArgumentParser(description="print the table of a run's kept data, measuring nothing")
+    parser.add_argument("--render-from", required=True, metavar="JSON")
+    args = parser.parse_args(argv)
+    from navseg_keras.lite.core.textfiles import InputError, read_json
+
+    try:
+        data = read_json(args.render_from, "--render-from")
+    except InputError as error:
+        parser.error(str(error))
+    print(render(data), end="")
+    return True
+
+
+def add_publish_flag(parser, example):
+    """``--publish DOC#NAME``: the script's table into a page's generated block, its data kept beside the page."""
+    parser.add_argument("--publish", metavar="DOC#NAME", help=f"write the table into DOC's generated block NAME and "
+                                                             f"keep its data in docs/reports/data/NAME.json ({example})")
+
+
+def check_publish_target(parser, target):
+    """Refuses ``--publish`` before any work when it names no page, or a page without the block's markers."""
+    if not target:
+        return
+    from pathlib import Path
+
+    from navseg_keras.lite.core.outputs import generated_block
+
+    doc, _, name = target.partition("#")
+    if not name or not Path(doc).is_file() or generated_block(Path(doc).read_text(), name) is None:
+        parser.error(f"--publish {target}: expected DOC#NAME, DOC a page holding the markers "
+                     "<!-- generated: NAME --> and <!-- /generated: NAME -->")
+
+
 def add_thread_counts_flags(parser, default="1,2"):
     """What a timing command runs at: ``--thread-counts 1,2`` (each timed side by side), or ``--threads N``,
     the one count every other command takes, for that count alone."""

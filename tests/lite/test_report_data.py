@@ -165,3 +165,16 @@ def test_the_docs_index_says_which_reports_are_rendered_and_which_copied():
         assert len(want) == 1 and says == want.pop(), f"docs/README.md's row for {', '.join(pages)} says {says!r}"
     missing = {p.relative_to(REPO).as_posix() for p in (REPO / "docs" / "reports").glob("*.md")} - listed
     assert not missing, f"docs/README.md lists no row for {sorted(missing)}"
+
+
+@pytest.mark.parametrize("script", ["bench/latency.py", "bench/paced_latency.py", "bench/corun.py",
+                                    "experiments/decoder_compare.py --models a.keras --data camvid:x"])
+def test_a_publish_target_without_its_block_is_refused_in_one_line_before_any_work(script, tmp_path):
+    page = tmp_path / "page.md"
+    page.write_text("# a page without the block\n")
+    script, *rest = script.split()
+    done = subprocess.run([sys.executable, str(REPO / script), *rest, "--publish", f"{page}#table"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    last = done.stderr.strip().splitlines()[-1]
+    assert done.returncode == 2 and "<!-- generated: NAME -->" in last and str(page) in last, done.stderr
+    assert page.read_text() == "# a page without the block\n"
