@@ -21,6 +21,7 @@ REPORTS = [
     ("docs/reports/latency.md", "latency_vs_enet.json", "bench/latency.py", "latency_vs_enet"),
     ("docs/reports/latency.md", "paced_latency.json", "bench/paced_latency.py", "paced_latency"),
     ("docs/reports/onboard.md", "corun.json", "bench/corun.py", "corun"),
+    ("docs/reports/onboard.md", "runtimes.json", "bench/runtimes.py", "runtimes"),
     ("docs/reports/stream.md", "stream.json", "bench/stream_fps.py --report", None),
     ("docs/reports/bag_io.md", "bag_io.json", "bench/bag_io.py --report", None),
     ("docs/reports/scan.md", "scan.json", "bench/scan.py --report", None),
@@ -38,7 +39,7 @@ TYPED = {
     "docs/reports/results.md": "experiments/camvid.sh's four CamVid training runs and the pruning ablation (hours each)",
     "docs/reports/results_240x176.md": "the 240x176 models of the project's history",
     "docs/reports/latency.md": "outside its block: the Intel AMX figures and the investigations, which keep no data",
-    "docs/reports/onboard.md": "outside its corun block: the runtime comparisons and the peers' CamVid runs keep no data",
+    "docs/reports/onboard.md": "outside its two blocks: NNCF's int8, the peers and the Pareto front keep no data",
     "docs/reports/navseg_v2.md": "bench/pareto.py over runs/general, not kept",
     "docs/reports/skip_decoder.md": "outside its decoder_compare block: the decoder's training runs over seeds and sizes",
     "docs/reports/shallow_encoder.md": "the encoder's training runs",
@@ -72,6 +73,8 @@ def test_a_figure_changed_in_the_data_shows_in_the_rendered_report(report, data,
     values = json.loads((DATA / data).read_text())
     if "exports" in values:  # the paper's tables: Table 3's profile
         values["profile"][0]["p50_ms"] += 1
+    elif "versions" in values:  # LiteRT against OpenVINO
+        values["rows"][0]["mean_ms"] += 1
     elif "slam_alone" in values:  # segmentation beside SLAM
         values["slam_alone"]["fps"] += 1
     elif "rounds" in values and "amx" in values:  # latency at a camera's pace
@@ -167,7 +170,7 @@ def test_the_docs_index_says_which_reports_are_rendered_and_which_copied():
     assert not missing, f"docs/README.md lists no row for {sorted(missing)}"
 
 
-@pytest.mark.parametrize("script", ["bench/latency.py", "bench/paced_latency.py", "bench/corun.py",
+@pytest.mark.parametrize("script", ["bench/latency.py", "bench/paced_latency.py", "bench/corun.py", "bench/runtimes.py",
                                     "experiments/decoder_compare.py --models a.keras --data camvid:x"])
 def test_a_publish_target_without_its_block_is_refused_in_one_line_before_any_work(script, tmp_path):
     page = tmp_path / "page.md"
