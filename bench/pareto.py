@@ -3,6 +3,8 @@
     python bench/pareto.py --runs-dir runs/camvid_512x256 [--threads 2] [--runs-per-model 100]
                            [--backend litert] [--out runs/pareto]
     python bench/pareto.py --runs-dir runs/general --evals runs/general/eval   # the models of the general mix
+    python bench/pareto.py --zoo saved_models [--publish docs/reports/navseg_v2.md#zoo_pareto]   # the shipped general models
+    python bench/pareto.py --render-from docs/reports/data/zoo_pareto.json            # prints that table again
 
 Reads every run folder under ``--runs`` that experiments/camvid.sh (or experiments/peers.sh)
 finished: ``tflite/best_fp32.tflite`` and ``tflite/best_int8.tflite``, and the CamVid val ground
@@ -17,13 +19,23 @@ every ``<name>_512x256`` run folder under ``--runs`` with ``tflite/best_*.tflite
 ``evaluate --datasets-from`` reports ``<name>_best_keras`` (fp32) and ``<name>_best_int8_tflite``
 (int8) under ``--evals``; the front is drawn on the mean over the datasets, and CamVid's column is
 printed beside it.
+
+With ``--zoo saved_models``, the shipped models of its zoo.yaml that learned from the whole general mix: each
+``<name>_fp32.tflite`` (scored by its card's fp32 scores, which the export matches to 1e-4) and int8 file
+(its card's int8 scores). ``--publish DOC#NAME`` writes the table into DOC's generated block NAME and keeps
+its data in docs/reports/data/NAME.json.
 """
 
 import argparse
 import json
 from pathlib import Path
 
-from navseg_keras.lite.cli import add_threads_flag
+from navseg_keras.lite.cli import (
+    add_publish_flag,
+    add_threads_flag,
+    check_publish_target,
+    printed_from_kept_data,
+)
 
 
 def collect(runs):
@@ -52,6 +64,44 @@ def collect_general(runs, evals):
     return entries
 
 
+def collect_zoo(zoo_dir):
+    """The shipped models that learned from every dataset of the general mix, with their cards' scores."""
+    from navseg_keras.lite.zoo.catalog import EVALUATIONS, load_zoo
+
+    domains = EVALUATIONS["general"][0]
+    entries = []
+    for model in load_zoo(zoo_dir).models:
+        if model.evaluation != "general" or sorted(model.data) != sorted(domains):
+            continue
+        for quant in ("fp32", "int8"):
+            path = Path(zoo_dir) / f"{model.name}_{quant}.tflite"
+            if path.exists() and quant in model.scores:
+                ious = [model.scores[quant][d]["ground_iou"] for d in domains]
+                entries.append({"run": model.name, "quant": quant, "path": str(path),
+                                "ground_iou": sum(ious) / len(ious), "camvid_iou": model.scores[quant]["camvid"]["ground_iou"]})
+    return entries
+
+
+def render(data):
+    """The table of a run's kept data (the zoo's general models), Markdown."""
+    entries = sorted(data["entries"], key=lambda e: e["ms"])
+    enet = next(e["ms"] for e in entries if e["run"] == "enet_general" and e["quant"] == "fp32")
+    on_front = {(e["run"], e["quant"]) for e in front(entries)}
+    lines = [f"Printed by `{data['command']}` on {data['machine']}, {data['date']}: {data['backend']}, "
+             f"{data['threads']} thread{'s' if data['threads'] > 1 else ''}, 512x256, the files timed side by side "
+             f"(mean of {data['runs']} runs); ground IoU is each card's, the mean over the three val splits, "
+             "CamVid's beside it.", "",
+             "| model | quant | params | GMACs | ms | / ENet fp32 | ground IoU (mean) | CamVid | on the front |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for e in entries:
+        lines.append(f"| {e['run']} | {e['quant']} | {e['params']:,} | {e['macs'] / 1e9:.3f} | {e['ms']:.2f} | "
+                     f"{e['ms'] / enet:.3f} | {e['ground_iou']:.4f} | {e['camvid_iou']:.4f} | "
+                     f"{'yes' if (e['run'], e['quant']) in on_front else ''} |")
+    lines += ["", "The front (no other file both faster and more accurate): "
+              + ", ".join(f"{e['run']} {e['quant']}" for e in sorted(front(entries), key=lambda e: e["ms"])) + "."]
+    return "\n".join(lines) + "\n"
+
+
 def front(entries):
     """Entries no other entry beats on both latency and IoU (ties kept)."""
     return [e for e in entries if not any(o["ms"] <= e["ms"] and o["ground_iou"] >= e["ground_iou"]
@@ -64,17 +114,30 @@ def camvid_cell(entry):
 
 
 def main():
+    if printed_from_kept_data(render):  # the table from kept data: nothing is timed
+        return
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs-dir", required=True, help="folder of run folders (experiments/camvid.sh's OUT)")
+    parser.add_argument("--runs-dir", help="folder of run folders (experiments/camvid.sh's OUT)")
+    parser.add_argument("--zoo", metavar="DIR", help="the zoo folder (saved_models) whose models of the general mix "
+                                                    "are timed, instead of run folders")
+    add_publish_flag(parser, "with --zoo: docs/reports/navseg_v2.md#zoo_pareto")
     add_threads_flag(parser)
     parser.add_argument("--runs-per-model", type=int, default=100, help="timed runs of each model")
     parser.add_argument("--backend", default="litert", help="the runtime the models are timed on (litert, openvino)")
     parser.add_argument("--out", default="runs/pareto", help="folder for the table and the plot")
     parser.add_argument("--evals", help="the general mix: the evaluate --datasets-from reports (runs/general/eval)")
     args = parser.parse_args()
+    if bool(args.zoo) == bool(args.runs_dir):
+        parser.error("give --runs-dir (run folders) or --zoo (the shipped models), one of them")
+    if args.publish and not args.zoo:
+        parser.error("--publish takes the zoo's table: add --zoo")
+    check_publish_target(parser, args.publish)  # before the minutes of work, not after them
     from navseg_keras.timing import profile_models
 
-    entries = collect_general(args.runs_dir, args.evals) if args.evals else collect(args.runs_dir)
+    if args.zoo:
+        entries = collect_zoo(args.zoo)
+    else:
+        entries = collect_general(args.runs_dir, args.evals) if args.evals else collect(args.runs_dir)
     if not entries:
         raise SystemExit(f"error: no finished runs with tflite/best_*.tflite and eval reports under {args.runs_dir}")
     rows = profile_models([e["path"] for e in entries], (args.threads,), args.runs_per_model, warmup=10,
@@ -116,6 +179,21 @@ def main():
     fig.tight_layout()
     fig.savefig(out / "pareto.png", dpi=120)
     print(f"wrote {out / 'pareto.json'} and {out / 'pareto.png'}")
+    if args.publish:
+        import sys
+        import time
+
+        from navseg_keras.lite.core.machine import machine_line
+        from navseg_keras.lite.core.outputs import publish_block
+
+        keep = ("run", "quant", "ground_iou", "camvid_iou", "ms", "params", "macs")
+        data = {"command": "python bench/pareto.py " + " ".join(sys.argv[1:]), "machine": machine_line(),
+                "date": time.strftime("%Y-%m-%d"), "backend": args.backend, "threads": args.threads,
+                "runs": args.runs_per_model,
+                "entries": [{k: (round(e[k], 4) if k == "ms" else e[k]) for k in keep} for e in entries]}
+        table = render(data)
+        print(table, end="")
+        print(f"wrote the block {args.publish.partition('#')[2]} and {publish_block(args.publish, table, data)}")
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ REPORTS = [
     ("docs/reports/latency.md", "paced_latency.json", "bench/paced_latency.py", "paced_latency"),
     ("docs/reports/onboard.md", "corun.json", "bench/corun.py", "corun"),
     ("docs/reports/onboard.md", "runtimes.json", "bench/runtimes.py", "runtimes"),
+    ("docs/reports/navseg_v2.md", "zoo_pareto.json", "bench/pareto.py", "zoo_pareto"),
     ("docs/reports/stream.md", "stream.json", "bench/stream_fps.py --report", None),
     ("docs/reports/bag_io.md", "bag_io.json", "bench/bag_io.py --report", None),
     ("docs/reports/scan.md", "scan.json", "bench/scan.py --report", None),
@@ -40,7 +41,7 @@ TYPED = {
     "docs/reports/results_240x176.md": "the 240x176 models of the project's history",
     "docs/reports/latency.md": "outside its block: the Intel AMX figures and the investigations, which keep no data",
     "docs/reports/onboard.md": "outside its two blocks: NNCF's int8, the peers and the Pareto front keep no data",
-    "docs/reports/navseg_v2.md": "bench/pareto.py over runs/general, not kept",
+    "docs/reports/navseg_v2.md": "outside its zoo_pareto block: bench/pareto.py over runs/general, not kept",
     "docs/reports/skip_decoder.md": "outside its decoder_compare block: the decoder's training runs over seeds and sizes",
     "docs/reports/shallow_encoder.md": "the encoder's training runs",
     "docs/reports/adaptation.md": "outside its two blocks: the other strategies' and schedules' runs",
@@ -73,6 +74,8 @@ def test_a_figure_changed_in_the_data_shows_in_the_rendered_report(report, data,
     values = json.loads((DATA / data).read_text())
     if "exports" in values:  # the paper's tables: Table 3's profile
         values["profile"][0]["p50_ms"] += 1
+    elif "entries" in values:  # the zoo's Pareto front
+        values["entries"][0]["ground_iou"] += 0.01
     elif "versions" in values:  # LiteRT against OpenVINO
         values["rows"][0]["mean_ms"] += 1
     elif "slam_alone" in values:  # segmentation beside SLAM
@@ -171,6 +174,7 @@ def test_the_docs_index_says_which_reports_are_rendered_and_which_copied():
 
 
 @pytest.mark.parametrize("script", ["bench/latency.py", "bench/paced_latency.py", "bench/corun.py", "bench/runtimes.py",
+                                    "bench/pareto.py --zoo saved_models",
                                     "experiments/decoder_compare.py --models a.keras --data camvid:x"])
 def test_a_publish_target_without_its_block_is_refused_in_one_line_before_any_work(script, tmp_path):
     page = tmp_path / "page.md"
