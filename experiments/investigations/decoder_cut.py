@@ -2,7 +2,8 @@
 1/2 and 1/4 of the input, ENet fp32 beside, on LiteRT in one process.
 
     python experiments/investigations/decoder_cut.py [--size 512x256] [--thread-counts 2,1] [--runs 40] [--decoders enet,skip]
-                                [--encoders table1,shallow]
+                                [--encoders table1,shallow] [--publish docs/reports/shallow_encoder.md#decoder_cut]
+    python experiments/investigations/decoder_cut.py --render-from docs/reports/data/decoder_cut.json   # prints it again
 
 ``--encoders`` builds each decoder on each encoder of ``navseg_keras.model.builders.ENCODERS``
 (``shallow``: stage 2's standard blocks moved to stage 3), so encoder and decoder cuts are timed
@@ -12,14 +13,24 @@ A cut model ends at stage 5 (1/2) or stage 4 (1/4) with a 1x1 convolution to the
 runtime would upsample the logits to the frame (which it resizes to anyway). Random weights:
 latency does not depend on their values. Prints each file's median and its ratio to ENet fp32 on
 the same threads; the gap between a cut and the full model is what the dropped stages cost.
+``--publish DOC#NAME`` writes the ratios into DOC's generated block NAME and keeps them in
+docs/reports/data/NAME.json.
 """
 
 import argparse
+import sys
 import tempfile
+import time
 
 import numpy as np
 
-from navseg_keras.lite.cli import add_thread_counts_flags, thread_counts
+from navseg_keras.lite.cli import (
+    add_publish_flag,
+    add_thread_counts_flags,
+    check_publish_target,
+    printed_from_kept_data,
+    thread_counts,
+)
 
 # a sibling: Python puts the script's folder first on the path
 from navseg_keras.lite.runtime.interleaved import time_named, write_numbered
@@ -48,7 +59,23 @@ def build(folder, size, decoders, encoders=("table1",)):
     return write_numbered(folder, files)
 
 
+def render(data):
+    """The ratio table of a run's kept data, Markdown."""
+    counts = list(data["medians"])
+    names = [n for n in data["medians"][counts[0]] if n != "enet fp32"]
+    lines = [f"Printed by `{data['command']}` on {data['machine']}, {data['date']}: median of {data['runs']} "
+             "interleaved runs, ratio to ENet fp32 on the same threads (random weights, LiteRT):", "",
+             "| file | " + " | ".join(f"{c} thread{'s' if int(c) > 1 else ''}" for c in counts) + " |",
+             "|---|" + "---|" * len(counts)]
+    for name in names:
+        lines.append(f"| {name} | " + " | ".join(f"{data['medians'][c][name] / data['medians'][c]['enet fp32']:.3f}"
+                                                for c in counts) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def main():
+    if printed_from_kept_data(render):  # the table from kept data: nothing is built or timed
+        return
     from navseg_keras.lite.core.sizes import parse_size
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -57,7 +84,10 @@ def main():
     parser.add_argument("--runs", type=int, default=40)
     parser.add_argument("--decoders", default="enet,skip")
     parser.add_argument("--encoders", default="table1")
+    add_publish_flag(parser, "docs/reports/shallow_encoder.md#decoder_cut")
     args = parser.parse_args()
+    check_publish_target(parser, args.publish)  # before the minutes of work, not after them
+    kept = {}
     with tempfile.TemporaryDirectory() as folder:
         stems = build(folder, parse_size(args.size, "--size"), args.decoders.split(","), args.encoders.split(","))
         for threads in thread_counts(args):
@@ -65,6 +95,16 @@ def main():
             print(f"{threads} thread(s), median of {args.runs} interleaved runs:")
             for name, ms in medians.items():
                 print(f"  {name:<44} {ms:7.2f} ms  x{ms / medians['enet fp32']:.3f} ENet fp32")
+            kept[str(threads)] = {name: round(float(ms), 4) for name, ms in medians.items()}
+    if args.publish:
+        from navseg_keras.lite.core.machine import machine_line
+        from navseg_keras.lite.core.outputs import publish_block
+
+        data = {"command": "python experiments/investigations/decoder_cut.py " + " ".join(sys.argv[1:]),
+                "machine": machine_line(), "date": time.strftime("%Y-%m-%d"), "runs": args.runs, "medians": kept}
+        table = render(data)
+        print(table, end="")
+        print(f"wrote the block {args.publish.partition('#')[2]} and {publish_block(args.publish, table, data)}")
 
 
 if __name__ == "__main__":

@@ -23,6 +23,7 @@ REPORTS = [
     ("docs/reports/onboard.md", "corun.json", "bench/corun.py", "corun"),
     ("docs/reports/onboard.md", "runtimes.json", "bench/runtimes.py", "runtimes"),
     ("docs/reports/navseg_v2.md", "zoo_pareto.json", "bench/pareto.py", "zoo_pareto"),
+    ("docs/reports/shallow_encoder.md", "decoder_cut.json", "experiments/investigations/decoder_cut.py", "decoder_cut"),
     ("docs/reports/stream.md", "stream.json", "bench/stream_fps.py --report", None),
     ("docs/reports/bag_io.md", "bag_io.json", "bench/bag_io.py --report", None),
     ("docs/reports/scan.md", "scan.json", "bench/scan.py --report", None),
@@ -43,7 +44,7 @@ TYPED = {
     "docs/reports/onboard.md": "outside its two blocks: NNCF's int8, the peers and the Pareto front keep no data",
     "docs/reports/navseg_v2.md": "outside its zoo_pareto block: bench/pareto.py over runs/general, not kept",
     "docs/reports/skip_decoder.md": "outside its decoder_compare block: the decoder's training runs over seeds and sizes",
-    "docs/reports/shallow_encoder.md": "the encoder's training runs",
+    "docs/reports/shallow_encoder.md": "outside its decoder_cut block: the encoder's training runs",
     "docs/reports/adaptation.md": "outside its two blocks: the other strategies' and schedules' runs",
 }
 TYPED_NOTE = "> Copied by hand"
@@ -74,6 +75,9 @@ def test_a_figure_changed_in_the_data_shows_in_the_rendered_report(report, data,
     values = json.loads((DATA / data).read_text())
     if "exports" in values:  # the paper's tables: Table 3's profile
         values["profile"][0]["p50_ms"] += 1
+    elif "medians" in values:  # the decoder and encoder cuts
+        medians = values["medians"][next(iter(values["medians"]))]
+        medians[next(name for name in medians if name != "enet fp32")] += 1
     elif "entries" in values:  # the zoo's Pareto front
         values["entries"][0]["ground_iou"] += 0.01
     elif "versions" in values:  # LiteRT against OpenVINO
@@ -174,7 +178,7 @@ def test_the_docs_index_says_which_reports_are_rendered_and_which_copied():
 
 
 @pytest.mark.parametrize("script", ["bench/latency.py", "bench/paced_latency.py", "bench/corun.py", "bench/runtimes.py",
-                                    "bench/pareto.py --zoo saved_models",
+                                    "bench/pareto.py --zoo saved_models", "experiments/investigations/decoder_cut.py",
                                     "experiments/decoder_compare.py --models a.keras --data camvid:x"])
 def test_a_publish_target_without_its_block_is_refused_in_one_line_before_any_work(script, tmp_path):
     page = tmp_path / "page.md"
