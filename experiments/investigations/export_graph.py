@@ -1,6 +1,8 @@
 """What each of the export's graph rewrites buys on LiteRT, step by step, side by side.
 
     python experiments/investigations/export_graph.py [--runs 60] [--thread-counts 2] [--size 512x256]
+                                                      [--publish docs/reports/latency.md#export_graph]
+    python experiments/investigations/export_graph.py --render-from docs/reports/data/export_graph.json
 
 Exports ENet (fp32) and navseg-64 (fp32 and int8) with random weights (latency does not depend
 on their values), cumulatively:
@@ -15,15 +17,25 @@ on their values), cumulatively:
 
 Profiles all of them interleaved in one process and prints each step's latency ratio to the
 step before and to ``plain``. ``navseg_keras.export`` writes ``phase`` for float and ``int8io`` for int8.
+``--publish DOC#NAME`` writes the steps as a table into DOC's generated block NAME and keeps them in
+docs/reports/data/NAME.json.
 """
 
 import argparse
+import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
 
-from navseg_keras.lite.cli import add_thread_counts_flags, thread_counts
+from navseg_keras.lite.cli import (
+    add_publish_flag,
+    add_thread_counts_flags,
+    check_publish_target,
+    printed_from_kept_data,
+    thread_counts,
+)
 
 STEPS = {  # name: (step it follows, convert() keyword arguments)
     "plain": (None, dict(subpixel=False, delegated_unpool=False, io_type="uint8")),
@@ -34,12 +46,45 @@ STEPS = {  # name: (step it follows, convert() keyword arguments)
 }
 
 
+TITLES = {"plain": "plain", "subpixel": "+ sub-pixel", "unpool": "+ unpooling without EQUAL",
+          "phase": "+ phase space", "int8io": "+ int8 io"}
+SHIPPED = {"fp32": "phase", "int8": "int8io"}  # the step navseg_keras.export writes
+
+
+def render(data):
+    """The steps table of a run's kept data (mean ms, ratio to the step each follows), Markdown."""
+    lines = [f"Printed by `{data['command']}` on {data['machine']}, {data['date']}: {data['size']}, random weights, "
+             f"every file interleaved, mean of {data['runs']} runs; each cell's ratio is to the step it follows, the "
+             "export's own step in bold:", "",
+             "| model | threads | " + " | ".join(TITLES.values()) + " | total |", "|---|---|" + "---|" * (len(TITLES) + 1)]
+    for threads, means in data["means"].items():
+        for label in dict.fromkeys(name.rsplit("_", 1)[0] for name in means):
+            quant = label.rsplit("_", 1)[1]
+            cells = []
+            for step, (after, _) in STEPS.items():
+                ms = means.get(f"{label}_{step}")
+                if ms is None:
+                    cells.append("")
+                    continue
+                text = f"{ms:.2f}" if after is None else f"{ms:.2f} (x{ms / means[f'{label}_{after}']:.3f})"
+                if step == "phase" and quant == "int8":
+                    text += ", not used"
+                cells.append(f"**{text}**" if step == SHIPPED[quant] else text)
+            total = means[f"{label}_{SHIPPED[quant]}"] / means[f"{label}_plain"]
+            lines.append(f"| {label.replace('_', ' ')} | {threads} | " + " | ".join(cells) + f" | x{total:.3f} |")
+    return "\n".join(lines) + "\n"
+
+
 def main():
+    if printed_from_kept_data(render):  # the table from kept data: nothing is built or timed
+        return
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=60)
     add_thread_counts_flags(parser, default="2")
     parser.add_argument("--size", default="512x256")
+    add_publish_flag(parser, "docs/reports/latency.md#export_graph")
     args = parser.parse_args()
+    check_publish_target(parser, args.publish)  # before the minutes of work, not after them
     from navseg_keras.export import convert
     from navseg_keras.lite.core.sizes import parse_size
     from navseg_keras.lite.core.synthetic import generate_scene
@@ -80,6 +125,18 @@ def main():
                 line += (f"; {step} {row.mean_ms:.2f} ms (x{row.mean_ms / previous:.3f} vs {after}, "
                          f"x{row.mean_ms / plain:.3f} total; {nodes[f'{name}_{quant}_{step}']})")
             print(line)
+    if args.publish:
+        from navseg_keras.lite.core.machine import machine_line
+        from navseg_keras.lite.core.outputs import publish_block
+
+        means = {str(t): {Path(r.model).stem: round(float(r.mean_ms), 4) for r in rows if r.threads == t}
+                 for t in threads}
+        data = {"command": "python experiments/investigations/export_graph.py " + " ".join(sys.argv[1:]),
+                "machine": machine_line(), "date": time.strftime("%Y-%m-%d"), "size": args.size, "runs": args.runs,
+                "means": means}
+        table = render(data)
+        print(table, end="")
+        print(f"wrote the block {args.publish.partition('#')[2]} and {publish_block(args.publish, table, data)}")
 
 
 if __name__ == "__main__":

@@ -20,10 +20,12 @@ REPORTS = [
     ("docs/reports/skip_decoder.md", "decoder_compare.json", "experiments/decoder_compare.py", "decoder_compare"),
     ("docs/reports/latency.md", "latency_vs_enet.json", "bench/latency.py", "latency_vs_enet"),
     ("docs/reports/latency.md", "paced_latency.json", "bench/paced_latency.py", "paced_latency"),
+    ("docs/reports/latency.md", "export_graph.json", "experiments/investigations/export_graph.py", "export_graph"),
     ("docs/reports/onboard.md", "corun.json", "bench/corun.py", "corun"),
     ("docs/reports/onboard.md", "runtimes.json", "bench/runtimes.py", "runtimes"),
     ("docs/reports/navseg_v2.md", "zoo_pareto.json", "bench/pareto.py", "zoo_pareto"),
-    ("docs/reports/shallow_encoder.md", "decoder_cut.json", "experiments/investigations/decoder_cut.py", "decoder_cut"),
+    ("docs/reports/shallow_encoder.md", "decoder_cut.json", "experiments/investigations/decoder_cut.py",
+                                    "experiments/investigations/export_graph.py", "decoder_cut"),
     ("docs/reports/stream.md", "stream.json", "bench/stream_fps.py --report", None),
     ("docs/reports/bag_io.md", "bag_io.json", "bench/bag_io.py --report", None),
     ("docs/reports/scan.md", "scan.json", "bench/scan.py --report", None),
@@ -75,6 +77,9 @@ def test_a_figure_changed_in_the_data_shows_in_the_rendered_report(report, data,
     values = json.loads((DATA / data).read_text())
     if "exports" in values:  # the paper's tables: Table 3's profile
         values["profile"][0]["p50_ms"] += 1
+    elif "means" in values:  # the export's graph rewrites
+        means = values["means"][next(iter(values["means"]))]
+        means[next(iter(means))] += 1
     elif "medians" in values:  # the decoder and encoder cuts
         medians = values["medians"][next(iter(values["medians"]))]
         medians[next(name for name in medians if name != "enet fp32")] += 1
@@ -179,6 +184,7 @@ def test_the_docs_index_says_which_reports_are_rendered_and_which_copied():
 
 @pytest.mark.parametrize("script", ["bench/latency.py", "bench/paced_latency.py", "bench/corun.py", "bench/runtimes.py",
                                     "bench/pareto.py --zoo saved_models", "experiments/investigations/decoder_cut.py",
+                                    "experiments/investigations/export_graph.py",
                                     "experiments/decoder_compare.py --models a.keras --data camvid:x"])
 def test_a_publish_target_without_its_block_is_refused_in_one_line_before_any_work(script, tmp_path):
     page = tmp_path / "page.md"
