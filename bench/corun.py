@@ -36,6 +36,7 @@ from navseg_keras.lite.cli import (
     add_thread_counts_flags,
     check_publish_target,
     printed_from_kept_data,
+    publish_table,
     thread_counts,
 )
 
@@ -223,13 +224,10 @@ def main():
     print(f"wrote {out / 'corun.json'}")
     if args.publish:
         from navseg_keras.lite.core.machine import machine_line
-        from navseg_keras.lite.core.outputs import publish_block
 
         data = {"command": "python bench/corun.py " + " ".join(sys.argv[1:]), "machine": machine_line(),
                 "date": time.strftime("%Y-%m-%d"), "seconds": args.seconds, "slam_alone": slam_alone, "rows": rows}
-        table = render(data)
-        print(table, end="")
-        print(f"wrote the block {args.publish.partition('#')[2]} and {publish_block(args.publish, table, data)}")
+        publish_table(render, data, args.publish)
 
 
 if __name__ == "__main__":

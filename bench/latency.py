@@ -35,7 +35,12 @@ from pathlib import Path
 
 import numpy as np
 
-from navseg_keras.lite.cli import add_publish_flag, check_publish_target, printed_from_kept_data
+from navseg_keras.lite.cli import (
+    add_publish_flag,
+    check_publish_target,
+    printed_from_kept_data,
+    publish_table,
+)
 
 FP16_FILES = ("enet_fp16", "navseg64_fp16")  # run with fp16 arithmetic as well (XNNPACK FORCE_FP16)
 SKIP_FILES = ("navseg64_skip_fp32", "navseg64_skip_int8")  # the lighter decoder, not the paper's
@@ -178,14 +183,11 @@ def main():
                 processes.append(json.loads(child.read_text()))
     if args.publish:
         from navseg_keras.lite.core.machine import machine_line
-        from navseg_keras.lite.core.outputs import publish_block
 
         command = "python bench/latency.py " + " ".join(sys.argv[1:])
         data = {"command": command, "machine": machine_line(), "date": time.strftime("%Y-%m-%d"), "size": args.size,
                 "runs": args.runs, "processes": processes}
-        table = render(data)
-        print(table, end="")
-        print(f"wrote the block {args.publish.partition('#')[2]} and {publish_block(args.publish, table, data)}")
+        publish_table(render, data, args.publish)
 
 
 def report(rows, threads):

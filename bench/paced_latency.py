@@ -31,7 +31,12 @@ from pathlib import Path
 
 import numpy as np
 
-from navseg_keras.lite.cli import add_publish_flag, check_publish_target, printed_from_kept_data
+from navseg_keras.lite.cli import (
+    add_publish_flag,
+    check_publish_target,
+    printed_from_kept_data,
+    publish_table,
+)
 
 DEFAULT_FILES = ("navseg64_fp32", "navseg64_int8", "navseg64_skip_fp32", "navseg64_skip_int8")
 
@@ -161,15 +166,12 @@ def main():
             rows += p50s(paths, threads, modes, times)
     if args.publish:
         from navseg_keras.lite.core.machine import machine_line
-        from navseg_keras.lite.core.outputs import publish_block
         from navseg_keras.lite.runtime import amx
 
         data = {"command": "python bench/paced_latency.py " + " ".join(sys.argv[1:]), "machine": machine_line(),
                 "date": time.strftime("%Y-%m-%d"), "amx": amx.amx_state(), "frames": args.frames,
                 "rounds": args.rounds, "rows": rows}
-        table = render(data)
-        print(table, end="")
-        print(f"wrote the block {args.publish.partition('#')[2]} and {publish_block(args.publish, table, data)}")
+        publish_table(render, data, args.publish)
 
 
 if __name__ == "__main__":

@@ -35,6 +35,7 @@ from navseg_keras.lite.cli import (
     add_threads_flag,
     check_publish_target,
     printed_from_kept_data,
+    publish_table,
 )
 
 
@@ -184,16 +185,13 @@ def main():
         import time
 
         from navseg_keras.lite.core.machine import machine_line
-        from navseg_keras.lite.core.outputs import publish_block
 
         keep = ("run", "quant", "ground_iou", "camvid_iou", "ms", "params", "macs")
         data = {"command": "python bench/pareto.py " + " ".join(sys.argv[1:]), "machine": machine_line(),
                 "date": time.strftime("%Y-%m-%d"), "backend": args.backend, "threads": args.threads,
                 "runs": args.runs_per_model,
                 "entries": [{k: (round(e[k], 4) if k == "ms" else e[k]) for k in keep} for e in entries]}
-        table = render(data)
-        print(table, end="")
-        print(f"wrote the block {args.publish.partition('#')[2]} and {publish_block(args.publish, table, data)}")
+        publish_table(render, data, args.publish)
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ from navseg_keras.lite.cli import (
     add_threads_flag,
     check_publish_target,
     printed_from_kept_data,
+    publish_table,
 )
 
 FILES = ("enet_fp32", "navseg64_fp32", "navseg64_skip_fp32", "enet_int8", "navseg64_int8", "navseg64_skip_int8")
@@ -85,12 +86,7 @@ def main():
     data = {"command": "python bench/runtimes.py " + " ".join(sys.argv[1:]), "machine": machine_line(),
             "date": time.strftime("%Y-%m-%d"), "threads": args.threads, "runs": args.runs,
             "versions": [f"{packages[b]} {version(packages[b])}" for b in backends], "rows": rows}
-    table = render(data)
-    print(table, end="")
-    if args.publish:
-        from navseg_keras.lite.core.outputs import publish_block
-
-        print(f"wrote the block {args.publish.partition('#')[2]} and {publish_block(args.publish, table, data)}")
+    publish_table(render, data, args.publish)
 
 
 if __name__ == "__main__":

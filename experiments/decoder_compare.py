@@ -23,7 +23,12 @@ import tempfile
 import time
 from pathlib import Path
 
-from navseg_keras.lite.cli import add_publish_flag, check_publish_target, printed_from_kept_data
+from navseg_keras.lite.cli import (
+    add_publish_flag,
+    check_publish_target,
+    printed_from_kept_data,
+    publish_table,
+)
 
 COLUMNS = ("recall", "precision", "accuracy", "ground_iou")
 
@@ -93,12 +98,7 @@ def main():
             "rows": [{"name": name, "file": label, **{c: round(float(s[c]), 6) for c in COLUMNS},
                       "params": int(t.params), "macs": int(t.macs), "mean_ms": round(float(t.mean_ms), 3)}
                      for (name, label, s, _), t in zip(rows, timed, strict=True)]}
-    table = render(data)
-    print(table, end="")
-    if args.publish:
-        from navseg_keras.lite.core.outputs import publish_block
-
-        print(f"wrote the block {args.publish.partition('#')[2]} and {publish_block(args.publish, table, data)}")
+    publish_table(render, data, args.publish)
 
 if __name__ == "__main__":
     main()

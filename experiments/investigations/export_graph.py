@@ -34,6 +34,7 @@ from navseg_keras.lite.cli import (
     add_thread_counts_flags,
     check_publish_target,
     printed_from_kept_data,
+    publish_table,
     thread_counts,
 )
 
@@ -127,16 +128,13 @@ def main():
             print(line)
     if args.publish:
         from navseg_keras.lite.core.machine import machine_line
-        from navseg_keras.lite.core.outputs import publish_block
 
         means = {str(t): {Path(r.model).stem: round(float(r.mean_ms), 4) for r in rows if r.threads == t}
                  for t in threads}
         data = {"command": "python experiments/investigations/export_graph.py " + " ".join(sys.argv[1:]),
                 "machine": machine_line(), "date": time.strftime("%Y-%m-%d"), "size": args.size, "runs": args.runs,
                 "means": means}
-        table = render(data)
-        print(table, end="")
-        print(f"wrote the block {args.publish.partition('#')[2]} and {publish_block(args.publish, table, data)}")
+        publish_table(render, data, args.publish)
 
 
 if __name__ == "__main__":

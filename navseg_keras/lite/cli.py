@@ -150,6 +150,18 @@ def printed_from_kept_data(render, argv=None):
     return True
 
 
+def publish_table(render, data, target):
+    """Prints ``render(data)``; with ``target`` (``--publish DOC#NAME``) writes it into that page's block and keeps
+    ``data`` beside the page (core/outputs.publish_block)."""
+    table = render(data)
+    print(table, end="")
+    if target:
+        from navseg_keras.lite.core.outputs import publish_block
+
+        print(f"wrote the block {target.partition('#')[2]} of {target.partition('#')[0]} and "
+              f"{publish_block(target, table, data)}")
+
+
 def add_publish_flag(parser, example):
     """``--publish DOC#NAME``: the script's table into a page's generated block, its data kept beside the page."""
     parser.add_argument("--publish", metavar="DOC#NAME", help=f"write the table into DOC's generated block NAME and "
