@@ -21,6 +21,7 @@ REPORTS = [
     ("docs/reports/latency.md", "latency_vs_enet.json", "bench/latency.py", "latency_vs_enet"),
     ("docs/reports/latency.md", "paced_latency.json", "bench/paced_latency.py", "paced_latency"),
     ("docs/reports/latency.md", "export_graph.json", "experiments/investigations/export_graph.py", "export_graph"),
+    ("docs/reports/latency.md", "int8_kernels.json", "experiments/investigations/int8_kernels.py", "int8_kernels"),
     ("docs/reports/onboard.md", "corun.json", "bench/corun.py", "corun"),
     ("docs/reports/onboard.md", "runtimes.json", "bench/runtimes.py", "runtimes"),
     ("docs/reports/onboard.md", "hard_swish.json", "experiments/investigations/hard_swish.py", "hard_swish"),
@@ -91,6 +92,9 @@ def test_a_figure_changed_in_the_data_shows_in_the_rendered_report(report, data,
         values["slam_alone"]["fps"] += 1
     elif "rounds" in values and "amx" in values:  # latency at a camera's pace
         values["rows"][0]["p50_ms"]["back to back"] += 1
+    elif "processes" in values and "costs" in values["processes"][0]:  # one convolution, int8 against fp32
+        costs = values["processes"][0]["costs"]
+        costs[next(iter(costs))]["int8"] += 1
     elif "processes" in values:  # latency against ENet
         values["processes"][0]["ratios"]["1"]["navseg64_fp32"] += 0.01
     elif "amx" in values:  # the decoder comparison
@@ -185,6 +189,7 @@ def test_the_docs_index_says_which_reports_are_rendered_and_which_copied():
 @pytest.mark.parametrize("script", ["bench/latency.py", "bench/paced_latency.py", "bench/corun.py", "bench/runtimes.py",
                                     "bench/pareto.py --zoo saved_models", "experiments/investigations/decoder_cut.py",
                                     "experiments/investigations/export_graph.py", "experiments/investigations/hard_swish.py",
+                                    "experiments/investigations/int8_kernels.py",
                                     "experiments/decoder_compare.py --models a.keras --data camvid:x"])
 def test_a_publish_target_without_its_block_is_refused_in_one_line_before_any_work(script, tmp_path):
     page = tmp_path / "page.md"
