@@ -1,6 +1,8 @@
 """Where navseg-64's LiteRT time goes: latency up to the end of each stage, fp32 and int8.
 
     python experiments/investigations/stage_latency.py [--runs 60] [--threads 2] [--size 512x256] [--no-amx] [--decoder skip]
+                                                       [--publish docs/reports/latency.md#stage_latency]
+    python experiments/investigations/stage_latency.py --render-from docs/reports/data/stage_latency.json
 
 Cuts navseg-64 (random weights; latency does not depend on their values) after the initial
 block and after each stage, exports every cut in fp32 and int8 as ``navseg_keras.export``
@@ -23,15 +25,25 @@ against ENet fp32 with its mask: how far dropping the argmax unpooling from navs
 would go.
 
 ``--decoder skip`` cuts navseg-64 with the lighter skip decoder instead (docs/reports/skip_decoder.md):
-its stage 5 ends at its entry block, and it has no unpooling mask to measure.
+its stage 5 ends at its entry block, and it has no unpooling mask to measure. ``--publish DOC#NAME``
+writes the sections against ENet and the floors as a table into DOC's generated block NAME and keeps
+them in docs/reports/data/NAME.json.
 """
 
 import argparse
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+
+from navseg_keras.lite.cli import (
+    add_publish_flag,
+    check_publish_target,
+    printed_from_kept_data,
+    publish_table,
+)
 
 CUTS = (("initial block", "initial"), ("stage 2 (encoder, 64 ch)", "stage2_block04"),
         ("stage 3 (encoder, 64 ch)", "stage3_block17"), ("stage 4 (decoder, 64 ch)", "stage4_block02"),
@@ -64,7 +76,30 @@ def time_interleaved(paths, threads, runs, warmup=10):
     return [float(np.median(t)) * 1000 for t in times]
 
 
+def render(data):
+    """The sections against ENet fp32 and the floors of a run's kept data, Markdown."""
+    sections, total, enet = data["sections"], data["total"], data["total"]["enet fp32"]
+    lines = [f"Printed by `{data['command']}` on {data['machine']}, {data['date']}: navseg-64 ({data['decoder']} "
+             f"decoder) and ENet cut at the matching layers, {data['size']}, {data['threads']} threads, p50 of "
+             f"{data['runs']} interleaved runs; XNNPACK on Intel AMX: {data['amx']}:", "",
+             "| section | navseg-64 fp32 ms | int8 ms | ENet fp32 ms | fp32 / ENet | int8 / ENet |",
+             "|---|---|---|---|---|---|"]
+    for label, step in sections.items():
+        lines.append(f"| {label} | {step['fp32']:.2f} | {step['int8']:.2f} | {step['enet fp32']:.2f} | "
+                     f"{step['fp32'] / step['enet fp32']:.2f} | {step['int8'] / step['enet fp32']:.2f} |")
+    lines.append(f"| whole model | {total['fp32']:.2f} | {total['int8']:.2f} | {enet:.2f} | "
+                 f"{total['fp32'] / enet:.3f} | {total['int8'] / enet:.3f} |")
+    lines.append("")
+    for quant in ("fp32", "int8"):
+        floor = (total[quant] - sections[OWN_SECTION][quant]) / enet
+        lines.append(f"- The floor, {quant}: with a stage 3 that took no time navseg-64 would be {floor:.3f} of ENet "
+                     f"fp32 (now {total[quant] / enet:.3f}).")
+    return "\n".join(lines) + "\n"
+
+
 def main():
+    if printed_from_kept_data(render):  # the table from kept data: nothing is built or timed
+        return
     from navseg_keras.lite.cli import add_no_amx_flag, apply_no_amx_flag
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -73,7 +108,9 @@ def main():
     parser.add_argument("--size", default="512x256")
     parser.add_argument("--decoder", choices=("enet", "skip"), default="enet", help="navseg's decoder")
     add_no_amx_flag(parser)
+    add_publish_flag(parser, "docs/reports/latency.md#stage_latency")
     args = parser.parse_args()
+    check_publish_target(parser, args.publish)  # before the minutes of work, not after them
     from navseg_keras.lite.runtime import amx
 
     apply_no_amx_flag(args)
@@ -137,6 +174,15 @@ def main():
         print(f"unpooling mask, {quant}: {cost:.2f} ms of {total[quant]:.2f} ({cost / total[quant]:.1%}); "
               f"without it {without_mask[quant]:.2f} ms")
     report_against_enet(sections, total, without_mask)
+    if args.publish:
+        from navseg_keras.lite.core.machine import machine_line
+
+        data = {"command": "python experiments/investigations/stage_latency.py " + " ".join(sys.argv[1:]),
+                "machine": machine_line(), "date": time.strftime("%Y-%m-%d"), "decoder": args.decoder,
+                "size": args.size, "threads": args.threads, "runs": args.runs, "amx": amx.amx_state(),
+                "sections": {label: {k: round(float(v), 4) for k, v in step.items()} for label, step in sections.items()},
+                "total": {k: round(float(v), 4) for k, v in total.items()}}
+        publish_table(render, data, args.publish)
 
 
 def section_times(ms, kinds):
