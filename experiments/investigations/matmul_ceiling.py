@@ -1,6 +1,8 @@
 """How close navseg-64's convolutions can come to the machine's matmul rate, each run on its own.
 
-    python experiments/investigations/matmul_ceiling.py [--rounds 20] [--threads 2] [--size 512x256] [--decoder enet|skip]
+    python experiments/investigations/matmul_ceiling.py [--rounds 20] [--threads 2] [--size 512x256] [--decoder enet,skip]
+                                                        [--publish docs/reports/latency.md#matmul_share]
+    python experiments/investigations/matmul_ceiling.py --render-from docs/reports/data/matmul_share.json
 
 The matmul-share target asks navseg-64 fp32 for >= 40% of numpy's fp32 matmul GFLOP/s (2 x MACs /
 latency; bench/latency.py). This script asks what that target needs of the layers themselves.
@@ -31,11 +33,19 @@ convolutions' one-layer time, the element-wise ops' and the rest.
 import argparse
 import contextlib
 import io
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+
+from navseg_keras.lite.cli import (
+    add_publish_flag,
+    check_publish_target,
+    printed_from_kept_data,
+    publish_table,
+)
 
 CONV_OPS = ("CONV_2D", "DEPTHWISE_CONV_2D")
 ELEMENTWISE_OPS = {"ADD": "add", "MUL": "multiply", "SUB": "subtract", "MAXIMUM": "maximum"}  # keras.ops names
@@ -144,17 +154,49 @@ def describe(key):
     return f"{name}{stride} {inp[1]}x{inp[2]}x{inp[3]}->{out[3]}"
 
 
+def render(data):
+    """The matmul shares of a run's kept data, one row per decoder, Markdown."""
+    lines = [f"Printed by `{data['command']}` on {data['machine']}, {data['date']}: navseg-64 fp32, {data['size']}, "
+             f"{data['threads']} threads, p50 of {data['rounds']} rounds; numpy's 1024x1024 matmul rate is the "
+             "yardstick:", "",
+             "| decoder | convolutions alone, share of matmul rate | whole model, share | convolutions / element-wise / "
+             "rest, of the whole |", "|---|---|---|---|"]
+    for decoder, r in data["decoders"].items():
+        lines.append(f"| {'paper' + chr(39) + 's' if decoder == 'enet' else decoder} | {r['conv_share']:.1%} | "
+                     f"{r['whole_share']:.1%} | {r['conv_part']:.0%} / {r['elementwise_part']:.0%} / {r['rest_part']:.0%} |")
+    return "\n".join(lines) + "\n"
+
+
 def main():
+    if printed_from_kept_data(render):  # the table from kept data: nothing is built or timed
+        return
     from navseg_keras.lite.cli import add_no_amx_flag, apply_no_amx_flag
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=20, help="rounds of 10 calls of each file")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--size", default="512x256")
-    parser.add_argument("--decoder", choices=("enet", "skip"), default="enet", help="navseg's decoder")
+    parser.add_argument("--decoder", default="enet", help="navseg's decoder: enet, skip, or both (enet,skip)")
     add_no_amx_flag(parser)
+    add_publish_flag(parser, "docs/reports/latency.md#matmul_share")
     args = parser.parse_args()
+    decoders = args.decoder.split(",")
+    if not decoders or any(d not in ("enet", "skip") for d in decoders):
+        parser.error(f"--decoder {args.decoder}: give enet, skip or enet,skip")
+    check_publish_target(parser, args.publish)  # before the minutes of work, not after them
     apply_no_amx_flag(args)
+    kept = {decoder: measure(args, decoder) for decoder in decoders}
+    if args.publish:
+        from navseg_keras.lite.core.machine import machine_line
+
+        data = {"command": "python experiments/investigations/matmul_ceiling.py " + " ".join(sys.argv[1:]),
+                "machine": machine_line(), "date": time.strftime("%Y-%m-%d"), "size": args.size,
+                "threads": args.threads, "rounds": args.rounds, "decoders": kept}
+        publish_table(render, data, args.publish)
+
+
+def measure(args, decoder):
+    """Times one decoder's layers, whole model and numpy's GEMMs; prints the report and returns its shares."""
     from threadpoolctl import threadpool_limits
 
     from navseg_keras.export import convert
@@ -165,7 +207,7 @@ def main():
 
     height, width = parse_size(args.size, "--size")
     keras.utils.set_random_seed(0)
-    model = build_navseg((height, width, 3), width=64, decoder=args.decoder)
+    model = build_navseg((height, width, 3), width=64, decoder=decoder)
     with tempfile.TemporaryDirectory() as tmp:
         whole = Path(tmp) / "navseg64_fp32.tflite"
         whole.write_bytes(convert(model, "fp32"))
@@ -196,11 +238,11 @@ def main():
         seconds = time_in_rounds(products, args.rounds)
     gflops = [2 * m * k * n / t / 1e9 for (m, k, n), t in zip(gemms, seconds, strict=True)]
     numpy_at = dict(zip([k for k in keys if is_pointwise(k)], gflops, strict=False))
-    report(args, counts, keys, layer_ms, whole_ms, run_ms, numpy_at, gflops[-1])
+    return report(args, decoder, counts, keys, layer_ms, whole_ms, run_ms, numpy_at, gflops[-1])
 
 
-def report(args, counts, keys, layer_ms, whole_ms, run_ms, numpy_at, peak):
-    print(f"navseg-64 ({args.decoder} decoder) fp32 at {args.size}, {args.threads} thread(s), "
+def report(args, decoder, counts, keys, layer_ms, whole_ms, run_ms, numpy_at, peak):
+    print(f"navseg-64 ({decoder} decoder) fp32 at {args.size}, {args.threads} thread(s), "
           f"p50 of {args.rounds} rounds of 10 back-to-back calls per file; numpy 1024x1024 matmul "
           f"{peak:.1f} GFLOP/s")
     print(f"{'layer (input -> out channels)':<34} {'count':>5} {'MMACs':>7} {'ms each':>8} {'GFLOP/s':>8} "
@@ -232,6 +274,10 @@ def report(args, counts, keys, layer_ms, whole_ms, run_ms, numpy_at, peak):
               f"convolutions {ms['conv'] / total:.1%} of it, element-wise {ms['elementwise'] / total:.1%}, "
               f"the rest (pooling, padding, concatenation, depth/space reshuffles, tensors between layers) "
               f"{rest:.1%}")
+    achieved = 2 * macs["conv"] / (whole_ms / 1000) / 1e9
+    return {"conv_share": round(ceiling / peak, 4), "whole_share": round(achieved / peak, 4),
+            "conv_part": round(ms["conv"] / whole_ms, 4), "elementwise_part": round(ms["elementwise"] / whole_ms, 4),
+            "rest_part": round(1 - (ms["conv"] + ms["elementwise"]) / whole_ms, 4)}
 
 
 if __name__ == "__main__":

@@ -23,6 +23,7 @@ REPORTS = [
     ("docs/reports/latency.md", "export_graph.json", "experiments/investigations/export_graph.py", "export_graph"),
     ("docs/reports/latency.md", "int8_kernels.json", "experiments/investigations/int8_kernels.py", "int8_kernels"),
     ("docs/reports/latency.md", "stage_latency.json", "experiments/investigations/stage_latency.py", "stage_latency"),
+    ("docs/reports/latency.md", "matmul_share.json", "experiments/investigations/matmul_ceiling.py", "matmul_share"),
     ("docs/reports/onboard.md", "corun.json", "bench/corun.py", "corun"),
     ("docs/reports/onboard.md", "runtimes.json", "bench/runtimes.py", "runtimes"),
     ("docs/reports/onboard.md", "hard_swish.json", "experiments/investigations/hard_swish.py", "hard_swish"),
@@ -93,6 +94,8 @@ def test_a_figure_changed_in_the_data_shows_in_the_rendered_report(report, data,
         values["slam_alone"]["fps"] += 1
     elif "rounds" in values and "amx" in values:  # latency at a camera's pace
         values["rows"][0]["p50_ms"]["back to back"] += 1
+    elif "decoders" in values:  # the matmul share
+        values["decoders"][next(iter(values["decoders"]))]["conv_share"] += 0.01
     elif "sections" in values:  # where the time goes, section by section
         values["sections"][next(iter(values["sections"]))]["fp32"] += 1
     elif "processes" in values and "costs" in values["processes"][0]:  # one convolution, int8 against fp32
@@ -193,6 +196,7 @@ def test_the_docs_index_says_which_reports_are_rendered_and_which_copied():
                                     "bench/pareto.py --zoo saved_models", "experiments/investigations/decoder_cut.py",
                                     "experiments/investigations/export_graph.py", "experiments/investigations/hard_swish.py",
                                     "experiments/investigations/int8_kernels.py", "experiments/investigations/stage_latency.py",
+                                    "experiments/investigations/matmul_ceiling.py",
                                     "experiments/decoder_compare.py --models a.keras --data camvid:x"])
 def test_a_publish_target_without_its_block_is_refused_in_one_line_before_any_work(script, tmp_path):
     page = tmp_path / "page.md"
