@@ -27,6 +27,8 @@ REPORTS = [
     ("docs/reports/onboard.md", "corun.json", "bench/corun.py", "corun"),
     ("docs/reports/onboard.md", "runtimes.json", "bench/runtimes.py", "runtimes"),
     ("docs/reports/onboard.md", "hard_swish.json", "experiments/investigations/hard_swish.py", "hard_swish"),
+    ("docs/reports/onboard.md", "nncf_idle.json", "experiments/investigations/openvino_int8.py", "nncf_idle"),
+    ("docs/reports/onboard.md", "nncf_busy.json", "experiments/investigations/openvino_int8.py", "nncf_busy"),
     ("docs/reports/navseg_v2.md", "zoo_pareto.json", "bench/pareto.py", "zoo_pareto"),
     ("docs/reports/shallow_encoder.md", "decoder_cut.json", "experiments/investigations/decoder_cut.py", "decoder_cut"),
     ("docs/reports/stream.md", "stream.json", "bench/stream_fps.py --report", None),
@@ -46,7 +48,7 @@ TYPED = {
     "docs/reports/results.md": "experiments/camvid.sh's four CamVid training runs and the pruning ablation (hours each)",
     "docs/reports/results_240x176.md": "the 240x176 models of the project's history",
     "docs/reports/latency.md": "outside its block: the Intel AMX figures and the investigations, which keep no data",
-    "docs/reports/onboard.md": "outside its three blocks: NNCF's int8, the peers and the Pareto front keep no data",
+    "docs/reports/onboard.md": "outside its blocks: the peers' harness, the stream comparison and the CamVid Pareto front",
     "docs/reports/navseg_v2.md": "outside its zoo_pareto block: bench/pareto.py over runs/general, not kept",
     "docs/reports/skip_decoder.md": "outside its decoder_compare block: the decoder's training runs over seeds and sizes",
     "docs/reports/shallow_encoder.md": "outside its decoder_cut block: the encoder's training runs",
@@ -80,6 +82,8 @@ def test_a_figure_changed_in_the_data_shows_in_the_rendered_report(report, data,
     values = json.loads((DATA / data).read_text())
     if "exports" in values:  # the paper's tables: Table 3's profile
         values["profile"][0]["p50_ms"] += 1
+    elif "load" in values and "means" in values:  # NNCF's int8 against the TFLite int8 file
+        values["means"][next(iter(values["means"]))] += 1
     elif "means" in values:  # the export's graph rewrites
         means = values["means"][next(iter(values["means"]))]
         means[next(iter(means))] += 1
@@ -196,7 +200,7 @@ def test_the_docs_index_says_which_reports_are_rendered_and_which_copied():
                                     "bench/pareto.py --zoo saved_models", "experiments/investigations/decoder_cut.py",
                                     "experiments/investigations/export_graph.py", "experiments/investigations/hard_swish.py",
                                     "experiments/investigations/int8_kernels.py", "experiments/investigations/stage_latency.py",
-                                    "experiments/investigations/matmul_ceiling.py",
+                                    "experiments/investigations/matmul_ceiling.py", "experiments/investigations/openvino_int8.py",
                                     "experiments/decoder_compare.py --models a.keras --data camvid:x"])
 def test_a_publish_target_without_its_block_is_refused_in_one_line_before_any_work(script, tmp_path):
     page = tmp_path / "page.md"
