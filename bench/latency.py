@@ -60,28 +60,6 @@ def matmul_gflops(threads, n=1024, repeats=20):
     return 2 * n ** 3 / seconds / 1e9
 
 
-def build_models(folder, size, enet_int8=False):
-    """Random-weight exports at ``size``; returns the files this script times (ENet int8 is only
-    written, with ``enet_int8``: XNNPACK does not delegate its int8 PReLU, so it is no target)."""
-    from navseg_keras.export import convert
-    from navseg_keras.lite.core.synthetic import generate_scene
-    from navseg_keras.model.builders import build_enet, build_navseg
-
-    height, width = size
-    calib = np.stack([generate_scene(i, height, width)[0] for i in range(16)]).astype(np.float32) / 255.0
-    enet, navseg = build_enet((height, width, 3)), build_navseg((height, width, 3), width=64)
-    skip = build_navseg((height, width, 3), width=64, decoder="skip")
-    paths = {"enet_fp32": convert(enet, "fp32"), "navseg64_fp32": convert(navseg, "fp32"),
-             "navseg64_int8": convert(navseg, "int8", calib), "enet_fp16": convert(enet, "fp16"),
-             "navseg64_fp16": convert(navseg, "fp16"), "navseg64_skip_fp32": convert(skip, "fp32"),
-             "navseg64_skip_int8": convert(skip, "int8", calib)}
-    for name, data in paths.items():
-        (Path(folder) / f"{name}.tflite").write_bytes(data)
-    if enet_int8:
-        (Path(folder) / "enet_int8.tflite").write_bytes(convert(enet, "int8", calib))
-    return [Path(folder) / f"{name}.tflite" for name in paths]
-
-
 RATIO_ROWS = (("navseg64_fp32", "navseg-64 fp32"), ("navseg64_int8", "navseg-64 int8"),
               ("navseg64_skip_fp32", "navseg-64 skip fp32"), ("navseg64_skip_int8", "navseg-64 skip int8"),
               ("navseg64_fp16 fp16 run", "navseg-64 fp16, fp16 arithmetic"),
@@ -153,7 +131,7 @@ def main():
     check_publish_target(parser, args.publish)  # before the minutes of work, not after them
     from navseg_keras.lite.core.sizes import parse_size
     from navseg_keras.lite.runtime import amx
-    from navseg_keras.timing import profile_models
+    from navseg_keras.timing import build_random_models, profile_models
 
     apply_no_amx_flag(args)
 
@@ -166,7 +144,7 @@ def main():
         else:
             folder = args.save_models or tmp
             Path(folder).mkdir(parents=True, exist_ok=True)
-            paths = build_models(folder, parse_size(args.size, "--size"), enet_int8=bool(args.save_models))
+            paths = build_random_models(folder, parse_size(args.size, "--size"), enet_int8=bool(args.save_models))
         rows = profile_models(paths, threads, args.runs, warmup=10,
                               fp16=[p for p in paths if Path(p).stem in FP16_FILES])
         report(rows, threads)

@@ -156,9 +156,9 @@ def main():
         if args.models:
             paths = args.models
         else:
-            from latency import build_models
+            from navseg_keras.timing import build_random_models
 
-            paths = [p for p in build_models(tmp, (256, 512)) if p.stem in DEFAULT_FILES]
+            paths = [p for p in build_random_models(tmp, (256, 512)) if p.stem in DEFAULT_FILES]
         rows = []
         for threads in thread_counts(args):
             modes, times = measure(paths, threads, fps_list, args.frames, args.rounds)

@@ -314,3 +314,25 @@ def parse_backends(text):
     return backends
 
 
+def build_random_models(folder, size, enet_int8=False):
+    """The benchmarks' files: ENet, navseg-64 and navseg-64 with the skip decoder, random weights (latency does
+    not depend on their values), exported at ``size`` (fp32, fp16, int8 calibrated on synthetic scenes) into
+    ``folder``; returns the files bench/latency.py times (ENet int8 is only written, with ``enet_int8``: XNNPACK
+    does not delegate its int8 PReLU, so it is no target)."""
+    from navseg_keras.export import convert
+    from navseg_keras.lite.core.synthetic import generate_scene
+    from navseg_keras.model.builders import build_enet, build_navseg
+
+    height, width = size
+    calib = np.stack([generate_scene(i, height, width)[0] for i in range(16)]).astype(np.float32) / 255.0
+    enet, navseg = build_enet((height, width, 3)), build_navseg((height, width, 3), width=64)
+    skip = build_navseg((height, width, 3), width=64, decoder="skip")
+    paths = {"enet_fp32": convert(enet, "fp32"), "navseg64_fp32": convert(navseg, "fp32"),
+             "navseg64_int8": convert(navseg, "int8", calib), "enet_fp16": convert(enet, "fp16"),
+             "navseg64_fp16": convert(navseg, "fp16"), "navseg64_skip_fp32": convert(skip, "fp32"),
+             "navseg64_skip_int8": convert(skip, "int8", calib)}
+    for name, data in paths.items():
+        (Path(folder) / f"{name}.tflite").write_bytes(data)
+    if enet_int8:
+        (Path(folder) / "enet_int8.tflite").write_bytes(convert(enet, "int8", calib))
+    return [Path(folder) / f"{name}.tflite" for name in paths]

@@ -8,7 +8,7 @@ For ENet, navseg-64 and navseg-64 with the skip decoder, one process times inter
 and the TFLite int8 ``.tflite`` files on LiteRT and on OpenVINO, and NNCF's int8 IR of the fp32
 file (``navseg_keras.export.openvino.quantize_with_nncf``, the path of ``export --format
 openvino``) on OpenVINO. Without ``--models`` it builds the files with random weights
-(bench/latency.py's ``build_models``: latency does not depend on the weights' values) and
+(``navseg_keras.timing.build_random_models``: latency does not depend on the weights' values) and
 calibrates both int8 paths on the same synthetic scenes; with ``--models`` it takes
 ``{enet,navseg64,navseg64_skip}_{fp32,int8}.tflite`` from DIR. ``--load N`` keeps N cores busy
 meanwhile, as a robot's SLAM would. Prints the profile table, each int8 path's time over its own
@@ -60,7 +60,7 @@ def render(data):
 
 def nncf_irs(folder, out, size, count=16):
     """NNCF's int8 IR of each fp32 file in ``folder``, written to ``out``, calibrated on the
-    synthetic scenes the TFLite int8 files of ``build_models`` are calibrated on."""
+    synthetic scenes the TFLite int8 files of ``build_random_models`` are calibrated on."""
     from navseg_keras.export.openvino import quantize_with_nncf
     from navseg_keras.lite.core.synthetic import generate_scene
 
@@ -111,10 +111,9 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(args.models or tmp)
         if not args.models:
-            sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))  # bench/latency.py builds them
-            from latency import build_models
+            from navseg_keras.timing import build_random_models
 
-            build_models(folder, parse_size(args.size, "--size"), enet_int8=True)
+            build_random_models(folder, parse_size(args.size, "--size"), enet_int8=True)
         tflite = [folder / f"{name}_{quant}.tflite" for quant in ("fp32", "int8") for name in MODELS]
         irs = nncf_irs(folder, tmp, parse_size(args.size, "--size"))
         with busy_cores(args.load):
