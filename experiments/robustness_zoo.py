@@ -26,14 +26,15 @@ SHARED = REPO.parent / "shared"
 MODELS = ["enet_int8", "navseg128_int8", "navseg_pruned_int8", "navseg_skip_pruned_int8", "navseg_general_int8",
           "navseg128_general_int8", "lraspp_general_int8"]
 # What a site robot asks of the pruned models (the CamVid one of Table 1 and the recommended general one).
-TARGETS = [("mean over severities 1-5 >= 0.88", lambda s, r, enet: s["corrupted_miou"] >= 0.88, "corrupted_miou"),
-           ("mean over severities 1-3 >= 0.92", lambda s, r, enet: s["corrupted_miou_severity_1-3"] >= 0.92,
-            "corrupted_miou_severity_1-3"),
-           ("low light at severity 3 >= 0.90",
-            lambda s, r, enet: r["corruptions"]["low_light"][3]["ground_iou"] >= 0.90, None),
-           ("at least ENet's at every severity",
-            lambda s, r, enet: all(s["severity_miou"][k] >= v for k, v in enet["summary"]["severity_miou"].items()),
-            None)]
+# (target, the figure shown for a model's result, or None, and whether the result meets it given ENet's)
+TARGETS = [("mean over severities 1-5 >= 0.88", lambda r: r["summary"]["corrupted_miou"], lambda v, r, enet: v >= 0.88),
+           ("mean over severities 1-3 >= 0.92", lambda r: r["summary"]["corrupted_miou_severity_1-3"],
+            lambda v, r, enet: v >= 0.92),
+           ("low light at severity 3 >= 0.90", lambda r: r["corruptions"]["low_light"][3]["ground_iou"],
+            lambda v, r, enet: v >= 0.90),
+           ("at least ENet's at every severity", lambda r: None,
+            lambda v, r, enet: all(r["summary"]["severity_miou"][k] >= e
+                                   for k, e in enet["summary"]["severity_miou"].items()))]
 TARGET_MODELS = ("navseg_pruned_int8", "navseg_general_int8")
 
 
@@ -118,7 +119,7 @@ def _points(a, b):
     return f"{(a - b) * 100:+.1f}"
 
 
-def what_it_says(results, models):
+def what_it_says(results):
     """The page's reading of the tables, every figure from ``results``."""
     summary = {name: r["summary"] for name, r in results.items()}
     bullets = []
@@ -172,14 +173,12 @@ def targets_table(results):
     if not names or enet is None:
         return []
     lines = ["| target | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
-    for label, met, key in TARGETS:
+    for label, figure, met in TARGETS:
         cells = []
         for name in names:
-            result = results[name]
-            value = result["summary"][key] if key else (
-                result["corruptions"]["low_light"][3]["ground_iou"] if "low light" in label else None)
+            value = figure(results[name])
             shown = f"{_f(value)}, " if value is not None else ""
-            cells.append(shown + ("met" if met(result["summary"], result, enet) else "not met"))
+            cells.append(shown + ("met" if met(value, results[name], enet) else "not met"))
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return lines
 
@@ -217,7 +216,7 @@ def markdown(data):
         + ", ".join(sorted(UNSEEN)) + "). The command's own robustness.md under its `--out` adds each model's "
         "table per severity with the worst-image p10.", "",
         "![ground IoU per corruption and severity](../img/robustness_shipped.png)", "",
-        "What it says:", "", *what_it_says(results, models), "",
+        "What it says:", "", *what_it_says(results), "",
         "## Targets for the pruned models", "",
         *targets_table(results), "",
         "## The general models: what pruning costs on the mix", "",
