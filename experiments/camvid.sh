@@ -17,7 +17,7 @@ PRUNE_AT=${PRUNE_AT:-10}
 PY=${PY:-.venv/bin/python}
 OUT=${OUT:-runs/camvid_$SIZE}
 # The report under runs/docs/ (scratch); PUBLISH=1 writes docs/ itself. Another size:
-#   REPORT=reports/results_240x176.md IMG_PREFIX=camvid_240x176 CARDS=0
+#   REPORT=reports/results_320x240.md IMG_PREFIX=camvid_320x240 CARDS=0 SIZE=320x240
 REPORT=${REPORT:-reports/results.md}
 DOCS=runs/docs; [ "${PUBLISH:-0}" = 1 ] && DOCS=docs
 IMG_PREFIX=${IMG_PREFIX:-camvid}

@@ -1,7 +1,7 @@
 """Stages the trained CamVid models and their zoo entries as candidates in runs/zoo (experiments/ship.py
 checks them, merges the entries into saved_models/zoo.yaml and renders the cards).
 
-    python experiments/stage_camvid.py --runs runs/camvid_240x176 --command "..." [--only navseg_skip_pruned]
+    python experiments/stage_camvid.py --runs runs/camvid_512x256 --command "..." [--only navseg_skip_pruned]
     python experiments/stage_camvid.py --runs runs/camvid_512x256 --only navseg_pruned \
         --run navseg_pruned=runs/camvid_512x256/navseg_pruned_from_trained --command "..."
 

@@ -38,9 +38,7 @@ def test_ablation_over_seeds_renders_mean_std_and_each_seed(tmp_path):
     assert summary["arms"]["L1 pruning + fine-tune"]["ground_iou_mean"] == pytest.approx(0.93)
     assert summary["arms"]["L1 pruning + fine-tune"]["ground_iou_std"] == pytest.approx(0.01)
     assert summary["arms"]["width 64 from scratch"]["right_after_pruning_mean"] is None
-    path = tmp_path / "ablation.json"
-    path.write_text(json.dumps(summary))  # through JSON, as the report reads it: seed keys become strings
-    text = report.ablation_section(path)
+    text = report.ablation_section(json.loads(json.dumps(summary)))  # through JSON, as the report reads it: seed keys become strings
     assert "seeds 0, 1, 2" in text
     assert "| random pruning + fine-tune | 75,173 | 0.4400 | 0.9100 ± 0.0100 | 0.9100 / 0.9000 / 0.9200 | -2.00 |" in text
     assert "| width 64 from scratch | 75,173 | - | 0.9300 ± 0.0100 |" in text
@@ -56,9 +54,7 @@ def test_ablation_report_says_when_two_arms_end_with_the_same_weights(tmp_path):
                                  {0: fake_seed(0.9279, 0.9279, 0.93, digests=("a", "a", "c"))},
                                  {0: {"shared": 40, "of": 64}})
     assert summary["arms"]["L1 pruning + fine-tune"]["ground_iou_std"] is None
-    path = tmp_path / "ablation.json"
-    path.write_text(json.dumps(summary))
-    text = report.ablation_section(path)
+    text = report.ablation_section(json.loads(json.dumps(summary)))
     assert "one seed" in text and "Some arms end with the same weights" in text
 
 
@@ -222,3 +218,64 @@ def test_a_camvid_entry_states_its_int8_scores_on_the_general_mixs_other_domains
                          {"camvid": 0.9288, "lums_campus": 0.9282, "dhcn_indoor": 0.8702})
     model = parse_model(staged, load_zoo(EXPERIMENTS.parent / "saved_models" / "zoo.yaml"), "the staged entry")
     assert other_scores(model) == {"lums_campus": 0.9282, "dhcn_indoor": 0.8702}
+
+
+def _camvid_runs(root):
+    """A made-up experiments/camvid.sh run folder: every file camvid_report.py reads, no model trained."""
+    from navseg_keras.lite.recipe import load_config, save_config
+
+    scores = {"recall": 0.98, "precision": 0.95, "accuracy": 0.97, "ground_iou": 0.93, "mean_iou": 0.94}
+    profile = []
+    for i, key in enumerate(("enet", "navseg128", "navseg_pruned", "navseg_skip_pruned")):
+        run = root / key
+        (run / "tflite").mkdir(parents=True)
+        config = load_config(overrides=["data.input_size=512x256", "distill.teacher=runs/x/enet/best.keras",
+                                        "prune.epoch=10"])
+        save_config(config, run / "config.yaml")
+        run.joinpath("metrics.json").write_text(json.dumps({"epochs": 30, "complexity": {
+            "total_params": 300_000 - 100_000 * i, "trainable_params": 290_000 - 100_000 * i, "macs": 9e8 - 2e8 * i}}))
+        run.joinpath("best.keras").write_bytes(b"k" * (4096 - 1024 * i))
+        for tag, shift in (("best_keras", 0.0), ("best_int8_tflite", -0.001)):
+            (run / f"eval_{tag}").mkdir()
+            (run / f"eval_{tag}" / "report.json").write_text(json.dumps(
+                {"scores": {k: v + shift - 0.01 * i for k, v in scores.items()}}))
+        files = {}
+        for quant in ("fp32", "int8"):
+            (run / "tflite" / f"best_{quant}.tflite").write_bytes(quant.encode())
+            files[quant] = {"pixel_agreement": 0.999, "ground_iou_keras": 0.93, "ground_iou_tflite": 0.929,
+                            "xnnpack": {"delegated": 10, "nodes": 12, "not_delegated_ops": ["PRELU"]}}
+            profile.append({"model": str(run / "tflite" / f"best_{quant}.tflite"), "kind": quant, "threads": 1,
+                            "params": 1000 * (i + 1), "macs": 5e8, "size_kb": 100.0 * (i + 1),
+                            "mean_ms": 20.0 + 10 * i, "p50_ms": 20.0 + 10 * i, "p90_ms": 21.0 + 10 * i,
+                            "fps": 50.0, "peak_rss_mb": 100.0})
+        (run / "tflite" / "export_report.json").write_text(json.dumps({"files": files}))
+    profile = [row for row in profile if "skip" not in row["model"]]  # camvid.sh profiles the paper's three
+    (root / "profile").mkdir()
+    (root / "profile" / "profile.json").write_text(json.dumps(profile))
+    stage = {"complexity": {"total_params": 75173, "macs": 2.8e8}, "file_kb": 1144.7,
+             "val": {"ground_iou": 0.45, "accuracy": 0.53}}
+    (root / "navseg_pruned" / "prune_report.json").write_text(json.dumps(
+        {"at_epoch": 10, "before": stage, "after_pruning": stage, "after_finetune": stage}))
+
+
+def test_the_camvid_report_renders_from_its_kept_data_as_from_the_runs(tmp_path):
+    """camvid_report.py keeps every figure it reads (results.json): rendering that JSON again writes the same
+    page, and a score changed in a run's report is a changed page."""
+    report = load_script("camvid_report")
+    runs = tmp_path / "camvid_512x256"
+    _camvid_runs(runs)
+    data = report.collect(runs, "bash experiments/camvid.sh", 0, tmp_path / "no_ablation.json", "camvid")
+    page = report.markdown(data)
+    assert page == report.markdown(json.loads(json.dumps(data)))
+    assert "| ENet | fp32 .keras | 0.9800 | 0.9500 | 0.9700 | 0.9300 | 0.9400 |" in page
+    assert "| navseg-128 | int8 | 1 | 30.00 | 31.00 | 50.0 | 2,000 | 0.500 | 200.0 | 100.0 | 1.500 | 2.000 |" in page
+    assert "- navseg skip pruned vs navseg pruned, ground IoU: 0.9000 vs 0.9100 (-1.00 points" in page
+    assert "- enet int8 vs fp32 ground IoU: -0.10 points" in page
+    assert "| ENet | int8 | 0.99900 | 0.9300 | 0.9290 | 10/12 | PRELU |" in page
+    assert "Not run yet" in page and len(data["files"]) == 12
+    evaluation = runs / "navseg128" / "eval_best_keras" / "report.json"
+    moved = json.loads(evaluation.read_text())
+    moved["scores"]["ground_iou"] += 0.01
+    evaluation.write_text(json.dumps(moved))
+    again = report.collect(runs, "bash experiments/camvid.sh", 0, tmp_path / "no_ablation.json", "camvid")
+    assert report.markdown(again) != page

@@ -46,7 +46,6 @@ FROM_THE_ZOO = {"docs/reports/generalization.md"}
 # says so under its title (TYPED_NOTE); what would let it be rendered from data.
 TYPED = {
     "docs/reports/results.md": "experiments/camvid.sh's four CamVid training runs and the pruning ablation (hours each)",
-    "docs/reports/results_240x176.md": "the 240x176 models of the project's history",
     "docs/reports/latency.md": "outside its block: the Intel AMX figures and the investigations, which keep no data",
     "docs/reports/onboard.md": "outside its blocks: the peers' harness, the stream comparison and the CamVid Pareto front",
     "docs/reports/navseg_v2.md": "outside its zoo_pareto block: bench/pareto.py over runs/general, not kept",
