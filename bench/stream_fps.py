@@ -4,7 +4,6 @@
                                [--threads 2] [--rounds 3] [--load 1]
     python bench/stream_fps.py --codecs          # the overlay video's encoders, at the frame's and the model's size
     python bench/stream_fps.py --footprint [--model M.tflite --keras M.keras]
-    python bench/stream_fps.py --backends litert,openvino [--load 1] [--repeats 3] [--model M.tflite]
 
 For each model (default: the shipped models the README recommends, and navseg_general), in one
 process, LiteRT: the model alone on one preprocessed frame (fps and p50 ms), then ``navseg stream``'s
@@ -269,29 +268,6 @@ def codecs(video, model_size=(256, 512), count=100):
             print(f"{codec:<5} " + "; ".join(cells))
 
 
-def compare_backends(model, video, backends, threads, load, repeats):
-    """The whole stream on each runtime, alternated, under ``load`` busy cores; prints medians."""
-    from navseg_keras.lite.video.runner import run_stream
-    from navseg_keras.model_files import load_predictor
-    from navseg_keras.timing import busy_cores
-
-    predictors = {b: load_predictor(model, threads, backend=b) for b in backends}
-    runs = {b: [] for b in backends}
-    with busy_cores(load):
-        for _ in range(repeats):
-            for backend, predictor in predictors.items():
-                runs[backend].append(run_stream(predictor, str(video)))
-    print(f"{Path(model).name} on {Path(video).name}, {threads} thread(s), {load} core(s) kept busy, "
-          f"median of {repeats} alternated runs:")
-    first = None
-    for backend, summaries in runs.items():
-        e2e = float(np.median([s["end_to_end_fps"] for s in summaries]))
-        alone = float(np.median([s["model_only_fps"] for s in summaries]))
-        first = first or (e2e, alone)
-        print(f"  {backend:<9} ({predictors[backend].kind}): end-to-end {e2e:6.1f} fps (x{e2e / first[0]:.2f}), "
-              f"model only {alone:6.1f} fps (x{alone / first[1]:.2f}), {summaries[0]['frames_processed']} frames")
-
-
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--video", default=str(SHARED_VIDEO), help="the video streamed")
@@ -303,10 +279,8 @@ def main():
     parser.add_argument("--codecs", action="store_true", help="time the overlay video's encoders instead")
     parser.add_argument("--footprint", action="store_true", help="start-up time and memory, .tflite against .keras")
     parser.add_argument("--model", default=str(REPO / "saved_models" / "navseg_general_int8.tflite"),
-                        help="with --footprint or --backends")
+                        help="with --footprint")
     parser.add_argument("--keras", default=str(REPO / "saved_models" / "navseg_general.keras"), help="with --footprint")
-    parser.add_argument("--backends", help="comma-separated runtimes to compare (litert,openvino)")
-    parser.add_argument("--repeats", type=int, default=3, help="alternated rounds (with --backends)")
     args = parser.parse_args()
     kept = report_data_to_render(args, parser)
     if kept is not None:
@@ -318,8 +292,6 @@ def main():
         return codecs(args.video)
     if args.footprint:
         return footprint(args.model, args.keras, args.video)
-    if args.backends:
-        return compare_backends(args.model, args.video, args.backends.split(","), args.threads, args.load, args.repeats)
     models = args.models if args.models else [str(REPO / "saved_models" / f"{m}.tflite")
                                                           for m in DEFAULT_MODELS]
     report = table(models, args.video, args.threads, args.rounds, args.load)

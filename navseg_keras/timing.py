@@ -336,3 +336,32 @@ def build_random_models(folder, size, enet_int8=False):
     if enet_int8:
         (Path(folder) / "enet_int8.tflite").write_bytes(convert(enet, "int8", calib))
     return [Path(folder) / f"{name}.tflite" for name in paths]
+
+
+# The light peers as the benchmarks build them (navseg_keras/model/peers.py), by file stem.
+RANDOM_PEERS = ("fast_scnn", "lraspp_mobilenetv3_small", "twinlitenet_plus_nano", "twinlitenet_plus_small")
+
+
+def build_random_peers(folder, size, names=RANDOM_PEERS):
+    """The light peers and navseg-64 shallow+skip, random weights, exported at ``size`` into ``folder`` as
+    ``NAME_fp32.tflite`` and ``NAME_int8.tflite`` (int8 calibrated on 8 synthetic scenes); a file already there is
+    kept. Returns every file, fp32 first."""
+    from navseg_keras.export import convert
+    from navseg_keras.lite.core.synthetic import generate_scene
+    from navseg_keras.model import peers
+    from navseg_keras.model.builders import build_navseg
+
+    height, width = size
+    builders = {name: getattr(peers, f"build_{name}") for name in names}
+    builders["navseg64_shallow_skip"] = lambda shape: build_navseg(shape, width=64, decoder="skip", encoder="shallow")
+    calib = np.stack([generate_scene(i, height, width)[0] for i in range(8)]).astype(np.float32) / 255.0
+    paths = {quant: [] for quant in ("fp32", "int8")}
+    for name, build in builders.items():
+        targets = {quant: Path(folder) / f"{name}_{quant}.tflite" for quant in paths}
+        if not all(p.is_file() for p in targets.values()):
+            model = build((height, width, 3))
+            for quant, path in targets.items():
+                path.write_bytes(convert(model, quant, calib if quant == "int8" else None))
+        for quant, path in targets.items():
+            paths[quant].append(path)
+    return paths["fp32"] + paths["int8"]

@@ -29,6 +29,11 @@ REPORTS = [
     ("docs/reports/onboard.md", "hard_swish.json", "experiments/investigations/hard_swish.py", "hard_swish"),
     ("docs/reports/onboard.md", "nncf_idle.json", "experiments/investigations/openvino_int8.py", "nncf_idle"),
     ("docs/reports/onboard.md", "nncf_busy.json", "experiments/investigations/openvino_int8.py", "nncf_busy"),
+    ("docs/reports/onboard.md", "stream_runtimes.json", "bench/stream_runtimes.py", "stream_runtimes"),
+    ("docs/reports/onboard.md", "peers_latency.json", "bench/peers_latency.py", "peers_latency"),
+    ("docs/reports/onboard.md", "activations.json", "experiments/investigations/activations_by_scale.py", "activations"),
+    ("docs/reports/navseg_v2.md", "v2_runtimes_2.json", "bench/runtimes.py", "v2_runtimes_2"),
+    ("docs/reports/navseg_v2.md", "v2_runtimes_1.json", "bench/runtimes.py", "v2_runtimes_1"),
     ("docs/reports/navseg_v2.md", "zoo_pareto.json", "bench/pareto.py", "zoo_pareto"),
     ("docs/reports/shallow_encoder.md", "decoder_cut.json", "experiments/investigations/decoder_cut.py", "decoder_cut"),
     ("docs/reports/stream.md", "stream.json", "bench/stream_fps.py --report", None),
@@ -47,8 +52,6 @@ FROM_THE_ZOO = {"docs/reports/generalization.md"}
 TYPED = {
     "docs/reports/results.md": "experiments/camvid.sh's four CamVid training runs and the pruning ablation (hours each)",
     "docs/reports/latency.md": "outside its block: the Intel AMX figures and the investigations, which keep no data",
-    "docs/reports/onboard.md": "outside its blocks: the peers' harness, the stream comparison and the CamVid Pareto front",
-    "docs/reports/navseg_v2.md": "outside its zoo_pareto block: bench/pareto.py over runs/general, not kept",
     "docs/reports/skip_decoder.md": "outside its decoder_compare block: the decoder's training runs over seeds and sizes",
     "docs/reports/shallow_encoder.md": "outside its decoder_cut block: the encoder's training runs",
     "docs/reports/adaptation.md": "outside its two blocks: the other strategies' and schedules' runs",
@@ -91,8 +94,12 @@ def test_a_figure_changed_in_the_data_shows_in_the_rendered_report(report, data,
         medians[next(name for name in medians if name != "enet fp32")] += 1
     elif "entries" in values:  # the zoo's Pareto front
         values["entries"][0]["ground_iou"] += 0.01
-    elif "versions" in values:  # LiteRT against OpenVINO
+    elif "video" in values and "versions" in values:  # the stream on LiteRT against OpenVINO
+        values["rows"][0]["end_to_end_fps"] += 1
+    elif "versions" in values:  # LiteRT against OpenVINO, the peers' harness
         values["rows"][0]["mean_ms"] += 1
+    elif isinstance(values.get("models"), list) and "total_bytes" in values["models"][0]:  # activations by scale
+        values["models"][1]["total_bytes"] += 1e6
     elif "slam_alone" in values:  # segmentation beside SLAM
         values["slam_alone"]["fps"] += 1
     elif "rounds" in values and "amx" in values:  # latency at a camera's pace
@@ -200,7 +207,9 @@ def test_the_docs_index_says_which_reports_are_rendered_and_which_copied():
                                     "experiments/investigations/export_graph.py", "experiments/investigations/hard_swish.py",
                                     "experiments/investigations/int8_kernels.py", "experiments/investigations/stage_latency.py",
                                     "experiments/investigations/matmul_ceiling.py", "experiments/investigations/openvino_int8.py",
-                                    "experiments/decoder_compare.py --models a.keras --data camvid:x"])
+                                    "experiments/decoder_compare.py --models a.keras --data camvid:x",
+                                    "bench/stream_runtimes.py", "bench/peers_latency.py",
+                                    "experiments/investigations/activations_by_scale.py a.tflite"])
 def test_a_publish_target_without_its_block_is_refused_in_one_line_before_any_work(script, tmp_path):
     page = tmp_path / "page.md"
     page.write_text("# a page without the block\n")
