@@ -100,6 +100,24 @@ def publish(curve, target):
     print(f"wrote the block {target.partition('#')[2]} of {target.partition('#')[0]} and {kept}")
 
 
+def parse_recipe(text, parser, shipped):
+    """``epochs=8,learning_rate=0.001`` as the changes it makes to the shipped recipe; unknown keys refused."""
+    # freeze takes layer prefixes joined by "+" (the items are comma-separated): freeze=initial+stage2
+    recipe = {key: (float(value) if key == "learning_rate" else value.split("+") if key == "freeze" else int(value))
+              for key, value in (item.split("=") for item in text.split(",") if item)}
+    unknown = set(recipe) - set(shipped)
+    if unknown:
+        parser.error(f"--recipe: unknown keys {sorted(unknown)}; known: {sorted(shipped)}")
+    return recipe
+
+
+def recipe_tag(full):
+    """A cell folder's suffix: how its recipe differs from the first measured one (FIRST_RECIPE), so the
+    folders of earlier cells keep their meaning when the shipped RECIPE changes."""
+    return "".join(f"_{key}{'+'.join(value) if isinstance(value, list) else value}"
+                   for key, value in sorted(full.items()) if FIRST_RECIPE.get(key) != value)
+
+
 def main():
     if printed_from_kept_data(render):  # the table from kept data: nothing is run
         return
@@ -118,9 +136,9 @@ def main():
     parser.add_argument("--counts", default="10")
     parser.add_argument("--seeds", default="0")
     parser.add_argument("--strategies", default="even")
-    parser.add_argument("--recipe", default="",
+    parser.add_argument("--recipe", action="append",
                         help="changes to the adaptation recipe, e.g. epochs=4,batch_size=4 (default: the shipped "
-                             "RECIPE); cells of another recipe are kept apart")
+                             "RECIPE); cells of another recipe are kept apart; given again, each recipe is run in turn")
     parser.add_argument("--export", action="store_true",
                         help="also export each adapted model to int8 (navseg-adapt export, calibrated on its site "
                              "frames), time train plus export, and score the int8 file (the number a board sees)")
@@ -134,17 +152,7 @@ def main():
     args = parser.parse_args()
     ground_ids = [int(v) for v in args.ground_ids.split(",") if v]
     void_ids = [int(v) for v in args.void_ids.split(",") if v]
-    # freeze takes layer prefixes joined by "+" (the items are comma-separated): freeze=initial+stage2
-    recipe = {key: (float(value) if key == "learning_rate" else value.split("+") if key == "freeze" else int(value))
-              for key, value in (item.split("=") for item in args.recipe.split(",") if item)}
-    unknown = set(recipe) - set(RECIPE)
-    if unknown:
-        parser.error(f"--recipe: unknown keys {sorted(unknown)}; known: {sorted(RECIPE)}")
-    # A cell's folder names how its recipe differs from the first measured one (FIRST_RECIPE), so the
-    # folders of earlier cells keep their meaning when the shipped RECIPE changes.
-    full = {**RECIPE, **recipe}
-    tag = "".join(f"_{key}{'+'.join(value) if isinstance(value, list) else value}"
-                  for key, value in sorted(full.items()) if FIRST_RECIPE.get(key) != value)
+    recipes = [parse_recipe(text, parser, RECIPE) for text in (args.recipe or [""])]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     pool = find_split(args.domain, "train", ground_ids, void_ids)
@@ -172,41 +180,41 @@ def main():
     if args.report_only:
         results = [json.loads(path.read_text())["result"] for path in sorted(out.glob("*/result.json"))]
         results.sort(key=lambda r: (_recipe_note(r, RECIPE), r["strategy"], r["count"], r["seed"]))
-    for strategy in ([] if args.report_only else args.strategies.split(",")):
-        for count in (int(c) for c in args.counts.split(",")):
-            for seed in (int(s) for s in args.seeds.split(",")):
-                cell = out / f"{strategy}_{count}_{seed}{tag}"
-                result = cell / "result.json"
-                key = content_key([args.parent], domain=args.domain, strategy=strategy, count=count, seed=seed,
-                                  recipe={**RECIPE, **recipe}, export=bool(args.export))
-                row = load_current(result, key)
-                if row is None:
-                    started = time.perf_counter()
-                    chosen = [c.name for c in select(candidates, count, strategy, seed)]
-                    site_folder(chosen, pool, cell / "site", ground_ids, void_ids)
-                    adapt(cell / "site", args.parent, cell / "adapted", holdout=0, seed=seed, threads=args.threads,
-                          recipe=recipe)
-                    trained = time.perf_counter() - started
-                    extra = {}
-                    if args.export:
-                        from navseg_keras.adapt import main as adapt_command
+    cells = [(recipe, strategy, int(count), int(seed)) for recipe in recipes for strategy in args.strategies.split(",")
+             for count in args.counts.split(",") for seed in args.seeds.split(",")]
+    for recipe, strategy, count, seed in ([] if args.report_only else cells):
+        cell = out / f"{strategy}_{count}_{seed}{recipe_tag({**RECIPE, **recipe})}"
+        result = cell / "result.json"
+        key = content_key([args.parent], domain=args.domain, strategy=strategy, count=count, seed=seed,
+                          recipe={**RECIPE, **recipe}, export=bool(args.export))
+        row = load_current(result, key)
+        if row is None:
+            started = time.perf_counter()
+            chosen = [c.name for c in select(candidates, count, strategy, seed)]
+            site_folder(chosen, pool, cell / "site", ground_ids, void_ids)
+            adapt(cell / "site", args.parent, cell / "adapted", holdout=0, seed=seed, threads=args.threads,
+                  recipe=recipe)
+            trained = time.perf_counter() - started
+            extra = {}
+            if args.export:
+                from navseg_keras.adapt import main as adapt_command
 
-                        if adapt_command(["export", "--run", str(cell / "adapted"), "--quant", "int8"]) != 0:
-                            raise SystemExit(f"navseg-adapt export failed for {cell}")
-                        int8 = cell / "adapted" / "export" / "adapted_int8.tflite"
-                        extra = {"train_and_export_seconds": round(time.perf_counter() - started, 1),
-                                 "ground_iou_int8": score(int8, args.domain, ground_ids, void_ids, args.threads)}
-                    iou = score(cell / "adapted" / "adapted.keras", args.domain, ground_ids, void_ids, args.threads)
-                    row = {"strategy": strategy, "count": count, "seed": seed, "frames": chosen,
-                           "recipe": {**RECIPE, **recipe}, "ground_iou": iou, **extra,
-                           "train_seconds": round(trained, 1), "seconds": round(time.perf_counter() - started, 1)}
-                    save_keyed(result, key, row)
-                results.append(row)
-                int8 = f", int8 {row['ground_iou_int8']:.4f}" if "ground_iou_int8" in row else ""
-                timing = (f"train + export {row['train_and_export_seconds']} s" if "train_and_export_seconds" in row
-                          else f"train {row.get('train_seconds', '?')} s")
-                print(f"{strategy:<18} {count:>3} frames, seed {seed}: ground IoU {row['ground_iou']:.4f}{int8} "
-                      f"({timing}; {row['seconds']} s in all)", flush=True)
+                if adapt_command(["export", "--run", str(cell / "adapted"), "--quant", "int8"]) != 0:
+                    raise SystemExit(f"navseg-adapt export failed for {cell}")
+                int8 = cell / "adapted" / "export" / "adapted_int8.tflite"
+                extra = {"train_and_export_seconds": round(time.perf_counter() - started, 1),
+                         "ground_iou_int8": score(int8, args.domain, ground_ids, void_ids, args.threads)}
+            iou = score(cell / "adapted" / "adapted.keras", args.domain, ground_ids, void_ids, args.threads)
+            row = {"strategy": strategy, "count": count, "seed": seed, "frames": chosen,
+                   "recipe": {**RECIPE, **recipe}, "ground_iou": iou, **extra,
+                   "train_seconds": round(trained, 1), "seconds": round(time.perf_counter() - started, 1)}
+            save_keyed(result, key, row)
+        results.append(row)
+        int8 = f", int8 {row['ground_iou_int8']:.4f}" if "ground_iou_int8" in row else ""
+        timing = (f"train + export {row['train_and_export_seconds']} s" if "train_and_export_seconds" in row
+                  else f"train {row.get('train_seconds', '?')} s")
+        print(f"{strategy:<18} {count:>3} frames, seed {seed}: ground IoU {row['ground_iou']:.4f}{int8} "
+              f"({timing}; {row['seconds']} s in all)", flush=True)
     curve = {"parent_file": args.parent, "selector": args.selector, "domain": args.domain, "recipe": RECIPE,
              "machine": machine_line(), "parent": parent_scores, "cells": results}
     (out / "curve.json").write_text(json.dumps(curve, indent=2))

@@ -17,6 +17,8 @@ REPORTS = [
     ("docs/reports/confidence.md", "confidence.json", "experiments/confidence.py --doc", None),
     ("docs/reports/adaptation.md", "adapt_camvid.json", "experiments/adapt_curve.py", "adapt_camvid"),
     ("docs/reports/adaptation.md", "adapt_dhcn.json", "experiments/adapt_curve.py", "adapt_dhcn"),
+    ("docs/reports/adaptation.md", "adapt_dhcn_counts.json", "experiments/adapt_curve.py", "adapt_dhcn_counts"),
+    ("docs/reports/adaptation.md", "adapt_dhcn_epochs.json", "experiments/adapt_curve.py", "adapt_dhcn_epochs"),
     ("docs/reports/skip_decoder.md", "decoder_compare.json", "experiments/decoder_compare.py", "decoder_compare"),
     ("docs/reports/latency.md", "latency_vs_enet.json", "bench/latency.py", "latency_vs_enet"),
     ("docs/reports/latency.md", "paced_latency.json", "bench/paced_latency.py", "paced_latency"),
@@ -54,7 +56,6 @@ TYPED = {
     "docs/reports/latency.md": "outside its block: the Intel AMX figures and the investigations, which keep no data",
     "docs/reports/skip_decoder.md": "outside its decoder_compare block: the decoder's training runs over seeds and sizes",
     "docs/reports/shallow_encoder.md": "outside its decoder_cut block: the encoder's training runs",
-    "docs/reports/adaptation.md": "outside its two blocks: the other strategies' and schedules' runs",
 }
 TYPED_NOTE = "> Copied by hand"
 
