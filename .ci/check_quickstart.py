@@ -2,8 +2,10 @@
 
     python .ci/check_quickstart.py [runs/quickstart]
 
-The floor (README.md, "Quick start") sits under the lowest validation ground IoU the quickstart
-reached over the seeds measured, so a change that makes it learn worse fails CI.
+The floor (README.md, "Quick start") sits under the validation ground IoU the quickstart reaches on its
+default seed (seed 0, which trains to the same score on every run on a CPU here), so a change that makes it
+learn worse fails CI. Other seeds land lower (experiments/decoder_seeds.py, docs/reports/skip_decoder.md): the
+floor holds the default seed, not every seed.
 """
 
 import json

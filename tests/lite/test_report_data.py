@@ -20,6 +20,7 @@ REPORTS = [
     ("docs/reports/adaptation.md", "adapt_dhcn_counts.json", "experiments/adapt_curve.py", "adapt_dhcn_counts"),
     ("docs/reports/adaptation.md", "adapt_dhcn_epochs.json", "experiments/adapt_curve.py", "adapt_dhcn_epochs"),
     ("docs/reports/skip_decoder.md", "decoder_compare.json", "experiments/decoder_compare.py", "decoder_compare"),
+    ("docs/reports/skip_decoder.md", "decoder_seeds.json", "experiments/decoder_seeds.py", "decoder_seeds"),
     ("docs/reports/latency.md", "latency_vs_enet.json", "bench/latency.py", "latency_vs_enet"),
     ("docs/reports/latency.md", "paced_latency.json", "bench/paced_latency.py", "paced_latency"),
     ("docs/reports/latency.md", "export_graph.json", "experiments/investigations/export_graph.py", "export_graph"),
@@ -54,7 +55,7 @@ FROM_THE_ZOO = {"docs/reports/generalization.md"}
 TYPED = {
     "docs/reports/results.md": "experiments/camvid.sh's four CamVid training runs and the pruning ablation (hours each)",
     "docs/reports/latency.md": "outside its block: the Intel AMX figures and the investigations, which keep no data",
-    "docs/reports/skip_decoder.md": "outside its decoder_compare block: the decoder's training runs over seeds and sizes",
+    "docs/reports/skip_decoder.md": "outside its blocks: the CamVid decoder pairs (runs not kept) and the Intel AMX latency",
     "docs/reports/shallow_encoder.md": "outside its decoder_cut block: the encoder's training runs",
 }
 TYPED_NOTE = "> Copied by hand"
@@ -101,6 +102,8 @@ def test_a_figure_changed_in_the_data_shows_in_the_rendered_report(report, data,
         values["rows"][0]["mean_ms"] += 1
     elif isinstance(values.get("models"), list) and "total_bytes" in values["models"][0]:  # activations by scale
         values["models"][1]["total_bytes"] += 1e6
+    elif "seeds" in values and "runs" in values:  # the two decoders over seeds
+        values["runs"][0]["ground_iou"] += 0.01
     elif "slam_alone" in values:  # segmentation beside SLAM
         values["slam_alone"]["fps"] += 1
     elif "rounds" in values and "amx" in values:  # latency at a camera's pace
@@ -209,7 +212,7 @@ def test_the_docs_index_says_which_reports_are_rendered_and_which_copied():
                                     "experiments/investigations/int8_kernels.py", "experiments/investigations/stage_latency.py",
                                     "experiments/investigations/matmul_ceiling.py", "experiments/investigations/openvino_int8.py",
                                     "experiments/decoder_compare.py --models a.keras --data camvid:x",
-                                    "bench/stream_runtimes.py", "bench/peers_latency.py",
+                                    "bench/stream_runtimes.py", "bench/peers_latency.py", "experiments/decoder_seeds.py",
                                     "experiments/investigations/activations_by_scale.py a.tflite"])
 def test_a_publish_target_without_its_block_is_refused_in_one_line_before_any_work(script, tmp_path):
     page = tmp_path / "page.md"
