@@ -70,3 +70,22 @@ def test_keras_rows_name_the_thread_count_tensorflow_runs_with(tmp_path):
     rows = profile_models([str(path)], threads=(1, 2), runs=2, warmup=1, measure_memory=False)
     applied = tf.config.threading.get_intra_op_parallelism_threads()
     assert [r.threads for r in rows] == [applied, applied]
+
+
+def test_the_benchmarks_random_peers_are_built_once_as_fp32_and_int8_files(tmp_path):
+    """bench/peers_latency.py's files: every peer's fp32 and int8 export, fp32 first, each a model LiteRT loads;
+    a second call keeps the files already there instead of converting again."""
+    from ai_edge_litert.interpreter import Interpreter
+
+    from navseg_keras.timing import build_random_peers
+
+    files = build_random_peers(tmp_path, (64, 128), names=("lraspp_mobilenetv3_small",))
+    assert [f.name for f in files] == ["lraspp_mobilenetv3_small_fp32.tflite", "navseg64_shallow_skip_fp32.tflite",
+                                       "lraspp_mobilenetv3_small_int8.tflite", "navseg64_shallow_skip_int8.tflite"]
+    for path in files:
+        interpreter = Interpreter(str(path))
+        assert list(interpreter.get_input_details()[0]["shape"]) == [1, 64, 128, 3]
+        assert (interpreter.get_input_details()[0]["dtype"].__name__ == "int8") == ("int8" in path.name)
+    written = {f: f.stat().st_mtime_ns for f in files}
+    build_random_peers(tmp_path, (64, 128), names=("lraspp_mobilenetv3_small",))
+    assert {f: f.stat().st_mtime_ns for f in files} == written
