@@ -78,8 +78,8 @@ def main():
     if printed_from_kept_data(render):  # the table from kept data: nothing is run
         return
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--models", nargs="+", help=".tflite files (default: saved_models/ "
-                                                    + ", ".join(DEFAULT_MODELS) + ")")
+    parser.add_argument("--models", nargs="+", help=".tflite files (default: the shipped "
+                                                    + ", ".join(DEFAULT_MODELS) + ", read from saved_models)")
     parser.add_argument("--video", default=str(SHARED_VIDEO), help="the video streamed")
     add_threads_flag(parser)
     parser.add_argument("--load", type=int, default=1, metavar="N", help="cores kept busy while the streams run")

@@ -320,11 +320,11 @@ def build_random_models(folder, size, enet_int8=False):
     ``folder``; returns the files bench/latency.py times (ENet int8 is only written, with ``enet_int8``: XNNPACK
     does not delegate its int8 PReLU, so it is no target)."""
     from navseg_keras.export import convert
-    from navseg_keras.lite.core.synthetic import generate_scene
+    from navseg_keras.lite.core.synthetic import calibration_scenes
     from navseg_keras.model.builders import build_enet, build_navseg
 
     height, width = size
-    calib = np.stack([generate_scene(i, height, width)[0] for i in range(16)]).astype(np.float32) / 255.0
+    calib = calibration_scenes(height, width)
     enet, navseg = build_enet((height, width, 3)), build_navseg((height, width, 3), width=64)
     skip = build_navseg((height, width, 3), width=64, decoder="skip")
     paths = {"enet_fp32": convert(enet, "fp32"), "navseg64_fp32": convert(navseg, "fp32"),
@@ -347,14 +347,14 @@ def build_random_peers(folder, size, names=RANDOM_PEERS):
     ``NAME_fp32.tflite`` and ``NAME_int8.tflite`` (int8 calibrated on 8 synthetic scenes); a file already there is
     kept. Returns every file, fp32 first."""
     from navseg_keras.export import convert
-    from navseg_keras.lite.core.synthetic import generate_scene
+    from navseg_keras.lite.core.synthetic import calibration_scenes
     from navseg_keras.model import peers
     from navseg_keras.model.builders import build_navseg
 
     height, width = size
     builders = {name: getattr(peers, f"build_{name}") for name in names}
     builders["navseg64_shallow_skip"] = lambda shape: build_navseg(shape, width=64, decoder="skip", encoder="shallow")
-    calib = np.stack([generate_scene(i, height, width)[0] for i in range(8)]).astype(np.float32) / 255.0
+    calib = calibration_scenes(height, width, 8)
     paths = {quant: [] for quant in ("fp32", "int8")}
     for name, build in builders.items():
         targets = {quant: Path(folder) / f"{name}_{quant}.tflite" for quant in paths}

@@ -73,7 +73,7 @@ def test_keras_rows_name_the_thread_count_tensorflow_runs_with(tmp_path):
 
 
 def test_the_benchmarks_random_peers_are_built_once_as_fp32_and_int8_files(tmp_path):
-    """bench/peers_latency.py's files: every peer's fp32 and int8 export, fp32 first, each a model LiteRT loads;
+    """experiments/investigations/peers_latency.py's files: every peer's fp32 and int8 export, fp32 first, each a model LiteRT loads;
     a second call keeps the files already there instead of converting again."""
     from ai_edge_litert.interpreter import Interpreter
 

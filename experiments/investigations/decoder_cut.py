@@ -22,8 +22,6 @@ import sys
 import tempfile
 import time
 
-import numpy as np
-
 from navseg_keras.lite.cli import (
     add_publish_flag,
     add_thread_counts_flags,
@@ -39,12 +37,12 @@ from navseg_keras.lite.runtime.interleaved import time_named, write_numbered
 
 def build(folder, size, decoders, encoders=("table1",)):
     from navseg_keras.export import convert
-    from navseg_keras.lite.core.synthetic import generate_scene
+    from navseg_keras.lite.core.synthetic import calibration_scenes
     from navseg_keras.model.builders import build_enet, build_navseg
     from navseg_keras.tfkeras import keras
 
     height, width = size
-    calib = np.stack([generate_scene(i, height, width)[0] for i in range(16)]).astype(np.float32) / 255.0
+    calib = calibration_scenes(height, width)
     files = {"enet fp32": convert(build_enet((height, width, 3)), "fp32")}
     for encoder, decoder in ((e, d) for e in encoders for d in decoders):
         model = build_navseg((height, width, 3), width=64, decoder=decoder, encoder=encoder)

@@ -27,8 +27,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 from navseg_keras.lite.cli import (
     add_publish_flag,
     add_thread_counts_flags,
@@ -88,13 +86,13 @@ def main():
     check_publish_target(parser, args.publish)  # before the minutes of work, not after them
     from navseg_keras.export import convert
     from navseg_keras.lite.core.sizes import parse_size
-    from navseg_keras.lite.core.synthetic import generate_scene
+    from navseg_keras.lite.core.synthetic import calibration_scenes
     from navseg_keras.lite.runtime.delegation import delegation_report
     from navseg_keras.model.builders import build_enet, build_navseg
     from navseg_keras.timing import format_table, profile_models
 
     height, width = parse_size(args.size, "--size")
-    calib = np.stack([generate_scene(i, height, width)[0] for i in range(16)]).astype(np.float32) / 255.0
+    calib = calibration_scenes(height, width)
     models = {"enet": build_enet((height, width, 3)), "navseg64": build_navseg((height, width, 3), width=64)}
     # int8 PReLU is not delegated: ENet int8 is not a deployment target here.
     rows_of = [("enet", "fp32"), ("navseg64", "fp32"), ("navseg64", "int8")]

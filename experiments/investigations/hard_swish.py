@@ -23,8 +23,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 from navseg_keras.lite.cli import (
     add_publish_flag,
     add_thread_counts_flags,
@@ -56,12 +54,12 @@ def hard_swish_replaced(model, function):
 
 def build(folder, size):
     from navseg_keras.export import convert
-    from navseg_keras.lite.core.synthetic import generate_scene
+    from navseg_keras.lite.core.synthetic import calibration_scenes
     from navseg_keras.model.peers import build_lraspp_mobilenetv3_small
     from navseg_keras.tfkeras import tf
 
     height, width = size
-    calib = np.stack([generate_scene(i, height, width)[0] for i in range(16)]).astype(np.float32) / 255.0
+    calib = calibration_scenes(height, width)
     model = build_lraspp_mobilenetv3_small((height, width, 3))
     files = {"fp32": convert(model, "fp32"), "int8, HARD_SWISH (as exported)": convert(model, "int8", calib)}
     with hard_swish_replaced(model, lambda x: x * tf.clip_by_value(x * (1.0 / 6.0) + 0.5, 0.0, 1.0)) as count:

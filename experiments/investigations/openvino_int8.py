@@ -62,10 +62,10 @@ def nncf_irs(folder, out, size, count=16):
     """NNCF's int8 IR of each fp32 file in ``folder``, written to ``out``, calibrated on the
     synthetic scenes the TFLite int8 files of ``build_random_models`` are calibrated on."""
     from navseg_keras.export.openvino import quantize_with_nncf
-    from navseg_keras.lite.core.synthetic import generate_scene
+    from navseg_keras.lite.core.synthetic import calibration_scenes
 
     height, width = size
-    calib = np.stack([generate_scene(i, height, width)[0] for i in range(count)]).astype(np.float32) / 255.0
+    calib = calibration_scenes(height, width, count)
     return {name: quantize_with_nncf(Path(folder) / f"{name}_fp32.tflite", calib,
                                      Path(out) / f"{name}_nncf_int8.xml") for name in MODELS}
 

@@ -116,14 +116,14 @@ def main():
     apply_no_amx_flag(args)
     from navseg_keras.export import convert
     from navseg_keras.lite.core.sizes import parse_size
-    from navseg_keras.lite.core.synthetic import generate_scene
+    from navseg_keras.lite.core.synthetic import calibration_scenes
     from navseg_keras.model.builders import build_enet, build_navseg
     from navseg_keras.model.complexity import count_macs
     from navseg_keras.model.layers import unpooling
     from navseg_keras.tfkeras import keras
 
     height, width = parse_size(args.size, "--size")
-    calib = np.stack([generate_scene(i, height, width)[0] for i in range(8)]).astype(np.float32) / 255.0
+    calib = calibration_scenes(height, width, 8)
     keras.utils.set_random_seed(0)
     model = build_navseg((height, width, 3), width=64, decoder=args.decoder)
     enet = build_enet((height, width, 3))

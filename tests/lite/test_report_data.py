@@ -33,7 +33,7 @@ REPORTS = [
     ("docs/reports/onboard.md", "nncf_idle.json", "experiments/investigations/openvino_int8.py", "nncf_idle"),
     ("docs/reports/onboard.md", "nncf_busy.json", "experiments/investigations/openvino_int8.py", "nncf_busy"),
     ("docs/reports/onboard.md", "stream_runtimes.json", "bench/stream_runtimes.py", "stream_runtimes"),
-    ("docs/reports/onboard.md", "peers_latency.json", "bench/peers_latency.py", "peers_latency"),
+    ("docs/reports/onboard.md", "peers_latency.json", "experiments/investigations/peers_latency.py", "peers_latency"),
     ("docs/reports/onboard.md", "activations.json", "experiments/investigations/activations_by_scale.py", "activations"),
     ("docs/reports/navseg_v2.md", "v2_runtimes_2.json", "bench/runtimes.py", "v2_runtimes_2"),
     ("docs/reports/navseg_v2.md", "v2_runtimes_1.json", "bench/runtimes.py", "v2_runtimes_1"),
@@ -212,7 +212,7 @@ def test_the_docs_index_says_which_reports_are_rendered_and_which_copied():
                                     "experiments/investigations/int8_kernels.py", "experiments/investigations/stage_latency.py",
                                     "experiments/investigations/matmul_ceiling.py", "experiments/investigations/openvino_int8.py",
                                     "experiments/decoder_compare.py --models a.keras --data camvid:x",
-                                    "bench/stream_runtimes.py", "bench/peers_latency.py", "experiments/decoder_seeds.py",
+                                    "bench/stream_runtimes.py", "experiments/investigations/peers_latency.py", "experiments/decoder_seeds.py",
                                     "experiments/investigations/activations_by_scale.py a.tflite"])
 def test_a_publish_target_without_its_block_is_refused_in_one_line_before_any_work(script, tmp_path):
     page = tmp_path / "page.md"

@@ -182,6 +182,12 @@ def generate_scene(seed, height=256, width=512):
     return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), mask
 
 
+def calibration_scenes(height, width, count=16):
+    """``count`` synthetic scenes as a float32 batch in [0, 1]: the int8 calibration of the benchmarks'
+    random-weight exports (latency does not depend on which frames calibrated them)."""
+    return np.stack([generate_scene(i, height, width)[0] for i in range(count)]).astype(np.float32) / 255.0
+
+
 def write_synthetic_split(directory, count, seed, height=256, width=512):
     """Writes ``count`` scenes as ``images/NNNNN.png`` and ``masks/NNNNN.png`` (0/1); returns it.
 

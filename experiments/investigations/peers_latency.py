@@ -1,8 +1,8 @@
 """navseg-64 beside the light peers on one harness: LiteRT and OpenVINO, fp32 and int8, 1 and 2 threads.
 
-    python bench/peers_latency.py [--models-dir runs/bench_models] [--runs 50]
+    python experiments/investigations/peers_latency.py [--models-dir runs/bench_models] [--runs 50]
                                   [--publish docs/reports/onboard.md#peers_latency]
-    python bench/peers_latency.py --render-from docs/reports/data/peers_latency.json   # that table again
+    python experiments/investigations/peers_latency.py --render-from docs/reports/data/peers_latency.json   # that table again
 
 Random-weight files at 512x256 (latency does not depend on the weights' values): ENet, navseg-64 and navseg-64
 skip from ``bench/latency.py --save-models DIR``, and the peers (Fast-SCNN, LR-ASPP MobileNetV3-Small,
@@ -93,7 +93,7 @@ def main():
         rows.append({"model": model, "quant": quant, "backend": "openvino" if "openvino" in r.kind else "litert",
                      "threads": r.threads, "params": r.params, "macs": r.macs, "mean_ms": round(float(r.mean_ms), 3)})
     packages = {"litert": "ai-edge-litert", "openvino": "openvino"}
-    data = {"command": "python bench/peers_latency.py " + " ".join(sys.argv[1:]), "machine": machine_line(),
+    data = {"command": "python experiments/investigations/peers_latency.py " + " ".join(sys.argv[1:]), "machine": machine_line(),
             "date": time.strftime("%Y-%m-%d"), "size": f"{size[1]}x{size[0]}", "runs": args.runs,
             "versions": [f"{packages[b]} {version(packages[b])}" for b in backends], "rows": rows}
     publish_table(render, data, args.publish)
