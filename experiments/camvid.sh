@@ -23,7 +23,6 @@ DOCS=runs/docs; [ "${PUBLISH:-0}" = 1 ] && DOCS=docs
 IMG_PREFIX=${IMG_PREFIX:-camvid}
 CARDS=${CARDS:-1}  # 1: stage the models and their cards in runs/zoo (then: python experiments/ship.py NAME)
 EXTENDED_FROM=${EXTENDED_FROM:-}  # the EPOCHS of an earlier call these runs were extended from (for the report)
-ABLATION=${ABLATION:-runs/prune_ablation/ablation.json}  # experiments/prune_ablation.py's output, for the report
 common=(--set "data.dataset=camvid:$CAMVID" --set "data.input_size=$SIZE" --set "train.epochs=$EPOCHS"
         --set train.seed=0)
 
@@ -59,7 +58,6 @@ command="CAMVID=$CAMVID SIZE=$SIZE EPOCHS=$EPOCHS PRUNE_AT=$PRUNE_AT bash experi
 if [ "$REPORT" != reports/results.md ]; then command="REPORT=$REPORT IMG_PREFIX=$IMG_PREFIX CARDS=$CARDS $command"; fi
 if [ -n "$EXTENDED_FROM" ]; then command="EXTENDED_FROM=$EXTENDED_FROM $command"; fi
 if [ "$OUT" != "runs/camvid_$SIZE" ]; then command="OUT=$OUT $command"; fi  # another run folder is part of it
-if [ "$ABLATION" != runs/prune_ablation/ablation.json ]; then command="ABLATION=$ABLATION $command"; fi
 $PY experiments/camvid_report.py --runs "$OUT" --command "$command" --out "$DOCS/$REPORT" --img-prefix "$IMG_PREFIX" \
-    --extended-from "${EXTENDED_FROM:-0}" --ablation "$ABLATION"
+    --extended-from "${EXTENDED_FROM:-0}"
 if [ "$CARDS" = 1 ]; then $PY experiments/stage_camvid.py --runs "$OUT" --command "$command"; fi

@@ -6,7 +6,7 @@ beside the page (docs/reports/data/results.json), so the page can be rendered ag
     python experiments/camvid_report.py --render-from docs/reports/data/results.json --out docs/reports/results.md
 
 Reads each run's metrics.json, eval_*/report.json, tflite/export_report.json, prune_report.json,
-profile/profile.json and experiments/prune_ablation.py's ablation.json; copies the plots into docs/img/;
+and profile/profile.json; copies the plots into docs/img/;
 writes Table 2 and Table 3 with the paper's published figures beside the measured ones.
 """
 
@@ -114,11 +114,10 @@ def model_files(runs):
             if path.exists()}
 
 
-def collect(runs, command, extended_from, ablation, img_prefix):
+def collect(runs, command, extended_from, img_prefix):
     return {"command": command, "extended_from": extended_from, "img_prefix": img_prefix, "recipe": recipe(runs),
             "evaluations": evaluations(runs), "complexity": keras_complexity(runs), "profiles": profiles(runs),
-            "exports": exports(runs), "pruning": pruning(runs),
-            "ablation": _load(ablation) if ablation.exists() else None, "files": model_files(runs)}
+            "exports": exports(runs), "pruning": pruning(runs), "files": model_files(runs)}
 
 
 # ---- the page, from that data --------------------------------------------------------------------------------
@@ -190,50 +189,6 @@ def export_table(exported):
             lines.append(f"| {label} | {quant} | {e['pixel_agreement']:.5f} | {e['ground_iou_keras']:.4f} | "
                          f"{e['ground_iou_tflite']:.4f} | {e['delegated']}/{e['nodes']} | "
                          f"{', '.join(e['not_delegated_ops']) or 'none'} |")
-    return "\n".join(lines)
-
-
-def ablation_section(report):
-    """The pruning ablation (experiments/prune_ablation.py's ablation.json, read) as Markdown, or a line
-    saying how to run it."""
-    if report is None:
-        return "Not run yet: `python experiments/prune_ablation.py` writes runs/prune_ablation/ablation.json."
-    seeds = report["seeds"]
-    per_seed = report["per_seed"]
-    l1 = report["arms"]["L1 pruning + fine-tune"]["ground_iou_mean"]
-    spread = "mean and sample standard deviation over the seeds" if len(seeds) > 1 else "one seed"
-    lines = [f"Printed by `{report['command'].strip()}` ({report['size']}, {report['epochs']} epochs, pruned after "
-             f"{report['prune_at']}, seeds {', '.join(map(str, seeds))}; per seed the pruning arms share the "
-             f"pre-pruning run; {spread}; val scored at the input size, as training validates):", "",
-             "| arm | parameters | val ground IoU right after pruning | final val ground IoU | per seed | vs L1 | "
-             "final accuracy |", "|---|---|---|---|---|---|---|"]
-    for name, arm in report["arms"].items():
-        after = arm["right_after_pruning_mean"]
-        std = "" if arm["ground_iou_std"] is None else f" ± {arm['ground_iou_std']:.4f}"
-        finals = " / ".join(f"{per_seed[str(s)][name]['final']['ground_iou']:.4f}" for s in seeds)
-        lines.append(f"| {name} | {arm['params']:,} | {'-' if after is None else format(after, '.4f')} | "
-                     f"{arm['ground_iou_mean']:.4f}{std} | {finals} | {(arm['ground_iou_mean'] - l1) * 100:+.2f} | "
-                     f"{arm['accuracy_mean']:.4f} |")
-    notes = []
-    if len(seeds) > 1:
-        l1_std = report["arms"]["L1 pruning + fine-tune"]["ground_iou_std"]
-        told = []
-        for name, arm in report["arms"].items():
-            if name != "L1 pruning + fine-tune":
-                gap, spread = (arm["ground_iou_mean"] - l1) * 100, max(l1_std, arm["ground_iou_std"]) * 100
-                told.append(f"{name} {gap:+.2f} ({'beyond' if abs(gap) > spread else 'within'} {spread:.2f})")
-        notes.append("Against L1, in points, beside the larger of the two arms' standard deviations: "
-                     + "; ".join(told) + ".")
-    shared = report.get("l1_random_shared_channels")
-    if shared:
-        notes.append("The L1 and random plans keep " + ", ".join(
-            f"{shared[str(s)]['shared']} of {shared[str(s)]['of']}" for s in seeds)
-            + " stage-3 stream channels in common (seed by seed).")
-    distinct = all(len({arm["final_model_digest"] for arm in per_seed[str(s)].values()}) == len(per_seed[str(s)])
-                   for s in seeds)
-    notes.append("Every arm ends with its own weights (the digests of the final models differ in every seed)."
-                 if distinct else "Some arms end with the same weights (equal digests in ablation.json).")
-    lines += ["", " ".join(notes)]
     return "\n".join(lines)
 
 
@@ -348,9 +303,8 @@ AMX kernels are 64 output channels wide, and these networks' high-resolution lay
 
 ![L1 distributions per stage before pruning](../img/{prefix}_l1_distributions.png)
 
-### Ablation: which filters to remove, and pruning against training the small model
-
-{ablation_section(data['ablation'])}
+Which filters to remove, and pruning against training the small model from scratch, over three seeds:
+[pruning.md](pruning.md).
 
 ## Training curves
 
@@ -409,8 +363,6 @@ def main():
     parser.add_argument("--img-prefix", default="camvid", help="file name prefix of the plots in docs/img/")
     parser.add_argument("--extended-from", type=int, default=0,
                         help="the epochs the runs had before an extension (experiments/camvid.sh's EXTENDED_FROM)")
-    parser.add_argument("--ablation", default=str(REPO / "runs" / "prune_ablation" / "ablation.json"),
-                        help="experiments/prune_ablation.py's ablation.json")
     args = parser.parse_args()
     if args.render_from:
         from navseg_keras.lite.core.textfiles import InputError, read_json
@@ -426,7 +378,7 @@ def main():
         parser.error("--runs and --command are needed (or --render-from JSON to render kept data)")
     out = Path(args.out or docs_target(REPO, "docs/reports/results.md", args.publish))
     runs = Path(args.runs)
-    data = collect(runs, args.command, args.extended_from, Path(args.ablation), args.img_prefix)
+    data = collect(runs, args.command, args.extended_from, args.img_prefix)
     plots(runs, out.parent.parent / "img", args.img_prefix)  # docs/img, which the report links as ../img
     print(f"wrote {out} and {publish_report(out, markdown(data), data)}", file=sys.stderr)
 

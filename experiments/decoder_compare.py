@@ -7,8 +7,8 @@
 
 Made to weigh navseg's two decoders (Table 1's ENet-style unpooling decoder and the lighter
 ``decoder="skip"``) against ENet, each trained the same way: for every ``.keras`` model it scores
-the Keras model and, where ``<stem>_int8.tflite`` lies beside it, that file too (LiteRT, as
-deployed); exports the model to fp32 ``.tflite`` as ``navseg_keras.export`` does; then times
+the Keras model and, where ``<stem>_int8.tflite`` lies beside it (or in ``tflite/``, as a training run's
+export leaves it), that file too (LiteRT, as deployed); a run folder's ``best.keras`` is named by its folder; exports the model to fp32 ``.tflite`` as ``navseg_keras.export`` does; then times
 every fp32 and int8 file interleaved at the models' own input size. Ratios are to the first
 model's fp32 file; IoU differences are in points (hundredths) against the first model's Keras
 score. XNNPACK picks its int8 kernels once per process: run once more with ``--no-amx`` for the
@@ -76,29 +76,34 @@ def main():
     for path in keras_files:
         if path.suffix != ".keras" or not path.is_file():
             raise SystemExit(f"error: --models takes .keras files; {path} is not one")
-    # Run folders hold best.keras each: name those by their folder.
-    unique = len({p.stem for p in keras_files}) == len(keras_files)
-    rows = []  # (model, file label, scores, tflite path)
+    # Run folders hold a best.keras each: name those by their folder.
+    names = [path.parent.name if path.stem == "best" else path.stem for path in keras_files]
+    if len(set(names)) < len(names):
+        names = [f"{path.parent.name}/{path.stem}" for path in keras_files]
+    rows = []  # (model, file label, scores, tflite path, the file scored)
     with tempfile.TemporaryDirectory() as tmp:
-        for index, path in enumerate(keras_files):
-            name = path.stem if unique else f"{path.parent.name}/{path.stem}"
+        for index, (name, path) in enumerate(zip(names, keras_files, strict=True)):
             model = load_keras_model(path, compile=False)
             fp32 = Path(tmp) / f"{index}_{path.stem}_fp32.tflite"
             fp32.write_bytes(convert(model, "fp32"))
-            rows.append((name, "fp32", evaluate_path(path, args.data, args.split)["scores"], fp32))
-            int8 = path.with_name(f"{path.stem}_int8.tflite")
-            if int8.exists():
-                rows.append((name, "int8", evaluate_path(int8, args.data, args.split)["scores"], int8))
+            rows.append((name, "fp32", evaluate_path(path, args.data, args.split)["scores"], fp32, path))
+            int8 = next((f for f in (path.with_name(f"{path.stem}_int8.tflite"),
+                                     path.parent / "tflite" / f"{path.stem}_int8.tflite") if f.exists()), None)
+            if int8 is not None:
+                rows.append((name, "int8", evaluate_path(int8, args.data, args.split)["scores"], int8, int8))
         timed = profile_models([r[3] for r in rows], (args.threads,), args.runs, warmup=10, measure_memory=False)
     from navseg_keras.lite.core.machine import machine_line
+    from navseg_keras.lite.core.provenance import sha256
 
     data = {"command": "python experiments/decoder_compare.py " + " ".join(sys.argv[1:]), "machine": machine_line(),
             "date": time.strftime("%Y-%m-%d"), "data": args.data, "split": args.split, "threads": args.threads,
             "runs": args.runs, "amx": amx.amx_state(),
             "rows": [{"name": name, "file": label, **{c: round(float(s[c]), 6) for c in COLUMNS},
-                      "params": int(t.params), "macs": int(t.macs), "mean_ms": round(float(t.mean_ms), 3)}
-                     for (name, label, s, _), t in zip(rows, timed, strict=True)]}
+                      "params": int(t.params), "macs": int(t.macs), "mean_ms": round(float(t.mean_ms), 3),
+                      "scored_file": str(scored), "sha256": sha256(scored)}  # which file each row's scores are of
+                     for (name, label, s, _, scored), t in zip(rows, timed, strict=True)]}
     publish_table(render, data, args.publish)
+
 
 if __name__ == "__main__":
     main()

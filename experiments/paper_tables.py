@@ -168,7 +168,7 @@ def markdown(data):
                      f"{e['ground_iou_tflite']:.4f} | {e['xnnpack']['delegated']}/{e['xnnpack']['nodes']} | "
                      f"{', '.join(e['xnnpack']['not_delegated_ops']) or 'none'} |")
     lines += ["", "The Keras scores here are at the model's input size, as export verifies; Table 2's are at the "
-              "labels' resolution. How the models were trained, the pruning and its ablation: results.md.", ""]
+              "labels' resolution. How the models were trained and pruned: results.md; the pruning ablation: pruning.md.", ""]
     return "\n".join(folded(lines))
 
 

@@ -35,6 +35,13 @@ from pathlib import Path
 
 import numpy as np
 
+from navseg_keras.lite.cli import (
+    add_publish_flag,
+    check_publish_target,
+    printed_from_kept_data,
+    publish_table,
+)
+
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = "camvid_navseg_prune"
 BRANCH_FILES = ("last.keras", "best.keras", "state.json", "log.csv")  # what a resumed run reads
@@ -57,7 +64,50 @@ def branch(base, run_dir):
         shutil.copy2(base / name, run_dir / name)
 
 
+def render(report):
+    """The ablation's table and what it says (ablation.json, as :func:`summarize` writes it), Markdown."""
+    seeds = report["seeds"]
+    per_seed = report["per_seed"]
+    l1 = report["arms"]["L1 pruning + fine-tune"]["ground_iou_mean"]
+    spread = "mean and sample standard deviation over the seeds" if len(seeds) > 1 else "one seed"
+    lines = [f"Printed by `{report['command'].strip()}` ({report['size']}, {report['epochs']} epochs, pruned after "
+             f"{report['prune_at']}, seeds {', '.join(map(str, seeds))}; per seed the pruning arms share the "
+             f"pre-pruning run; {spread}; val scored at the input size, as training validates):", "",
+             "| arm | parameters | val ground IoU right after pruning | final val ground IoU | per seed | vs L1 | "
+             "final accuracy |", "|---|---|---|---|---|---|---|"]
+    for name, arm in report["arms"].items():
+        after = arm["right_after_pruning_mean"]
+        std = "" if arm["ground_iou_std"] is None else f" ± {arm['ground_iou_std']:.4f}"
+        finals = " / ".join(f"{per_seed[str(s)][name]['final']['ground_iou']:.4f}" for s in seeds)
+        lines.append(f"| {name} | {arm['params']:,} | {'-' if after is None else format(after, '.4f')} | "
+                     f"{arm['ground_iou_mean']:.4f}{std} | {finals} | {(arm['ground_iou_mean'] - l1) * 100:+.2f} | "
+                     f"{arm['accuracy_mean']:.4f} |")
+    notes = []
+    if len(seeds) > 1:
+        l1_std = report["arms"]["L1 pruning + fine-tune"]["ground_iou_std"]
+        told = []
+        for name, arm in report["arms"].items():
+            if name != "L1 pruning + fine-tune":
+                gap, spread = (arm["ground_iou_mean"] - l1) * 100, max(l1_std, arm["ground_iou_std"]) * 100
+                told.append(f"{name} {gap:+.2f} ({'beyond' if abs(gap) > spread else 'within'} {spread:.2f})")
+        notes.append("Against L1, in points, beside the larger of the two arms' standard deviations: "
+                     + "; ".join(told) + ".")
+    shared = report.get("l1_random_shared_channels")
+    if shared:
+        notes.append("The L1 and random plans keep " + ", ".join(
+            f"{shared[str(s)]['shared']} of {shared[str(s)]['of']}" for s in seeds)
+            + " stage-3 stream channels in common (seed by seed).")
+    distinct = all(len({arm["final_model_digest"] for arm in per_seed[str(s)].values()}) == len(per_seed[str(s)])
+                   for s in seeds)
+    notes.append("Every arm ends with its own weights (the digests of the final models differ in every seed)."
+                 if distinct else "Some arms end with the same weights (equal digests in ablation.json).")
+    lines += ["", " ".join(notes)]
+    return "\n".join(lines) + "\n"
+
+
 def main():
+    if printed_from_kept_data(render):  # the table from kept data: nothing is trained
+        return
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--camvid", default=str(REPO.parent / "shared" / "datasets" / "camvid"))
     parser.add_argument("--size", default="240x176")
@@ -66,7 +116,9 @@ def main():
     parser.add_argument("--out", default="runs/prune_ablation")
     parser.add_argument("--seeds", default="0", help="comma-separated seeds; each seed runs every arm")
     parser.add_argument("--teacher", help="a .keras model of the same input size: adds an arm distilled from it")
+    add_publish_flag(parser, "docs/reports/pruning.md#prune_ablation")
     args = parser.parse_args()
+    check_publish_target(parser, args.publish)  # before the hours of training, not after them
     if not 0 < args.prune_at < args.epochs:
         parser.error(f"--prune-at must be between 1 and --epochs - 1, got {args.prune_at}")
     seeds = [int(x) for x in args.seeds.split(",")]
@@ -85,11 +137,13 @@ def main():
         print(f"{name:<{name_width}} {arm['params']:>7,} params  {arm['ground_iou_mean']:.4f}{std} "
               f"({(arm['ground_iou_mean'] - l1) * 100:+.2f} points vs L1), accuracy {arm['accuracy_mean']:.4f}")
     print(f"wrote {out / 'ablation.json'}")
+    if args.publish:
+        publish_table(render, summary, args.publish)
 
 
 def summarize(command, size, epochs, prune_at, per_seed, overlap):
     """ablation.json: every seed's arms, and per arm the mean and sample std over the seeds (what
-    experiments/camvid_report.py renders). overlap: per seed, how many stage-3 stream channels the
+    render writes as Markdown). overlap: per seed, how many stage-3 stream channels the
     L1 and random plans keep in common."""
     seeds = list(per_seed)
     summary = {"command": command, "size": size, "epochs": epochs, "prune_at": prune_at, "seeds": seeds,

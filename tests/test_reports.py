@@ -30,7 +30,7 @@ def fake_seed(l1, random, scratch, digests=("a", "b", "c")):
 
 
 def test_ablation_over_seeds_renders_mean_std_and_each_seed(tmp_path):
-    ablation, report = load_script("prune_ablation"), load_script("camvid_report")
+    ablation = load_script("prune_ablation")
     per_seed = {0: fake_seed(0.92, 0.91, 0.93), 1: fake_seed(0.93, 0.90, 0.94), 2: fake_seed(0.94, 0.92, 0.92)}
     overlap = {seed: {"shared": 30 + seed, "of": 64} for seed in per_seed}
     summary = ablation.summarize("python experiments/prune_ablation.py --seeds 0,1,2", "240x176", 18, 12,
@@ -38,7 +38,7 @@ def test_ablation_over_seeds_renders_mean_std_and_each_seed(tmp_path):
     assert summary["arms"]["L1 pruning + fine-tune"]["ground_iou_mean"] == pytest.approx(0.93)
     assert summary["arms"]["L1 pruning + fine-tune"]["ground_iou_std"] == pytest.approx(0.01)
     assert summary["arms"]["width 64 from scratch"]["right_after_pruning_mean"] is None
-    text = report.ablation_section(json.loads(json.dumps(summary)))  # through JSON, as the report reads it: seed keys become strings
+    text = ablation.render(json.loads(json.dumps(summary)))  # through JSON, as the report reads it: seed keys become strings
     assert "seeds 0, 1, 2" in text
     assert "| random pruning + fine-tune | 75,173 | 0.4400 | 0.9100 ± 0.0100 | 0.9100 / 0.9000 / 0.9200 | -2.00 |" in text
     assert "| width 64 from scratch | 75,173 | - | 0.9300 ± 0.0100 |" in text
@@ -49,12 +49,12 @@ def test_ablation_over_seeds_renders_mean_std_and_each_seed(tmp_path):
 
 
 def test_ablation_report_says_when_two_arms_end_with_the_same_weights(tmp_path):
-    ablation, report = load_script("prune_ablation"), load_script("camvid_report")
+    ablation = load_script("prune_ablation")
     summary = ablation.summarize("python experiments/prune_ablation.py", "240x176", 30, 20,
                                  {0: fake_seed(0.9279, 0.9279, 0.93, digests=("a", "a", "c"))},
                                  {0: {"shared": 40, "of": 64}})
     assert summary["arms"]["L1 pruning + fine-tune"]["ground_iou_std"] is None
-    text = report.ablation_section(json.loads(json.dumps(summary)))
+    text = ablation.render(json.loads(json.dumps(summary)))
     assert "one seed" in text and "Some arms end with the same weights" in text
 
 
@@ -264,7 +264,7 @@ def test_the_camvid_report_renders_from_its_kept_data_as_from_the_runs(tmp_path)
     report = load_script("camvid_report")
     runs = tmp_path / "camvid_512x256"
     _camvid_runs(runs)
-    data = report.collect(runs, "bash experiments/camvid.sh", 0, tmp_path / "no_ablation.json", "camvid")
+    data = report.collect(runs, "bash experiments/camvid.sh", 0, "camvid")
     page = report.markdown(data)
     assert page == report.markdown(json.loads(json.dumps(data)))
     assert "| ENet | fp32 .keras | 0.9800 | 0.9500 | 0.9700 | 0.9300 | 0.9400 |" in page
@@ -272,10 +272,10 @@ def test_the_camvid_report_renders_from_its_kept_data_as_from_the_runs(tmp_path)
     assert "- navseg skip pruned vs navseg pruned, ground IoU: 0.9000 vs 0.9100 (-1.00 points" in page
     assert "- enet int8 vs fp32 ground IoU: -0.10 points" in page
     assert "| ENet | int8 | 0.99900 | 0.9300 | 0.9290 | 10/12 | PRELU |" in page
-    assert "Not run yet" in page and len(data["files"]) == 12
+    assert "(pruning.md)" in page and len(data["files"]) == 12
     evaluation = runs / "navseg128" / "eval_best_keras" / "report.json"
     moved = json.loads(evaluation.read_text())
     moved["scores"]["ground_iou"] += 0.01
     evaluation.write_text(json.dumps(moved))
-    again = report.collect(runs, "bash experiments/camvid.sh", 0, tmp_path / "no_ablation.json", "camvid")
+    again = report.collect(runs, "bash experiments/camvid.sh", 0, "camvid")
     assert report.markdown(again) != page

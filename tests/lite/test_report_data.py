@@ -53,7 +53,7 @@ FROM_THE_ZOO = {"docs/reports/generalization.md"}
 # Pages whose figures were printed by the commands they name and copied in by hand, the runs not kept: each
 # says so under its title (TYPED_NOTE); what would let it be rendered from data.
 TYPED = {
-    "docs/reports/results.md": "experiments/camvid.sh's four CamVid training runs and the pruning ablation (hours each)",
+    "docs/reports/results.md": "experiments/camvid.sh's four CamVid training runs (hours each)",
     "docs/reports/latency.md": "outside its block: the Intel AMX figures and the investigations, which keep no data",
     "docs/reports/skip_decoder.md": "outside its blocks: the CamVid decoder pairs (runs not kept) and the Intel AMX latency",
     "docs/reports/shallow_encoder.md": "outside its decoder_cut block: the encoder's training runs",
@@ -84,7 +84,9 @@ def test_rendering_a_reports_data_again_gives_the_committed_report(report, data,
 def test_a_figure_changed_in_the_data_shows_in_the_rendered_report(report, data, script, block, tmp_path):
     """The check above can fail: one score moved in the data is a different report."""
     values = json.loads((DATA / data).read_text())
-    if "exports" in values:  # the paper's tables: Table 3's profile
+    if "arms" in values:  # the pruning ablation
+        values["arms"]["L1 pruning + fine-tune"]["ground_iou_mean"] += 0.01
+    elif "exports" in values:  # the paper's tables: Table 3's profile
         values["profile"][0]["p50_ms"] += 1
     elif "load" in values and "means" in values:  # NNCF's int8 against the TFLite int8 file
         values["means"][next(iter(values["means"]))] += 1
@@ -213,6 +215,7 @@ def test_the_docs_index_says_which_reports_are_rendered_and_which_copied():
                                     "experiments/investigations/matmul_ceiling.py", "experiments/investigations/openvino_int8.py",
                                     "experiments/decoder_compare.py --models a.keras --data camvid:x",
                                     "bench/stream_runtimes.py", "experiments/investigations/peers_latency.py", "experiments/decoder_seeds.py",
+                                    "experiments/prune_ablation.py",
                                     "experiments/investigations/activations_by_scale.py a.tflite"])
 def test_a_publish_target_without_its_block_is_refused_in_one_line_before_any_work(script, tmp_path):
     page = tmp_path / "page.md"
