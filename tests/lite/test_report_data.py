@@ -55,7 +55,7 @@ FROM_THE_ZOO = {"docs/reports/generalization.md"}
 TYPED = {
     "docs/reports/results.md": "experiments/camvid.sh's four CamVid training runs (hours each)",
     "docs/reports/latency.md": "outside its block: the Intel AMX figures and the investigations, which keep no data",
-    "docs/reports/skip_decoder.md": "outside its blocks: the CamVid decoder pairs (runs not kept) and the Intel AMX latency",
+    "docs/reports/skip_decoder.md": "outside its blocks: the CamVid 10-epoch decoder pairs (runs not kept) and the Intel AMX latency",
     "docs/reports/shallow_encoder.md": "outside its decoder_cut block: the encoder's training runs",
 }
 TYPED_NOTE = "> Copied by hand"
