@@ -5,6 +5,7 @@ import importlib.util
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -279,3 +280,37 @@ def test_the_camvid_report_renders_from_its_kept_data_as_from_the_runs(tmp_path)
     evaluation.write_text(json.dumps(moved))
     again = report.collect(runs, "bash experiments/camvid.sh", 0, "camvid")
     assert report.markdown(again) != page
+
+
+def test_decoder_compare_names_run_folders_scores_their_int8_export_and_keeps_each_files_digest(tmp_path):
+    """experiments/shallow.sh hands decoder_compare.py run folders' best.keras: each row is named by its folder,
+    the int8 file export left in the run's tflite/ is scored too, and the data keeps the SHA-256 of each
+    scored file (what a reader checks a row against)."""
+    import subprocess
+    import sys
+
+    from conftest import random_navseg64
+    from fixtures import folder_dataset
+
+    from navseg_keras.export import convert
+    from navseg_keras.lite.core.provenance import sha256
+
+    model = random_navseg64((32, 64))
+    for run in ("skip", "paper"):
+        (tmp_path / run / "tflite").mkdir(parents=True)
+        model.save(tmp_path / run / "best.keras")
+    int8 = tmp_path / "skip" / "tflite" / "best_int8.tflite"
+    int8.write_bytes(convert(model, "int8", np.random.default_rng(0).random((4, 32, 64, 3), dtype=np.float32)))
+    scenes = folder_dataset(tmp_path / "scenes", count=3, height=32, width=64)
+    page = tmp_path / "page.md"
+    page.write_text("<!-- generated: t -->\n<!-- /generated: t -->\n")
+    done = subprocess.run([sys.executable, str(EXPERIMENTS / "decoder_compare.py"), "--models",
+                           str(tmp_path / "skip" / "best.keras"), str(tmp_path / "paper" / "best.keras"),
+                           "--data", f"folder:{scenes}", "--runs", "2", "--publish", f"{page}#t"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    rows = json.loads((tmp_path / "data" / "t.json").read_text())["rows"]
+    assert [(r["name"], r["file"]) for r in rows] == [("skip", "fp32"), ("skip", "int8"), ("paper", "fp32")]
+    assert rows[1]["scored_file"] == str(int8) and rows[1]["sha256"] == sha256(int8)
+    assert rows[2]["sha256"] == sha256(tmp_path / "paper" / "best.keras")
+    assert "| skip | int8 |" in page.read_text()
