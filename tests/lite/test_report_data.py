@@ -39,6 +39,7 @@ REPORTS = [
     ("docs/reports/navseg_v2.md", "v2_runtimes_1.json", "bench/runtimes.py", "v2_runtimes_1"),
     ("docs/reports/navseg_v2.md", "zoo_pareto.json", "bench/pareto.py", "zoo_pareto"),
     ("docs/reports/shallow_encoder.md", "decoder_cut.json", "experiments/investigations/decoder_cut.py", "decoder_cut"),
+    ("docs/reports/shallow_encoder.md", "shallow_accuracy.json", "experiments/decoder_compare.py", "shallow_accuracy"),
     ("docs/reports/stream.md", "stream.json", "bench/stream_fps.py --report", None),
     ("docs/reports/bag_io.md", "bag_io.json", "bench/bag_io.py --report", None),
     ("docs/reports/scan.md", "scan.json", "bench/scan.py --report", None),
@@ -56,7 +57,6 @@ TYPED = {
     "docs/reports/results.md": "experiments/camvid.sh's four CamVid training runs (hours each)",
     "docs/reports/latency.md": "outside its block: the Intel AMX figures and the investigations, which keep no data",
     "docs/reports/skip_decoder.md": "outside its blocks: the CamVid 10-epoch decoder pairs (runs not kept) and the Intel AMX latency",
-    "docs/reports/shallow_encoder.md": "outside its decoder_cut block: the encoder's training runs",
 }
 TYPED_NOTE = "> Copied by hand"
 

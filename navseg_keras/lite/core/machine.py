@@ -2,19 +2,44 @@
 
 import os
 
+# The vector units that move these networks' timings (int8 above all: XNNPACK's int8 kernels differ with each),
+# as /proc/cpuinfo spells them (x86 "flags", Arm "Features"), strongest first; the line names the first of each group.
+EXTENSIONS = (
+    (("amx_int8", "AMX"),),
+    (("avx512_vnni", "AVX-512 VNNI"), ("avx512f", "AVX-512"), ("avx_vnni", "AVX-VNNI"), ("avx2", "AVX2")),
+    (("i8mm", "Arm I8MM"), ("asimddp", "Arm dot product"), ("asimd", "NEON")),
+)
 
-def cpu_name():
-    """The CPU's model name (/proc/cpuinfo on Linux), or ``unknown CPU``."""
+
+def _cpuinfo_field(*names):
+    """The first /proc/cpuinfo line starting with one of ``names``, its value; None off Linux."""
     try:
         with open("/proc/cpuinfo") as info:
             for line in info:
-                if line.startswith("model name"):
+                if line.startswith(names):
                     return line.split(":", 1)[1].strip()
     except OSError:
         pass
-    return "unknown CPU"
+    return None
+
+
+def cpu_name():
+    """The CPU's model name (/proc/cpuinfo on Linux), or ``unknown CPU``."""
+    return _cpuinfo_field("model name") or "unknown CPU"
+
+
+def vector_extensions(flags=None):
+    """The vector units of :data:`EXTENSIONS` the CPU has (its /proc/cpuinfo flags, or ``flags``), e.g.
+    ``["AVX-512 VNNI"]``: two CPUs of one model name can differ here, and their int8 timings with them."""
+    if flags is None:
+        flags = _cpuinfo_field("flags", "Features") or ""
+    present = set(flags.split())
+    return [next(label for flag, label in group if flag in present) for group in EXTENSIONS
+            if any(flag in present for flag, _ in group)]
 
 
 def machine_line():
-    """``CPU NAME, N cores``: the CPU named beside every timing."""
-    return f"{cpu_name()}, {len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else os.cpu_count()} cores"
+    """``CPU NAME (VECTOR UNITS), N cores``: the CPU named beside every timing."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    units = ", ".join(vector_extensions())
+    return f"{cpu_name()}{f' ({units})' if units else ''}, {cores} cores"
