@@ -39,6 +39,7 @@ REPORTS = [
     ("docs/reports/navseg_v2.md", "v2_runtimes_1.json", "bench/runtimes.py", "v2_runtimes_1"),
     ("docs/reports/navseg_v2.md", "zoo_pareto.json", "bench/pareto.py", "zoo_pareto"),
     ("docs/reports/shallow_encoder.md", "decoder_cut.json", "experiments/investigations/decoder_cut.py", "decoder_cut"),
+    ("docs/reports/pruning.md", "prune_ablation.json", "experiments/prune_ablation.py", "prune_ablation"),
     ("docs/reports/shallow_encoder.md", "shallow_accuracy.json", "experiments/decoder_compare.py", "shallow_accuracy"),
     ("docs/reports/stream.md", "stream.json", "bench/stream_fps.py --report", None),
     ("docs/reports/bag_io.md", "bag_io.json", "bench/bag_io.py --report", None),
