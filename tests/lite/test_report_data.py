@@ -21,6 +21,7 @@ REPORTS = [
     ("docs/reports/adaptation.md", "adapt_dhcn_epochs.json", "experiments/adapt_curve.py", "adapt_dhcn_epochs"),
     ("docs/reports/skip_decoder.md", "decoder_compare.json", "experiments/decoder_compare.py", "decoder_compare"),
     ("docs/reports/skip_decoder.md", "decoder_seeds.json", "experiments/decoder_seeds.py", "decoder_seeds"),
+    ("docs/reports/skip_decoder.md", "decoder_seeds_camvid.json", "experiments/decoder_seeds.py", "decoder_seeds_camvid"),
     ("docs/reports/latency.md", "latency_vs_enet.json", "bench/latency.py", "latency_vs_enet"),
     ("docs/reports/latency.md", "paced_latency.json", "bench/paced_latency.py", "paced_latency"),
     ("docs/reports/latency.md", "export_graph.json", "experiments/investigations/export_graph.py", "export_graph"),
@@ -57,7 +58,7 @@ FROM_THE_ZOO = {"docs/reports/generalization.md"}
 TYPED = {
     "docs/reports/results.md": "experiments/camvid.sh's four CamVid training runs (hours each)",
     "docs/reports/latency.md": "outside its block: the Intel AMX figures and the investigations, which keep no data",
-    "docs/reports/skip_decoder.md": "outside its blocks: the CamVid 10-epoch decoder pairs (runs not kept) and the Intel AMX latency",
+    "docs/reports/skip_decoder.md": "outside its blocks: the Intel AMX latency (an AMX machine's run, not kept)",
 }
 TYPED_NOTE = "> Copied by hand"
 
