@@ -28,12 +28,15 @@ def cpu_name():
     return _cpuinfo_field("model name") or "unknown CPU"
 
 
+def cpu_flags():
+    """The CPU's feature flags (/proc/cpuinfo's x86 "flags" or Arm "Features"), a set; empty off Linux."""
+    return set((_cpuinfo_field("flags", "Features") or "").split())
+
+
 def vector_extensions(flags=None):
-    """The vector units of :data:`EXTENSIONS` the CPU has (its /proc/cpuinfo flags, or ``flags``), e.g.
-    ``["AVX-512 VNNI"]``: two CPUs of one model name can differ here, and their int8 timings with them."""
-    if flags is None:
-        flags = _cpuinfo_field("flags", "Features") or ""
-    present = set(flags.split())
+    """The vector units of :data:`EXTENSIONS` the CPU has (:func:`cpu_flags`, or the space-separated ``flags``),
+    e.g. ``["AVX-512 VNNI"]``: two CPUs of one model name can differ here, and their int8 timings with them."""
+    present = cpu_flags() if flags is None else set(flags.split())
     return [next(label for flag, label in group if flag in present) for group in EXTENSIONS
             if any(flag in present for flag, _ in group)]
 

@@ -51,16 +51,9 @@ def _is_linux_x86_64():
 
 def has_amx():
     """Whether this CPU reports AMX int8 (Linux /proc/cpuinfo; False elsewhere)."""
-    if not _is_linux_x86_64():
-        return False
-    try:
-        with open("/proc/cpuinfo") as cpuinfo:
-            for line in cpuinfo:
-                if line.startswith("flags"):
-                    return "amx_int8" in line.split()
-    except OSError:
-        pass
-    return False
+    from navseg_keras.lite.core.machine import cpu_flags
+
+    return _is_linux_x86_64() and "amx_int8" in cpu_flags()
 
 
 def amx_denied():
