@@ -14,6 +14,7 @@ import argparse
 import json
 import shutil
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -115,7 +116,11 @@ def model_files(runs):
 
 
 def collect(runs, command, extended_from, img_prefix):
-    return {"command": command, "extended_from": extended_from, "img_prefix": img_prefix, "recipe": recipe(runs),
+    from navseg_keras.lite.core.machine import machine_line
+
+    # camvid.sh writes the report right after Table 3's profile, so this is the machine that timed it
+    return {"command": command, "machine": machine_line(), "date": time.strftime("%Y-%m-%d"),
+            "extended_from": extended_from, "img_prefix": img_prefix, "recipe": recipe(runs),
             "evaluations": evaluations(runs), "complexity": keras_complexity(runs), "profiles": profiles(runs),
             "exports": exports(runs), "pruning": pruning(runs), "files": model_files(runs)}
 
@@ -246,7 +251,7 @@ def markdown(data):
     t3, ratios = table3(data["profiles"])
     return f"""# Results on CamVid
 
-All figures below were printed by one command, run on this project's CPU machine (2 cores), and are rendered
+All figures below were printed by one command, run on {data['machine']}, on {data['date']}, and are rendered
 from what it kept (docs/reports/data/results.json; `python experiments/camvid_report.py --render-from` writes
 this page again):
 
@@ -281,7 +286,7 @@ These are the runs of the reproduction, under runs/, not the shipped files (a re
 
 {keras_sizes(data['complexity'])}
 
-## Table 3: speed on LiteRT (XNNPACK, this machine's CPU, batch 1)
+## Table 3: speed on LiteRT (XNNPACK, {data['machine']}, batch 1)
 
 {t3}
 

@@ -9,7 +9,7 @@ import sys
 import pytest
 from conftest import REPO
 
-from navseg_keras.lite.core.outputs import OutputError, generated_block, with_generated_block
+from navseg_keras.lite.core.outputs import OutputError, generated_block, publish_report, with_generated_block
 
 DATA = REPO / "docs" / "reports" / "data"
 # report, its data, the script that renders it, and the block of the report it writes (None: the whole file)
@@ -50,13 +50,13 @@ REPORTS = [
     ("docs/reports/transfer.md", "transfer.json", "experiments/transfer_curve.py --report", None),
     ("docs/reports/robustness.md", "robustness.json", "experiments/robustness_zoo.py --report", None),
     ("docs/reports/paper_tables.md", "paper_tables.json", "experiments/paper_tables.py --report", None),
+    ("docs/reports/results.md", "results.json", "experiments/camvid_report.py --out", None),
 ]
 # Rendered from saved_models/zoo.yaml and checked against it by tests/lite/test_zoo.py.
 FROM_THE_ZOO = {"docs/reports/generalization.md"}
 # Pages whose figures were printed by the commands they name and copied in by hand, the runs not kept: each
 # says so under its title (TYPED_NOTE); what would let it be rendered from data.
 TYPED = {
-    "docs/reports/results.md": "experiments/camvid.sh's four CamVid training runs (hours each)",
     "docs/reports/latency.md": "outside its block: the Intel AMX figures and the investigations, which keep no data",
     "docs/reports/skip_decoder.md": "outside its blocks: the Intel AMX latency (an AMX machine's run, not kept)",
 }
@@ -88,6 +88,8 @@ def test_a_figure_changed_in_the_data_shows_in_the_rendered_report(report, data,
     values = json.loads((DATA / data).read_text())
     if "arms" in values:  # the pruning ablation
         values["arms"]["L1 pruning + fine-tune"]["ground_iou_mean"] += 0.01
+    elif "evaluations" in values:  # experiments/camvid.sh's CamVid runs: Table 2
+        values["evaluations"]["enet"]["best_keras"]["ground_iou"] += 0.01
     elif "exports" in values:  # the paper's tables: Table 3's profile
         values["profile"][0]["p50_ms"] += 1
     elif "load" in values and "means" in values:  # NNCF's int8 against the TFLite int8 file
@@ -155,6 +157,14 @@ def test_a_block_is_replaced_between_its_markers_and_a_missing_one_is_named():
     assert generated_block(new, "t") == "new\n"
     with pytest.raises(OutputError, match="generated: other"):
         with_generated_block(text, "other", "x")
+
+
+def test_a_first_scratch_report_gets_its_folder_and_its_data_beside_it(tmp_path):
+    # experiments/camvid.sh's first report under runs/docs/reports/, a folder nothing had made yet
+    page = tmp_path / "runs" / "docs" / "reports" / "results.md"
+    data_path = publish_report(page, "# page\n", {"score": 0.5})
+    assert page.read_text() == "# page\n"
+    assert data_path == page.parent / "data" / "results.json" and json.loads(data_path.read_text()) == {"score": 0.5}
 
 
 def test_render_from_is_refused_in_one_line_without_a_page_or_with_a_missing_file(tmp_path):

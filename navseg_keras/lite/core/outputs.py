@@ -48,6 +48,7 @@ def write_report_data(report, data, name=None):
 
 def publish_report(report, text, data):
     """Writes the page ``report`` and the data it was rendered from beside it (:func:`write_report_data`)."""
+    Path(report).parent.mkdir(parents=True, exist_ok=True)  # a first scratch report under runs/docs/
     write_text_atomic(report, text)
     return write_report_data(report, data)
 
