@@ -87,7 +87,7 @@ def test_run_folder_saved_before_the_distill_section_still_resumes(tmp_path):
     (tmp_path / "config.yaml").write_text(yaml.safe_dump(old))
     (tmp_path / "state.json").write_text('{"epoch": 1, "phase": "train", "best": 0.5}')
     check_run_dir(tmp_path, config)  # no "holds a run with another config"
-    with pytest.raises(UserError, match="another config"):
+    with pytest.raises(UserError, match=r"another config \(distill.teacher: None -> t.keras\)"):
         check_run_dir(tmp_path, load_config(None, [f"train.run_dir={tmp_path}", "distill.teacher=t.keras"]))
 
 

@@ -127,7 +127,7 @@ def trim_csv(path, first_epoch):
 
 def check_run_dir(run_dir, config):
     """Creates the run directory, refusing one that holds a different run or cannot be written."""
-    from navseg_keras.lite.recipe import comparable
+    from navseg_keras.lite.recipe import comparable, differences
 
     run = Path(run_dir)
     try:
@@ -148,9 +148,10 @@ def check_run_dir(run_dir, config):
 
         from navseg_keras.lite.recipe import from_dict
 
-        if comparable(from_dict(yaml.safe_load(saved.read_text()))) != comparable(config):
-            raise UserError(f"{run} holds a run with another config; resume it with the same config, "
-                            "or set train.run_dir to a new folder")
+        changed = differences(comparable(from_dict(yaml.safe_load(saved.read_text()))), comparable(config))
+        if changed:
+            raise UserError(f"{run} holds a run with another config ({'; '.join(changed)}); resume it with the "
+                            "same config, or set train.run_dir to a new folder")
     _check_input_files(run, config)
 
 

@@ -36,3 +36,14 @@ def test_a_recipe_set_needs_a_config_and_a_wrong_value_is_named():
     with pytest.raises(UserError, match=r"export.calib_n=0 is out of range"):
         load_recipe(argparse.Namespace(config="general_data", set=["export.calib_n=0"]))
     assert load_recipe(argparse.Namespace(config=None, set=[])) is None
+
+
+def test_the_settings_two_configs_differ_in_are_named_with_both_values():
+    from navseg_keras.lite.recipe import comparable, differences, load_config
+
+    # train.epochs is not compared: a larger one extends a run (RESUMABLE_CHANGES)
+    saved = comparable(load_config(None, ["train.seed=0", "data.augment.enabled=true"]))
+    given = comparable(load_config(None, ["train.seed=1", "data.augment.enabled=false"]))
+    assert differences(saved, saved) == []
+    assert differences(saved, given) == ["data.augment.enabled: True -> False", "train.seed: 0 -> 1"]
+    assert differences({"a": 1}, {"b": 2}) == ["a: 1 -> None", "b: None -> 2"]

@@ -334,5 +334,17 @@ def comparable(config):
     return values
 
 
+def differences(saved, given, prefix=""):
+    """The settings two :func:`comparable` dicts differ in, as ``"section.key: saved -> given"`` lines."""
+    lines = []
+    for key in sorted(set(saved) | set(given), key=str):
+        a, b = saved.get(key), given.get(key)
+        if isinstance(a, dict) and isinstance(b, dict):
+            lines += differences(a, b, f"{prefix}{key}.")
+        elif a != b:
+            lines.append(f"{prefix}{key}: {a} -> {b}")
+    return lines
+
+
 def save_config(config, path):
     Path(path).write_text(yaml.safe_dump(to_dict(config), sort_keys=False))
