@@ -10,9 +10,10 @@ Made to weigh navseg's two decoders (Table 1's ENet-style unpooling decoder and 
 the Keras model and, where ``<stem>_int8.tflite`` lies beside it (or in ``tflite/``, as a training run's
 export leaves it), that file too (LiteRT, as deployed), a run folder's ``best.keras`` named by its folder;
 exports the model to fp32 ``.tflite`` as ``navseg_keras.export`` does; then times every fp32 and int8 file
-interleaved at the models' own input size. Ratios are to the first model's fp32 file; IoU differences are in points (hundredths) against the first model's Keras
-score. XNNPACK picks its int8 kernels once per process: run once more with ``--no-amx`` for the
-int8 rows without Intel AMX (the faster choice for these narrow models; navseg_keras.lite.runtime.amx).
+interleaved at the models' own input size. Ratios are to the first model's fp32 file; IoU differences are in
+points (hundredths) against the first model's Keras score. XNNPACK picks its int8 kernels once per process:
+run once more with ``--no-amx`` for the int8 rows without Intel AMX (the faster choice for these narrow
+models; navseg_keras.lite.runtime.amx).
 ``--publish DOC#NAME`` writes the table into DOC's generated block NAME and keeps its data in
 docs/reports/data/NAME.json; ``--render-from`` prints the table from that data, measuring nothing.
 """

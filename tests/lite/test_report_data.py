@@ -9,7 +9,13 @@ import sys
 import pytest
 from conftest import REPO
 
-from navseg_keras.lite.core.outputs import OutputError, generated_block, publish_report, with_generated_block
+from navseg_keras.lite.core.outputs import (
+    OutputError,
+    compact_json,
+    generated_block,
+    publish_report,
+    with_generated_block,
+)
 
 DATA = REPO / "docs" / "reports" / "data"
 # report, its data, the script that renders it, and the block of the report it writes (None: the whole file)
@@ -165,6 +171,14 @@ def test_a_first_scratch_report_gets_its_folder_and_its_data_beside_it(tmp_path)
     data_path = publish_report(page, "# page\n", {"score": 0.5})
     assert page.read_text() == "# page\n"
     assert data_path == page.parent / "data" / "results.json" and json.loads(data_path.read_text()) == {"score": 0.5}
+
+
+def test_a_reports_data_keeps_each_innermost_object_on_one_line_and_reads_back_equal():
+    data = {"rows": [{"run": "enet", "ms": 9.18}, {"run": "navseg", "ms": 4.35}], "seeds": [0, 1], "7": {"a": {}}}
+    text = compact_json(data)
+    assert json.loads(text) == data
+    assert text.splitlines() == ['{', '  "rows": [', '    {"run": "enet", "ms": 9.18},', '    {"run": "navseg", "ms": 4.35}',
+                                 '  ],', '  "seeds": [0, 1],', '  "7": {', '    "a": {}', '  }', '}']
 
 
 def test_render_from_is_refused_in_one_line_without_a_page_or_with_a_missing_file(tmp_path):

@@ -42,8 +42,24 @@ def write_report_data(report, data, name=None):
     makes the same report again without measuring (tests/lite/test_report_data.py checks it does)."""
     path = report_data_path(report, name)
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(path, json.dumps(data, indent=2) + "\n")
+    write_text_atomic(path, compact_json(data) + "\n")
     return path
+
+
+def compact_json(value, indent=0):
+    """``value`` as indented JSON with each innermost object or list on one line: a score's metrics or a
+    profile row is one line, not one line a figure, so a report's data stays a page a reader can scan."""
+    if not isinstance(value, (dict, list)) or not any(isinstance(v, (dict, list)) for v in _values(value)):
+        return json.dumps(value)
+    inner = " " * (indent + 2)
+    if isinstance(value, dict):
+        items = [f"{inner}{json.dumps(str(k))}: {compact_json(v, indent + 2)}" for k, v in value.items()]
+        return "{\n" + ",\n".join(items) + "\n" + " " * indent + "}"
+    return "[\n" + ",\n".join(inner + compact_json(v, indent + 2) for v in value) + "\n" + " " * indent + "]"
+
+
+def _values(container):
+    return container.values() if isinstance(container, dict) else container
 
 
 def publish_report(report, text, data):
